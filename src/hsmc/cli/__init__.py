@@ -1,0 +1,12 @@
+"""The ``hsmc`` command line. Each command group lives in its own module of this package."""
+
+from __future__ import annotations
+
+from . import simulate as _simulate  # noqa: F401  (registers commands)
+from ._app import app
+
+__all__ = ["app"]
+
+
+def main():  # pragma: no cover
+    app()

@@ -1,0 +1,16 @@
+"""Closed-loop simulation: fixed-step and sampled-data integration, trajectory results.
+
+>>> from hsmc import control, sim, systems
+>>> plant = systems.get("pendubot")
+>>> traj = sim.simulate(plant, control.get("pfl-smc", plant), [0.4, 0.2, -0.55, 0.2])
+>>> traj.status, traj.metrics()["settling_time"]
+"""
+
+from . import disturbance
+from .disturbance import Disturbance
+from .kernel import STATUS_NAMES, build
+from .simulate import augmented_x0, check_x0, simulate
+from .trajectory import Trajectory
+
+__all__ = ["Disturbance", "STATUS_NAMES", "Trajectory", "augmented_x0", "build", "check_x0",
+           "disturbance", "simulate"]

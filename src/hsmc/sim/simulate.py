@@ -1,0 +1,247 @@
+"""Simulate a closed loop honestly: fixed step, input held per sample, failure as a value."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..control.hierarchical import SINGULAR_DEN, SINGULAR_G1, SINGULAR_TOL, advance_desired
+from . import disturbance as disturbances
+from .kernel import (
+    CONVERGED,
+    DIVERGED,
+    FINISHED,
+    SINGULAR,
+    STATUS_NAMES,
+    build,
+    new_metrics,
+)
+from .trajectory import Trajectory
+
+ADAPTIVE = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
+def check_x0(x0, n=4, what="x0") -> np.ndarray:
+    """``x0`` as a float array of ``n`` finite numbers, or a ValueError saying what is wrong."""
+    try:
+        arr = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be {n} numbers, got {x0!r}") from None
+    if arr.shape != (n,):
+        raise ValueError(f"{what} must have {n} entries (x1..x{n}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def augmented_x0(x0, x1d0=None, dx1d0=None) -> np.ndarray:
+    """The 6-state initial vector: ``x5(0) = x1d0``, ``x6(0) = dx1d0``.
+
+    Defaults are ``x1(0)`` and ``x2(0)``: no initial tracking error (SPEC.md section 5; with
+    ``x1d(0) = 0`` the pendubot design crosses the singular set).
+    """
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape == (6,):
+        return check_x0(x0, 6)
+    x0 = check_x0(x0)
+    x5 = x0[0] if x1d0 is None else float(x1d0)
+    x6 = x0[1] if dx1d0 is None else float(dx1d0)
+    if not (math.isfinite(x5) and math.isfinite(x6)):
+        raise ValueError(f"x1d0 and dx1d0 must be finite, got {x5}, {x6}")
+    return np.concatenate([x0, [x5, x6]])
+
+
+def _positive(name, value):
+    if not (isinstance(value, int | float | np.floating) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def singular_reason(controller, x, code) -> str:
+    """A sentence naming the divisor that vanished at state ``x`` and its value."""
+    f1, f2, g1, g2 = controller.model.affine(x[:4])
+    tol = controller.gains_vector[SINGULAR_TOL]
+    where = "x = [" + ", ".join(f"{v:.4g}" for v in x[:4]) + "]"
+    if code == SINGULAR_G1:
+        return (f"singular set: |g1| = {abs(g1):.3g} below {tol:g} |g1(0)| at {where} "
+                "(u divides by g1)")
+    if code == SINGULAR_DEN:
+        alpha = controller.gains.get("alpha", float("nan"))
+        den = alpha * g2 / g1 + 1.0
+        return (f"singular set: |alpha g2/g1 + 1| = {abs(den):.3g} below {tol:g} at {where} "
+                "(zeta divides by it)")
+    return f"singular set: law code {code} at {where}"
+
+
+def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
+             control_period: float | None = None, x1d0: float | None = None,
+             dx1d0: float | None = None, disturbance=None,
+             plant_params: Mapping[str, float] | None = None, method: str = "rk4",
+             converge_tol: float = 1e-3, settle_tol: float = 1e-2, diverge_bound: float = 1e2,
+             stop_on_converge: bool = False, jit: bool | None = None) -> Trajectory:
+    """Simulate the closed loop of ``system`` under ``controller`` from ``x0``.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The plant. Its parameters (with ``plant_params`` applied) are the true plant's; the
+        controller keeps its own model's values.
+    controller : Controller
+    x0 : array_like, shape (4,) or (6,)
+        Initial plant state ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s], or the full
+        augmented state with ``x5, x6``.
+    t_final : float
+        Horizon [s].
+    dt : float
+        Plant integration step [s] (fixed-step RK4, input held over each step).
+    control_period : float, optional
+        Sampled-data mode: the controller runs every ``control_period`` seconds (a whole
+        multiple of ``dt``) and its output is held in between. Default: ``dt``.
+    x1d0, dx1d0 : float, optional
+        Initial internal state ``x5(0) = x1d(0)``, ``x6(0) = x1d'(0)``; default ``x1(0)``,
+        ``x2(0)``.
+    disturbance : str, callable or Disturbance, optional
+        See :func:`hsmc.sim.disturbance.make`. Default none.
+    plant_params : mapping, optional
+        Parameters of the true plant that differ from the system's (model mismatch).
+    method : str
+        ``"rk4"`` (fixed step, default) or one of SciPy's adaptive solvers (``"RK45"``...),
+        allowed for smooth switching functions only; the law is then continuous in time.
+    converge_tol : float
+        ``converged`` when ``max |x1..x4| < converge_tol`` at the end (or, with
+        ``stop_on_converge``, as soon as it holds).
+    settle_tol : float
+        Tolerance of the settling time.
+    diverge_bound : float
+        ``diverged`` when any of the six states leaves ``[-diverge_bound, diverge_bound]``
+        or is not finite.
+    jit : bool, optional
+        Use the numba-compiled kernels (default: yes, unless the disturbance is a Python
+        callable).
+
+    Returns
+    -------
+    Trajectory
+    """
+    t_final = _positive("t_final", t_final)
+    dt = _positive("dt", dt)
+    if dt > t_final:
+        raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
+    for name, value in (("converge_tol", converge_tol), ("settle_tol", settle_tol),
+                        ("diverge_bound", diverge_bound)):
+        _positive(name, value)
+    period = dt if control_period is None else _positive("control_period", control_period)
+    n_sub = int(round(period / dt))
+    if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
+        raise ValueError(
+            f"control_period = {period} must be a whole multiple of dt = {dt}")
+    n_samples = int(round(t_final / period))
+    if abs(n_samples * period - t_final) > 1e-9 * t_final:
+        raise ValueError(f"t_final = {t_final} must be a whole multiple of the sample period "
+                         f"{period}")
+    z0 = augmented_x0(x0, x1d0, dx1d0)
+    dist = disturbances.make(disturbance)
+    p_plant = system.param_vector(plant_params)
+    p_model = controller.model.p
+    info = {"system": system.name, "controller": controller.name, "dt": dt,
+            "control_period": period, "switch": str(controller.switch),
+            "disturbance": dist.name, "method": method}
+
+    if method != "rk4":
+        return _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant,
+                                  method, converge_tol, settle_tol, diverge_bound, info)
+
+    use_jit = dist.compilable if jit is None else jit
+    if use_jit and not dist.compilable:
+        raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
+    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel,
+              use_jit)
+    n = n_samples + 1
+    T, U, s, S = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    X = np.empty((n, 6))
+    m = new_metrics()
+    status, code, n_rec = k.run(z0, dt, n_sub, n_samples, p_plant, p_model,
+                                controller.gains_vector, dist.dp, converge_tol, diverge_bound,
+                                settle_tol, stop_on_converge, T, X, U, s, S, m)
+    X, T = X[:n_rec], T[:n_rec]
+    reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
+    return Trajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status], reason,
+                      float(T[-1]), m, settle_tol, info)
+
+
+def _callable_kernel(fn):
+    """A disturbance kernel (plain path) around a user's ``d(x, t)``."""
+    def kernel(t, x1, x2, x3, x4, dp):
+        d1, d2 = fn(np.array([x1, x2, x3, x4]), t)
+        return float(d1), float(d2)
+
+    return kernel
+
+
+def _reason(status, code, controller, x, t, converge_tol, diverge_bound) -> str:
+    if status == SINGULAR:
+        return f"t = {t:.4g} s: " + singular_reason(controller, x, code)
+    if status == DIVERGED:
+        big = np.max(np.abs(x)) if np.all(np.isfinite(x)) else float("inf")
+        return (f"t = {t:.4g} s: diverged, max |x| = {big:.3g} beyond the bound "
+                f"{diverge_bound:g} (or not finite)")
+    plant = float(np.max(np.abs(x[:4])))
+    if status == CONVERGED:
+        return f"t = {t:.4g} s: max |x1..x4| = {plant:.3g} below {converge_tol:g}"
+    assert status == FINISHED
+    return f"t = {t:.4g} s: reached t_final with max |x1..x4| = {plant:.3g} (>= {converge_tol:g})"
+
+
+def _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant, method,
+                       converge_tol, settle_tol, diverge_bound, info) -> Trajectory:
+    """SciPy's adaptive solver on the 6-state ODE (smooth laws only), sampled at ``period``."""
+    from scipy.integrate import solve_ivp
+
+    if method not in ADAPTIVE:
+        raise ValueError(f"unknown method {method!r}; accepted: rk4, {', '.join(ADAPTIVE)}")
+    if not controller.switch.smooth:
+        raise ValueError(
+            f"method {method} cannot integrate the discontinuous sgn switching function "
+            "(adaptive steps stall on it); use method='rk4' or switch='sat:EPS'/'tanh:EPS'")
+    if controller.spec.advance is not advance_desired:
+        raise ValueError(f"controller {controller.name} has a discrete internal state; "
+                         "use method='rk4'")
+    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, False)
+    gains, p_model = controller.gains_vector, controller.model.p
+
+    def rhs(t, z):
+        u, zeta, _, _, code = k.control(t, *z, p_model, gains)
+        if code:
+            raise _Singular(code, z)
+        d1, d2 = dist(t, z[:4])
+        f1, f2, g1, g2 = system.affine_kernel(z[0], z[1], z[2], z[3], p_plant)
+        return [z[1], f1 + g1 * u + d1, z[3], f2 + g2 * u + d2, z[5], zeta]
+
+    n = int(round(t_final / period)) + 1
+    t_eval = np.linspace(0.0, t_final, n)
+    try:
+        sol = solve_ivp(rhs, (0.0, t_final), z0, method=method, t_eval=t_eval,
+                        rtol=1e-8, atol=1e-10)
+        T, X = sol.t, sol.y.T
+        status, code = (FINISHED if sol.success else DIVERGED), 0
+    except _Singular as e:
+        T, X, status, code = np.array([0.0]), e.z[None, :], SINGULAR, e.code
+    outs = np.array([k.control(t, *x, p_model, gains) for t, x in zip(T, X, strict=True)])
+    m = new_metrics()
+    for i, (t, x) in enumerate(zip(T, X, strict=True)):
+        k.accumulate(m, i, t, *x[:4], outs[i, 0], i < len(T) - 1, period, settle_tol)
+    if status == FINISHED:
+        status = k.classify(*X[-1], converge_tol, diverge_bound)
+    reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
+    return Trajectory(T, X, outs[:, 0], outs[:, 2], outs[:, 3], STATUS_NAMES[status], reason,
+                      float(T[-1]), m, settle_tol, info)
+
+
+class _Singular(Exception):
+    def __init__(self, code, z):
+        super().__init__(code)
+        self.code, self.z = int(code), np.array(z, dtype=float)

@@ -1,0 +1,258 @@
+"""A 2-DOF mechanical system ``D(q) q'' + C(q, q') q' + G(q) = B u`` and its affine form (2).
+
+The affine form ``x2' = f1 + g1 u``, ``x4' = f2 + g2 u`` is derived once, symbolically, and
+turned into the source of one Python function. That single function is the plain-Python
+path (it runs on scalars and, through NumPy broadcasting, on arrays of states) and, compiled
+by numba, the path used inside every fast simulation kernel.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import sympy as sp
+
+#: State symbols of the affine form (2), shared by every system.
+X = sp.symbols("x1 x2 x3 x4", real=True)
+
+
+def _as_matrix(value, shape, what):
+    m = sp.Matrix(value)
+    if m.shape != shape:
+        raise ValueError(f"{what} must have shape {shape}, got {m.shape}")
+    return m
+
+
+def python_source(name: str, args: Sequence[str], exprs: Sequence[sp.Expr], params) -> str:
+    """Source of a function ``name(*args, p)`` returning ``exprs`` (a tuple).
+
+    ``params`` are the parameter symbols, read from the vector ``p`` in that order. The
+    expressions go through common-subexpression elimination; functions are printed as
+    ``np.sin`` etc. so the same function works on floats, on arrays and under numba.
+    """
+    from sympy.printing.numpy import NumPyPrinter
+
+    printer = NumPyPrinter({"fully_qualified_modules": True, "inline": True})
+    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    lines = [f"def {name}({', '.join(args)}, p):"]
+    lines += [f"    {s.name} = p[{i}]" for i, s in enumerate(params)]
+    lines += [f"    {lhs} = {printer.doprint(rhs)}" for lhs, rhs in subs]
+    lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
+    return "\n".join(lines) + "\n"
+
+
+def compile_source(source: str, name: str):
+    """Execute generated source and return the plain-Python function it defines."""
+    namespace: dict = {"np": np, "numpy": np, "math": math}
+    exec(compile(source, f"<hsmc generated {name}>", "exec"), namespace)  # noqa: S102
+    fn = namespace[name]
+    fn.__hsmc_source__ = source
+    return fn
+
+
+@dataclass(eq=False)
+class MechanicalSystem:
+    """A 2-DOF underactuated mechanical system with one scalar input.
+
+    Parameters
+    ----------
+    name : str
+        Identifier, e.g. ``"pendubot"``.
+    q : tuple of 2 sympy.Symbol
+        Generalized coordinates ``(q1, q2)`` used in ``D``, ``C``, ``G``.
+    dq : tuple of 2 sympy.Symbol
+        Their velocities ``(q1', q2')`` used in ``C``.
+    D : sympy.Matrix, shape (2, 2)
+        Inertia matrix ``D(q)``, symmetric positive definite.
+    C : sympy.Matrix, shape (2, 2)
+        Coriolis/centrifugal matrix ``C(q, q')``.
+    G : sympy.Matrix, shape (2, 1)
+        Gravity vector ``G(q)``.
+    B : sequence of 2 numbers or sympy expressions
+        Input direction: ``D q'' + C q' + G = B u``. Never inferred.
+    params : mapping of str to float
+        Named physical parameters (the sympy symbols of these names in ``D, C, G, B``) and
+        their nominal values, in the order of the parameter vector ``p``.
+    equilibrium : tuple of 2 floats
+        The value of ``q`` at the equilibrium to stabilize; the state measures the offset
+        from it (pendubot: ``q1 = pi/2`` upright).
+    x1 : {"q1", "q2"}
+        Which coordinate is the outer-loop coordinate ``x1`` (the method needs ``g1 != 0``).
+    description : str
+        One line for listings.
+    units : mapping of str to str
+        Units of the parameters, for listings.
+
+    Notes
+    -----
+    State order everywhere: ``x = (x1, x2, x3, x4)`` with ``x1`` the chosen coordinate's
+    offset from the equilibrium, ``x2 = x1'``, ``x3`` the other offset, ``x4 = x3'``
+    (units rad and rad/s for revolute joints).
+    """
+
+    name: str
+    q: tuple
+    dq: tuple
+    D: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+    B: sp.Matrix
+    params: Mapping[str, float]
+    equilibrium: tuple = (0.0, 0.0)
+    x1: str = "q1"
+    description: str = ""
+    units: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.D = _as_matrix(self.D, (2, 2), "D")
+        self.C = _as_matrix(self.C, (2, 2), "C")
+        self.G = _as_matrix(self.G, (2, 1), "G").reshape(2, 1)
+        self.B = _as_matrix(self.B, (2, 1), "B").reshape(2, 1)
+        if self.x1 not in ("q1", "q2"):
+            raise ValueError(f"x1 must be 'q1' or 'q2', got {self.x1!r}")
+        self.params = {str(k): float(v) for k, v in self.params.items()}
+        for k, v in self.params.items():
+            if not math.isfinite(v):
+                raise ValueError(f"parameter {k}={v} of {self.name} is not finite")
+        free = (self.D.free_symbols | self.C.free_symbols | self.G.free_symbols
+                | self.B.free_symbols) - set(self.q) - set(self.dq)
+        unknown = sorted(str(s) for s in free if str(s) not in self.params)
+        if unknown:
+            raise ValueError(f"symbols {unknown} of {self.name} have no value in params")
+        if len(self.equilibrium) != 2:
+            raise ValueError(f"equilibrium must have 2 entries, got {self.equilibrium!r}")
+
+    # -- symbolic ---------------------------------------------------------------------
+    @cached_property
+    def param_symbols(self) -> tuple:
+        """The parameter symbols in the order of the parameter vector ``p``."""
+        return tuple(sp.Symbol(k, real=True) for k in self.params)
+
+    def _to_state(self):
+        """Substitution from (q, q') and the parameter names to the state symbols x1..x4."""
+        x1, x2, x3, x4 = X
+        i = 0 if self.x1 == "q1" else 1
+        q_eq = [sp.nsimplify(v, [sp.pi]) for v in self.equilibrium]
+        sub = {}
+        sub[self.q[i]] = x1 + q_eq[i]
+        sub[self.q[1 - i]] = x3 + q_eq[1 - i]
+        sub[self.dq[i]] = x2
+        sub[self.dq[1 - i]] = x4
+        for s in (self.D.free_symbols | self.C.free_symbols | self.G.free_symbols
+                  | self.B.free_symbols):
+            if s.name in self.params and s not in sub:
+                sub[s] = sp.Symbol(s.name, real=True)
+        return sub, i
+
+    @cached_property
+    def affine_exprs(self) -> tuple:
+        """``(f1, f2, g1, g2)`` of (2) as sympy expressions in x1..x4 and the parameters.
+
+        ``f = D^-1 (-C q' - G)``, ``g = D^-1 B``, reordered so that index 1 is ``x1``.
+        """
+        sub, i = self._to_state()
+        D = self.D.subs(sub)
+        det = sp.simplify(D.det())
+        Dinv_num = D.adjugate()
+        dq = sp.Matrix([self.dq[0], self.dq[1]]).subs(sub)
+        f = Dinv_num * (-self.C.subs(sub) * dq - self.G.subs(sub))
+        g = Dinv_num * self.B.subs(sub)
+        f = [sp.simplify(sp.expand_trig(e) / det) for e in f]
+        g = [sp.simplify(e / det) for e in g]
+        return (f[i], f[1 - i], g[i], g[1 - i])
+
+    # -- numeric ----------------------------------------------------------------------
+    @cached_property
+    def affine_source(self) -> str:
+        """Python source of ``affine(x1, x2, x3, x4, p) -> (f1, f2, g1, g2)``."""
+        return python_source(
+            "affine", ["x1", "x2", "x3", "x4"], self.affine_exprs, self.param_symbols
+        )
+
+    @cached_property
+    def affine_kernel(self):
+        """Plain-Python ``affine(x1, x2, x3, x4, p)``; numba compiles this same function."""
+        return compile_source(self.affine_source, "affine")
+
+    @property
+    def p(self) -> np.ndarray:
+        """Parameter vector, shape (n_params,), in the order of ``params``."""
+        return np.array(list(self.params.values()), dtype=float)
+
+    def param_vector(self, overrides: Mapping[str, float] | None = None) -> np.ndarray:
+        """Parameter vector with some entries replaced (for plant-model mismatch).
+
+        Raises
+        ------
+        ValueError
+            If an override names no parameter of this system.
+        """
+        values = dict(self.params)
+        for k, v in (overrides or {}).items():
+            if k not in values:
+                raise ValueError(
+                    f"unknown parameter {k!r} for {self.name}; accepted: {list(values)}"
+                )
+            values[k] = float(v)
+        return np.array(list(values.values()), dtype=float)
+
+    def with_params(self, **overrides: float) -> MechanicalSystem:
+        """A copy of this system with other nominal parameter values."""
+        p = dict(zip(self.params, self.param_vector(overrides), strict=True))
+        new = MechanicalSystem(self.name, self.q, self.dq, self.D, self.C, self.G, self.B,
+                               p, self.equilibrium, self.x1, self.description, self.units)
+        # the symbolic derivation does not depend on the values: share it
+        for attr in ("affine_exprs", "affine_source", "affine_kernel"):
+            if attr in self.__dict__:
+                new.__dict__[attr] = self.__dict__[attr]
+        return new
+
+    def affine(self, x, p: np.ndarray | None = None):
+        """Evaluate the affine form (2).
+
+        Parameters
+        ----------
+        x : array_like, shape (4,) or (N, 4)
+            State ``(x1, x2, x3, x4)`` [rad, rad/s, rad, rad/s].
+        p : ndarray, optional
+            Parameter vector (default: this system's values).
+
+        Returns
+        -------
+        f1, f2, g1, g2 : float or ndarray of shape (N,)
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape[-1:] != (4,) or x.ndim not in (1, 2):
+            raise ValueError(f"x must have shape (4,) or (N, 4), got {x.shape}")
+        p = self.p if p is None else np.asarray(p, dtype=float)
+        out = self.affine_kernel(x[..., 0], x[..., 1], x[..., 2], x[..., 3], p)
+        return tuple(np.broadcast_to(np.asarray(v, dtype=float), x.shape[:-1]) * 1.0
+                     if x.ndim == 2 else float(v) for v in out)
+
+    def dynamics(self, x, u: float = 0.0, p: np.ndarray | None = None) -> np.ndarray:
+        """``x'`` of the plant for a state of shape (4,) or (N, 4) and input ``u``."""
+        f1, f2, g1, g2 = self.affine(x, p)
+        x = np.asarray(x, dtype=float)
+        return np.stack([x[..., 1], f1 + g1 * u, x[..., 3], f2 + g2 * u], axis=-1)
+
+    def inertia(self, x, p: np.ndarray | None = None) -> np.ndarray:
+        """``D(q)`` at state ``x`` of shape (4,), as a (2, 2) array."""
+        sub, _ = self._to_state()
+        D = sp.lambdify([X, self.param_symbols], self.D.subs(sub), "numpy")
+        return np.asarray(D(np.asarray(x, float), self.p if p is None else p), float)
+
+    def summary(self) -> dict:
+        """Name, description, parameters with units, equilibrium, input direction."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "params": dict(self.params),
+            "units": dict(self.units),
+            "equilibrium": [float(v) for v in self.equilibrium],
+            "x1": self.x1,
+            "B": [str(b) for b in self.B],
+        }
