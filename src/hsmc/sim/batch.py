@@ -1,0 +1,317 @@
+"""The batch engine: many closed-loop runs in one compiled, parallel call.
+
+Each case runs the very kernel pieces of :func:`hsmc.sim.kernel.build` (``control``,
+``sample``, ``accumulate``, ``classify``) in the order of ``kernel.run`` with
+``stop_on_converge``: the same floating-point operations, so a case's final state, status and
+metrics equal :func:`hsmc.sim.simulate` from the same inputs (tests check 1e-12; in practice
+they agree bit for bit). Only the time series are not recorded.
+
+Every case may differ in its initial state (6), true plant parameters, the controller's model
+parameters, gains vector (so switching function, D2, alpha, c1, c2...) and disturbance
+parameters: each is given as one row (shared) or ``n_cases`` rows.
+
+Cases are spread over numba's threads with ``prange`` in an interleaved order, so that blocks
+of cases that stop early (singular, diverged) do not leave one thread idle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from . import disturbance as disturbances
+from .kernel import (
+    CONVERGED,
+    DIVERGED,
+    FINISHED,
+    M_LAST_ABOVE,
+    N_METRICS,
+    SINGULAR,
+    STATUS_NAMES,
+    build,
+)
+from .simulate import _callable_kernel, _positive
+
+#: Cases per compiled call: progress is reported between calls, memory stays bounded.
+DEFAULT_BLOCK = 8192
+
+
+@lru_cache(maxsize=64)
+def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: bool = True):
+    """A batch runner over the pieces of ``kernel.build(affine, law, advance, disturbance,
+    jit)`` (compiled once per combination, cached for the process).
+
+    Parameters
+    ----------
+    affine, law, advance, disturbance, jit
+        As :func:`hsmc.sim.kernel.build`.
+    parallel : bool
+        Spread cases over numba's threads (compiled only).
+
+    Returns
+    -------
+    callable
+        ``run_batch(X0, dt, n_sub, n_samples, P_plant, P_model, G, DP, conv_tol, div_bound,
+        settle_tol, stop_on_converge, status, code, n_rec, final, M)``: inputs of shape
+        (n, 6), (n, n_p), (n, n_p), (n, n_g), (n, n_d); outputs status, code, n_rec (n,)
+        int64, final (n, 6), M (n, N_METRICS) (initialized with ``kernel.new_metrics``).
+    """
+    kernels = build(affine, law, advance, disturbance, jit)
+    control, sample, accumulate, classify = (kernels.control, kernels.sample,
+                                             kernels.accumulate, kernels.classify)
+    if kernels.jit:
+        import numba
+
+        def njit(fn, par=False):
+            return numba.njit(fn, cache=False, error_model="numpy", nogil=True, parallel=par)
+
+        prange = numba.prange
+    else:
+        def njit(fn, par=False):
+            return fn
+
+        prange = range
+
+    def run_case(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
+                 settle_tol, stop_on_converge, final, m):
+        """``kernel.run`` without the records: returns ``(status, code, n)``, the last
+        state in ``final`` (6,). Keep in step with ``kernel.run``."""
+        x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
+        tc = n_sub * dt
+        status, law_code, n = FINISHED, 0, n_samples + 1
+        for k in range(n_samples + 1):
+            t = k * tc
+            u, zeta, s, S, code = control(t, x1, x2, x3, x4, x5, x6, p_model, gains)
+            if code != 0:
+                # the input held before this sample is the last one applied (as in run)
+                accumulate(m, k, t, x1, x2, x3, x4, 0.0, False, tc, settle_tol)
+                status, law_code, n = SINGULAR, code, k + 1
+                break
+            status = classify(x1, x2, x3, x4, x5, x6, conv_tol, div_bound)
+            last = k == n_samples or status == DIVERGED or (
+                stop_on_converge and status == CONVERGED)
+            accumulate(m, k, t, x1, x2, x3, x4, u, not last, tc, settle_tol)
+            if last:
+                n = k + 1
+                break
+            x1, x2, x3, x4, x5, x6 = sample(t, x1, x2, x3, x4, x5, x6, u, zeta, dt, n_sub,
+                                            p_plant, dp)
+        final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
+        return status, law_code, n
+
+    run_case = njit(run_case)
+
+    def run_batch(X0, dt, n_sub, n_samples, P_plant, P_model, G, DP, conv_tol, div_bound,
+                  settle_tol, stop_on_converge, status, code, n_rec, final, M):
+        n = X0.shape[0]
+        # interleave: worker w takes cases w, w + stride, ...; neighbouring cases (which tend
+        # to stop at similar times) land on different threads
+        stride = min(n, 256)
+        for w in prange(stride):
+            for i in range(w, n, stride):
+                st, cd, nr = run_case(X0[i], dt, n_sub, n_samples, P_plant[i], P_model[i],
+                                      G[i], DP[i], conv_tol, div_bound, settle_tol,
+                                      stop_on_converge, final[i], M[i])
+                status[i], code[i], n_rec[i] = st, cd, nr
+
+    return njit(run_batch, parallel and kernels.jit)
+
+
+@dataclass
+class BatchResult:
+    """Outcome of every case of a batch (time series are not kept).
+
+    Attributes
+    ----------
+    status : ndarray of int64, shape (n,)
+        ``kernel.FINISHED``, ``CONVERGED``, ``DIVERGED`` or ``SINGULAR`` per case.
+    code : ndarray of int64, shape (n,)
+        The law's singular code (0, or 1: ``|g1|`` small, 2: ``|alpha g2/g1 + 1|`` small).
+    n_samples : ndarray of int64, shape (n,)
+        Samples the run visited (``t_end = (n_samples - 1) control_period``).
+    final : ndarray, shape (n, 6)
+        State ``[x1..x6]`` at the last sample.
+    metrics : ndarray, shape (n, N_METRICS)
+        Online metrics, layout ``kernel.M_*``.
+    control_period : float
+        Sample period [s].
+    info : dict
+    """
+
+    status: np.ndarray
+    code: np.ndarray
+    n_samples: np.ndarray
+    final: np.ndarray
+    metrics: np.ndarray
+    control_period: float
+    info: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return self.status.shape[0]
+
+    @property
+    def t_end(self) -> np.ndarray:
+        """Time of the last sample [s], shape (n,) (as ``Trajectory.t_event``)."""
+        return (self.n_samples - 1) * self.control_period
+
+    @property
+    def settling_time(self) -> np.ndarray:
+        """First sample time after which ``max |x1..x4| <= settle_tol`` to the end [s], as
+        ``Trajectory.settling_time``; NaN where the last sample is outside the tolerance
+        (the single path's ``None``)."""
+        last = self.metrics[:, M_LAST_ABOVE]
+        # sample times are k * period exactly as in the kernel: recover k, take the next one
+        k_last = np.rint(last / self.control_period)
+        out = (k_last + 1.0) * self.control_period
+        out = np.where(last < 0, 0.0, out)
+        return np.where(last >= self.t_end, np.nan, out)
+
+    def status_names(self) -> np.ndarray:
+        return np.array([STATUS_NAMES[int(s)] for s in self.status])
+
+    def counts(self) -> dict:
+        """Number of cases per status name."""
+        return {name: int(np.sum(self.status == code)) for code, name in STATUS_NAMES.items()}
+
+
+def _rows(value, n, width, what):
+    """``value`` as an (n, width) float array (one row is shared by all cases)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != width or arr.shape[0] not in (1, n):
+        raise ValueError(f"{what} must have shape ({width},) or ({n}, {width}), got "
+                         f"{np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{what} must be finite, row {bad[0]} column {bad[1]} is "
+                         f"{arr[tuple(bad)]}")
+    return np.broadcast_to(arr, (n, width))
+
+
+def augmented(x0) -> np.ndarray:
+    """Initial states (n, 4) or (n, 6) as (n, 6): ``x5(0) = x1(0)``, ``x6(0) = x2(0)`` by
+    default (no initial tracking error, as :func:`hsmc.sim.simulate.augmented_x0`)."""
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    if x0.ndim != 2 or x0.shape[1] not in (4, 6):
+        raise ValueError(f"x0 must have shape (n, 4) or (n, 6), got {x0.shape}")
+    if x0.shape[1] == 4:
+        x0 = np.concatenate([x0, x0[:, :2]], axis=1)
+    return x0
+
+
+def steps(t_final, dt, control_period=None) -> tuple[int, int, float]:
+    """``(n_sub, n_samples, period)`` as :func:`hsmc.sim.simulate` derives them."""
+    t_final = _positive("t_final", t_final)
+    dt = _positive("dt", dt)
+    if dt > t_final:
+        raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
+    period = dt if control_period is None else _positive("control_period", control_period)
+    n_sub = int(round(period / dt))
+    if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
+        raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
+    n_samples = int(round(t_final / period))
+    if abs(n_samples * period - t_final) > 1e-9 * t_final:
+        raise ValueError(f"t_final = {t_final} must be a whole multiple of the sample period "
+                         f"{period}")
+    return n_sub, n_samples, n_sub * dt
+
+
+def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
+              control_period: float | None = None, disturbance=None, plant_params=None,
+              model_params=None, gains=None, dp=None, converge_tol: float = 1e-3,
+              settle_tol: float = 1e-2, diverge_bound: float = 1e2,
+              stop_on_converge: bool = True, parallel: bool = True, jit: bool | None = None,
+              block: int = DEFAULT_BLOCK, progress=None) -> BatchResult:
+    """Run many closed loops of ``system`` under ``controller`` at once.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        The plant (its parameter vector unless ``plant_params`` is given).
+    controller : Controller
+        Law and defaults for the model parameters and the gains vector.
+    x0 : array_like, shape (n, 4) or (n, 6)
+        Initial states ``[x1..x4]`` (then ``x5 = x1, x6 = x2``) or ``[x1..x6]``.
+    t_final, dt, control_period, converge_tol, settle_tol, diverge_bound
+        As :func:`hsmc.sim.simulate`.
+    disturbance : str, Disturbance, optional
+        As :func:`hsmc.sim.simulate`; its parameter vector unless ``dp`` is given.
+    plant_params, model_params : array_like, shape (n_p,) or (n, n_p), optional
+        True plant parameter vectors (mismatch) and the controller's model's (default
+        ``system.p`` and ``controller.model.p``).
+    gains : array_like, shape (n_g,) or (n, n_g), optional
+        Gains vectors in the layout of ``controller.gains_vector`` (the default).
+    dp : array_like, shape (n_d,) or (n, n_d), optional
+        Disturbance parameter vectors.
+    stop_on_converge : bool
+        Stop a case as soon as it has converged (default True; diverged and singular cases
+        always stop).
+    parallel : bool
+        Use numba's threads.
+    jit : bool, optional
+        Compiled (default, unless the disturbance is a Python callable) or plain Python.
+    block : int
+        Cases per compiled call.
+    progress : callable, optional
+        ``progress(n_done)`` called after each block.
+
+    Returns
+    -------
+    BatchResult
+    """
+    for name, value in (("converge_tol", converge_tol), ("settle_tol", settle_tol),
+                        ("diverge_bound", diverge_bound)):
+        _positive(name, value)
+    if not (isinstance(block, int) and block >= 1):
+        raise ValueError(f"block must be a positive integer, got {block!r}")
+    n_sub, n_samples, period = steps(t_final, dt, control_period)
+    X0 = augmented(x0)
+    if not np.all(np.isfinite(X0)):
+        raise ValueError(f"x0 must be finite, row {np.argwhere(~np.isfinite(X0))[0][0]} is not")
+    n = X0.shape[0]
+    dist = disturbances.make(disturbance)
+    P_plant = _rows(system.p if plant_params is None else plant_params, n, system.p.size,
+                    "plant_params")
+    model_p = controller.model.p
+    P_model = _rows(model_p if model_params is None else model_params, n, model_p.size,
+                    "model_params")
+    gv = controller.gains_vector
+    G = _rows(gv if gains is None else gains, n, gv.size, "gains")
+    DP = _rows(dist.dp if dp is None else dp, n, dist.dp.size, "dp")
+    use_jit = dist.compilable if jit is None else jit
+    if use_jit and not dist.compilable:
+        raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
+    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
+    runner = build_batch(system.affine_kernel, controller.spec.law, controller.spec.advance,
+                         dkernel, use_jit, parallel)
+
+    status = np.empty(n, dtype=np.int64)
+    code = np.empty(n, dtype=np.int64)
+    n_rec = np.empty(n, dtype=np.int64)
+    final = np.empty((n, 6))
+    M = np.zeros((n, N_METRICS))
+    M[:, M_LAST_ABOVE] = -1.0
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        sl = slice(a, b)
+        # contiguous copies of each block's rows: the compiled loop sees (n, k) C arrays
+        runner(np.ascontiguousarray(X0[sl]), dt, n_sub, n_samples,
+               np.ascontiguousarray(P_plant[sl]), np.ascontiguousarray(P_model[sl]),
+               np.ascontiguousarray(G[sl]), np.ascontiguousarray(DP[sl]), converge_tol,
+               diverge_bound, settle_tol, stop_on_converge, status[sl], code[sl], n_rec[sl],
+               final[sl], M[sl])
+        if progress is not None:
+            progress(b)
+    info = {"system": system.name, "controller": controller.name, "dt": dt,
+            "control_period": period, "t_final": float(t_final),
+            "switch": str(controller.switch), "disturbance": dist.name,
+            "converge_tol": converge_tol, "settle_tol": settle_tol,
+            "diverge_bound": diverge_bound, "stop_on_converge": bool(stop_on_converge)}
+    return BatchResult(status, code, n_rec, final, M, period, info)
+
+
+__all__ = ["BatchResult", "build_batch", "run_batch", "augmented", "steps", "CONVERGED",
+           "DIVERGED", "FINISHED", "SINGULAR", "DEFAULT_BLOCK"]
