@@ -42,8 +42,7 @@ def augmented_x0(x0, x1d0=None, dx1d0=None) -> np.ndarray:
     Defaults are ``x1(0)`` and ``x2(0)``: no initial tracking error (SPEC.md section 5; with
     ``x1d(0) = 0`` the pendubot design crosses the singular set).
     """
-    x0 = np.asarray(x0, dtype=float)
-    if x0.shape == (6,):
+    if np.shape(x0) == (6,):
         return check_x0(x0, 6)
     x0 = check_x0(x0)
     x5 = x0[0] if x1d0 is None else float(x1d0)
