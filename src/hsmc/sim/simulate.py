@@ -79,7 +79,8 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
              dx1d0: float | None = None, disturbance=None,
              plant_params: Mapping[str, float] | None = None, method: str = "rk4",
              converge_tol: float = 1e-3, settle_tol: float = 1e-2, diverge_bound: float = 1e2,
-             stop_on_converge: bool = False, jit: bool | None = None) -> Trajectory:
+             stop_on_converge: bool = False, jit: bool | None = None,
+             imperfections=None) -> Trajectory:
     """Simulate the closed loop of ``system`` under ``controller`` from ``x0``.
 
     Parameters
@@ -119,6 +120,10 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
     jit : bool, optional
         Use the numba-compiled kernels (default: yes, unless the disturbance is a Python
         callable).
+    imperfections : hsmc.sim.hardware.Imperfections, optional
+        Run the sampled-data loop of :mod:`hsmc.sim.hardware` (noise, quantization, delay,
+        actuator saturation and lag; ``method="rk4"`` only); returns a
+        ``HardwareTrajectory``.
 
     Returns
     -------
@@ -149,6 +154,8 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
             "disturbance": dist.name, "method": method}
 
     if method != "rk4":
+        if imperfections is not None:
+            raise ValueError("imperfections need the sampled-data loop: method='rk4'")
         return _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant,
                                   method, converge_tol, settle_tol, diverge_bound, info)
 
@@ -158,6 +165,13 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
     dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
     k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel,
               use_jit)
+    if imperfections is not None:
+        from .hardware import simulate_hardware
+
+        return simulate_hardware(
+            system, controller, z0, dt, n_sub, n_samples, p_plant, dist, dkernel, use_jit,
+            converge_tol, settle_tol, diverge_bound, stop_on_converge, imperfections, info,
+            lambda st, c, x, t: _reason(st, c, controller, x, t, converge_tol, diverge_bound))
     n = n_samples + 1
     T, U, s, S = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     X = np.empty((n, 6))
