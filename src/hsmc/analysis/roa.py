@@ -1,0 +1,262 @@
+"""Regions of attraction: from where does a design converge?
+
+Two views, both on the batch engine (:func:`hsmc.sim.batch.run_batch`, each case equal to
+``simulate(..., stop_on_converge=True)``):
+
+- :func:`roa_grid`: a labelled map over any two of the four initial-state coordinates, the
+  other two fixed, as an ``xarray.Dataset`` (``status``, ``settling_time``, ``t_end``);
+  :func:`plot_roa` draws it as a heat map with the design's singular sets overlaid.
+- :func:`roa_sample`: uniform random initial states in a 4-D box; the converged fraction and
+  its 95% Wilson interval.
+
+The internal state starts with no tracking error (``x5 = x1``, ``x6 = x2``, SPEC.md 5).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ..sim.batch import run_batch
+from ..sim.kernel import CONVERGED, STATUS_NAMES
+from .stats import wilson_interval
+
+STATE = ("x1", "x2", "x3", "x4")
+STATE_UNITS = {"x1": "rad", "x2": "rad/s", "x3": "rad", "x4": "rad/s"}
+
+#: Defaults of the ROA tools (sat switching makes dt = 1e-3 honest; see docs/roa.md).
+ROA_DEFAULTS = dict(t_final=5.0, dt=1e-3)
+
+
+def parse_range(text: str, with_count: bool = True):
+    """``"NAME=LO:HI:N"`` (or ``"NAME=LO:HI"`` with ``with_count=False``) to
+    ``(name, lo, hi[, n])``, or a ValueError naming what is wrong."""
+    name, sep, rest = text.partition("=")
+    form = "NAME=LO:HI:N" if with_count else "NAME=LO:HI"
+    if not sep or not name.strip():
+        raise ValueError(f"{text!r} is not {form}")
+    parts = rest.split(":")
+    if len(parts) != (3 if with_count else 2):
+        raise ValueError(f"{text!r} is not {form}")
+    try:
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"{text!r}: bounds must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"{text!r}: need finite LO < HI, got {lo}, {hi}")
+    if not with_count:
+        return name.strip(), lo, hi
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise ValueError(f"{text!r}: N must be an integer") from None
+    if n < 2:
+        raise ValueError(f"{text!r}: N must be at least 2, got {n}")
+    return name.strip(), lo, hi, n
+
+
+def _check_state_names(names, what):
+    bad = [n for n in names if n not in STATE]
+    if bad:
+        raise ValueError(f"{what} {bad} are not initial-state coordinates; accepted: "
+                         f"{list(STATE)}")
+
+
+def _batch_kw(kw):
+    out = dict(ROA_DEFAULTS)
+    out.update(kw)
+    return out
+
+
+def roa_grid(system, controller, grid: dict, fixed: dict | None = None, *, progress=None,
+             **batch_kw):
+    """Labelled map of the outcome over a grid of two initial-state coordinates.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+    controller : Controller
+    grid : dict
+        Exactly two of ``x1..x4``, each ``name -> (lo, hi, n)``: ``n`` evenly spaced values
+        (``numpy.linspace``).
+    fixed : dict, optional
+        Values of the other two coordinates (default 0).
+    progress : callable, optional
+        ``progress(n_done)``.
+    **batch_kw
+        ``t_final`` (default 5 s), ``dt`` (default 1e-3 s), ``control_period``,
+        ``disturbance``, ``plant_params``, tolerances: as :func:`hsmc.sim.batch.run_batch`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``(a, b)``: the two grid names in the given order. Variables ``status`` (int8:
+        0 finished - still outside the tolerance at ``t_final``, 1 converged, 2 diverged,
+        3 singular), ``code`` (the law's singular code), ``settling_time`` [s] (NaN where
+        not settled), ``t_end`` [s]. Attributes record the setup.
+    """
+    import xarray as xr
+
+    names = list(grid)
+    if len(names) != 2:
+        raise ValueError(f"grid must name exactly two coordinates, got {names}")
+    _check_state_names(names, "grid coordinates")
+    fixed = dict(fixed or {})
+    _check_state_names(list(fixed), "fixed coordinates")
+    both = sorted(set(names) & set(fixed))
+    if both:
+        raise ValueError(f"{both} are both on the grid and fixed")
+    axes = {}
+    for name in names:
+        lo, hi, n = grid[name]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and int(n) >= 2):
+            raise ValueError(f"grid {name}: need finite lo < hi and n >= 2, got "
+                             f"{(lo, hi, n)}")
+        axes[name] = np.linspace(float(lo), float(hi), int(n))
+    A, B = np.meshgrid(axes[names[0]], axes[names[1]], indexing="ij")
+    x0 = np.zeros((A.size, 4))
+    for name, value in fixed.items():
+        x0[:, STATE.index(name)] = float(value)
+    x0[:, STATE.index(names[0])] = A.ravel()
+    x0[:, STATE.index(names[1])] = B.ravel()
+    kw = _batch_kw(batch_kw)
+    res = run_batch(system, controller, x0, progress=progress, **kw)
+    shape = A.shape
+    dims = tuple(names)
+    coords = {n: (n, axes[n], {"units": STATE_UNITS[n]}) for n in names}
+    ds = xr.Dataset(
+        {
+            "status": (dims, res.status.reshape(shape).astype(np.int8),
+                       {"flag_values": np.arange(4, dtype=np.int8),
+                        "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4))}),
+            "code": (dims, res.code.reshape(shape).astype(np.int8),
+                     {"meaning": "law code: 0 ok, 1 |g1| small, 2 |alpha g2/g1 + 1| small"}),
+            "settling_time": (dims, res.settling_time.reshape(shape),
+                              {"units": "s", "meaning": "NaN: not settled at the end"}),
+            "t_end": (dims, res.t_end.reshape(shape), {"units": "s"}),
+        },
+        coords=coords,
+        attrs=_attrs(system, controller, res.info, fixed=fixed),
+    )
+    return ds
+
+
+def _attrs(system, controller, info, **extra) -> dict:
+    """NetCDF-safe attributes (numbers and strings) describing a run."""
+    attrs = {k: v for k, v in info.items() if isinstance(v, int | float | str)}
+    attrs["stop_on_converge"] = int(info.get("stop_on_converge", True))
+    attrs["gains"] = json.dumps(controller.gains)
+    attrs["plant_params"] = json.dumps(system.params)
+    attrs["initial_internal_state"] = "x5(0) = x1(0), x6(0) = x2(0)"
+    for k, v in extra.items():
+        attrs[k] = json.dumps(v)
+    return attrs
+
+
+def roa_sample(system, controller, box: dict, n: int, seed: int = 0, *, progress=None,
+               level: float = 0.95, **batch_kw) -> dict:
+    """Converged fraction over ``n`` initial states drawn uniformly from a 4-D box.
+
+    Parameters
+    ----------
+    box : dict
+        ``name -> (lo, hi)`` for each of ``x1..x4`` (a missing one is fixed at 0).
+    n : int
+        Number of draws.
+    seed : int
+        Seed of ``numpy.random.default_rng``; in the result.
+    level : float
+        Confidence level of the Wilson interval.
+    **batch_kw
+        As :func:`roa_grid`.
+
+    Returns
+    -------
+    dict
+        ``n``, ``seed``, ``box``, ``counts`` (per status), ``converged_fraction``,
+        ``wilson`` (low, high), ``level``, and the arrays ``x0`` (n, 4), ``status`` (n,).
+    """
+    _check_state_names(list(box), "box coordinates")
+    if not (isinstance(n, int) and n > 0):
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros((n, 4))
+    # draw the coordinates in the order x1..x4 so that a seed fixes the states
+    for i, name in enumerate(STATE):
+        if name in box:
+            lo, hi = box[name]
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"box {name}: need finite lo < hi, got {(lo, hi)}")
+            x0[:, i] = rng.uniform(lo, hi, n)
+    res = run_batch(system, controller, x0, progress=progress, **_batch_kw(batch_kw))
+    k = int(np.sum(res.status == CONVERGED))
+    return {"n": n, "seed": seed, "box": {k_: list(v) for k_, v in box.items()},
+            "counts": res.counts(), "converged_fraction": k / n,
+            "wilson": wilson_interval(k, n, level), "level": level,
+            "x0": x0, "status": res.status, "info": res.info}
+
+
+#: Colours of the status labels on the map.
+STATUS_COLORS = {0: "#f2c14e", 1: "#3b8f5c", 2: "#c0392b", 3: "#6c3483"}
+
+
+def plot_roa(ds, system, controller, path=None, markers=None):
+    """Heat map of a :func:`roa_grid` dataset: status (left) and settling time (right).
+
+    The design's singular sets (``hsmc.design.plot_singular_sets``) are drawn on maps over
+    ``(x1, x3)``; ``markers`` (``label -> (a, b)``) are marked on both panels. Writes ``path``
+    (Agg backend) when given; returns the figure.
+    """
+    import matplotlib
+
+    if path is not None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    a, b = ds["status"].dims
+    xa, xb = ds[a].values, ds[b].values
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), constrained_layout=True)
+    cmap = ListedColormap([STATUS_COLORS[i] for i in range(4)])
+    norm = BoundaryNorm(np.arange(-0.5, 4.5), 4)
+    axes[0].pcolormesh(xa, xb, ds["status"].values.T, cmap=cmap, norm=norm, shading="nearest")
+    axes[0].legend(handles=[Patch(color=STATUS_COLORS[i], label=STATUS_NAMES[i])
+                            for i in range(4)], loc="upper right", fontsize=8)
+    st = ds["settling_time"].where(ds["status"] == CONVERGED)
+    mesh = axes[1].pcolormesh(xa, xb, st.values.T, cmap="viridis", shading="nearest")
+    fig.colorbar(mesh, ax=axes[1], label="settling time [s]")
+    fixed = json.loads(ds.attrs.get("fixed", "{}"))
+    sub = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
+    axes[0].set_title(f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
+                      f"outcome" + (f" at {sub}" if sub else ""))
+    axes[1].set_title("settling time of the converged cases")
+    overlay = (a, b) == ("x1", "x3")  # the singular sets are curves in (x1, x3)
+    for ax in axes:
+        ax.set_xlabel(f"{a} [{STATE_UNITS[a]}]")
+        ax.set_ylabel(f"{b} [{STATE_UNITS[b]}]")
+        if overlay and "alpha" in controller.gains:
+            _overlay_singular(ax, system, controller, xa, xb)
+        ax.set_xlim(xa[0], xa[-1])
+        ax.set_ylim(xb[0], xb[-1])
+        for label, (pa, pb) in (markers or {}).items():
+            ax.plot(pa, pb, "w*", ms=12, mec="k")
+            ax.annotate(label, (pa, pb), textcoords="offset points", xytext=(6, 6),
+                        fontsize=8, color="k", backgroundcolor="w")
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
+
+
+def _overlay_singular(ax, system, controller, xa, xb):
+    from .. import design
+
+    draw = getattr(design, "plot_singular_sets", None)
+    if draw is None:  # the design tools are not there: say so on the figure, draw nothing
+        ax.text(0.01, 0.01, "singular sets: hsmc.design.plot_singular_sets missing",
+                transform=ax.transAxes, fontsize=7)
+        return
+    draw(system, controller.gains["alpha"], ax=ax, x1_range=(xa[0], xa[-1]),
+         x3_range=(xb[0], xb[-1]))
