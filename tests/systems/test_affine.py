@@ -126,3 +126,13 @@ def test_bad_system_definitions():
         systems.get("pendubot", theta9=1.0)
     with pytest.raises(ValueError, match="shape"):
         systems.get("pendubot").affine([1.0, 2.0, 3.0])
+
+
+def test_disk_cache_round_trip(tmp_path, monkeypatch):
+    """The cached affine form is the derivation, symbol for symbol."""
+    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
+    fresh = systems.furuta()
+    first = fresh.affine_exprs  # derived, then written
+    assert len(list(tmp_path.glob("affine-*.srepr"))) == 1
+    again = systems.furuta().affine_exprs  # read back
+    assert again == first == fresh._derive_affine()

@@ -8,16 +8,23 @@ by numba, the path used inside every fast simulation kernel.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
 #: State symbols of the affine form (2), shared by every system.
 X = sp.symbols("x1 x2 x3 x4", real=True)
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("HSMC_CACHE_DIR", Path.home() / ".cache" / "hsmc"))
 
 
 def _as_matrix(value, shape, what):
@@ -153,7 +160,28 @@ class MechanicalSystem:
         """``(f1, f2, g1, g2)`` of (2) as sympy expressions in x1..x4 and the parameters.
 
         ``f = D^-1 (-C q' - G)``, ``g = D^-1 B``, reordered so that index 1 is ``x1``.
+        The simplified result is kept in a disk cache keyed by the model's definition
+        (``$HSMC_CACHE_DIR``, default ``~/.cache/hsmc``): the derivation takes seconds.
         """
+        key = hashlib.sha256(sp.srepr((self.D, self.C, self.G, self.B, self.q, self.dq,
+                                       tuple(self.equilibrium), self.x1,
+                                       tuple(self.params))).encode()).hexdigest()[:24]
+        path = _cache_dir() / f"affine-{key}.srepr"
+        try:
+            return tuple(sp.sympify(path.read_text()))
+        except (OSError, ValueError, sp.SympifyError):
+            pass
+        exprs = self._derive_affine()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(sp.srepr(exprs))
+            tmp.replace(path)  # atomic: concurrent processes never read half a file
+        except OSError:
+            pass  # a read-only home only costs the derivation time
+        return exprs
+
+    def _derive_affine(self) -> tuple:
         sub, i = self._to_state()
         D = self.D.subs(sub)
         det = sp.simplify(D.det())
