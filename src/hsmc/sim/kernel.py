@@ -7,7 +7,8 @@
 - ``sample``: one controller period: ``n_sub`` plant steps with ``u`` held (zero-order
   hold) and the law's internal state ``(x5, x6)`` advanced with ``zeta`` held,
 - ``accumulate``: the online metrics of one sample,
-- ``run``: a whole trajectory, recorded at the controller's rate.
+- ``loop``: a whole run, with the board's measurement and actuator pipeline (neutral for
+  the ideal loop), recorded at the controller's rate or not at all (batches).
 
 With ``jit=True`` every piece is compiled with numba (once per combination, cached for the
 process); with ``jit=False`` the very same functions run as plain Python, which is how
@@ -29,6 +30,11 @@ STATUS_NAMES = {FINISHED: "finished", CONVERGED: "converged", DIVERGED: "diverge
 #: Layout of the metrics vector filled by ``accumulate``.
 M_LAST_ABOVE, M_PEAK_U, M_IAE, M_ISE, M_ENERGY, M_TV_U, M_U_PREV = 0, 1, 2, 6, 10, 11, 12
 N_METRICS = 13
+#: Layout of the sampled-data pipeline vector ``board`` of ``loop``.
+B_QUANTUM, B_DIFFERENCE, B_DELAY, B_U_MAX, B_TAU = 0, 1, 2, 3, 4
+N_BOARD = 5
+#: Layout of the actuator counts ``hw``: saturated samples, applied samples, peak |u_command|.
+H_SATURATED, H_APPLIED, H_PEAK_COMMAND = 0, 1, 2
 
 
 def _njit(fn):
@@ -129,40 +135,109 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         return FINISHED
 
     @wrap
-    def run(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
-            settle_tol, stop_on_converge, T, X, U, s_out, S_out, m):
-        """Integrate ``n_samples`` controller periods from ``x0`` (shape (6,)).
+    def quantize(v, q):
+        # nearest count, half up (an encoder's reading of the angle); q = 0: exact
+        return np.floor(v / q + 0.5) * q if q > 0.0 else v
 
-        Records sample k at ``T[k] = k n_sub dt``; returns ``(status, law_code, n)`` with
-        ``n`` the number of recorded samples.
+    @wrap
+    def loop(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
+             settle_tol, stop_on_converge, board, noise, m, hw, final, record,
+             T, X, Y, U, Uc, s_out, S_out):
+        """The closed loop from ``x0`` (shape (6,)) over ``n_samples`` controller periods.
+
+        Parameters beyond ``run``'s
+        ---------------------------
+        board : ndarray, shape (N_BOARD,)
+            The sampled-data pipeline (``B_*`` layout): encoder quantum [rad], velocity by
+            backward difference (1) or measured (0), measurement delay [samples], actuator
+            limit, actuator time constant [s]. ``neutral_board()`` is the ideal loop.
+        noise : ndarray, shape (n_samples + 1, 4) or (1, 4)
+            Measurement noise added at sample k (one row: the same at every sample).
+        hw : ndarray, shape (3,)
+            Actuator counts (``H_*`` layout), accumulated.
+        final : ndarray, shape (6,)
+            The state at the last sample, written.
+        record : bool
+            Write the time series ``T, X, U, Uc, s_out, S_out`` at every sample (else they
+            may be of length 1). ``Y`` holds the measurements: all of them when recording,
+            else a ring of at least ``delay + 2`` rows.
+
+        Returns ``(status, law_code, n)`` with ``n`` the number of samples visited.
         """
         x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         tc = n_sub * dt
-        u_prev = 0.0
+        quantum, differenced, delay = board[B_QUANTUM], board[B_DIFFERENCE] > 0.0, \
+            int(board[B_DELAY])
+        u_max, tau = board[B_U_MAX], board[B_TAU]
+        # exact average of the lag over one plant step, ua_mean = u + (ua - u) w, and its
+        # value after it, ua_next = u + (ua - u) a
+        a = np.exp(-dt / tau) if tau > 0.0 else 0.0
+        w = tau / dt * (1.0 - a) if tau > 0.0 else 0.0
+        ny, n_noise = Y.shape[0], noise.shape[0]
+        ua, u_prev = 0.0, 0.0
+        status, law_code, n = FINISHED, 0, n_samples + 1
         for k in range(n_samples + 1):
             t = k * tc
-            u, zeta, s, S, code = control(t, x1, x2, x3, x4, x5, x6, p_model, gains)
-            T[k] = t
-            X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4], X[k, 5] = x1, x2, x3, x4, x5, x6
-            s_out[k], S_out[k] = s, S
+            r = k if n_noise > 1 else 0
+            y1 = quantize(x1 + noise[r, 0], quantum)
+            y3 = quantize(x3 + noise[r, 2], quantum)
+            if differenced:
+                y2 = (y1 - Y[(k - 1) % ny, 0]) / tc if k > 0 else 0.0
+                y4 = (y3 - Y[(k - 1) % ny, 2]) / tc if k > 0 else 0.0
+            else:
+                y2, y4 = x2 + noise[r, 1], x4 + noise[r, 3]
+            i = k % ny
+            Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3] = y1, y2, y3, y4
+            j = (k - delay if k >= delay else 0) % ny
+            uc, zeta, s, S, code = control(t, Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], x5, x6,
+                                           p_model, gains)
+            # the actuator's limit: a physical model, counted in hw (NaN passes through and
+            # is caught as diverged)
+            saturated = not abs(uc) <= u_max
+            u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
             if code != 0:
-                U[k] = u_prev
-                accumulate(m, k, t, x1, x2, x3, x4, u_prev, False, tc, settle_tol)
-                return SINGULAR, code, k + 1
-            U[k] = u
+                u, uc, saturated = u_prev, u_prev, False
+            if record:
+                T[k] = t
+                X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4], X[k, 5] = x1, x2, x3, x4, x5, x6
+                U[k], Uc[k], s_out[k], S_out[k] = u, uc, s, S
+            if code != 0:
+                accumulate(m, k, t, x1, x2, x3, x4, u, False, tc, settle_tol)
+                status, law_code, n = SINGULAR, code, k + 1
+                break
             status = classify(x1, x2, x3, x4, x5, x6, conv_tol, div_bound)
             last = k == n_samples or status == DIVERGED or (
                 stop_on_converge and status == CONVERGED)
             accumulate(m, k, t, x1, x2, x3, x4, u, not last, tc, settle_tol)
             if last:
-                return status, 0, k + 1
-            x1, x2, x3, x4, x5, x6 = sample(t, x1, x2, x3, x4, x5, x6, u, zeta, dt, n_sub,
-                                            p_plant, dp)
+                n = k + 1
+                break
+            hw[H_APPLIED] += 1.0
+            if saturated:
+                hw[H_SATURATED] += 1.0
+            if abs(uc) > hw[H_PEAK_COMMAND]:
+                hw[H_PEAK_COMMAND] = abs(uc)
+            for q in range(n_sub):
+                held = u
+                if tau > 0.0:
+                    held = u + (ua - u) * w
+                    ua = u + (ua - u) * a
+                x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, held, dt, p_plant, dp)
+            x5, x6 = advance(x5, x6, zeta, tc)
             u_prev = u
-        return FINISHED, 0, n_samples + 1
+        final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
+        return status, law_code, n
 
     return SimpleNamespace(plant_rhs=plant_rhs, rk4=rk4, control=control, sample=sample,
-                           accumulate=accumulate, classify=classify, run=run, jit=jit)
+                           accumulate=accumulate, classify=classify, quantize=quantize,
+                           loop=loop, jit=jit)
+
+
+def neutral_board() -> np.ndarray:
+    """The ideal sampled-data pipeline: exact measurements, no delay, no actuator limits."""
+    board = np.zeros(N_BOARD)
+    board[B_U_MAX] = np.inf
+    return board
 
 
 def new_metrics() -> np.ndarray:

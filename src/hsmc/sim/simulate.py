@@ -16,6 +16,7 @@ from .kernel import (
     SINGULAR,
     STATUS_NAMES,
     build,
+    neutral_board,
     new_metrics,
 )
 from .trajectory import Trajectory
@@ -173,12 +174,13 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
             converge_tol, settle_tol, diverge_bound, stop_on_converge, imperfections, info,
             lambda st, c, x, t: _reason(st, c, controller, x, t, converge_tol, diverge_bound))
     n = n_samples + 1
-    T, U, s, S = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    X = np.empty((n, 6))
+    T, U, Uc, s, S = (np.empty(n) for _ in range(5))
+    X, Y = np.empty((n, 6)), np.empty((n, 4))
     m = new_metrics()
-    status, code, n_rec = k.run(z0, dt, n_sub, n_samples, p_plant, p_model,
-                                controller.gains_vector, dist.dp, converge_tol, diverge_bound,
-                                settle_tol, stop_on_converge, T, X, U, s, S, m)
+    status, code, n_rec = k.loop(z0, dt, n_sub, n_samples, p_plant, p_model,
+                                 controller.gains_vector, dist.dp, converge_tol, diverge_bound,
+                                 settle_tol, stop_on_converge, neutral_board(), np.zeros((1, 4)),
+                                 m, np.zeros(3), np.empty(6), True, T, X, Y, U, Uc, s, S)
     X, T = X[:n_rec], T[:n_rec]
     reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
     return Trajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status], reason,
