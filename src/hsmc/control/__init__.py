@@ -50,3 +50,4 @@ def get(name: str, system, switch="sgn", singular_tol: float = 1e-3, **gains) ->
 
 
 __all__ = ["Controller", "LawSpec", "Switch", "get", "names", "register", "paper_x0", "REGISTRY"]
+from . import baselines  # noqa: E402,F401

@@ -1,0 +1,130 @@
+"""The numbers the paper prints and what SPEC.md section 5 found, each computed here.
+
+The design numbers come from :mod:`hsmc.design` (``check``, ``place``, ``controllability``,
+``singular_terms``); the simulations from :func:`hsmc.sim.simulate`. Nothing is copied from
+the paper except the printed values it is compared with (:data:`PAPER`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import control, design, sim, systems
+
+#: What the paper prints, to be compared with what hsmc computes.
+PAPER = {
+    "pendubot": {"design": (0.619, 7.5676, 5.6899), "eigenvalues": (-6.9942, -7.9998, -9.0158),
+                 "poles": (-7.0, -8.0, -9.0)},
+    "furuta": {"design": (3.741, 2.6387, 6.7434), "poles": (-7.0, -8.0, -9.0)},
+    "quadrotor-stand": {"design": (1.0, 5.0, 5.0)},
+}
+
+
+def _unavailable(name: str) -> dict:
+    return {"available": False, "note": f"hsmc.design.{name} is not in this installation"}
+
+
+def design_numbers(system_name: str) -> dict:
+    """Eigenvalues of ``A_nominal`` for the paper's design and the placement at its poles."""
+    plant = systems.get(system_name)
+    paper = PAPER[system_name]
+    out: dict = {"system": system_name, "paper_design": list(paper["design"])}
+    if hasattr(design, "check"):
+        chk = design.check(plant, *paper["design"])
+        out["eigenvalues"] = [complex(z) for z in chk.eigenvalues]
+        out["hurwitz"] = bool(chk.hurwitz)
+        out["failures"] = list(chk.failures)
+    else:
+        out["check"] = _unavailable("check")
+    if "eigenvalues" in paper:
+        out["paper_eigenvalues"] = list(paper["eigenvalues"])
+    if "poles" in paper:
+        out["poles"] = list(paper["poles"])
+        if hasattr(design, "place"):
+            sols = design.place(plant, paper["poles"])
+            out["placements"] = [(s.alpha, s.c1, s.c2, bool(s.positive)) for s in sols]
+        else:
+            out["place"] = _unavailable("place")
+    return out
+
+
+def singular_crossing(system_name: str, alpha: float, axis: int, hi: float) -> float | None:
+    """The smallest ``|x_axis|`` in ``(0, hi)`` where ``alpha g2/g1 + 1`` vanishes, the other
+    states 0 (``design.singular_terms``, bisection by SciPy); None if it keeps its sign."""
+    from scipy.optimize import brentq
+
+    plant = systems.get(system_name)
+
+    def den(v):
+        x = np.zeros(4)
+        x[axis] = v
+        return float(design.singular_terms(plant, alpha, x)[0])
+
+    grid = np.linspace(0.0, hi, 2001)
+    vals = np.array([den(v) for v in grid])
+    change = np.flatnonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))
+    if not change.size:
+        return None
+    i = int(change[0])
+    return float(brentq(den, grid[i], grid[i + 1], xtol=1e-10))
+
+
+def singular_facts() -> dict:
+    """Where the pendubot's and the Furuta design's zeta divisor vanishes, and how far the
+    paper's initial states are from it."""
+    if not hasattr(design, "singular_terms"):
+        return _unavailable("singular_terms")
+    pend_alpha, fur_alpha = PAPER["pendubot"]["design"][0], PAPER["furuta"]["design"][0]
+    out = {"available": True}
+    out["pendubot_abs_x3"] = singular_crossing("pendubot", pend_alpha, 2, 3.0)
+    x1 = singular_crossing("furuta", fur_alpha, 0, 1.5)
+    out["furuta_abs_x1"] = x1
+    out["furuta_cos_x1"] = None if x1 is None else math.cos(x1)
+    if hasattr(design, "distance_to_singular"):
+        pend = systems.get("pendubot")
+        out["pendubot_x0_distance"] = {
+            str(x0): float(design.distance_to_singular(pend, pend_alpha, np.array(x0)))
+            for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))}
+    return out
+
+
+def x1d_initialization(t_final: float = 3.0) -> dict:
+    """Theorem 1 on the pendubot from Fig. 3's x(0) with ``x5(0), x6(0)`` = ``x1(0), x2(0)``
+    (the default) and = 0: status and reason of each."""
+    plant = systems.get("pendubot")
+    ctrl = control.get("pfl-smc", plant)
+    x0 = list(control.paper_x0("pendubot", "pfl-smc"))
+    out = {"x0": x0}
+    for name, kw in (("no initial tracking error", {}), ("x1d(0) = x1d'(0) = 0",
+                                                          {"x1d0": 0.0, "dx1d0": 0.0})):
+        traj = sim.simulate(plant, ctrl, x0, t_final=t_final, **kw)
+        out[name] = {"status": traj.status, "reason": traj.reason,
+                     "settling_time": traj.settling_time}
+    return out
+
+
+def quadrotor_facts(traj) -> dict:
+    """Controllability at r = 0 and r > 0, A_nominal's eigenvalues for the paper's design, and
+    the final angles of the run ``traj`` against the closed form of the offset.
+
+    With ``u1 = u2 = u`` and ``r = 0``, ``Ixx phi'' = Iyy theta'' = u``: ``Ixx phi - Iyy theta``
+    is conserved (zero initial rates), and at rest on ``S = 0``, ``e = 0``:
+    ``alpha c1 theta + c2 phi = 0``. Together: ``phi_end = (Ixx phi0 - Iyy theta0) /
+    (Ixx + Iyy c2 / (alpha c1))``, ``theta_end = -c2 phi_end / (alpha c1)``.
+    """
+    plant = systems.get("quadrotor-stand")
+    p = plant.params
+    alpha, c1, c2 = PAPER["quadrotor-stand"]["design"]
+    out = {"rank_r0": design.controllability(plant).rank,
+           "rank_r50": design.controllability(systems.get("quadrotor-stand", r=50.0)).rank}
+    if hasattr(design, "check"):
+        out["eigenvalues"] = [complex(z) for z in design.check(plant, alpha, c1, c2).eigenvalues]
+    phi0, theta0 = traj.x[0, 0], traj.x[0, 2]
+    phi_end = (p["Ixx"] * phi0 - p["Iyy"] * theta0) / (p["Ixx"] + p["Iyy"] * c2 / (alpha * c1))
+    out["closed_form_deg"] = (math.degrees(phi_end), math.degrees(-c2 * phi_end / (alpha * c1)))
+    out["simulated_deg"] = (math.degrees(traj.x[-1, 0]), math.degrees(traj.x[-1, 2]))
+    conserved = p["Ixx"] * traj.x[:, 0] - p["Iyy"] * traj.x[:, 2]
+    out["conserved_drift"] = float(np.max(np.abs(conserved - conserved[0])))
+    return out

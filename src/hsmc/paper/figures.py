@@ -1,0 +1,161 @@
+"""The paper's figures from experiment results: the same panels as the paper's.
+
+- states figure (Figs. 3, 5, 7, 11, 14): panels x1..x4, the runs overlaid;
+- control figure (Figs. 4, 6, 8, 12, 15): u, the runs overlaid, the switching time marked;
+- Fig. 9: x1..x4 (rows) under each disturbance (columns), one line per D2.
+
+A run that diverged is drawn up to where it stopped; the axes are scaled to the runs that did
+not (and to the switching baseline up to just after its switch), and its legend entry says
+that it diverged and when, so nothing is hidden by the scaling.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .runner import ExperimentResult, RunResult
+
+FORMATS = ("png", "svg", "pdf")
+_LABELS = ("x1 [rad]", "x2 [rad/s]", "x3 [rad]", "x4 [rad/s]")
+_LABELS_DEG = ("x1 = phi [deg]", "x2 = phi' [deg/s]", "x3 = theta [deg]", "x4 = theta' [deg/s]")
+
+
+def _label(r: RunResult) -> str:
+    text = r.run.label
+    if r.switch_time is not None:
+        text += f", switch at {r.switch_time:.3g} s"
+    if not r.traj.ok:
+        text += f" ({r.traj.status} at {r.traj.t_event:.3g} s)"
+    return text
+
+
+def _visible(r: RunResult) -> np.ndarray:
+    """Sample mask used for the axis limits (see the module docstring)."""
+    if r.traj.ok:
+        return np.ones(r.traj.t.size, bool)
+    ts = r.switch_time
+    cut = (ts + 0.1) if ts is not None else 0.0
+    return r.traj.t <= cut
+
+
+def _limits(ax, values):
+    vals = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(1)
+    lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (-1.0, 1.0)
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1e-3)
+    ax.set_ylim(lo - pad, hi + pad)
+
+
+def _state(r: RunResult, i: int, degrees: bool) -> np.ndarray:
+    x = r.traj.x[:, i]
+    return np.degrees(x) if degrees else x
+
+
+def states_figure(result: ExperimentResult, title: str):
+    """Panels x1..x4 against time, every run of the experiment overlaid."""
+    import matplotlib.pyplot as plt
+
+    e = result.experiment
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9, 5.5))
+    labels = _LABELS_DEG if e.degrees else _LABELS
+    for i, ax in enumerate(axes.ravel()):
+        shown = []
+        for r in result.results:
+            y = _state(r, i, e.degrees)
+            ax.plot(r.traj.t, y, label=_label(r), lw=1.1)
+            shown.append(y[_visible(r)])
+        _limits(ax, shown)
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def control_figure(result: ExperimentResult, title: str):
+    """``u`` against time for every run; the switching time as a dotted line."""
+    import matplotlib.pyplot as plt
+
+    e = result.experiment
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    shown = []
+    for r in result.results:
+        line, = ax.step(r.traj.t, r.traj.u, where="post", label=_label(r), lw=0.9)
+        shown.append(r.traj.u[_visible(r)])
+        if r.switch_time is not None:
+            ax.axvline(r.switch_time, ls=":", color=line.get_color())
+    _limits(ax, shown)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("u [N m]" if e.system == "quadrotor-stand" else "u")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figure(result: ExperimentResult, title: str):
+    """Fig. 9: rows x1..x4, a column per disturbance, one line per D2."""
+    import matplotlib.pyplot as plt
+
+    groups: dict[str, list[RunResult]] = {}
+    for r in result.results:
+        groups.setdefault(r.run.disturbance, []).append(r)
+    fig, axes = plt.subplots(4, len(groups), sharex=True, figsize=(10, 8), squeeze=False)
+    for j, (dist, runs) in enumerate(groups.items()):
+        for i in range(4):
+            ax = axes[i, j]
+            for r in runs:
+                ax.plot(r.traj.t, r.traj.x[:, i], lw=1.0,
+                        label=_label(r).split(",")[0] + ("" if r.traj.ok else " (failed)"))
+            ax.set_ylabel(_LABELS[i])
+            ax.grid(alpha=0.3)
+        axes[0, j].set_title(f"d = {dist}", fontsize=9)
+        axes[-1, j].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def figures(result: ExperimentResult) -> dict:
+    """``{figure name: matplotlib Figure}`` for an experiment's results."""
+    e = result.experiment
+    if e.layout == "sweep":
+        return {e.figures[0]: sweep_figure(result, f"Fig. {e.figures[0][3:]}: {e.title}")}
+    names = e.figures
+    out = {names[0]: states_figure(result, f"Fig. {names[0][3:]}: {e.title}: states")}
+    if len(names) > 1:
+        out[names[1]] = control_figure(result, f"Fig. {names[1][3:]}: {e.title}: control")
+    return out
+
+
+def save(result: ExperimentResult, out_dir, fmt: str = "png", dpi: int = 110) -> list[Path]:
+    """Write the experiment's figures as ``OUT/figN.FMT``; returns the paths.
+
+    Raises
+    ------
+    ValueError
+        For a format other than png, svg, pdf.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown figure format {fmt!r}; accepted: {', '.join(FORMATS)}")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures(result).items():
+        path = out_dir / f"{name}.{fmt}"
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+

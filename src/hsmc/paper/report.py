@@ -1,0 +1,145 @@
+"""``report.md``: for each figure its settings and metrics, the claims, the design numbers and
+the facts of SPEC.md section 5, all from the run that wrote it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from .claims import Claim
+from .runner import ExperimentResult
+
+
+def _f(v, fmt=".4g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, complex):
+        return f"{v.real:{fmt}}" if v.imag == 0 else f"{v.real:{fmt}}{v.imag:+{fmt}}j"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    return f"{v:{fmt}}"
+
+
+def _gains(d: dict) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in d.items())
+
+
+def metrics_table(result: ExperimentResult) -> list[str]:
+    """Markdown table: one row per run."""
+    lines = ["| run | status | settling time [s] | peak abs(u) | IAE x1, x2, x3, x4 | "
+             "control energy | chattering (TV(u)/s) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in result.results:
+        m = r.traj.metrics()
+        iae = ", ".join(_f(v, ".3g") for v in m["iae"])
+        lines.append(f"| {r.run.label} | {r.traj.status} | {_f(m['settling_time'])} | "
+                     f"{_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
+                     f"{_f(m['chattering'])} |")
+    return lines
+
+
+def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
+    e = result.experiment
+    figs = ", ".join(f"Fig. {f[3:]}" for f in e.figures)
+    lines = [f"## {figs}: {e.title}", ""]
+    lines += [f"![{f}]({f}.{fmt})" for f in e.figures] + [""]
+    period = "every step" if e.control_period is None else (
+        f"every {e.control_period:g} s ({1 / e.control_period:g} Hz, zero-order hold)")
+    lines += [f"- system `{e.system}`, x(0) = {list(e.x0)}, x5(0) = x1(0), x6(0) = x2(0)",
+              f"- horizon {e.t_final:g} s, RK4 step {e.dt:g} s, controller {period}",
+              f"- {e.note}"]
+    for r in result.results:
+        lines.append(f"- **{r.run.label}**: `{r.run.controller}`, switch `{r.run.switch}`, "
+                     f"disturbance `{r.run.disturbance}`; {_gains(r.gains)}")
+        if not r.traj.ok:
+            lines.append(f"  - {r.traj.status}: {r.traj.reason}")
+    lines += [""] + metrics_table(result) + [""]
+    return lines
+
+
+def claims_section(claims: list[Claim]) -> list[str]:
+    lines = ["## The paper's claims, checked", "", "| figure | claim | holds | numbers |",
+             "|---|---|---|---|"]
+    for c in claims:
+        lines.append(f"| {c.figure} | {c.statement} | {'yes' if c.holds else '**no**'} | "
+                     f"{c.evidence} |")
+    return lines + [""]
+
+
+def design_section(numbers: list[dict]) -> list[str]:
+    lines = ["## Design numbers: the paper's against hsmc.design", ""]
+    for d in numbers:
+        a, c1, c2 = d["paper_design"]
+        lines.append(f"### {d['system']}: (alpha, c1, c2) = ({a:g}, {c1:g}, {c2:g})")
+        lines.append("")
+        if "eigenvalues" in d:
+            eig = ", ".join(_f(z, ".5g") for z in d["eigenvalues"])
+            lines.append(f"- eigenvalues of A_nominal (hsmc.design.check): {eig}; "
+                         f"Hurwitz: {'yes' if d['hurwitz'] else 'no'}")
+            for f in d.get("failures", []):
+                lines.append(f"  - {f}")
+        else:
+            lines.append(f"- {d['check']['note']}")
+        if "paper_eigenvalues" in d:
+            lines.append("- the paper prints: " + ", ".join(f"{v:g}" for v in
+                                                             d["paper_eigenvalues"]))
+        if "placements" in d:
+            poles = ", ".join(f"{p:g}" for p in d["poles"])
+            sols = "; ".join(f"({a:.5g}, {c1:.5g}, {c2:.5g})" + ("" if pos else " not positive")
+                             for a, c1, c2, pos in d["placements"])
+            lines.append(f"- placement at {{{poles}}} (hsmc.design.place): {sols or 'none'}")
+        elif "place" in d:
+            lines.append(f"- {d['place']['note']}")
+        lines.append("")
+    return lines
+
+
+def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
+    lines = ["## What SPEC.md section 5 found, computed by this run", ""]
+    lines.append("### The singular set")
+    lines.append("")
+    if singular.get("available"):
+        lines.append("- pendubot, alpha = 0.619: alpha g2/g1 + 1 = 0 at |x3| = "
+                     f"{_f(singular['pendubot_abs_x3'])} rad (x1 = x2 = x4 = 0); the paper's "
+                     "x3(0) = -0.55 and -0.65 rad are close to it")
+        for x0, dist in singular.get("pendubot_x0_distance", {}).items():
+            lines.append(f"  - distance to the singular set from x(0) = {x0}: {_f(dist)}")
+        lines.append(f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
+                     f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
+                     f"{_f(singular['furuta_cos_x1'])}")
+    else:
+        lines.append(f"- {singular['note']}")
+    lines += ["", "### The initial value of x1d", ""]
+    for name in ("no initial tracking error", "x1d(0) = x1d'(0) = 0"):
+        r = init[name]
+        lines.append(f"- Theorem 1, pendubot, x(0) = {init['x0']}, {name}: **{r['status']}** "
+                     f"({r['reason']})")
+    if quad is not None:
+        lines += ["", "### The quadrotor stand with u1 = u2", ""]
+        lines.append(f"- rank of the controllability matrix: {quad['rank_r0']} of 4 at r = 0, "
+                     f"{quad['rank_r50']} of 4 at r = 50 rad/s (python-control ctrb)")
+        if "eigenvalues" in quad:
+            eig = ", ".join(_f(z, ".4g") for z in quad["eigenvalues"])
+            lines.append(f"- A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues {eig}, so "
+                         "condition (10) does not hold")
+        sim_deg, cf = quad["simulated_deg"], quad["closed_form_deg"]
+        lines.append(f"- final (phi, theta) of the Fig. 14 run: ({sim_deg[0]:.4f}, "
+                     f"{sim_deg[1]:.4f}) deg; closed form from the conserved Ixx phi - Iyy "
+                     f"theta: ({cf[0]:.4f}, {cf[1]:.4f}) deg (drift of the conserved quantity "
+                     f"over the run: {quad['conserved_drift']:.2g})")
+    return lines + [""]
+
+
+def render(results: dict, claims: list[Claim], design: list[dict], singular: dict,
+           init: dict, quad: dict | None, fmt: str, header: dict) -> str:
+    """The whole report as Markdown."""
+    lines = ["# hsmc: the paper's figures, reproduced", "",
+             "Aminsafaee & Shafiei, Robotica 2020. Written by `hsmc reproduce`; every number "
+             "below comes from the run that wrote this file.", "",
+             "```", json.dumps(header, indent=1), "```", ""]
+    lines += claims_section(claims)
+    for result in results.values():
+        lines += experiment_section(result, fmt)
+    lines += design_section(design)
+    lines += facts_section(singular, init, quad)
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,106 @@
+"""Run every experiment, write its figures, the claims and ``report.md``: ``hsmc reproduce``."""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import claims as claims_mod
+from . import facts, figures, report
+from .experiments import EXPERIMENTS
+from .runner import run_experiment
+
+
+@dataclass
+class Reproduction:
+    """What :func:`reproduce` wrote and found."""
+
+    out: Path
+    results: dict
+    claims: list
+    figures: list
+    report: Path
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        """Every claim holds."""
+        return all(c.holds for c in self.claims)
+
+
+def select(only=None, t_final=None) -> list:
+    """The experiments to run: all, or those whose key or figure is in ``only``; shortened
+    to ``t_final`` seconds if given."""
+    chosen = list(EXPERIMENTS)
+    if only:
+        keys = set(only)
+        known = {e.key for e in EXPERIMENTS} | {f for e in EXPERIMENTS for f in e.figures}
+        unknown = sorted(keys - known)
+        if unknown:
+            raise ValueError(f"unknown experiment(s) {unknown}; accepted: {sorted(known)}")
+        chosen = [e for e in chosen if e.key in keys or set(e.figures) & keys]
+    if t_final is not None:
+        if not t_final > 0:
+            raise ValueError(f"t_final must be > 0, got {t_final}")
+        chosen = [e.shortened(t_final) for e in chosen]
+    return chosen
+
+
+def reproduce(out, fmt: str = "png", only=None, t_final=None, progress: bool = True,
+              dpi: int = 110) -> Reproduction:
+    """Run the experiments and write ``OUT/figN.FMT``, ``OUT/report.md``, ``OUT/claims.json``.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created).
+    fmt : {"png", "svg", "pdf"}
+    only : iterable of str, optional
+        Experiment keys or figure names (default all).
+    t_final : float, optional
+        Shorten every horizon to this many seconds (tests; the claims may then not hold).
+    progress : bool
+        A rich progress bar on stderr, one step per simulated run.
+    """
+    from ..analysis.progress import progress_bar
+
+    if fmt not in figures.FORMATS:
+        raise ValueError(f"unknown figure format {fmt!r}; accepted: {', '.join(figures.FORMATS)}")
+    start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    chosen = select(only, t_final)
+    n_total = sum(len(e.runs) for e in chosen) + 2  # + the x1d and design facts
+    results, written = {}, []
+    with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
+        done = 0
+
+        def step(_=None):
+            nonlocal done
+            done += 1
+            update(done)
+
+        for e in chosen:
+            res = run_experiment(e, on_run=step)
+            results[e.key] = res
+            written += figures.save(res, out, fmt, dpi=dpi)
+        design = [facts.design_numbers(n) for n in ("pendubot", "furuta", "quadrotor-stand")]
+        singular = facts.singular_facts()
+        step()
+        init = facts.x1d_initialization()
+        step()
+    quad = None
+    if "fig14-15" in results:
+        quad = facts.quadrotor_facts(results["fig14-15"].results[0].traj)
+    found = claims_mod.check_all(results)
+    wall = time.perf_counter() - start
+    header = {"experiments": [e.key for e in chosen], "format": fmt,
+              "shortened_to_s": t_final, "python": platform.python_version(),
+              "wall_s_before_report": round(wall, 2)}
+    path = out / "report.md"
+    path.write_text(report.render(results, found, design, singular, init, quad, fmt, header))
+    (out / "claims.json").write_text(json.dumps([c.to_dict() for c in found], indent=1))
+    return Reproduction(out, results, found, written, path, time.perf_counter() - start)
