@@ -15,8 +15,8 @@ measurement (plant -> law), in this order
 actuator (law -> plant)
     ``u_max``: the actuator delivers at most ``|u| <= u_max`` (a physical limit: the
     fraction of samples saturated is reported); ``tau``: first-order lag
-    ``tau ua' = u_sat - ua`` integrated with the plant (``ua(0) = 0``; over each plant step
-    the input is held at the exact average of ``ua`` over that step).
+    ``tau ua' = u_sat - ua`` integrated with the plant (``ua(0) = 0``; RK4 with the lag's
+    exact values at the stage times).
 
 The controller rate with zero-order hold and the plant-parameter mismatch (the controller
 keeps its model's nominal values) are ``simulate``'s ``control_period`` and
@@ -145,7 +145,25 @@ def build_loop(affine, law, advance, disturbance, jit: bool = True):
     k = build(affine, law, advance, disturbance, jit)
     wrap = (lambda f: numba.njit(f, error_model="numpy", nogil=True)) if jit else (lambda f: f)
     control, rk4, accumulate, classify = k.control, k.rk4, k.accumulate, k.classify
+    plant_rhs = k.plant_rhs
     advance = wrap(advance)
+
+    @wrap
+    def rk4_lagged(t, x1, x2, x3, x4, u0, uh, u1, h, p, dp):
+        """kernel.rk4 with a time-varying input: the lag's exact values ``u0, uh, u1`` at
+        ``t, t + h/2, t + h`` (the lag with the command held has a closed form), so the
+        step stays fourth order."""
+        a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
+        hh = 0.5 * h
+        b1, b2, b3, b4 = plant_rhs(t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
+                                   x4 + hh * a4, uh, p, dp)
+        c1, c2, c3, c4 = plant_rhs(t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
+                                   x4 + hh * b4, uh, p, dp)
+        e1, e2, e3, e4 = plant_rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3,
+                                   x4 + h * c4, u1, p, dp)
+        w = h / 6.0
+        return (x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1), x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+                x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3), x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4))
 
     @wrap
     def quantize(v, q):
@@ -159,10 +177,10 @@ def build_loop(affine, law, advance, disturbance, jit: bool = True):
         x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         tc = n_sub * dt
         ua = 0.0
-        # exact average of the lag over one plant step: ua_mean = u + (ua - u) w, and the
-        # lag after it: ua_next = u + (ua - u) a
-        a = math.exp(-dt / tau) if tau > 0.0 else 0.0
-        w = tau / dt * (1.0 - a) if tau > 0.0 else 0.0
+        # the lag over half and a whole plant step with the command held:
+        # ua(t + s) = u + (ua(t) - u) exp(-s / tau)
+        ah = math.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0
+        a = ah * ah
         u_prev = 0.0
         for k in range(n_samples + 1):
             t = k * tc
@@ -201,11 +219,12 @@ def build_loop(affine, law, advance, disturbance, jit: bool = True):
                 hw[H_PEAK_COMMAND] = abs(uc)
             for i in range(n_sub):
                 if tau > 0.0:
-                    held = u + (ua - u) * w
-                    ua = u + (ua - u) * a
+                    u1 = u + (ua - u) * a
+                    x1, x2, x3, x4 = rk4_lagged(t + i * dt, x1, x2, x3, x4, ua,
+                                                u + (ua - u) * ah, u1, dt, p_plant, dp)
+                    ua = u1
                 else:
-                    held = u
-                x1, x2, x3, x4 = rk4(t + i * dt, x1, x2, x3, x4, held, dt, p_plant, dp)
+                    x1, x2, x3, x4 = rk4(t + i * dt, x1, x2, x3, x4, u, dt, p_plant, dp)
             x5, x6 = advance(x5, x6, zeta, tc)
             u_prev = u
         return FINISHED, 0, n_samples + 1
