@@ -1,10 +1,10 @@
 """The batch engine: many closed-loop runs in one compiled, parallel call.
 
-Each case runs the very kernel pieces of :func:`hsmc.sim.kernel.build` (``control``,
-``sample``, ``accumulate``, ``classify``) in the order of ``kernel.run`` with
-``stop_on_converge``: the same floating-point operations, so a case's final state, status and
-metrics equal :func:`hsmc.sim.simulate` from the same inputs (tests check 1e-12; in practice
-they agree bit for bit). Only the time series are not recorded.
+Each case runs the very closed loop of :func:`hsmc.sim.kernel.build` (``loop``, with
+recording off) that :func:`hsmc.sim.simulate` runs: the same floating-point operations, so a
+case's final state, status and metrics equal ``simulate(..., stop_on_converge=True)`` from the
+same inputs (tests check 1e-12; in practice they agree bit for bit). Only the time series are
+not recorded.
 
 Every case may differ in its initial state (6), true plant parameters, the controller's model
 parameters, gains vector (so switching function, D2, alpha, c1, c2...) and disturbance
@@ -23,6 +23,7 @@ import numpy as np
 
 from . import disturbance as disturbances
 from .kernel import (
+    B_DELAY,
     CONVERGED,
     DIVERGED,
     FINISHED,
@@ -31,6 +32,7 @@ from .kernel import (
     SINGULAR,
     STATUS_NAMES,
     build,
+    neutral_board,
 )
 from .simulate import _callable_kernel, _positive
 
@@ -54,13 +56,14 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
     -------
     callable
         ``run_batch(X0, dt, n_sub, n_samples, P_plant, P_model, G, DP, conv_tol, div_bound,
-        settle_tol, stop_on_converge, status, code, n_rec, final, M)``: inputs of shape
-        (n, 6), (n, n_p), (n, n_p), (n, n_g), (n, n_d); outputs status, code, n_rec (n,)
-        int64, final (n, 6), M (n, N_METRICS) (initialized with ``kernel.new_metrics``).
+        settle_tol, stop_on_converge, board, status, code, n_rec, final, M, H)``: inputs of
+        shape (n, 6), (n, n_p), (n, n_p), (n, n_g), (n, n_d), board (N_BOARD,) (the
+        sampled-data pipeline of ``kernel.loop``, shared); outputs status, code, n_rec (n,)
+        int64, final (n, 6), M (n, N_METRICS) (initialized with ``kernel.new_metrics``),
+        H (n, 3) actuator counts (zeros).
     """
     kernels = build(affine, law, advance, disturbance, jit)
-    control, sample, accumulate, classify = (kernels.control, kernels.sample,
-                                             kernels.accumulate, kernels.classify)
+    loop = kernels.loop
     if kernels.jit:
         import numba
 
@@ -75,36 +78,19 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
         prange = range
 
     def run_case(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
-                 settle_tol, stop_on_converge, final, m):
-        """``kernel.run`` without the records: returns ``(status, code, n)``, the last
-        state in ``final`` (6,). Keep in step with ``kernel.run``."""
-        x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
-        tc = n_sub * dt
-        status, law_code, n = FINISHED, 0, n_samples + 1
-        for k in range(n_samples + 1):
-            t = k * tc
-            u, zeta, s, S, code = control(t, x1, x2, x3, x4, x5, x6, p_model, gains)
-            if code != 0:
-                # the input held before this sample is the last one applied (as in run)
-                accumulate(m, k, t, x1, x2, x3, x4, 0.0, False, tc, settle_tol)
-                status, law_code, n = SINGULAR, code, k + 1
-                break
-            status = classify(x1, x2, x3, x4, x5, x6, conv_tol, div_bound)
-            last = k == n_samples or status == DIVERGED or (
-                stop_on_converge and status == CONVERGED)
-            accumulate(m, k, t, x1, x2, x3, x4, u, not last, tc, settle_tol)
-            if last:
-                n = k + 1
-                break
-            x1, x2, x3, x4, x5, x6 = sample(t, x1, x2, x3, x4, x5, x6, u, zeta, dt, n_sub,
-                                            p_plant, dp)
-        final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
-        return status, law_code, n
+                 settle_tol, stop_on_converge, board, final, m, hw):
+        """``kernel.loop`` without records; returns ``(status, code, n)``."""
+        # scratch of the unrecorded loop: a ring of measurements, series of length 1
+        Y = np.empty((int(board[B_DELAY]) + 2, 4))
+        one = np.empty(1)
+        return loop(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol,
+                    div_bound, settle_tol, stop_on_converge, board, np.zeros((1, 4)), m, hw,
+                    final, False, one, np.empty((1, 6)), Y, one, one, one, one)
 
     run_case = njit(run_case)
 
     def run_batch(X0, dt, n_sub, n_samples, P_plant, P_model, G, DP, conv_tol, div_bound,
-                  settle_tol, stop_on_converge, status, code, n_rec, final, M):
+                  settle_tol, stop_on_converge, board, status, code, n_rec, final, M, H):
         n = X0.shape[0]
         # interleave: worker w takes cases w, w + stride, ...; neighbouring cases (which tend
         # to stop at similar times) land on different threads
@@ -113,7 +99,7 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
             for i in range(w, n, stride):
                 st, cd, nr = run_case(X0[i], dt, n_sub, n_samples, P_plant[i], P_model[i],
                                       G[i], DP[i], conv_tol, div_bound, settle_tol,
-                                      stop_on_converge, final[i], M[i])
+                                      stop_on_converge, board, final[i], M[i], H[i])
                 status[i], code[i], n_rec[i] = st, cd, nr
 
     return njit(run_batch, parallel and kernels.jit)
@@ -294,6 +280,8 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
     final = np.empty((n, 6))
     M = np.zeros((n, N_METRICS))
     M[:, M_LAST_ABOVE] = -1.0
+    H = np.zeros((n, 3))
+    board = neutral_board()
     for a in range(0, n, block):
         b = min(n, a + block)
         sl = slice(a, b)
@@ -301,8 +289,8 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
         runner(np.ascontiguousarray(X0[sl]), dt, n_sub, n_samples,
                np.ascontiguousarray(P_plant[sl]), np.ascontiguousarray(P_model[sl]),
                np.ascontiguousarray(G[sl]), np.ascontiguousarray(DP[sl]), converge_tol,
-               diverge_bound, settle_tol, stop_on_converge, status[sl], code[sl], n_rec[sl],
-               final[sl], M[sl])
+               diverge_bound, settle_tol, stop_on_converge, board, status[sl], code[sl],
+               n_rec[sl], final[sl], M[sl], H[sl])
         if progress is not None:
             progress(b)
     info = {"system": system.name, "controller": controller.name, "dt": dt,
