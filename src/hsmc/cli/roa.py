@@ -1,0 +1,206 @@
+"""``hsmc roa`` (regions of attraction) and ``hsmc sweep`` (grids and Monte-Carlo on Dask)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from ._app import EXIT_FAILED, app, console, fail, parse_params, print_json
+from .simulate import build_setup
+
+
+def _split(items):
+    """Repeatable options that may also hold several space-separated entries."""
+    return [part for item in items or [] for part in item.split()]
+
+
+def _fixed(items) -> dict:
+    out = {}
+    for item in _split(items):
+        name, sep, value = item.partition("=")
+        if not sep:
+            fail(f"--fixed {item!r} is not NAME=VALUE")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            fail(f"--fixed {item!r}: {value!r} is not a number")
+    return out
+
+
+def _paper_markers(system_name: str, grid_names) -> dict:
+    """The paper's initial states of this system projected on the map's two coordinates."""
+    from ..control import DEFAULTS
+
+    idx = [int(n[1]) - 1 for n in grid_names]
+    out = {}
+    for (_ctrl, sysname), (_, x0, source) in DEFAULTS.items():
+        if sysname == system_name and source.startswith("paper"):
+            out[source.split(",")[-1].strip()] = (x0[idx[0]], x0[idx[1]])
+    return out
+
+
+@app.command("roa")
+def roa_cmd(
+    system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
+    controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
+    grid: Annotated[list[str] | None, typer.Option(
+        help="NAME=LO:HI:N for two of x1..x4 (repeat, or both in one quoted value)")] = None,
+    fixed: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE for the other coordinates (default 0)")] = None,
+    samples: Annotated[int, typer.Option(
+        help="instead of a map: N random initial states in the --box")] = 0,
+    box: Annotated[list[str] | None, typer.Option(
+        help="NAME=LO:HI of the sampled box (x1..x4; a missing one is 0)")] = None,
+    seed: Annotated[int, typer.Option(help="seed of the random sampling")] = 0,
+    t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
+    dt: Annotated[float, typer.Option(help="fixed RK4 step [s]")] = 1e-3,
+    control_period: Annotated[float | None, typer.Option(
+        help="sampled-data: controller period [s] (default dt)")] = None,
+    switch: Annotated[str, typer.Option(
+        help="sgn | sat:EPS | tanh:EPS (sat keeps dt = 1e-3 honest; sgn wants dt <= 1e-4)")]
+    = "sat:0.05",
+    disturbance: Annotated[str, typer.Option(help="none | paper-sin | ... NAME:k=v")] = "none",
+    param: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
+    out: Annotated[str | None, typer.Option(help="write the map to FILE.nc (NetCDF)")] = None,
+    plot: Annotated[str | None, typer.Option(help="draw the map to FILE.png")] = None,
+    progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+):
+    """Region of attraction: a labelled map over two initial-state coordinates (converged /
+    diverged / singular / finished, settling time), or the converged fraction of random
+    initial states with its 95% Wilson interval."""
+    from ..analysis.progress import progress_bar
+    from ..analysis.roa import parse_range, plot_roa, roa_grid, roa_sample
+    from ..sim import disturbance as disturbances
+
+    sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
+    try:
+        dist = disturbances.parse(disturbance)
+        kw = dict(t_final=t_final, dt=dt, control_period=control_period, disturbance=dist)
+        if samples:
+            if grid:
+                raise ValueError("give either --grid (a map) or --samples with --box")
+            spans = [parse_range(b, with_count=False) for b in _split(box)]
+            if not spans:
+                raise ValueError("--samples needs at least one --box NAME=LO:HI")
+            with progress_bar(samples, "roa samples", enabled=progress) as bar:
+                res = roa_sample(sysm, ctrl, {n: (lo, hi) for n, lo, hi in spans}, samples,
+                                 seed, progress=bar, **kw)
+            summary = {k: res[k] for k in ("n", "seed", "box", "counts",
+                                           "converged_fraction", "wilson", "level")}
+            summary.update(system=system, controller=controller, switch=str(ctrl.switch),
+                           t_final=t_final, dt=dt)
+            _report(summary, json_out)
+            return
+        ranges = [parse_range(g) for g in _split(grid)] or [
+            ("x1", -1.0, 1.0, 201), ("x3", -1.0, 1.0, 201)]
+        grid_d = {n: (lo, hi, k) for n, lo, hi, k in ranges}
+        fix = _fixed(fixed)
+        for n in ("x1", "x2", "x3", "x4"):
+            if n not in grid_d and n not in fix:
+                fix[n] = 0.0
+        total = int(np.prod([k for *_, k in ranges]))
+        with progress_bar(total, "roa map", enabled=progress) as bar:
+            ds = roa_grid(sysm, ctrl, grid_d, fix, progress=bar, **kw)
+    except ValueError as e:
+        fail(str(e))
+    names = list(grid_d)
+    status = ds["status"].values
+    counts = {name: int(np.sum(status == i)) for i, name in
+              enumerate(("finished", "converged", "diverged", "singular"))}
+    markers = _paper_markers(system, names)
+    at = {}
+    for label, (a, b) in markers.items():
+        cell = ds.sel({names[0]: a, names[1]: b}, method="nearest")
+        at[label] = {names[0]: float(a), names[1]: float(b),
+                     "status": ("finished", "converged", "diverged", "singular")[
+                         int(cell["status"])]}
+    summary = {"system": system, "controller": controller, "switch": str(ctrl.switch),
+               "grid": {n: list(v) for n, v in grid_d.items()}, "fixed": fix,
+               "t_final": t_final, "dt": dt, "counts": counts,
+               "converged_fraction": counts["converged"] / status.size,
+               "paper_x0_cells": at}
+    if out:
+        ds.to_netcdf(out, engine="scipy")
+        summary["out"] = out
+    if plot:
+        plot_roa(ds, sysm, ctrl, plot, markers=markers)
+        summary["plot"] = plot
+    _report(summary, json_out)
+
+
+def _report(summary: dict, json_out: bool):
+    if json_out:
+        print_json(summary)
+        return
+    table = Table(show_header=False, title=f"{summary.get('system')} "
+                  f"{summary.get('controller')} ({summary.get('switch', '')})")
+    for k, v in summary.items():
+        if k in ("system", "controller", "switch"):
+            continue
+        table.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    console.print(table)
+
+
+@app.command("sweep")
+def sweep_cmd(
+    system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
+    out: Annotated[str, typer.Option(help="Zarr store (directory) of the results")],
+    controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
+    axis: Annotated[list[str] | None, typer.Option(
+        help="grid axis: NAME=LO:HI:N or NAME=V1,V2 (x1..x4, plant.P, gain.G, dist.P), "
+        "poles=-7,-8,-9/-4,-5,-6, switch=sgn,sat:0.05; with --samples: NAME=LO:HI")] = None,
+    samples: Annotated[int, typer.Option(
+        help="Monte-Carlo: N cases, each --axis uniform in [LO, HI]")] = 0,
+    seed: Annotated[int, typer.Option(help="seed of the Monte-Carlo draws")] = 0,
+    x0: Annotated[tuple[float, float, float, float] | None, typer.Option(
+        help="nominal initial state (default the paper's)")] = None,
+    t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
+    dt: Annotated[float, typer.Option(help="fixed RK4 step [s]")] = 1e-3,
+    control_period: Annotated[float | None, typer.Option(help="controller period [s]")] = None,
+    switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sat:0.05",
+    disturbance: Annotated[str, typer.Option(help="none | paper-sin | ... NAME:k=v")] = "none",
+    param: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE: nominal gain or system parameter (repeatable)")] = None,
+    chunk: Annotated[int, typer.Option(help="cases per chunk (one Dask task each)")] = 1000,
+    scheduler: Annotated[str | None, typer.Option(
+        help="tcp://HOST:PORT of a Dask scheduler, 'serial' (this process), default: a "
+        "local cluster on this machine's cores")] = None,
+    workers: Annotated[int | None, typer.Option(help="local cluster workers")] = None,
+    resume: Annotated[bool, typer.Option(help="continue the store: skip finished chunks")]
+    = False,
+    overwrite: Annotated[bool, typer.Option(help="replace an existing store")] = False,
+    progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+):
+    """Sweep a closed loop over a grid or Monte-Carlo draws of plant mismatch, gains, poles,
+    switching function, disturbance and initial state; chunks run on Dask and stream into a
+    resumable Zarr store."""
+    from ..analysis.distributed import run_sweep
+    from ..analysis.progress import progress_bar
+    from ..analysis.sweep import SweepSpec, parse_axis
+
+    params = parse_params(param)
+    build_setup(system, controller, params, switch)  # clear errors for names and gains
+    try:
+        axes = [parse_axis(a, monte_carlo=samples > 0) for a in _split(axis)]
+        spec = SweepSpec(system, controller, axes=axes, samples=samples, seed=seed,
+                         params=params, switch=switch, disturbance=disturbance,
+                         x0=None if x0 is None else list(x0), t_final=t_final, dt=dt,
+                         control_period=control_period, chunk=chunk)
+        from ..analysis.sweep import setup
+
+        setup(spec)
+        with progress_bar(spec.n_cases, "sweep", enabled=progress) as bar:
+            summary = run_sweep(spec, out, scheduler=scheduler, n_workers=workers,
+                                resume=resume, overwrite=overwrite, progress=bar)
+    except ValueError as e:
+        fail(str(e))
+    except RuntimeError as e:
+        fail(str(e), EXIT_FAILED)
+    summary.update(system=system, controller=controller, switch=switch)
+    _report(summary, json_out)
