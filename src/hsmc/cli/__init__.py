@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from . import simulate as _simulate  # noqa: F401  (registers commands)
+from . import design as _design  # noqa: F401  (registers commands)
+from . import reproduce as _reproduce  # noqa: F401  (registers commands)
 from . import roa as _roa  # noqa: F401  (registers commands)
+from . import simulate as _simulate  # noqa: F401  (registers commands)
 from ._app import app
 
 __all__ = ["app"]
