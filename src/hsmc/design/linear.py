@@ -60,6 +60,27 @@ def controllability(system, tol: float | None = None) -> Controllability:
     return Controllability(rank, A.shape[0], tuple(float(v) for v in sv))
 
 
+def uncontrollable_modes(system, tol: float = 1e-9) -> list[complex]:
+    """Distinct eigenvalues ``l`` of ``A`` with ``rank [A - l I, B] < n`` (PBH test), at the
+    equilibrium. ``tol`` is relative to the largest singular value of ``[A - l I, B]``.
+    """
+    A, B = linearization(system)
+    n = A.shape[0]
+    modes: list[complex] = []
+    for lam in np.linalg.eigvals(A):
+        if any(abs(lam - m) <= 1e-7 * max(1.0, abs(m)) for m in modes):
+            continue  # a repeated eigenvalue is tested once
+        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
+        if sv[-1] <= tol * max(sv[0], 1.0):
+            modes.append(complex(lam))
+    return modes
+
+
+def stabilizable(system, tol: float = 1e-9) -> bool:
+    """True when every uncontrollable mode of the linearization has a negative real part."""
+    return all(m.real < -tol for m in uncontrollable_modes(system, tol))
+
+
 def lqr_gain(system, Q=None, R=1.0) -> np.ndarray:
     """LQR state feedback ``u = -K x`` on the linearization (python-control ``lqr``).
 
@@ -77,12 +98,25 @@ def lqr_gain(system, Q=None, R=1.0) -> np.ndarray:
     Raises
     ------
     ValueError
-        If the linearization is not stabilizable.
+        If the linearization is not stabilizable (PBH test: python-control's ``lqr`` returns
+        a gain without complaint for the quadrotor stand, whose modes at 0 are not
+        controllable), or the closed loop ``A - B K`` is not Hurwitz.
     """
+    bad = [m for m in uncontrollable_modes(system) if m.real >= -1e-9]
+    if bad:
+        raise ValueError(
+            f"the linearization of {system.name} is not stabilizable: modes "
+            f"{[complex(round(m.real, 9), round(m.imag, 9)) for m in bad]} are uncontrollable "
+            f"(controllability rank {controllability(system).rank} of 4); no LQR gain exists")
     A, B = linearization(system)
     Q = np.eye(4) if Q is None else np.asarray(Q, dtype=float)
     try:
         K, _, _ = ct.lqr(A, B, Q, np.atleast_2d(R))
     except Exception as e:  # python-control raises several types for unstabilizable pairs
         raise ValueError(f"LQR on the linearization of {system.name} failed: {e}") from e
-    return np.asarray(K, dtype=float).ravel()
+    K = np.asarray(K, dtype=float).ravel()
+    closed = np.linalg.eigvals(A - B @ K[None, :])
+    if not np.all(closed.real < 0):
+        raise ValueError(f"LQR on the linearization of {system.name} gave a closed loop that is "
+                         f"not Hurwitz: eigenvalues {closed}")
+    return K
