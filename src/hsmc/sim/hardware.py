@@ -264,3 +264,82 @@ def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dis
     return HardwareTrajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status],
                               reason(status, code, X[-1], T[-1]), float(T[-1]), m, settle_tol,
                               info, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=hw)
+
+
+def rate_sweep(system, controller, x0, rates, *, t_final: float = 5.0, dt_max: float = 1e-4,
+               imperfections: Imperfections | None = None, tail: float = 1.0,
+               **simulate_kw) -> list[dict]:
+    """The closed loop at each controller rate: where the sampled loop stops converging.
+
+    Parameters
+    ----------
+    system, controller, x0
+        As for :func:`hsmc.sim.simulate`.
+    rates : sequence of float
+        Controller rates [Hz], > 0.
+    t_final : float
+        Horizon [s], rounded up to a whole number of periods at each rate.
+    dt_max : float
+        Largest plant step [s]; each period is split into ``ceil(period / dt_max)`` steps.
+    imperfections : Imperfections, optional
+        Run the sampled-data loop with these (the same seed at every rate).
+    tail : float
+        Length [s] of the final window over which ``offset`` (mean of each of x1..x4) and
+        ``ripple`` (peak-to-peak of each) are measured at the samples.
+
+    Returns
+    -------
+    list of dict
+        One row per rate: ``rate_hz``, ``period``, ``status``, ``reason``, ``settling_time``,
+        ``chattering`` (total variation of u per second), ``max_abs_u``, ``final_max_abs_x``,
+        ``offset`` and ``ripple`` (4 values each, [rad, rad/s]; None when the run broke down),
+        and with imperfections ``saturated_fraction``.
+    """
+    from .simulate import simulate
+
+    rows = []
+    for rate in rates:
+        if not (isinstance(rate, int | float) and math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rates must be positive finite numbers of Hz, got {rate!r}")
+        period = 1.0 / float(rate)
+        n_sub = max(1, math.ceil(period / dt_max - 1e-9))
+        n = max(1, math.ceil(t_final / period - 1e-9))
+        traj = simulate(system, controller, x0, t_final=n * period, dt=period / n_sub,
+                        control_period=period, imperfections=imperfections, **simulate_kw)
+        m = traj.metrics()
+        window = traj.t >= n * period - tail - 1e-12
+        whole = traj.ok and window.sum() >= 2
+        xw = traj.x[window] if whole else None
+        row = {"rate_hz": float(rate), "period": period, "status": traj.status,
+               "reason": traj.reason, "settling_time": m["settling_time"],
+               "chattering": m["chattering"], "max_abs_u": m["max_abs_u"],
+               "final_max_abs_x": float(np.max(np.abs(traj.x[-1, :4]))),
+               "offset": [float(v) for v in xw[:, :4].mean(axis=0)] if whole else None,
+               "ripple": [float(v) for v in np.ptp(xw[:, :4], axis=0)] if whole else None}
+        if imperfections is not None:
+            row["saturated_fraction"] = m["saturated_fraction"]
+        rows.append(row)
+    return rows
+
+
+def from_options(noise: str | None = None, counts_per_rev: int | None = None,
+                 velocity: str = "measured", delay: int = 0, u_max: float | None = None,
+                 tau: float = 0.0, seed: int = 0) -> Imperfections | None:
+    """:class:`Imperfections` from command-line values, or None when none is asked for.
+
+    ``noise`` is one standard deviation for all four measured states or four
+    comma-separated ones (``"1e-3,1e-2,1e-3,1e-2"``) [rad, rad/s, rad, rad/s].
+    """
+    std: float | tuple = 0.0
+    if noise is not None:
+        try:
+            vals = tuple(float(v) for v in str(noise).split(","))
+        except ValueError:
+            raise ValueError(f"noise {noise!r} is not one or 4 comma-separated numbers") from None
+        if len(vals) not in (1, 4):
+            raise ValueError(f"noise {noise!r} must be one or 4 numbers, got {len(vals)}")
+        std = vals[0] if len(vals) == 1 else vals
+    imp = Imperfections(std, counts_per_rev, velocity, delay, u_max, tau, seed)
+    if imp == Imperfections(seed=seed):
+        return None
+    return imp

@@ -1,0 +1,178 @@
+"""``hsmc codegen`` (C99 + Arduino sketch for a design) and ``hsmc rate-sweep`` (the sampled
+loop over controller rates, with the board's imperfections)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from .. import codegen, control
+from ..sim import hardware
+from ._app import app, console, fail, parse_params, print_json
+from .simulate import build_setup
+
+# The imperfection options, shared with ``hsmc simulate``.
+NoiseOpt = Annotated[str | None, typer.Option(
+    help="measurement noise std: one value or X1,X2,X3,X4 [rad, rad/s] (seeded)")]
+CountsOpt = Annotated[int | None, typer.Option(
+    help="encoder counts per revolution of the angles x1, x3 (quantization)")]
+VelocityOpt = Annotated[str, typer.Option(
+    help="measured | difference (x2, x4 from the measured angles)")]
+DelayOpt = Annotated[int, typer.Option(help="measurement delay [controller samples]")]
+UMaxOpt = Annotated[float | None, typer.Option(help="actuator limit |u| <= U_MAX")]
+TauOpt = Annotated[float, typer.Option(help="first-order actuator lag time constant [s]")]
+SeedOpt = Annotated[int, typer.Option(help="seed of the measurement noise")]
+
+
+def imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed):
+    """The CLI's imperfection options as ``Imperfections`` (None: none asked), or exit 2."""
+    try:
+        return hardware.from_options(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
+    except ValueError as e:
+        fail(str(e))
+
+
+@app.command("codegen")
+def codegen_cmd(
+    system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
+    out: Annotated[Path, typer.Option(help="output folder (the sketch is named after it)")],
+    controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc")] = "pfl-smc",
+    param: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE: a gain or a model parameter baked into the C (repeatable)")] = None,
+    switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
+    rate: Annotated[float, typer.Option(help="controller rate [Hz]")] = 1000.0,
+    double: Annotated[bool, typer.Option(
+        "--double/--float", help="hsmc_real is double (default) or float (AVR boards)")] = True,
+    sketch: Annotated[bool, typer.Option(help="also write the Arduino sketch")] = True,
+    check: Annotated[bool, typer.Option(
+        help="compile with -Wall -Wextra -std=c99 -pedantic -Werror")] = True,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+):
+    """Write portable C99 for a controller (and an Arduino sketch calling it at --rate)."""
+    if controller not in ("pfl-smc", "smc-smc"):
+        fail(f"codegen supports --controller pfl-smc or smc-smc, got {controller!r}")
+    if not (math.isfinite(rate) and rate > 0):
+        fail(f"--rate must be a positive number of Hz, got {rate}")
+    _, ctrl = build_setup(system, controller, parse_params(param), switch)
+    precision = "double" if double else "float"
+    gen = codegen.generate(ctrl, rate_hz=rate, precision=precision)
+    paths = codegen.write(gen, out, sketch_name=None if sketch else "")
+    compiled = None
+    if check:
+        try:
+            compiled = str(codegen.compile_shared(out))
+        except RuntimeError as e:
+            fail(f"the generated C does not compile cleanly: {e}", 1)
+    summary = {"system": gen.system, "controller": gen.controller, "precision": precision,
+               "rate_hz": rate, "switch": gen.switch, "gains": gen.gains, "params": gen.params,
+               "files": [str(p) for p in paths], "compiled": compiled}
+    if json_out:
+        print_json(summary)
+        return
+    console.print(f"[bold]{ctrl.spec.title}[/] for [bold]{gen.system}[/], {precision}, "
+                  f"{rate:g} Hz, switch {gen.switch}", highlight=False)
+    for p in paths:
+        console.print(f"  wrote {p}", highlight=False)
+    if compiled:
+        console.print(f"  compiled warning-free: {compiled}", highlight=False)
+
+
+@app.command("rate-sweep")
+def rate_sweep_cmd(
+    system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
+    controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
+    rates: Annotated[str, typer.Option(help="controller rates [Hz], comma-separated")] =
+        "20,50,100,200,500,1000,2000",
+    t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
+    dt_max: Annotated[float, typer.Option(help="largest plant RK4 step [s]")] = 1e-4,
+    tail: Annotated[float, typer.Option(help="final window for offset and ripple [s]")] = 1.0,
+    switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
+    param: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
+    plant_param: Annotated[list[str] | None, typer.Option(
+        help="NAME=VALUE: true plant parameter differing from the model (repeatable)")] = None,
+    noise: NoiseOpt = None, counts_per_rev: CountsOpt = None, velocity: VelocityOpt =
+        "measured", delay: DelayOpt = 0, u_max: UMaxOpt = None, tau: TauOpt = 0.0,
+        seed: SeedOpt = 0,
+    plot: Annotated[str | None, typer.Option(help="write a plot to this file")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+):
+    """The closed loop at each controller rate (zero-order hold, optional imperfections):
+    status, settling, chattering, offsets and ripple per rate."""
+    try:
+        rate_list = [float(r) for r in rates.split(",") if r.strip()]
+    except ValueError:
+        fail(f"--rates {rates!r} is not a comma-separated list of numbers")
+    if not rate_list:
+        fail("--rates is empty")
+    sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
+    imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
+    try:
+        rows = hardware.rate_sweep(sysm, ctrl, control.paper_x0(system, controller), rate_list,
+                                   t_final=t_final, dt_max=dt_max, imperfections=imp,
+                                   tail=tail, plant_params=parse_params(plant_param) or None)
+    except ValueError as e:
+        fail(str(e))
+    # the lowest rate from which every faster one converged, the fastest that broke down
+    ordered = sorted(rows, key=lambda r: r["rate_hz"])
+    conv_from = None
+    for r in reversed(ordered):
+        if r["status"] != "converged":
+            break
+        conv_from = r["rate_hz"]
+    broke = [r["rate_hz"] for r in rows if r["status"] in ("diverged", "singular")]
+    verdict = {"converged_from_hz": conv_from,
+               "breaks_down_at_or_below_hz": max(broke) if broke else None}
+    if plot:
+        _plot(rows, plot, f"{system} {controller} ({'imperfect' if imp else 'ideal'} sensors)")
+    if json_out:
+        print_json({"system": system, "controller": controller, "switch": str(ctrl.switch),
+                    "imperfections": imp.describe() if imp else None, **verdict, "rows": rows})
+        return
+    table = Table(title=f"{system}, {ctrl.spec.title}, switch {ctrl.switch}"
+                  + (", with imperfections" if imp else ""))
+    for col in ("Hz", "status", "settle [s]", "TV(u)/s", "max|u|", "offset x1,x3 [deg]",
+                "ripple x2,x4 [deg/s]"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        off, rip = r["offset"], r["ripple"]
+        table.add_row(
+            f"{r['rate_hz']:g}", r["status"],
+            "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
+            f"{r['chattering']:.4g}", f"{r['max_abs_u']:.3g}",
+            "-" if off is None else f"{math.degrees(off[0]):.3f}, {math.degrees(off[2]):.3f}",
+            "-" if rip is None else f"{math.degrees(rip[1]):.3g}, {math.degrees(rip[3]):.3g}")
+    console.print(table)
+    console.print(f"converged (max |x1..x4| < 1e-3 at the end) at every rate from "
+                  f"{verdict['converged_from_hz']} Hz; diverged or singular at "
+                  f"{verdict['breaks_down_at_or_below_hz']} Hz and below it where tried; "
+                  "'finished': bounded, sampled sliding-mode ripple above 1e-3", highlight=False)
+
+
+def _plot(rows, path, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rates = [r["rate_hz"] for r in rows]
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
+    colors = {"converged": "tab:green", "finished": "tab:orange", "diverged": "tab:red",
+              "singular": "tab:purple"}
+    axes[0].scatter(rates, [r["final_max_abs_x"] for r in rows],
+                    c=[colors[r["status"]] for r in rows])
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("final max |x1..x4|")
+    axes[0].set_title(title + "\ngreen converged, orange bounded, red diverged")
+    axes[1].plot(rates, [r["chattering"] for r in rows], "o-")
+    axes[1].set_yscale("log")
+    axes[1].set_ylabel("chattering: TV(u) per s")
+    axes[1].set_xscale("log")
+    axes[1].set_xlabel("controller rate [Hz]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
