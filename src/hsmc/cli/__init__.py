@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from . import codegen as _codegen  # noqa: F401  (registers commands)
 from . import design as _design  # noqa: F401  (registers commands)
 from . import reproduce as _reproduce  # noqa: F401  (registers commands)
 from . import roa as _roa  # noqa: F401  (registers commands)
