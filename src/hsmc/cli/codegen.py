@@ -13,7 +13,8 @@ from rich.table import Table
 from .. import codegen, control
 from ..sim import hardware
 from ._app import app, console, fail, parse_params, print_json
-from .simulate import build_setup
+
+# build_setup is imported inside the commands: cli/simulate imports the options below
 
 # The imperfection options, shared with ``hsmc simulate``.
 NoiseOpt = Annotated[str | None, typer.Option(
@@ -26,6 +27,8 @@ DelayOpt = Annotated[int, typer.Option(help="measurement delay [controller sampl
 UMaxOpt = Annotated[float | None, typer.Option(help="actuator limit |u| <= U_MAX")]
 TauOpt = Annotated[float, typer.Option(help="first-order actuator lag time constant [s]")]
 SeedOpt = Annotated[int, typer.Option(help="seed of the measurement noise")]
+PlantParamOpt = Annotated[list[str] | None, typer.Option(
+    help="NAME=VALUE: true plant parameter differing from the model (repeatable)")]
 
 
 def imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed):
@@ -57,6 +60,8 @@ def codegen_cmd(
         fail(f"codegen supports --controller pfl-smc or smc-smc, got {controller!r}")
     if not (math.isfinite(rate) and rate > 0):
         fail(f"--rate must be a positive number of Hz, got {rate}")
+    from .simulate import build_setup
+
     _, ctrl = build_setup(system, controller, parse_params(param), switch)
     precision = "double" if double else "float"
     gen = codegen.generate(ctrl, rate_hz=rate, precision=precision)
@@ -93,8 +98,7 @@ def rate_sweep_cmd(
     switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
     param: Annotated[list[str] | None, typer.Option(
         help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
-    plant_param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: true plant parameter differing from the model (repeatable)")] = None,
+    plant_param: PlantParamOpt = None,
     noise: NoiseOpt = None, counts_per_rev: CountsOpt = None, velocity: VelocityOpt =
         "measured", delay: DelayOpt = 0, u_max: UMaxOpt = None, tau: TauOpt = 0.0,
         seed: SeedOpt = 0,
@@ -109,6 +113,8 @@ def rate_sweep_cmd(
         fail(f"--rates {rates!r} is not a comma-separated list of numbers")
     if not rate_list:
         fail("--rates is empty")
+    from .simulate import build_setup
+
     sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
     imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
     try:

@@ -11,6 +11,17 @@ from .. import control, systems
 from ..sim import disturbance as disturbances
 from ..sim import simulate as run_simulation
 from ._app import EXIT_FAILED, app, console, err_console, fail, parse_params, print_json
+from .codegen import (
+    CountsOpt,
+    DelayOpt,
+    NoiseOpt,
+    PlantParamOpt,
+    SeedOpt,
+    TauOpt,
+    UMaxOpt,
+    VelocityOpt,
+    imperfections,
+)
 
 
 @app.command("systems")
@@ -79,8 +90,15 @@ def simulate_cmd(
                                         "switching only)")] = "rk4",
     plot: Annotated[str | None, typer.Option(help="write a plot to this file")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    plant_param: PlantParamOpt = None, noise: NoiseOpt = None, counts_per_rev: CountsOpt = None,
+    velocity: VelocityOpt = "measured", delay: DelayOpt = 0, u_max: UMaxOpt = None,
+    tau: TauOpt = 0.0, seed: SeedOpt = 0,
 ):
-    """Simulate a closed loop; exit 0 if it converged or finished, 1 if singular or diverged."""
+    """Simulate a closed loop; exit 0 if it converged or finished, 1 if singular or diverged.
+
+    The board's imperfections (--noise, --counts-per-rev, --velocity, --delay, --u-max, --tau,
+    --seed; docs/hardware.md) run the sampled-data loop of hsmc.sim.hardware."""
+    imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
     params = parse_params(param)
     sysm, ctrl = build_setup(system, controller, params, switch)
     if x0 is None:
@@ -89,12 +107,15 @@ def simulate_cmd(
         dist = disturbances.parse(disturbance)
         traj = run_simulation(sysm, ctrl, list(x0), t_final=t_final, dt=dt,
                               control_period=control_period, x1d0=x1d0, dx1d0=dx1d0,
-                              disturbance=dist, method=method)
+                              disturbance=dist, method=method, imperfections=imp,
+                              plant_params=parse_params(plant_param) or None)
     except ValueError as e:
         fail(str(e))
     summary = traj.summary()
     summary["gains"] = ctrl.gains
     summary["disturbance"] = dist.describe()
+    if imp is not None:
+        summary["imperfections"] = imp.describe()
     if plot:
         import matplotlib
 
