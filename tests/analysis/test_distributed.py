@@ -1,0 +1,78 @@
+"""A sweep on a real dask.distributed LocalCluster, killed mid-way (SIGKILL of its process
+group) and resumed, equals an uninterrupted run chunk for chunk."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from hsmc.analysis.distributed import run_sweep
+from hsmc.analysis.sweep import SweepSpec, parse_axis
+
+AXES = ["x1=-0.6:0.6:12", "x3=-0.6:0.6:10", "gain.k=1.5,2.5,4"]
+ARGS = ["--controller", "pfl-smc", "--t-final", "3", "--dt", "1e-3", "--chunk", "6",
+        "--switch", "sat:0.05"]
+N_CHUNKS = 60  # 360 cases / 6
+
+
+def _cli(out, *extra):
+    cmd = [sys.executable, "-c", "from hsmc.cli import main; main()", "sweep", "pendubot",
+           "--out", str(out), "--workers", "2", "--no-progress", "--json", *ARGS, *extra]
+    for a in AXES:
+        cmd += ["--axis", a]
+    return cmd
+
+
+def _done(path) -> np.ndarray:
+    try:
+        return zarr.open_group(str(path), mode="r")["done"][:]
+    except Exception:  # the store is being created
+        return np.zeros(0)
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
+    store = tmp_path / "sweep.zarr"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(_cli(store), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, env=env)
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and _done(store).sum() < 3:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)  # the CLI, its scheduler and its workers
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    done = _done(store)
+    assert 3 <= done.sum() < N_CHUNKS, done.sum()
+
+    res = subprocess.run(_cli(store, "--resume"), capture_output=True, text=True, timeout=180,
+                         env=env)
+    assert res.returncode == 0, res.stderr
+    import json
+
+    summary = json.loads(res.stdout)
+    assert summary["complete"]
+    assert summary["chunks_run"] == N_CHUNKS - int(done.sum())
+    assert summary["chunks_skipped"] == int(done.sum())
+
+    # the uninterrupted run, in this process (no Dask): the same spec as the CLI built
+    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis(a) for a in AXES],
+                     t_final=3.0, dt=1e-3, chunk=6, switch="sat:0.05")
+    ref = tmp_path / "ref.zarr"
+    run_sweep(spec, ref, scheduler="serial")
+    a, b = zarr.open_group(str(store), mode="r"), zarr.open_group(str(ref), mode="r")
+    assert a.attrs["spec"] == b.attrs["spec"]
+    names = sorted(k for k, _ in b.arrays())
+    assert names == sorted(k for k, _ in a.arrays())
+    for name in names:
+        np.testing.assert_array_equal(a[name][:], b[name][:], err_msg=name)
+    assert a["done"][:].all()
+    assert Path(store).is_dir()
