@@ -104,6 +104,7 @@ def rate_sweep_cmd(
         seed: SeedOpt = 0,
     plot: Annotated[str | None, typer.Option(help="write a plot to this file")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
+    markdown: Annotated[bool, typer.Option(help="print the table as Markdown")] = False,
 ):
     """The closed loop at each controller rate (zero-order hold, optional imperfections):
     status, settling, chattering, offsets and ripple per rate."""
@@ -139,24 +140,38 @@ def rate_sweep_cmd(
         print_json({"system": system, "controller": controller, "switch": str(ctrl.switch),
                     "imperfections": imp.describe() if imp else None, **verdict, "rows": rows})
         return
-    table = Table(title=f"{system}, {ctrl.spec.title}, switch {ctrl.switch}"
-                  + (", with imperfections" if imp else ""))
-    for col in ("Hz", "status", "settle [s]", "TV(u)/s", "max|u|", "offset x1,x3 [deg]",
-                "ripple x2,x4 [deg/s]"):
-        table.add_column(col, justify="right")
-    for r in rows:
-        off, rip = r["offset"], r["ripple"]
-        table.add_row(
-            f"{r['rate_hz']:g}", r["status"],
-            "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
-            f"{r['chattering']:.4g}", f"{r['max_abs_u']:.3g}",
-            "-" if off is None else f"{math.degrees(off[0]):.3f}, {math.degrees(off[2]):.3f}",
-            "-" if rip is None else f"{math.degrees(rip[1]):.3g}, {math.degrees(rip[3]):.3g}")
-    console.print(table)
+    cols = ("rate [Hz]", "status", "settling [s]", "TV(u) per s", "max abs u",
+            "final max abs x", "offset x1, x3 [deg]", "ripple x1, x3 [deg]",
+            "ripple x2, x4 [deg/s]")
+    cells = [_cells(r) for r in rows]
+    if markdown:
+        print("| " + " | ".join(cols) + " |")
+        print("|" + "---:|" * len(cols))
+        for c in cells:
+            print("| " + " | ".join(c) + " |")
+    else:
+        table = Table(title=f"{system}, {ctrl.spec.title}, switch {ctrl.switch}"
+                      + (", with imperfections" if imp else ""))
+        for col in cols:
+            table.add_column(col, justify="right")
+        for c in cells:
+            table.add_row(*c)
+        console.print(table)
     console.print(f"converged (max |x1..x4| < 1e-3 at the end) at every rate from "
                   f"{verdict['converged_from_hz']} Hz; diverged or singular at "
                   f"{verdict['breaks_down_at_or_below_hz']} Hz and below it where tried; "
                   "'finished': bounded, sampled sliding-mode ripple above 1e-3", highlight=False)
+
+
+def _cells(r) -> list[str]:
+    def pair(v, i, j, fmt):
+        return "-" if v is None else f"{math.degrees(v[i]):{fmt}}, {math.degrees(v[j]):{fmt}}"
+
+    return [f"{r['rate_hz']:g}", r["status"],
+            "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
+            f"{r['chattering']:.3g}", f"{r['max_abs_u']:.3g}", f"{r['final_max_abs_x']:.2g}",
+            pair(r["offset"], 0, 2, ".3f"), pair(r["ripple"], 0, 2, ".2g"),
+            pair(r["ripple"], 1, 3, ".3g")]
 
 
 def _plot(rows, path, title):
