@@ -1,0 +1,166 @@
+"""``hsmc reproduce`` end to end (horizons shortened to 5 s), the claims with numbers, and
+the figures and report it writes."""
+
+import json
+import math
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from hsmc import paper
+from hsmc.cli import app
+from hsmc.paper import claims, experiments
+from hsmc.paper.experiments import REF28, T1, T2
+
+T_SHORT = 5.0  # after both switching times (1.9 s, 3.2 s) and the settling (< 2 s)
+
+
+@pytest.fixture(scope="module")
+def rep(tmp_path_factory):
+    return paper.reproduce(tmp_path_factory.mktemp("results"), t_final=T_SHORT, progress=False)
+
+
+def test_every_figure_is_written_as_a_png(rep):
+    names = sorted(p.name for p in rep.out.glob("*.png"))
+    expected = sorted(f"fig{n}.png" for n in (3, 4, 5, 6, 7, 8, 9, 11, 12, 14, 15))
+    assert names == expected
+    for p in rep.figures:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = mpimg.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 400
+        assert img[..., :3].std() > 0.05  # not a blank canvas
+
+
+def test_theorem2_peak_u_below_theorem1_nominal(rep):
+    res = rep.results["fig3-4"]
+    u1 = np.max(np.abs(res.by_label(T1).traj.u[:-1]))
+    u2 = np.max(np.abs(res.by_label(T2).traj.u[:-1]))
+    assert u2 < u1
+    assert res.by_label(T1).traj.status == res.by_label(T2).traj.status == "converged"
+    c = claims.peak_u(res)
+    assert c.holds and f"{u2:.4g}" in c.evidence and f"{u1:.4g}" in c.evidence
+
+
+@pytest.mark.parametrize("key, t_switch", [("fig5-6", 3.2), ("fig7-8", 1.9)])
+def test_switching_jump_at_its_switching_time(rep, key, t_switch):
+    r = rep.results[key].by_label(REF28)
+    assert r.switch_time == pytest.approx(t_switch, abs=1e-9)
+    k = int(np.searchsorted(r.traj.t, t_switch))
+    du = np.abs(np.diff(r.traj.u[:k + 1]))
+    jump = abs(r.traj.u[k] - r.traj.u[k - 1])
+    assert jump == pytest.approx(du[-1])
+    assert jump > 100 * np.median(du[:-1]) and jump > 10 * np.max(du[:-1])
+    assert claims.switching_jump(rep.results[key]).holds
+
+
+def test_larger_d2_gives_smaller_error(rep):
+    res = rep.results["fig9"]
+    for dist in {r.run.disturbance for r in res.results}:
+        runs = sorted((r for r in res.results if r.run.disturbance == dist),
+                      key=lambda r: r.gains["D2"])
+        assert [r.gains["D2"] for r in runs] == list(experiments.FIG9_D2)
+        # the error recomputed from the samples (rectangle rule with the held step)
+        err = [np.sum(np.abs(r.traj.x[:-1, :4])) * np.diff(r.traj.t)[0] for r in runs]
+        assert all(b < a for a, b in zip(err, err[1:], strict=False)), (dist, err)
+        np.testing.assert_allclose(err, [claims.total_iae(r.traj) for r in runs], rtol=1e-9)
+    assert all(c.holds for c in claims.d2_effect(res))
+
+
+def test_furuta_converges_under_the_disturbance(rep):
+    r = rep.results["fig11-12"].by_label(T2)
+    assert r.disturbance["name"] == "paper-sin" and r.disturbance["amplitude"] == 0.5
+    tail = r.traj.x[r.traj.t >= 4.0, :4]
+    assert np.max(np.abs(tail)) < 1e-2
+    assert np.max(np.abs(r.traj.x[0, :4])) > 0.5  # it started far away
+
+
+def test_quadrotor_offsets_and_uncontrollable_mode(rep):
+    r = rep.results["fig14-15"].results[0]
+    assert r.traj.info["control_period"] == pytest.approx(1 / experiments.QUADROTOR_RATE_HZ)
+    phi, theta = np.degrees(r.traj.x[-1, [0, 2]])
+    assert phi == pytest.approx(-0.39, abs=0.005) and theta == pytest.approx(0.39, abs=0.005)
+    # the input is held over each controller period: u changes only every 5 ms
+    assert np.all(np.diff(r.traj.t) == pytest.approx(1 / experiments.QUADROTOR_RATE_HZ))
+    from hsmc.paper import facts
+
+    q = facts.quadrotor_facts(r.traj)
+    assert (q["rank_r0"], q["rank_r50"]) == (2, 3)
+    np.testing.assert_allclose(q["closed_form_deg"], (phi, theta), atol=2e-3)
+
+
+def test_report_is_written_with_the_runs_numbers(rep):
+    text = rep.report.read_text()
+    for f in paper.all_figures():
+        assert f"![{f}]({f}.png)" in text
+    for key, res in rep.results.items():
+        for r in res.results:
+            m = r.traj.metrics()
+            row = f"| {r.run.label} | {r.traj.status} | "
+            assert row in text, (key, row)
+            assert f"{m['max_abs_u']:.4g}" in text
+    # the paper's printed design numbers beside hsmc.design's (when it is installed)
+    assert "-6.9942, -7.9998, -9.0158" in text
+    assert "The initial value of x1d" in text and "singular" in text
+    assert re.search(r"rank of the controllability matrix: 2 of 4 at r = 0", text)
+    saved = json.loads((rep.out / "claims.json").read_text())
+    assert [c["holds"] for c in saved] == [c.holds for c in rep.claims]
+    assert rep.ok and len(rep.claims) == 6
+
+
+def test_report_design_numbers_come_from_hsmc_design(rep):
+    from hsmc import design
+
+    if not hasattr(design, "place"):
+        pytest.skip("hsmc.design.place has not landed")
+    text = rep.report.read_text()
+    m = re.search(r"pendubot.*?placement at \{-7, -8, -9\}.*?: \(([-\d.]+), ([-\d.]+), "
+                  r"([-\d.]+)\)", text, re.S)
+    assert m, "no placement line for the pendubot"
+    np.testing.assert_allclose([float(v) for v in m.groups()], (0.619, 7.5676, 5.6899),
+                               atol=6e-5)
+    assert re.search(r"vanishes at \|x1\| = [\d.]+ rad, cos x1 = 0\.80[78]", text)
+    x3 = float(re.search(r"alpha g2/g1 \+ 1 = 0 at \|x3\| = ([\d.]+)", text).group(1))
+    assert x3 == pytest.approx(0.693, abs=5e-4)
+
+
+def test_svg_and_selection(tmp_path):
+    rep = paper.reproduce(tmp_path, fmt="svg", only=["fig14"], t_final=1.0, progress=False)
+    assert sorted(p.name for p in rep.figures) == ["fig14.svg", "fig15.svg"]
+    assert "<svg" in rep.figures[0].read_text()[:2000]
+    assert list(rep.results) == ["fig14-15"]
+
+
+def test_bad_input_is_named(tmp_path):
+    with pytest.raises(ValueError, match="unknown figure format 'jpg'.*png, svg, pdf"):
+        paper.reproduce(tmp_path, fmt="jpg", progress=False)
+    with pytest.raises(ValueError, match="unknown experiment.*'fig10'"):
+        paper.reproduce(tmp_path, only=["fig10"], progress=False)
+    with pytest.raises(ValueError, match="t_final must be > 0"):
+        paper.reproduce(tmp_path, t_final=-1.0, progress=False)
+
+
+def test_cli_experiments_and_reproduce(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["experiments", "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)
+    assert [r["key"] for r in rows] == [e.key for e in paper.EXPERIMENTS]
+    fig78 = next(r for r in rows if r["key"] == "fig7-8")
+    assert fig78["runs"][1]["gains"]["t_switch"] == 1.9
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), "--only", "fig3-4",
+                              "--t-final", "3", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert "holds" in res.stdout and (tmp_path / "fig4.png").exists()
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), "--format", "gif"])
+    assert res.exit_code == 2 and "accepted: png, svg, pdf" in res.output
+
+
+def test_lyapunov_eta_is_the_bound_in_input_units():
+    from hsmc import systems
+
+    g1 = systems.get("pendubot").affine([0, 0, 0, 0])[2]
+    assert experiments.lyapunov_eta("pendubot", 0.5) == pytest.approx(0.5 / abs(g1))
+    assert math.isclose(g1, 0.0125 / (0.034 * 0.0125 - 0.01**2), rel_tol=1e-12)  # t2 / det
