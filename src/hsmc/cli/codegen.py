@@ -157,10 +157,14 @@ def rate_sweep_cmd(
         for c in cells:
             table.add_row(*c)
         console.print(table)
-    console.print(f"converged (max |x1..x4| < 1e-3 at the end) at every rate from "
-                  f"{verdict['converged_from_hz']} Hz; diverged or singular at "
-                  f"{verdict['breaks_down_at_or_below_hz']} Hz and below it where tried; "
-                  "'finished': bounded, sampled sliding-mode ripple above 1e-3", highlight=False)
+    conv, broke_at = verdict["converged_from_hz"], verdict["breaks_down_at_or_below_hz"]
+    console.print(
+        ("no rate converged" if conv is None else f"converged at every rate from {conv:g} Hz")
+        + " (max |x1..x4| < 1e-3 at the end); "
+        + ("none diverged or went singular" if broke_at is None
+           else f"diverged or singular at {broke_at:g} Hz (and slower rates where tried)")
+        + "; 'finished': bounded, with the sampled sliding-mode ripple above 1e-3",
+        highlight=False)
 
 
 def _cells(r) -> list[str]:
