@@ -1,0 +1,266 @@
+"""The batch engine against one-at-a-time integrators, the machine's DGEMM rate, ROA and a
+streamed 10^6-case sweep.
+
+The case (issue 5): a 10-s pendubot PFL-SMC run, sat switching (eps = 0.05), dt = 1e-3, from
+10,000 initial states drawn uniformly (seed 0) within +-0.05 of the paper's
+x(0) = (0.4, 0.2, -0.55, 0.2). Measured in one run, on this machine:
+
+- hsmc batch (numba prange over cases), stopping each case once converged (what ROA and
+  sweeps do) and integrating the full 10 s;
+- hsmc single-trajectory path (``simulate``), the same cases one by one;
+- SciPy ``solve_ivp`` (RK45; rtol 1e-6, atol 1e-9 and rtol 1e-8, atol 1e-10 as in
+  benchmarks/bench_single.py) on the same closed loop, the law evaluated continuously in
+  time, plain-Python right-hand side;
+- python-control ``input_output_response`` on the same closed loop as a ``nlsys`` (it calls
+  ``solve_ivp``; rtol 1e-6, atol 1e-9);
+- DGEMM: NumPy ``matmul`` of two 2000 x 2000 float64 matrices, 2 n^3 flops, best of 5;
+- flops per trajectory: operations counted in the source of one RK4 step and one law
+  evaluation (see :func:`flops_per_step`), times the steps taken;
+- a 201 x 201 pendubot ROA map (t_final 5 s, dt 1e-3);
+- a 10^6-case Monte-Carlo sweep on a local Dask cluster streamed into Zarr, with the peak
+  resident memory of the whole process tree (``--cases`` to change its size).
+
+Run::
+
+    python benchmarks/bench_batch.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import inspect
+import shutil
+import tempfile
+import textwrap
+import threading
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hsmc import control, systems
+from hsmc.sim import simulate
+from hsmc.sim.batch import run_batch
+
+X0 = np.array([0.4, 0.2, -0.55, 0.2])
+KW = dict(t_final=10.0, dt=1e-3)
+
+
+def best_of(fn, n):
+    times, out = [], None
+    for _ in range(n):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def closed_loop_rhs(plant, ctrl):
+    """The 6-state closed loop ``z' = F(t, z)``, plain Python (law continuous in time)."""
+    gains, p = ctrl.gains_vector, plant.p
+    law, affine = ctrl.spec.law, plant.affine_kernel
+
+    def rhs(t, z):
+        f1, f2, g1, g2 = affine(z[0], z[1], z[2], z[3], p)
+        u, zeta, _, _, _ = law(t, *z, f1, f2, g1, g2, gains)
+        return [z[1], f1 + g1 * u, z[3], f2 + g2 * u, z[5], zeta]
+
+    return rhs
+
+
+def scipy_run(rhs, z0, rtol=1e-6, atol=1e-9):
+    return solve_ivp(rhs, (0, 10), z0, method="RK45", rtol=rtol, atol=atol,
+                     t_eval=np.linspace(0, 10, 10_001))
+
+
+def python_control_run(rhs, z0):
+    import control as ct
+
+    sys = ct.nlsys(lambda t, x, u, params: np.asarray(rhs(t, x)), None, inputs=0, states=6,
+                   outputs=6)
+    return ct.input_output_response(sys, np.linspace(0, 10, 10_001), 0.0, z0,
+                                    solve_ivp_kwargs=dict(rtol=1e-6, atol=1e-9))
+
+
+def dgemm_rate(n=2000, repeat=5) -> float:
+    """Flop/s of NumPy's matmul (BLAS DGEMM) on n x n float64 matrices."""
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    a @ b
+    t, _ = best_of(lambda: a @ b, repeat)
+    return 2.0 * n**3 / t
+
+
+class _Ops(ast.NodeVisitor):
+    """Counts arithmetic: each + - * / ** and unary minus, each call of a math function
+    (sin, cos, ...) and each comparison in min/max/abs as one operation."""
+
+    MATH = {"sin", "cos", "tan", "exp", "sqrt", "tanh", "abs", "min", "max"}
+
+    def __init__(self):
+        self.n = 0
+
+    def visit_BinOp(self, node):
+        self.n += 1
+        self.generic_visit(node)
+
+    def visit_UnaryOp(self, node):
+        self.n += isinstance(node.op, ast.USub)
+        self.generic_visit(node)
+
+    def visit_Call(self, node):
+        name = getattr(node.func, "attr", getattr(node.func, "id", ""))
+        self.n += name in self.MATH
+        self.generic_visit(node)
+
+
+def count_ops(fn_or_source) -> int:
+    src = fn_or_source if isinstance(fn_or_source, str) else textwrap.dedent(
+        inspect.getsource(fn_or_source))
+    v = _Ops()
+    v.visit(ast.parse(src))
+    return v.n
+
+
+def flops_per_step(plant, ctrl) -> tuple[int, int]:
+    """``(per RK4 plant step, per controller sample)`` operation counts.
+
+    RK4 step: 4 affine evaluations + 4 right-hand sides (6 ops: ``f + g u + d`` twice) + the
+    stage arithmetic of ``kernel.rk4`` (counted in its source). Sample: one affine + the law
+    and its helpers + ``advance`` + ``classify`` and ``accumulate`` (about 40).
+    """
+    from hsmc.control import hierarchical, switching
+
+    affine = count_ops(plant.affine_source)
+    rk4_stages = 0
+    import hsmc.sim.kernel as kernel
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(kernel.build)))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef) and node.name == "rk4":
+            rk4_stages = count_ops(ast.unparse(node))
+    step = 4 * (affine + 6) + rk4_stages
+    law = (count_ops(ctrl.spec.law) + count_ops(hierarchical.inner_zeta)
+           + count_ops(hierarchical.sliding_surface) + count_ops(hierarchical.singular_code)
+           + count_ops(switching.switch) + count_ops(hierarchical.advance_desired))
+    return step, affine + law + 40
+
+
+def memory_sampler():
+    """Peak RSS [bytes] of this process and all its children, sampled every 50 ms."""
+    import psutil
+
+    me = psutil.Process()
+    peak = [0]
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            total = 0
+            for p in [me, *me.children(recursive=True)]:
+                try:
+                    total += p.memory_info().rss
+                except psutil.Error:
+                    pass
+            peak[0] = max(peak[0], total)
+            time.sleep(0.05)
+
+    th = threading.Thread(target=sample, daemon=True)
+    th.start()
+    return peak, lambda: (stop.set(), th.join())
+
+
+def million_sweep(n_cases: int) -> dict:
+    from hsmc.analysis.distributed import run_sweep
+    from hsmc.analysis.sweep import SweepSpec, parse_axis
+
+    axes = [parse_axis(a, True) for a in ("x1=-0.6:0.6", "x2=-0.3:0.3", "x3=-0.6:0.6",
+                                          "x4=-0.3:0.3")]
+    spec = SweepSpec("pendubot", "pfl-smc", axes=axes, samples=n_cases, seed=1, t_final=5.0,
+                     dt=1e-3, chunk=20_000)
+    path = tempfile.mkdtemp(prefix="hsmc-bench-") + "/sweep.zarr"
+    peak, stop = memory_sampler()
+    t0 = time.perf_counter()
+    try:
+        out = run_sweep(spec, path)
+    finally:
+        stop()
+        shutil.rmtree(path.rsplit("/", 1)[0], ignore_errors=True)
+    return {"seconds": time.perf_counter() - t0, "peak_rss": peak[0], **out}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=1_000_000, help="size of the streamed sweep")
+    ap.add_argument("--quick", action="store_true", help="1,000 batch cases, 10^5 sweep")
+    args = ap.parse_args()
+    n_batch = 1_000 if args.quick else 10_000
+    n_sweep = 100_000 if args.quick else args.cases
+
+    plant = systems.get("pendubot")
+    ctrl = control.get("pfl-smc", plant, switch="sat:0.05")
+    rng = np.random.default_rng(0)
+    x0 = X0 + rng.uniform(-0.05, 0.05, (n_batch, 4))
+    run_batch(plant, ctrl, x0[:8], **KW)  # compile
+    simulate(plant, ctrl, X0, **KW)
+
+    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 1)
+    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 1)
+    n_single = 300
+    t_single, _ = best_of(lambda: [simulate(plant, ctrl, x, **KW) for x in x0[:n_single]], 1)
+    t_single_stop, _ = best_of(lambda: [simulate(plant, ctrl, x, stop_on_converge=True, **KW)
+                                        for x in x0[:n_single]], 1)
+    rhs = closed_loop_rhs(plant, ctrl)
+    z0s = [np.concatenate([x, x[:2]]) for x in x0[:3]]
+    t_scipy, _ = best_of(lambda: [scipy_run(rhs, z) for z in z0s], 1)
+    t_scipy8, _ = best_of(lambda: [scipy_run(rhs, z, 1e-8, 1e-10) for z in z0s], 1)
+    t_pyctl, _ = best_of(lambda: [python_control_run(rhs, z) for z in z0s], 1)
+
+    per = {"batch, stop once converged": t_stop / n_batch,
+           "batch, full 10 s": t_full / n_batch,
+           "single path simulate(), full 10 s": t_single / n_single,
+           "single path, stop once converged": t_single_stop / n_single,
+           "scipy solve_ivp RK45, rtol 1e-6": t_scipy / len(z0s),
+           "scipy solve_ivp RK45, rtol 1e-8": t_scipy8 / len(z0s),
+           "python-control input_output_response": t_pyctl / len(z0s)}
+    print(f"10-s pendubot PFL-SMC, sat:0.05, dt = 1e-3; {n_batch:,} cases near the paper's x0 "
+          f"({res.counts()['converged']:,} converged); numba threads on this machine")
+    print(f"  {'path':40s} {'ms / trajectory':>16s} {'vs batch(stop)':>15s} "
+          f"{'vs batch(full)':>15s}")
+    for name, t in per.items():
+        print(f"  {name:40s} {1e3 * t:16.4f} {t / per['batch, stop once converged']:15.1f} "
+              f"{t / per['batch, full 10 s']:15.1f}")
+
+    step, sample = flops_per_step(plant, ctrl)
+    steps_stop = float(np.sum(res.n_samples - 1))
+    steps_full = float(np.sum(full.n_samples - 1))
+    flops_stop = steps_stop * (step + sample)
+    flops_full = steps_full * (step + sample)
+    rate_full = flops_full / t_full
+    rate_stop = flops_stop / t_stop
+    peak = dgemm_rate()
+    print(f"  operations: {step} per RK4 step + {sample} per sample "
+          f"-> {(step + sample) * 1e4:.3g} per full trajectory")
+    print(f"  DGEMM (numpy matmul 2000^3): {peak / 1e9:.2f} GFlop/s; batch achieves "
+          f"{rate_full / 1e9:.2f} GFlop/s full ({rate_full / peak:.1%} of DGEMM), "
+          f"{rate_stop / 1e9:.2f} GFlop/s with early stop ({rate_stop / peak:.1%})")
+
+    from hsmc.analysis.roa import roa_grid
+
+    roa_grid(plant, ctrl, {"x1": (-1, 1, 5), "x3": (-1, 1, 5)})
+    t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, {"x1": (-1, 1, 201),
+                                                        "x3": (-1, 1, 201)}), 1)
+    print(f"  201 x 201 ROA map (t_final 5 s): {t_roa:.2f} s "
+          f"({int((ds['status'] == 1).sum()):,} converged cells)")
+
+    m = million_sweep(n_sweep)
+    print(f"  {n_sweep:,}-case Monte-Carlo sweep, local Dask cluster -> Zarr: "
+          f"{m['seconds']:.1f} s ({1e3 * m['seconds'] / n_sweep:.3f} ms/case), peak RSS of the "
+          f"process tree {m['peak_rss'] / 2**30:.2f} GiB, converged fraction "
+          f"{m['converged_fraction']:.4f} (Wilson 95% {m['wilson95'][0]:.4f}-"
+          f"{m['wilson95'][1]:.4f})")
+
+
+if __name__ == "__main__":
+    main()
