@@ -117,7 +117,8 @@ def test_classic_hsmc_singular_where_alpha_g1_plus_g2_vanishes(pendubot):
     x = np.array([0.0, 0.0, 0.3, 0.0])
     _, _, g1, g2 = pendubot.affine(x)
     ctrl = control.get("classic-hsmc", pendubot, alpha=-g2 / g1)
-    assert law_at(ctrl, x)[4] == 2
+    assert law_at(ctrl, x)[4] == 3
+    assert law_at(ctrl, [0.0, 0.0, 0.0, 0.0])[4] == 0
 
 
 def test_classic_hsmc_stabilizes_near_upright_only(pendubot):
