@@ -164,3 +164,19 @@ def test_lyapunov_eta_is_the_bound_in_input_units():
     g1 = systems.get("pendubot").affine([0, 0, 0, 0])[2]
     assert experiments.lyapunov_eta("pendubot", 0.5) == pytest.approx(0.5 / abs(g1))
     assert math.isclose(g1, 0.0125 / (0.034 * 0.0125 - 0.01**2), rel_tol=1e-12)  # t2 / det
+
+
+def test_switching_baseline_catches_the_passive_link_one_turn_away(rep):
+    from hsmc.paper.report import turns_away
+
+    r = rep.results["fig5-6"].by_label(REF28)
+    assert r.traj.x[-1, 2] == pytest.approx(-2 * np.pi, abs=1e-2)
+    assert turns_away(r.traj) == (0, -1)
+    assert turns_away(rep.results["fig5-6"].by_label(T2).traj) is None
+    assert "-1 of x3" in rep.report.read_text()
+
+
+def test_markdown_tables_have_a_fixed_number_of_columns(rep):
+    for line in rep.report.read_text().splitlines():
+        if line.startswith("| fig"):  # claims table: 4 columns, pipes in text escaped
+            assert len(re.split(r"(?<!\\)\|", line)) == 6, line

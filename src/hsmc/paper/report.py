@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
+
 from .claims import Claim
 from .runner import ExperimentResult
 
@@ -20,19 +22,35 @@ def _f(v, fmt=".4g") -> str:
     return f"{v:{fmt}}"
 
 
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell (``|`` escaped)."""
+    return str(text).replace("|", "\\|")
+
+
+def turns_away(traj, tol: float = 1e-2) -> tuple[int, int] | None:
+    """``(turns of x1, turns of x3)`` when the run ends at the upright a whole number of
+    turns away from x = 0 (a link turned over and was caught there), else None."""
+    x = traj.x[-1, :4]
+    turns = np.round(x[[0, 2]] / (2 * np.pi))
+    rest = x - np.array([turns[0], 0.0, turns[1], 0.0]) * 2 * np.pi
+    if not np.any(turns) or np.max(np.abs(rest)) >= tol:
+        return None
+    return int(turns[0]), int(turns[1])
+
+
 def _gains(d: dict) -> str:
     return ", ".join(f"{k}={v:g}" for k, v in d.items())
 
 
 def metrics_table(result: ExperimentResult) -> list[str]:
     """Markdown table: one row per run."""
-    lines = ["| run | status | settling time [s] | peak abs(u) | IAE x1, x2, x3, x4 | "
+    lines = ["| run | status | settling time [s] | peak \\|u\\| | IAE x1, x2, x3, x4 | "
              "control energy | chattering (TV(u)/s) |",
              "|---|---|---|---|---|---|---|"]
     for r in result.results:
         m = r.traj.metrics()
         iae = ", ".join(_f(v, ".3g") for v in m["iae"])
-        lines.append(f"| {r.run.label} | {r.traj.status} | {_f(m['settling_time'])} | "
+        lines.append(f"| {_cell(r.run.label)} | {r.traj.status} | {_f(m['settling_time'])} | "
                      f"{_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
                      f"{_f(m['chattering'])} |")
     return lines
@@ -51,8 +69,15 @@ def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
     for r in result.results:
         lines.append(f"- **{r.run.label}**: `{r.run.controller}`, switch `{r.run.switch}`, "
                      f"disturbance `{r.run.disturbance}`; {_gains(r.gains)}")
+        if r.switch_time is not None:
+            lines.append(f"  - switched to LQR at t = {r.switch_time:.4g} s")
         if not r.traj.ok:
             lines.append(f"  - {r.traj.status}: {r.traj.reason}")
+        away = turns_away(r.traj)
+        if away is not None:
+            lines.append(f"  - ends at the upright {away[0]} turn(s) of x1 and {away[1]} of x3 "
+                         "away from x = 0 (a link turned over and was caught there): "
+                         f"final x = [{', '.join(f'{v:.4g}' for v in r.traj.x[-1, :4])}]")
     lines += [""] + metrics_table(result) + [""]
     return lines
 
@@ -61,8 +86,8 @@ def claims_section(claims: list[Claim]) -> list[str]:
     lines = ["## The paper's claims, checked", "", "| figure | claim | holds | numbers |",
              "|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| {c.figure} | {c.statement} | {'yes' if c.holds else '**no**'} | "
-                     f"{c.evidence} |")
+        lines.append(f"| {c.figure} | {_cell(c.statement)} | {'yes' if c.holds else '**no**'} | "
+                     f"{_cell(c.evidence)} |")
     return lines + [""]
 
 
