@@ -25,8 +25,10 @@ def rep(tmp_path_factory):
 
 def test_every_figure_is_written_as_a_png(rep):
     names = sorted(p.name for p in rep.out.glob("*.png"))
-    expected = sorted(f"fig{n}.png" for n in (3, 4, 5, 6, 7, 8, 9, 11, 12, 14, 15))
+    expected = sorted([f"fig{n}.png" for n in (3, 4, 5, 6, 7, 8, 9, 11, 12, 14, 15)]
+                      + ["baselines-states.png", "baselines-control.png"])
     assert names == expected
+    assert sorted(f"{f}.png" for f in paper.all_figures(paper_only=True)) == expected[2:]
     for p in rep.figures:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         img = mpimg.imread(p)

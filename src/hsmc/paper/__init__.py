@@ -2,7 +2,7 @@
 
 >>> from hsmc import paper
 >>> [e.key for e in paper.EXPERIMENTS]
-['fig3-4', 'fig5-6', 'fig7-8', 'fig9', 'fig11-12', 'fig14-15']
+['fig3-4', 'fig5-6', 'fig7-8', 'fig9', 'fig11-12', 'fig14-15', 'baselines']
 >>> rep = paper.reproduce("results")          # doctest: +SKIP
 """
 

@@ -183,6 +183,20 @@ def build() -> tuple[Experiment, ...]:
             "quadrotor-stand", quad_x0, (Run(T1, "pfl-smc"),), t_final=10.0,
             control_period=1.0 / QUADROTOR_RATE_HZ, degrees=True,
             note="gains and x(0) of Section 5; u1 = u2 = u; r = 0"),
+        Experiment(
+            "baselines", ("baselines-states", "baselines-control"),
+            "Not in the paper: every controller of hsmc on Fig. 5's case",
+            "pendubot", _x0("smc-smc", "pendubot"),
+            (Run(T2, "smc-smc", disturbance=sin),
+             Run(T1, "pfl-smc", disturbance=sin),
+             Run("LQR + Lyapunov redesign", "lqr", {"eta_lyap": eta_sin}, disturbance=sin),
+             Run("ref. [28], switch when V(x) <= 2", "switching",
+                 {"t_switch": 0.0, "v_switch": 2.0, "eta_lyap": eta_sin}, disturbance=sin),
+             Run("classic HSMC (Wang et al.)", "classic-hsmc", disturbance=sin)),
+            t_final=8.0,
+            note="d1 = d2 = 0.5 sin(x3), x(0) of Fig. 5; the switching baseline with the "
+                 "state-based switch; classic HSMC with its defaults (tuned on the "
+                 "linearization)"),
     )
 
 
@@ -198,6 +212,8 @@ def get(key: str) -> Experiment:
     raise ValueError(f"unknown experiment {key!r}; accepted: {accepted}")
 
 
-def all_figures() -> list[str]:
-    """Every figure the experiments produce, e.g. ``["fig3", "fig4", ...]``."""
-    return [f for e in EXPERIMENTS for f in e.figures]
+def all_figures(paper_only: bool = False) -> list[str]:
+    """Every figure the experiments produce, e.g. ``["fig3", "fig4", ...]`` (with
+    ``paper_only``, only the paper's numbered figures)."""
+    return [f for e in EXPERIMENTS for f in e.figures
+            if not paper_only or f.startswith("fig")]

@@ -122,15 +122,20 @@ def sweep_figure(result: ExperimentResult, title: str):
     return fig
 
 
+def _title(name: str, text: str) -> str:
+    """``"Fig. 5: ..."`` for the paper's figures (``fig5``), the text alone otherwise."""
+    return f"Fig. {name[3:]}: {text}" if name[3:].isdigit() else text
+
+
 def figures(result: ExperimentResult) -> dict:
     """``{figure name: matplotlib Figure}`` for an experiment's results."""
     e = result.experiment
     if e.layout == "sweep":
-        return {e.figures[0]: sweep_figure(result, f"Fig. {e.figures[0][3:]}: {e.title}")}
+        return {e.figures[0]: sweep_figure(result, _title(e.figures[0], e.title))}
     names = e.figures
-    out = {names[0]: states_figure(result, f"Fig. {names[0][3:]}: {e.title}: states")}
+    out = {names[0]: states_figure(result, _title(names[0], f"{e.title}: states"))}
     if len(names) > 1:
-        out[names[1]] = control_figure(result, f"Fig. {names[1][3:]}: {e.title}: control")
+        out[names[1]] = control_figure(result, _title(names[1], f"{e.title}: control"))
     return out
 
 

@@ -58,7 +58,7 @@ def metrics_table(result: ExperimentResult) -> list[str]:
 
 def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
     e = result.experiment
-    figs = ", ".join(f"Fig. {f[3:]}" for f in e.figures)
+    figs = ", ".join(f"Fig. {f[3:]}" if f[3:].isdigit() else f for f in e.figures)
     lines = [f"## {figs}: {e.title}", ""]
     lines += [f"![{f}]({f}.{fmt})" for f in e.figures] + [""]
     period = "every step" if e.control_period is None else (
