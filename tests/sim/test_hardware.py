@@ -155,3 +155,24 @@ def test_imperfections_need_the_fixed_step_loop():
     with pytest.raises(ValueError, match="rk4"):
         simulate(PEND, control.get("pfl-smc", PEND, switch="sat:0.1"), X0, t_final=0.1,
                  method="RK45", imperfections=Imperfections())
+
+
+def test_singular_stop_names_the_measured_state():
+    """Started on the pendubot design's singular set (alpha g2/g1 + 1 = 0 at x3 = 0.6935,
+    SPEC.md 5) with noisy sensors, the run stops at once, naming the state the law measured."""
+    from scipy.optimize import brentq
+
+    alpha = CTRL.gains["alpha"]
+
+    def den(x3):
+        _, _, g1, g2 = PEND.affine([0.0, 0.0, x3, 0.0])
+        return alpha * g2 / g1 + 1.0
+
+    x3s = brentq(den, 0.5, 1.0, xtol=1e-14)
+    hw = simulate(PEND, CTRL, [0.0, 0.0, x3s, 0.0], t_final=0.1, control_period=1e-3,
+                  imperfections=Imperfections(noise_std=1e-6, seed=3))
+    assert hw.status == "singular" and len(hw.t) == 1
+    assert "measured state" in hw.reason and "alpha g2/g1 + 1" in hw.reason
+    y = hw.y[0]
+    assert y[2] != x3s and f"{y[2]:.4g}" in hw.reason
+    assert CTRL(0.0, [*y, *hw.x[0, 4:]])[4] == 2

@@ -139,7 +139,7 @@ class HardwareTrajectory(Trajectory):
 
 @lru_cache(maxsize=32)
 def build_loop(affine, law, advance, disturbance, jit: bool = True):
-    """The sampled-data loop over ``kernel.build``'s pieces, compiled or plain (as it)."""
+    """The sampled-data loop over ``kernel.build``'s pieces; ``jit`` as for ``build``."""
     import numba
 
     k = build(affine, law, advance, disturbance, jit)
@@ -261,9 +261,15 @@ def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dis
                               float(imp.tau), T, X, Y, U, Uc, s, S, m, hw)
     X, T = X[:n_rec], T[:n_rec]
     info = dict(info, imperfections=imp.describe())
+    if status == SINGULAR:
+        # the law stopped on what it measured: name that state, not the true one
+        seen = np.concatenate([Y[max(n_rec - 1 - int(imp.delay), 0)], X[-1, 4:]])
+        why = reason(status, code, seen, T[-1]) + " (measured state)"
+    else:
+        why = reason(status, code, X[-1], T[-1])
     return HardwareTrajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status],
-                              reason(status, code, X[-1], T[-1]), float(T[-1]), m, settle_tol,
-                              info, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=hw)
+                              why, float(T[-1]), m, settle_tol, info, y=Y[:n_rec],
+                              u_command=Uc[:n_rec], actuator=hw)
 
 
 def rate_sweep(system, controller, x0, rates, *, t_final: float = 5.0, dt_max: float = 1e-4,
