@@ -18,6 +18,7 @@ from hsmc.sim.simulate import simulate
 
 PEND = systems.get("pendubot")
 QUAD = systems.get("quadrotor-stand")
+FUR = systems.get("furuta")
 
 #: Measured bound on |u_C,float - u_Python| / max(1, |u|) over the full runs below. float has
 #: a unit roundoff of 6e-8; the law divides by g1 and by alpha g2/g1 + 1 and multiplies by
@@ -55,7 +56,7 @@ def _sil(c_ctrl, py_ctrl, plant, x0, t_final, period, dt=1e-4, dist=None):
     return X, Uc, Up, gap
 
 
-@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (PEND, "smc-smc"),
+@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (PEND, "smc-smc"), (FUR, "smc-smc"),
                                         (QUAD, "pfl-smc"), (QUAD, "smc-smc")])
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_generated_c_compiles_warning_free(tmp_path, plant, name, precision):
