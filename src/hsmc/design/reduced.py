@@ -155,7 +155,10 @@ def eigenvalues(a) -> np.ndarray:
     """
     p2, p1, p0 = characteristic_coefficients(a)
     poly = sp.Poly(LAMBDA**3 + p2 * LAMBDA**2 + p1 * LAMBDA + p0, LAMBDA)
-    # exact roots (CRootOf, with multiplicity) then rounded: repeated roots such as the
-    # quadrotor stand's double 0 defeat an iterative polynomial root finder
-    roots = np.array([complex(r.evalf(30)) for r in poly.all_roots()])
+    # exact square-free factors first: repeated roots such as the quadrotor stand's double 0
+    # defeat an iterative root finder; each factor's simple roots then to 30 digits
+    roots = []
+    for factor, multiplicity in poly.sqf_list()[1]:
+        roots += [complex(r) for r in factor.nroots(n=30)] * multiplicity
+    roots = np.array(roots)
     return roots[np.lexsort((roots.imag, roots.real))]

@@ -150,7 +150,7 @@ class SingularPoint:
 
 
 def nearest_singular(system, alpha: float, x, window: float = math.pi,
-                     n: int = 721) -> list[SingularPoint]:
+                     n: int = 361) -> list[SingularPoint]:
     """The nearest point of each singular set to state ``x`` (see the module docstring).
 
     Parameters
@@ -217,7 +217,8 @@ def warn_near_singular(system, alpha: float, x0, margin: float = 0.2) -> float:
     near = min(d, key=lambda s: s.distance)
     if near.distance < margin:
         warnings.warn(
-            f"initial state {list(np.asarray(x0, float))} is {near.distance:.3g} rad from the "
+            f"initial state {[float(v) for v in np.asarray(x0, float)]} is "
+            f"{near.distance:.3g} rad from the "
             f"singular set {near.set} of {system.name} (alpha = {alpha:g}) at (x1, x3) = "
             f"({near.point[0]:.4g}, {near.point[1]:.4g}): the law blows up there",
             SingularSetWarning, stacklevel=2)
