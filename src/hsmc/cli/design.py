@@ -96,9 +96,11 @@ def design_cmd(
 ):
     """Check an inner-loop design (10), (26), (45), or place it from three eigenvalues.
 
-    Without --poles or --alpha/--c1/--c2 it checks the paper's design for SYSTEM. Exits 0
-    for a design that satisfies the conditions, 1 when it does not (or the poles cannot be
-    placed with real positive parameters), 2 for bad input.
+    Without --poles or --alpha/--c1/--c2 it checks the paper's design for SYSTEM.
+
+    Exit 0: the design satisfies the conditions; 1: it does not, or no real positive placement.
+
+    Exit 2: bad input.
     """
     sysm = _system(system, param)
     explicit = [v is not None for v in (alpha, c1, c2)]
