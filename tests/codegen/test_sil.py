@@ -52,7 +52,7 @@ def _sil(c_ctrl, py_ctrl, plant, x0, t_final, period, dt=1e-4, dist=None):
         X[i], Uc[i], Up[i] = x, uc, up
         z5, z6 = advance_desired(x5, x6, zeta, period)
         for j in range(n_sub):
-            x = np.array(k.rk4(i * period + j * dt, *x, uc, dt, plant.p, dist.dp))
+            x = np.array(k.rk4(i * period + j * dt, *x, uc, uc, uc, dt, plant.p, dist.dp))
     return X, Uc, Up, gap
 
 

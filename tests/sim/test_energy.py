@@ -23,7 +23,7 @@ def open_loop(system, x0, dt, n):
     dp = np.zeros(0)
     out = [x]
     for i in range(n):
-        x = k.rk4(i * dt, *x, 0.0, dt, system.p, dp)
+        x = k.rk4(i * dt, *x, 0.0, 0.0, 0.0, dt, system.p, dp)
         out.append(x)
     return np.array(out)
 

@@ -1,8 +1,8 @@
 """Sampled-data realism: the closed loop as it runs on a board.
 
-Around the kernel pieces of :func:`hsmc.sim.kernel.build` (``control``, ``rk4``,
-``accumulate``, ``classify``) this loop adds the two pipelines a real controller sits
-between, each a named, documented option of :class:`Imperfections`:
+The closed loop of :func:`hsmc.sim.kernel.build` (``loop``) carries the two pipelines a
+real controller sits between; this module names them, each a documented option of
+:class:`Imperfections` (turned into ``loop``'s ``board`` vector and noise array):
 
 measurement (plant -> law), in this order
     ``noise_std``: additive Gaussian noise per measured state, drawn from a seeded NumPy
@@ -27,16 +27,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from .kernel import CONVERGED, DIVERGED, FINISHED, SINGULAR, STATUS_NAMES, build, new_metrics
+from .kernel import (
+    B_DELAY,
+    B_DIFFERENCE,
+    B_QUANTUM,
+    B_TAU,
+    B_U_MAX,
+    H_APPLIED,
+    H_PEAK_COMMAND,
+    H_SATURATED,
+    SINGULAR,
+    STATUS_NAMES,
+    build,
+    neutral_board,
+    new_metrics,
+)
 from .trajectory import Trajectory
 
 VELOCITY = ("measured", "difference")
-#: Layout of the actuator metrics vector.
-H_SATURATED, H_APPLIED, H_PEAK_COMMAND = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -102,6 +113,16 @@ class Imperfections:
         """Angle step of one encoder count [rad] (0: not quantized)."""
         return 0.0 if self.counts_per_rev is None else 2.0 * math.pi / int(self.counts_per_rev)
 
+    def board(self) -> np.ndarray:
+        """The pipeline vector of ``kernel.loop`` (``kernel.B_*`` layout)."""
+        board = neutral_board()
+        board[B_QUANTUM] = self.quantum
+        board[B_DIFFERENCE] = float(self.velocity == "difference")
+        board[B_DELAY] = int(self.delay)
+        board[B_U_MAX] = math.inf if self.u_max is None else float(self.u_max)
+        board[B_TAU] = float(self.tau)
+        return board
+
     def describe(self) -> dict:
         d = asdict(self)
         d.pop("_std")
@@ -137,101 +158,6 @@ class HardwareTrajectory(Trajectory):
         return out
 
 
-@lru_cache(maxsize=32)
-def build_loop(affine, law, advance, disturbance, jit: bool = True):
-    """The sampled-data loop over ``kernel.build``'s pieces; ``jit`` as for ``build``."""
-    import numba
-
-    k = build(affine, law, advance, disturbance, jit)
-    wrap = (lambda f: numba.njit(f, error_model="numpy", nogil=True)) if jit else (lambda f: f)
-    control, rk4, accumulate, classify = k.control, k.rk4, k.accumulate, k.classify
-    plant_rhs = k.plant_rhs
-    advance = wrap(advance)
-
-    @wrap
-    def rk4_lagged(t, x1, x2, x3, x4, u0, uh, u1, h, p, dp):
-        """kernel.rk4 with a time-varying input: the lag's exact values ``u0, uh, u1`` at
-        ``t, t + h/2, t + h`` (the lag with the command held has a closed form), so the
-        step stays fourth order."""
-        a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
-        hh = 0.5 * h
-        b1, b2, b3, b4 = plant_rhs(t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
-                                   x4 + hh * a4, uh, p, dp)
-        c1, c2, c3, c4 = plant_rhs(t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
-                                   x4 + hh * b4, uh, p, dp)
-        e1, e2, e3, e4 = plant_rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3,
-                                   x4 + h * c4, u1, p, dp)
-        w = h / 6.0
-        return (x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1), x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
-                x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3), x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4))
-
-    @wrap
-    def quantize(v, q):
-        # nearest count, half up (an encoder's reading of the angle)
-        return np.floor(v / q + 0.5) * q if q > 0.0 else v
-
-    @wrap
-    def run(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
-            settle_tol, stop_on_converge, noise, quantum, differenced, delay, u_max, tau,
-            T, X, Y, U, Uc, s_out, S_out, m, hw):
-        x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
-        tc = n_sub * dt
-        ua = 0.0
-        # the lag over half and a whole plant step with the command held:
-        # ua(t + s) = u + (ua(t) - u) exp(-s / tau)
-        ah = math.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0
-        a = ah * ah
-        u_prev = 0.0
-        for k in range(n_samples + 1):
-            t = k * tc
-            y1 = quantize(x1 + noise[k, 0], quantum)
-            y3 = quantize(x3 + noise[k, 2], quantum)
-            if differenced:
-                y2 = (y1 - Y[k - 1, 0]) / tc if k > 0 else 0.0
-                y4 = (y3 - Y[k - 1, 2]) / tc if k > 0 else 0.0
-            else:
-                y2, y4 = x2 + noise[k, 1], x4 + noise[k, 3]
-            Y[k, 0], Y[k, 1], Y[k, 2], Y[k, 3] = y1, y2, y3, y4
-            j = k - delay if k >= delay else 0
-            uc, zeta, s, S, code = control(t, Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], x5, x6,
-                                           p_model, gains)
-            T[k] = t
-            X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4], X[k, 5] = x1, x2, x3, x4, x5, x6
-            s_out[k], S_out[k] = s, S
-            if code != 0:
-                U[k], Uc[k] = u_prev, uc
-                accumulate(m, k, t, x1, x2, x3, x4, u_prev, False, tc, settle_tol)
-                return SINGULAR, code, k + 1
-            # the actuator's limit (NaN passes through, to be caught as diverged)
-            saturated = not abs(uc) <= u_max
-            u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
-            U[k], Uc[k] = u, uc
-            status = classify(x1, x2, x3, x4, x5, x6, conv_tol, div_bound)
-            last = k == n_samples or status == DIVERGED or (
-                stop_on_converge and status == CONVERGED)
-            accumulate(m, k, t, x1, x2, x3, x4, u, not last, tc, settle_tol)
-            if last:
-                return status, 0, k + 1
-            hw[H_APPLIED] += 1.0
-            if saturated:
-                hw[H_SATURATED] += 1.0
-            if abs(uc) > hw[H_PEAK_COMMAND]:
-                hw[H_PEAK_COMMAND] = abs(uc)
-            for i in range(n_sub):
-                if tau > 0.0:
-                    u1 = u + (ua - u) * a
-                    x1, x2, x3, x4 = rk4_lagged(t + i * dt, x1, x2, x3, x4, ua,
-                                                u + (ua - u) * ah, u1, dt, p_plant, dp)
-                    ua = u1
-                else:
-                    x1, x2, x3, x4 = rk4(t + i * dt, x1, x2, x3, x4, u, dt, p_plant, dp)
-            x5, x6 = advance(x5, x6, zeta, tc)
-            u_prev = u
-        return FINISHED, 0, n_samples + 1
-
-    return run
-
-
 def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dist, dkernel,
                       use_jit, converge_tol, settle_tol, diverge_bound, stop_on_converge,
                       imperfections: Imperfections, info: dict, reason):
@@ -245,20 +171,18 @@ def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dis
     imp = imperfections
     if not isinstance(imp, Imperfections):
         raise ValueError(f"imperfections must be an Imperfections, got {type(imp).__name__}")
-    run = build_loop(system.affine_kernel, controller.spec.law, controller.spec.advance,
-                     dkernel, use_jit)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel,
+              use_jit)
     n = n_samples + 1
     rng = np.random.default_rng(int(imp.seed))
     noise = rng.standard_normal((n, 4)) * imp.std  # drawn before the loop: reproducible
     T, U, Uc, s, S = (np.empty(n) for _ in range(5))
     X, Y = np.empty((n, 6)), np.empty((n, 4))
     m, hw = new_metrics(), np.zeros(3)
-    u_max = math.inf if imp.u_max is None else float(imp.u_max)
-    status, code, n_rec = run(z0, dt, n_sub, n_samples, p_plant, controller.model.p,
-                              controller.gains_vector, dist.dp, converge_tol, diverge_bound,
-                              settle_tol, stop_on_converge, noise, imp.quantum,
-                              imp.velocity == "difference", int(imp.delay), u_max,
-                              float(imp.tau), T, X, Y, U, Uc, s, S, m, hw)
+    status, code, n_rec = k.loop(z0, dt, n_sub, n_samples, p_plant, controller.model.p,
+                                 controller.gains_vector, dist.dp, converge_tol, diverge_bound,
+                                 settle_tol, stop_on_converge, imp.board(), noise, m, hw,
+                                 np.empty(6), True, T, X, Y, U, Uc, s, S)
     X, T = X[:n_rec], T[:n_rec]
     info = dict(info, imperfections=imp.describe())
     if status == SINGULAR:

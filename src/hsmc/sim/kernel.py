@@ -74,15 +74,18 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         return x2, f1 + g1 * u + d1, x4, f2 + g2 * u + d2
 
     @wrap
-    def rk4(t, x1, x2, x3, x4, u, h, p, dp):
-        a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u, p, dp)
+    def rk4(t, x1, x2, x3, x4, u0, uh, u1, h, p, dp):
+        """One RK4 step of the plant; the input at the stage times ``t, t + h/2, t + h`` is
+        ``u0, uh, u1`` (all equal for a held input; an actuator lag's exact values keep the
+        step fourth order)."""
+        a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
         hh = 0.5 * h
         b1, b2, b3, b4 = plant_rhs(t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
-                                   x4 + hh * a4, u, p, dp)
+                                   x4 + hh * a4, uh, p, dp)
         c1, c2, c3, c4 = plant_rhs(t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
-                                   x4 + hh * b4, u, p, dp)
+                                   x4 + hh * b4, uh, p, dp)
         e1, e2, e3, e4 = plant_rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3,
-                                   x4 + h * c4, u, p, dp)
+                                   x4 + h * c4, u1, p, dp)
         w = h / 6.0
         return (x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1), x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
                 x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3), x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4))
@@ -95,7 +98,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     @wrap
     def sample(t, x1, x2, x3, x4, x5, x6, u, zeta, dt, n_sub, p_plant, dp):
         for j in range(n_sub):
-            x1, x2, x3, x4 = rk4(t + j * dt, x1, x2, x3, x4, u, dt, p_plant, dp)
+            x1, x2, x3, x4 = rk4(t + j * dt, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
         x5, x6 = advance(x5, x6, zeta, n_sub * dt)
         return x1, x2, x3, x4, x5, x6
 
@@ -169,10 +172,10 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         quantum, differenced, delay = board[B_QUANTUM], board[B_DIFFERENCE] > 0.0, \
             int(board[B_DELAY])
         u_max, tau = board[B_U_MAX], board[B_TAU]
-        # exact average of the lag over one plant step, ua_mean = u + (ua - u) w, and its
-        # value after it, ua_next = u + (ua - u) a
-        a = np.exp(-dt / tau) if tau > 0.0 else 0.0
-        w = tau / dt * (1.0 - a) if tau > 0.0 else 0.0
+        # the lag with the command held: ua(t + r) = u + (ua(t) - u) exp(-r / tau), exact
+        # at the RK4 stage times r = dt/2 and dt
+        ah = np.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0
+        a = ah * ah
         ny, n_noise = Y.shape[0], noise.shape[0]
         ua, u_prev = 0.0, 0.0
         status, law_code, n = FINISHED, 0, n_samples + 1
@@ -218,11 +221,13 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
             if abs(uc) > hw[H_PEAK_COMMAND]:
                 hw[H_PEAK_COMMAND] = abs(uc)
             for q in range(n_sub):
-                held = u
                 if tau > 0.0:
-                    held = u + (ua - u) * w
-                    ua = u + (ua - u) * a
-                x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, held, dt, p_plant, dp)
+                    u1 = u + (ua - u) * a
+                    x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1,
+                                         dt, p_plant, dp)
+                    ua = u1
+                else:
+                    x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
             x5, x6 = advance(x5, x6, zeta, tc)
             u_prev = u
         final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
