@@ -14,10 +14,12 @@ import zarr
 from hsmc.analysis.distributed import run_sweep
 from hsmc.analysis.sweep import SweepSpec, parse_axis
 
-AXES = ["x1=-0.6:0.6:12", "x3=-0.6:0.6:10", "gain.k=1.5,2.5,4"]
-ARGS = ["--controller", "pfl-smc", "--t-final", "3", "--dt", "1e-3", "--chunk", "6",
+# near the paper's x0: the cases converge in 1-2 s, so a chunk takes tens of ms and the
+# kill lands with most chunks still to run
+AXES = ["x1=0.3:0.5:10", "x3=-0.5:-0.3:10", "gain.k=1.5:4:30"]
+ARGS = ["--controller", "pfl-smc", "--t-final", "3", "--dt", "1e-3", "--chunk", "50",
         "--switch", "sat:0.05"]
-N_CHUNKS = 60  # 360 cases / 6
+N_CHUNKS = 60  # 3000 cases / 50
 
 
 def _cli(out, *extra):
@@ -29,10 +31,15 @@ def _cli(out, *extra):
 
 
 def _done(path) -> np.ndarray:
+    return zarr.open_group(str(path), mode="r")["done"][:]
+
+
+def _n_markers(path) -> int:
+    """Completion markers written so far (cheap: one storage object per marker)."""
     try:
-        return zarr.open_group(str(path), mode="r")["done"][:]
-    except Exception:  # the store is being created
-        return np.zeros(0)
+        return len(os.listdir(Path(path) / "done" / "c"))
+    except FileNotFoundError:
+        return 0
 
 
 def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
@@ -42,9 +49,9 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
                             start_new_session=True, env=env)
     deadline = time.monotonic() + 120
     try:
-        while time.monotonic() < deadline and _done(store).sum() < 3:
+        while time.monotonic() < deadline and _n_markers(store) < 3:
             assert proc.poll() is None, proc.communicate()
-            time.sleep(0.02)
+            time.sleep(0.005)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)  # the CLI, its scheduler and its workers
@@ -52,6 +59,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     assert proc.returncode == -signal.SIGKILL
     done = _done(store)
     assert 3 <= done.sum() < N_CHUNKS, done.sum()
+    print(f"killed with {int(done.sum())} of {N_CHUNKS} chunks done")
 
     res = subprocess.run(_cli(store, "--resume"), capture_output=True, text=True, timeout=180,
                          env=env)
@@ -65,7 +73,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
 
     # the uninterrupted run, in this process (no Dask): the same spec as the CLI built
     spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis(a) for a in AXES],
-                     t_final=3.0, dt=1e-3, chunk=6, switch="sat:0.05")
+                     t_final=3.0, dt=1e-3, chunk=50, switch="sat:0.05")
     ref = tmp_path / "ref.zarr"
     run_sweep(spec, ref, scheduler="serial")
     a, b = zarr.open_group(str(store), mode="r"), zarr.open_group(str(ref), mode="r")
