@@ -199,7 +199,7 @@ def roa_sample(system, controller, box: dict, n: int, seed: int = 0, *, progress
 
 
 #: Colours of the status labels on the map.
-STATUS_COLORS = {0: "#f2c14e", 1: "#3b8f5c", 2: "#c0392b", 3: "#6c3483"}
+STATUS_COLORS = {0: "#f2c14e", 1: "#3b8f5c", 2: "#d5d5d5", 3: "#8e6bb0"}
 
 
 def plot_roa(ds, system, controller, path=None, markers=None):
@@ -223,28 +223,32 @@ def plot_roa(ds, system, controller, path=None, markers=None):
     cmap = ListedColormap([STATUS_COLORS[i] for i in range(4)])
     norm = BoundaryNorm(np.arange(-0.5, 4.5), 4)
     axes[0].pcolormesh(xa, xb, ds["status"].values.T, cmap=cmap, norm=norm, shading="nearest")
-    axes[0].legend(handles=[Patch(color=STATUS_COLORS[i], label=STATUS_NAMES[i])
-                            for i in range(4)], loc="upper right", fontsize=8)
     st = ds["settling_time"].where(ds["status"] == CONVERGED)
     mesh = axes[1].pcolormesh(xa, xb, st.values.T, cmap="viridis", shading="nearest")
     fig.colorbar(mesh, ax=axes[1], label="settling time [s]")
-    fixed = json.loads(ds.attrs.get("fixed", "{}"))
-    sub = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
-    axes[0].set_title(f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
-                      f"outcome" + (f" at {sub}" if sub else ""))
-    axes[1].set_title("settling time of the converged cases")
     overlay = (a, b) == ("x1", "x3")  # the singular sets are curves in (x1, x3)
     for ax in axes:
-        ax.set_xlabel(f"{a} [{STATE_UNITS[a]}]")
-        ax.set_ylabel(f"{b} [{STATE_UNITS[b]}]")
         if overlay and "alpha" in controller.gains:
             _overlay_singular(ax, system, controller, xa, xb)
+        ax.set_xlabel(f"{a} [{STATE_UNITS[a]}]")
+        ax.set_ylabel(f"{b} [{STATE_UNITS[b]}]")
         ax.set_xlim(xa[0], xa[-1])
         ax.set_ylim(xb[0], xb[-1])
         for label, (pa, pb) in (markers or {}).items():
             ax.plot(pa, pb, "w*", ms=12, mec="k")
             ax.annotate(label, (pa, pb), textcoords="offset points", xytext=(6, 6),
                         fontsize=8, color="k", backgroundcolor="w")
+    # titles and the status legend after the overlay (which sets its own); keep both legends
+    fixed = json.loads(ds.attrs.get("fixed", "{}"))
+    sub = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
+    axes[0].set_title(f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
+                      f"outcome" + (f" at {sub}" if sub else ""), fontsize=10)
+    axes[1].set_title("settling time of the converged cases", fontsize=10)
+    overlay_legend = axes[0].get_legend()
+    axes[0].legend(handles=[Patch(color=STATUS_COLORS[i], label=STATUS_NAMES[i])
+                            for i in range(4)], loc="lower left", fontsize=8)
+    if overlay_legend is not None:
+        axes[0].add_artist(overlay_legend)
     if path is not None:
         fig.savefig(path, dpi=120)
     return fig
