@@ -84,3 +84,32 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
         np.testing.assert_array_equal(a[name][:], b[name][:], err_msg=name)
     assert a["done"][:].all()
     assert Path(store).is_dir()
+
+
+def test_existing_scheduler_address(tmp_path):
+    """--scheduler tcp://HOST:PORT: a cluster started beforehand runs the chunks."""
+    from dask.distributed import LocalCluster
+
+    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis("x1=0.3:0.5:4"),
+                                                   parse_axis("gain.k=1.5,4")],
+                     t_final=2.0, chunk=3)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        out = run_sweep(spec, tmp_path / "c.zarr", scheduler=cluster.scheduler_address)
+    assert out["complete"] and out["chunks_run"] == 3
+    run_sweep(spec, tmp_path / "r.zarr", scheduler="serial")
+    a = zarr.open_group(str(tmp_path / "c.zarr"), mode="r")
+    b = zarr.open_group(str(tmp_path / "r.zarr"), mode="r")
+    for name in ("status", "final", "metrics", "axis_x1", "axis_gain.k"):
+        np.testing.assert_array_equal(a[name][:], b[name][:], err_msg=name)
+
+
+def test_bad_scheduler_and_workers(tmp_path):
+    import pytest
+
+    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis("x1=0.3,0.4")], chunk=1)
+    with pytest.raises(ValueError, match="scheduler 'cluster9'"):
+        run_sweep(spec, tmp_path / "a.zarr", scheduler="cluster9")
+    assert not (tmp_path / "a.zarr").exists()
+    with pytest.raises(ValueError, match="n_workers must be a positive integer, got 0"):
+        run_sweep(spec, tmp_path / "b.zarr", n_workers=0)

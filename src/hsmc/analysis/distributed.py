@@ -27,6 +27,10 @@ from .sweep import OUTPUTS, SweepSpec, axis_shape, run_chunk, setup
 
 #: ``scheduler`` value that runs the chunks in this process (numba threads), without Dask.
 SERIAL = "serial"
+#: Address prefixes of an existing scheduler.
+ADDRESS_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://")
+#: Seconds to wait for an existing scheduler.
+CONNECT_TIMEOUT = 20
 
 
 #: Dimension names of the per-case outputs.
@@ -138,6 +142,11 @@ def run_sweep(spec: SweepSpec, path, *, scheduler: str | None = None,
         ``path``, ``n_cases``, ``n_chunks``, ``chunks_run``, ``chunks_skipped``, and the
         summary of :func:`summarize`.
     """
+    if n_workers is not None and not (isinstance(n_workers, int) and n_workers >= 1):
+        raise ValueError(f"n_workers must be a positive integer, got {n_workers!r}")
+    if scheduler not in (None, SERIAL) and not str(scheduler).startswith(ADDRESS_SCHEMES):
+        raise ValueError(f"scheduler {scheduler!r}: give tcp://HOST:PORT, 'serial', or nothing "
+                         "for a local cluster")
     group = open_store(path, spec) if resume else create_store(path, spec, overwrite)
     todo = pending_chunks(group)
     sizes = {c: spec.chunk_range(c)[1] - spec.chunk_range(c)[0] for c in range(spec.n_chunks)}
@@ -167,11 +176,12 @@ def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progres
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None)
         client = Client(cluster)
-    elif str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-        client = Client(scheduler)
     else:
-        raise ValueError(f"scheduler {scheduler!r}: give tcp://HOST:PORT, 'serial', or nothing "
-                         "for a local cluster")
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as e:
+            raise RuntimeError(f"cannot reach the Dask scheduler at {scheduler} within "
+                               f"{CONNECT_TIMEOUT} s: {e}") from e
     try:
         text = spec.to_json()
         futures = [client.submit(chunk_task, text, path, c, pure=False) for c in todo]
