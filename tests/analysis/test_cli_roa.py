@@ -37,14 +37,20 @@ def test_roa_map_json_netcdf_plot(tmp_path):
 
 
 def test_roa_samples(tmp_path):
+    out = tmp_path / "s.nc"
     res = runner.invoke(app, ["roa", "pendubot", "--samples", "50", "--box",
                               "x1=-0.3:0.3 x3=-0.3:0.3", "--seed", "4", "--t-final", "3",
-                              "--json", "--no-progress"])
+                              "--out", str(out), "--json", "--no-progress"])
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout.strip().splitlines()[-1])
     assert s["seed"] == 4 and s["n"] == 50 and sum(s["counts"].values()) == 50
     lo, hi = s["wilson"]
     assert lo <= s["converged_fraction"] <= hi
+    ds = xr.open_dataset(out, engine="scipy")
+    assert int((ds["status"] == 1).sum()) == s["counts"]["converged"]
+    assert ds.attrs["seed"] == "4"
+    x0 = ds["x0"].values
+    assert np.all(np.abs(x0[:, [0, 2]]) <= 0.3) and np.all(x0[:, [1, 3]] == 0)
 
 
 def test_bad_input_exits_2_naming_it():
@@ -53,6 +59,9 @@ def test_bad_input_exits_2_naming_it():
     assert res.exit_code == 2 and "x7" in res.output
     res = runner.invoke(app, ["roa", "pendubot", "--samples", "10", "--no-progress"])
     assert res.exit_code == 2 and "--box" in res.output
+    res = runner.invoke(app, ["roa", "pendubot", "--samples", "10", "--box", "x1=0:1",
+                              "--plot", "p.png", "--no-progress"])
+    assert res.exit_code == 2 and "--plot draws maps" in res.output
     res = runner.invoke(app, ["sweep", "pendubot", "--out", "/tmp/never.zarr", "--axis",
                               "plant.mass=1,2", "--no-progress"])
     assert res.exit_code == 2 and "plant.mass" in res.output

@@ -195,7 +195,27 @@ def roa_sample(system, controller, box: dict, n: int, seed: int = 0, *, progress
     return {"n": n, "seed": seed, "box": {k_: list(v) for k_, v in box.items()},
             "counts": res.counts(), "converged_fraction": k / n,
             "wilson": wilson_interval(k, n, level), "level": level,
-            "x0": x0, "status": res.status, "info": res.info}
+            "x0": x0, "status": res.status, "settling_time": res.settling_time,
+            "t_end": res.t_end, "info": res.info,
+            "dataset": lambda: _sample_dataset(system, controller, res, x0, box, seed)}
+
+
+def _sample_dataset(system, controller, res, x0, box, seed):
+    """The sampled cases as an ``xarray.Dataset`` (dims ``case``, ``state``)."""
+    import xarray as xr
+
+    return xr.Dataset(
+        {"x0": (("case", "state"), x0, {"units": "rad, rad/s, rad, rad/s"}),
+         "status": ("case", res.status.astype(np.int8),
+                    {"flag_values": np.arange(4, dtype=np.int8),
+                     "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4))}),
+         "settling_time": ("case", res.settling_time,
+                           {"units": "s", "meaning": "NaN: not settled at the end"}),
+         "t_end": ("case", res.t_end, {"units": "s"})},
+        coords={"state": list(STATE)},
+        attrs=_attrs(system, controller, res.info, box={k: list(v) for k, v in box.items()},
+                     seed=seed),
+    )
 
 
 #: Colours of the status labels on the map.

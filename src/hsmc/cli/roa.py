@@ -84,6 +84,8 @@ def roa_cmd(
         if samples:
             if grid:
                 raise ValueError("give either --grid (a map) or --samples with --box")
+            if plot:
+                raise ValueError("--plot draws maps (--grid); with --samples use --out FILE.nc")
             spans = [parse_range(b, with_count=False) for b in _split(box)]
             if not spans:
                 raise ValueError("--samples needs at least one --box NAME=LO:HI")
@@ -94,6 +96,9 @@ def roa_cmd(
                                            "converged_fraction", "wilson", "level")}
             summary.update(system=system, controller=controller, switch=str(ctrl.switch),
                            t_final=t_final, dt=dt)
+            if out:
+                res["dataset"]().to_netcdf(out, engine="scipy")
+                summary["out"] = out
             _report(summary, json_out)
             return
         ranges = [parse_range(g) for g in _split(grid)] or [
@@ -114,6 +119,10 @@ def roa_cmd(
               enumerate(("finished", "converged", "diverged", "singular"))}
     markers = _paper_markers(system, names)
     at = {}
+    # only the paper's states that lie inside the map (nearest cell of one outside is no answer)
+    markers = {label: (a, b) for label, (a, b) in markers.items()
+               if grid_d[names[0]][0] <= a <= grid_d[names[0]][1]
+               and grid_d[names[1]][0] <= b <= grid_d[names[1]][1]}
     for label, (a, b) in markers.items():
         cell = ds.sel({names[0]: a, names[1]: b}, method="nearest")
         at[label] = {names[0]: float(a), names[1]: float(b),
