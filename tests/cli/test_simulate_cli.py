@@ -94,3 +94,14 @@ def test_system_parameter_is_accepted():
     """--param on a system parameter changes the plant and the controller's model."""
     result, out = run_json("simulate", "pendubot", "--param", "theta5=0.08", "--t-final", "5")
     assert result.exit_code == 0 and out["status"] in ("converged", "finished")
+
+
+def test_warns_when_x0_is_near_the_singular_set():
+    """The paper's Fig. 5 x0 is 0.043 rad from |x3| = 0.693 (SPEC.md section 5)."""
+    result = runner.invoke(app, ["simulate", "pendubot", "--controller", "smc-smc",
+                                 "--t-final", "0.5", "--json"])
+    assert result.exit_code == 0
+    assert "0.0429 rad from the singular set" in " ".join(result.stderr.split())
+    far = runner.invoke(app, ["simulate", "pendubot", "--x0", "0.1", "0", "0", "0",
+                              "--t-final", "0.5", "--json"])
+    assert "warning" not in far.stderr

@@ -69,6 +69,21 @@ def build_setup(system_name: str, controller_name: str, params: dict, switch: st
     return system, ctrl
 
 
+def warn_if_near_singular(system, ctrl, x0) -> None:
+    """Print the design tools' warning when x0 is close to the law's singular set."""
+    import warnings
+
+    from ..design.singular import SingularSetWarning, warn_near_singular
+
+    if "alpha" not in ctrl.gains:
+        return
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SingularSetWarning)
+        warn_near_singular(system, ctrl.gains["alpha"], list(x0)[:4])
+    for w in caught:
+        err_console.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+
+
 @app.command("simulate")
 def simulate_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
@@ -104,6 +119,7 @@ def simulate_cmd(
     if x0 is None:
         x0 = control.paper_x0(system, controller)
     try:
+        warn_if_near_singular(sysm, ctrl, x0)
         dist = disturbances.parse(disturbance)
         traj = run_simulation(sysm, ctrl, list(x0), t_final=t_final, dt=dt,
                               control_period=control_period, x1d0=x1d0, dx1d0=dx1d0,
