@@ -8,6 +8,7 @@ import typer
 from rich.table import Table
 
 from .. import control, systems
+from ..sim import check_x0
 from ..sim import disturbance as disturbances
 from ..sim import simulate as run_simulation
 from ._app import EXIT_FAILED, app, console, err_console, fail, parse_params, print_json
@@ -119,7 +120,7 @@ def simulate_cmd(
     if x0 is None:
         x0 = control.paper_x0(system, controller)
     try:
-        warn_if_near_singular(sysm, ctrl, x0)
+        warn_if_near_singular(sysm, ctrl, check_x0(list(x0)))
         dist = disturbances.parse(disturbance)
         traj = run_simulation(sysm, ctrl, list(x0), t_final=t_final, dt=dt,
                               control_period=control_period, x1d0=x1d0, dx1d0=dx1d0,
