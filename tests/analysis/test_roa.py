@@ -135,3 +135,13 @@ def test_parse_range():
                      ("x1=0:1:1", "at least 2"), ("x1=1:0:5", "LO < HI")):
         with pytest.raises(ValueError, match=msg):
             parse_range(bad)
+
+
+def test_progress_bar_shows_count_and_rate(capsys):
+    from hsmc.analysis.progress import progress_bar
+
+    with progress_bar(40, "roa map") as update:
+        roa_grid(PENDUBOT, CTRL, {"x1": (-0.2, 0.2, 8), "x3": (-0.2, 0.2, 5)},
+                 progress=update, block=10, **KW)
+    err = capsys.readouterr().err
+    assert "40/40" in err and "cases/s" in err and "roa map" in err

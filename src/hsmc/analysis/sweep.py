@@ -198,7 +198,7 @@ def _validate(spec, system, ctrl, dist):
             if name == "switch":
                 [Switch.parse(v) for v in values]
             if name == "poles":
-                _placements(system, values)
+                _placements(system, _as_tuples(values))
             continue
         numeric = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(numeric)):
@@ -225,9 +225,14 @@ def _validate(spec, system, ctrl, dist):
             f"dist.{{{','.join(dist_params)}}}")
 
 
-def _placements(system, values):
+def _as_tuples(values) -> tuple:
+    return tuple(tuple(float(p) for p in poles) for poles in values)
+
+
+@lru_cache(maxsize=32)
+def _placements(system, values: tuple):
     """``(alpha, c1, c2)`` for each pole triple (``hsmc.design.place``, first placement
-    with positive gains)."""
+    with positive gains); cached: every chunk of a sweep asks again."""
     from .. import design
 
     place = getattr(design, "place", None)
@@ -285,7 +290,7 @@ def chunk_cases(spec: SweepSpec, c: int) -> dict:
             G[:, 0] = np.array([s.code for s in sw], dtype=float)[v]
             G[:, 1] = np.array([s.eps for s in sw])[v]
         elif name == "poles":
-            abc = np.array(_placements(system, dict(spec.axes)["poles"]))
+            abc = np.array(_placements(system, _as_tuples(dict(spec.axes)["poles"])))
             rows = [dict(spec.axes)["poles"].index(list(r)) for r in v.tolist()]
             for j, gname in enumerate(("alpha", "c1", "c2")):
                 G[:, GAINS_OFFSET + params.index(gname)] = abc[rows, j]
