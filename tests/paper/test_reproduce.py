@@ -105,7 +105,8 @@ def test_report_is_written_with_the_runs_numbers(rep):
             assert f"{m['max_abs_u']:.4g}" in text
     # the paper's printed design numbers beside hsmc.design's (when it is installed)
     assert "-6.9942, -7.9998, -9.0158" in text
-    assert "The initial value of x1d" in text and "singular" in text
+    assert "no initial tracking error: **converged**" in text
+    assert "x1d(0) = x1d'(0) = 0: **singular**" in text
     assert re.search(r"rank of the controllability matrix: 2 of 4 at r = 0", text)
     saved = json.loads((rep.out / "claims.json").read_text())
     assert [c["holds"] for c in saved] == [c.holds for c in rep.claims]
@@ -123,6 +124,13 @@ def test_report_design_numbers_come_from_hsmc_design(rep):
     assert m, "no placement line for the pendubot"
     np.testing.assert_allclose([float(v) for v in m.groups()], (0.619, 7.5676, 5.6899),
                                atol=6e-5)
+    eig = re.search(r"### pendubot.*?eigenvalues of A_nominal \(hsmc.design.check\): ([^;]+);",
+                    text, re.S).group(1)
+    np.testing.assert_allclose(sorted(float(v) for v in eig.split(",")),
+                               (-9.0158, -7.9998, -6.9942), atol=6e-5)
+    quad = re.search(r"A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues ([^,]+), ([^,]+), "
+                     r"([^,]+), so", text)
+    np.testing.assert_allclose(sorted(float(v) for v in quad.groups()), (-5, 0, 0), atol=1e-9)
     assert re.search(r"vanishes at \|x1\| = [\d.]+ rad, cos x1 = 0\.80[78]", text)
     x3 = float(re.search(r"alpha g2/g1 \+ 1 = 0 at \|x3\| = ([\d.]+)", text).group(1))
     assert x3 == pytest.approx(0.693, abs=5e-4)

@@ -70,7 +70,7 @@ def states_figure(result: ExperimentResult, title: str):
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
@@ -92,7 +92,7 @@ def control_figure(result: ExperimentResult, title: str):
     ax.set_xlabel("t [s]")
     ax.set_ylabel("u [N m]" if e.system == "quadrotor-stand" else "u")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper right")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
@@ -116,7 +116,7 @@ def sweep_figure(result: ExperimentResult, title: str):
             ax.grid(alpha=0.3)
         axes[0, j].set_title(f"d = {dist}", fontsize=9)
         axes[-1, j].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
