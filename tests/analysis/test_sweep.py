@@ -140,3 +140,20 @@ def test_parse_axis_forms():
         parse_axis("switch=sgn", monte_carlo=True)
     with pytest.raises(ValueError, match="is not NAME=VALUES"):
         parse_axis("x1")
+
+
+def test_marginals_by_axis(tmp_path):
+    spec = _spec(axes=[parse_axis("gain.D2=1.5,0"), parse_axis("switch=sgn,sat:0.05"),
+                       parse_axis("dist.amplitude=0.2,1,3")])
+    out = run_sweep(spec, tmp_path / "m.zarr", scheduler="serial")
+    g = zarr.open_group(str(tmp_path / "m.zarr"), mode="r")
+    conv = g["status"][:] == 1
+    d2 = g["axis_gain.D2"][:]
+    rows = out["by_axis"]["gain.D2"]
+    assert [r[0] for r in rows] == [1.5, 0.0]
+    for value, frac, n in rows:
+        assert n == int((d2 == value).sum()) == 6
+        assert frac == pytest.approx(conv[d2 == value].mean())
+    sw = out["by_axis"]["switch"]
+    assert [r[0] for r in sw] == ["sgn", "sat:0.05"]
+    assert sw[1][1] == pytest.approx(conv[g["axis_switch"][:] == 1].mean())

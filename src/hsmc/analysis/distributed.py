@@ -222,6 +222,35 @@ def summarize(path) -> dict:
         k = counts["converged"]
         out["converged_fraction"] = k / st.size
         out["wilson95"] = list(wilson_interval(k, int(st.size)))
+        out["by_axis"] = _marginals(group, spec, mask, st == 1)
+    return out
+
+
+def _marginals(group, spec, mask, converged, bins: int = 5) -> dict:
+    """Converged fraction per value of each grid axis (per equal-width bin of a Monte-Carlo
+    axis): ``name -> [[value or bin centre, fraction, n], ...]``."""
+    out = {}
+    for name, values in spec.axes:
+        v = group[f"axis_{name}"][:][mask]
+        if name == "poles":  # one entry per triple: its index in the axis list
+            keys = [str(p) for p in values]
+            idx = np.array([values.index(list(r)) for r in v.tolist()])
+        elif name == "switch":
+            keys, idx = list(values), v.astype(int)
+        elif spec.samples:
+            edges = np.linspace(values[0], values[1], bins + 1)
+            keys = [float(0.5 * (a + b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+            idx = np.clip(np.searchsorted(edges, v, side="right") - 1, 0, bins - 1)
+        else:  # v holds the axis's own values: find each one's position (list may be unsorted)
+            keys, arr = list(values), np.asarray(values, float)
+            order = np.argsort(arr, kind="stable")
+            idx = order[np.clip(np.searchsorted(arr[order], v), 0, len(arr) - 1)]
+        rows = []
+        for j, key in enumerate(keys):
+            sel = idx == j
+            n = int(sel.sum())
+            rows.append([key, float(converged[sel].mean()) if n else None, n])
+        out[name] = rows
     return out
 
 

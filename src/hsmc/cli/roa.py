@@ -149,10 +149,18 @@ def _report(summary: dict, json_out: bool):
     table = Table(show_header=False, title=f"{summary.get('system')} "
                   f"{summary.get('controller')} ({summary.get('switch', '')})")
     for k, v in summary.items():
-        if k in ("system", "controller", "switch"):
+        if k in ("system", "controller", "switch", "by_axis"):
             continue
         table.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
     console.print(table)
+    for name, rows in summary.get("by_axis", {}).items():
+        axis = Table(title=f"converged fraction by {name}")
+        for col in (name, "converged", "cases"):
+            axis.add_column(col, justify="right")
+        for value, frac, n in rows:
+            axis.add_row(f"{value:.4g}" if isinstance(value, float) else str(value),
+                         "-" if frac is None else f"{frac:.3f}", str(n))
+        console.print(axis)
 
 
 @app.command("sweep")
