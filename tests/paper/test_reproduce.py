@@ -166,6 +166,11 @@ def test_cli_experiments_and_reproduce(tmp_path):
     assert "holds" in res.stdout and (tmp_path / "fig4.png").exists()
     res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), "--format", "gif"])
     assert res.exit_code == 2 and "accepted: png, svg, pdf" in res.output
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    res = runner.invoke(app, ["reproduce", "--out", str(blocker), "--only", "fig14",
+                              "--no-progress"])
+    assert res.exit_code == 2 and "cannot write the results to --out" in res.output
 
 
 def test_lyapunov_eta_is_the_bound_in_input_units():

@@ -33,6 +33,8 @@ def reproduce_cmd(
         rep = reproduce(out, fmt=fmt, only=only, t_final=t_final, progress=progress)
     except ValueError as e:
         fail(str(e))
+    except OSError as e:
+        fail(f"cannot write the results to --out {out!r}: {e}")
     console.print(f"wrote {len(rep.figures)} figures and {rep.report} in {rep.wall_s:.1f} s",
                   highlight=False)
     for c in rep.claims:
@@ -101,6 +103,8 @@ def animate_cmd(
         path = animate(traj, out, fps=fps)
     except ValueError as e:
         fail(str(e))
+    except OSError as e:
+        fail(f"cannot write the animation to --out {out!r}: {e}")
     console.print(f"wrote {path} ({traj.status}: {traj.reason})", highlight=False)
     if not traj.ok:
         raise typer.Exit(EXIT_FAILED)
