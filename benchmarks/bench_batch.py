@@ -205,10 +205,10 @@ def main():
     run_batch(plant, ctrl, x0[:8], **KW)  # compile
     simulate(plant, ctrl, X0, **KW)
 
-    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 1)
-    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 1)
+    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 3)
+    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 3)
     n_single = 300
-    t_single, _ = best_of(lambda: [simulate(plant, ctrl, x, **KW) for x in x0[:n_single]], 1)
+    t_single, _ = best_of(lambda: [simulate(plant, ctrl, x, **KW) for x in x0[:n_single]], 2)
     t_single_stop, _ = best_of(lambda: [simulate(plant, ctrl, x, stop_on_converge=True, **KW)
                                         for x in x0[:n_single]], 1)
     rhs = closed_loop_rhs(plant, ctrl)
