@@ -31,17 +31,9 @@ def best_of(fn, n):
 
 def scipy_rk45(plant, ctrl, rtol, atol):
     """SciPy's RK45 on the 6-state closed loop, the law evaluated continuously."""
-    gains, p = ctrl.gains_vector, plant.p
-    law, affine = ctrl.spec.law, plant.affine_kernel
-
-    def rhs(t, z):
-        f1, f2, g1, g2 = affine(z[0], z[1], z[2], z[3], p)
-        u, zeta, _, _, _ = law(t, *z, f1, f2, g1, g2, gains)
-        return [z[1], f1 + g1 * u, z[3], f2 + g2 * u, z[5], zeta]
-
     z0 = np.concatenate([X0, X0[:2]])
-    return solve_ivp(rhs, (0, 10), z0, method="RK45", rtol=rtol, atol=atol,
-                     t_eval=np.linspace(0, 10, 10_001))
+    return solve_ivp(sim.closed_loop_rhs(plant, ctrl), (0, 10), z0, method="RK45", rtol=rtol,
+                     atol=atol, t_eval=np.linspace(0, 10, 10_001))
 
 
 def main():

@@ -82,6 +82,16 @@ def test_rk4_with_held_input_converges_to_adaptive_solver_for_smooth_law():
     assert 1.7 < gaps[0] / gaps[1] < 2.3
 
 
+def test_adaptive_solver_reports_the_singular_set_with_its_time():
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    fixed = sim.simulate(PEND, ctrl, X0_FIG3, t_final=1, dt=1e-4, x1d0=0, dx1d0=0)
+    adaptive = sim.simulate(PEND, ctrl, X0_FIG3, t_final=1, dt=1e-4, x1d0=0, dx1d0=0,
+                            method="RK45")
+    assert fixed.status == adaptive.status == "singular"
+    assert adaptive.t_event == pytest.approx(fixed.t_event, abs=2e-3)
+    assert len(adaptive.t) > 100 and "singular set" in adaptive.reason
+
+
 def test_adaptive_solver_refuses_sgn():
     with pytest.raises(ValueError, match="discontinuous sgn"):
         sim.simulate(PEND, control.get("pfl-smc", PEND), X0_FIG3, method="RK45")

@@ -9,8 +9,8 @@
 from . import disturbance
 from .disturbance import Disturbance
 from .kernel import STATUS_NAMES, build
-from .simulate import augmented_x0, check_x0, simulate
+from .simulate import SingularLaw, augmented_x0, check_x0, closed_loop_rhs, simulate
 from .trajectory import Trajectory
 
-__all__ = ["Disturbance", "STATUS_NAMES", "Trajectory", "augmented_x0", "build", "check_x0",
-           "disturbance", "simulate"]
+__all__ = ["Disturbance", "STATUS_NAMES", "SingularLaw", "Trajectory", "augmented_x0", "build",
+           "check_x0", "closed_loop_rhs", "disturbance", "simulate"]

@@ -157,7 +157,7 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
     if method != "rk4":
         if imperfections is not None:
             raise ValueError("imperfections need the sampled-data loop: method='rk4'")
-        return _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant,
+        return _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_params,
                                   method, converge_tol, settle_tol, diverge_bound, info)
 
     use_jit = dist.compilable if jit is None else jit
@@ -210,7 +210,34 @@ def _reason(status, code, controller, x, t, converge_tol, diverge_bound) -> str:
     return f"t = {t:.4g} s: reached t_final with max |x1..x4| = {plant:.3g} (>= {converge_tol:g})"
 
 
-def _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant, method,
+def closed_loop_rhs(system, controller, disturbance=None, plant_params=None):
+    """The closed loop as a continuous-time ODE ``z' = F(t, z)`` on the 6-state vector, the
+    law evaluated at every call (what an adaptive solver integrates; smooth laws only).
+
+    Built from the same plain kernels as the fixed-step loop. Raises ``SingularLaw`` (with
+    ``.t``, ``.z``, ``.code``) where the law is undefined.
+
+    Returns
+    -------
+    callable
+        ``rhs(t, z) -> list of 6 floats``, order ``[x1', x2', x3', x4', x5', x6']``.
+    """
+    dist = disturbances.make(disturbance)
+    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, False)
+    gains, p_model = controller.gains_vector, controller.model.p
+    p_plant, dp = system.param_vector(plant_params), dist.dp
+
+    def rhs(t, z):
+        u, zeta, _, _, code = k.control(t, *z, p_model, gains)
+        if code:
+            raise SingularLaw(t, z, code)
+        return [*k.plant_rhs(t, z[0], z[1], z[2], z[3], u, p_plant, dp), z[5], zeta]
+
+    return rhs
+
+
+def _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_params, method,
                        converge_tol, settle_tol, diverge_bound, info) -> Trajectory:
     """SciPy's adaptive solver on the 6-state ODE (smooth laws only), sampled at ``period``."""
     from scipy.integrate import solve_ivp
@@ -224,27 +251,31 @@ def _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant, m
     if controller.spec.advance is not advance_desired:
         raise ValueError(f"controller {controller.name} has a discrete internal state; "
                          "use method='rk4'")
-    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, False)
+    rhs = closed_loop_rhs(system, controller, dist, plant_params)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance,
+              dist.kernel if dist.compilable else _callable_kernel(dist.callable), False)
     gains, p_model = controller.gains_vector, controller.model.p
-
-    def rhs(t, z):
-        u, zeta, _, _, code = k.control(t, *z, p_model, gains)
-        if code:
-            raise _Singular(code, z)
-        d1, d2 = dist(t, z[:4])
-        f1, f2, g1, g2 = system.affine_kernel(z[0], z[1], z[2], z[3], p_plant)
-        return [z[1], f1 + g1 * u + d1, z[3], f2 + g2 * u + d2, z[5], zeta]
-
-    n = int(round(t_final / period)) + 1
-    t_eval = np.linspace(0.0, t_final, n)
-    try:
-        sol = solve_ivp(rhs, (0.0, t_final), z0, method=method, t_eval=t_eval,
-                        rtol=1e-8, atol=1e-10)
-        T, X = sol.t, sol.y.T
-        status, code = (FINISHED if sol.success else DIVERGED), 0
-    except _Singular as e:
-        T, X, status, code = np.array([0.0]), e.z[None, :], SINGULAR, e.code
+    t_eval = np.linspace(0.0, t_final, int(round(t_final / period)) + 1)
+    status, code, tail, t_end = FINISHED, 0, None, t_final
+    while True:
+        try:
+            sol = solve_ivp(rhs, (0.0, t_end), z0, method=method, t_eval=t_eval[t_eval <= t_end],
+                            rtol=1e-8, atol=1e-10)
+            break
+        except SingularLaw as e:
+            # integrate again to the last sample before the breakdown; the record ends with
+            # the state where the law broke down
+            status, code, tail = SINGULAR, e.code, e if tail is None else tail
+            earlier = t_eval[t_eval < e.t]
+            if earlier.size < 2:
+                sol = None
+                break
+            t_end = earlier[-1]
+    T, X = (sol.t, sol.y.T) if sol is not None else (np.array([0.0]), z0[None, :])
+    if tail is not None:
+        T, X = np.append(T, tail.t), np.vstack([X, tail.z])
+    elif not sol.success:
+        status = DIVERGED
     outs = np.array([k.control(t, *x, p_model, gains) for t, x in zip(T, X, strict=True)])
     m = new_metrics()
     for i, (t, x) in enumerate(zip(T, X, strict=True)):
@@ -256,7 +287,9 @@ def _simulate_adaptive(system, controller, z0, t_final, period, dist, p_plant, m
                       float(T[-1]), m, settle_tol, info)
 
 
-class _Singular(Exception):
-    def __init__(self, code, z):
-        super().__init__(code)
-        self.code, self.z = int(code), np.array(z, dtype=float)
+class SingularLaw(Exception):
+    """The law is undefined at ``z`` (time ``t``): ``code`` says which divisor vanished."""
+
+    def __init__(self, t, z, code):
+        super().__init__(f"law singular (code {code}) at t = {t}")
+        self.t, self.z, self.code = float(t), np.array(z, dtype=float), int(code)
