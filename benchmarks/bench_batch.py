@@ -10,7 +10,7 @@ x(0) = (0.4, 0.2, -0.55, 0.2). Measured in one run, on this machine:
 - hsmc single-trajectory path (``simulate``), the same cases one by one;
 - SciPy ``solve_ivp`` (RK45; rtol 1e-6, atol 1e-9 and rtol 1e-8, atol 1e-10 as in
   benchmarks/bench_single.py) on the same closed loop, the law evaluated continuously in
-  time, plain-Python right-hand side;
+  time, plain-Python right-hand side (``hsmc.sim.closed_loop_rhs``);
 - python-control ``input_output_response`` on the same closed loop as a ``nlsys`` (it calls
   ``solve_ivp``; rtol 1e-6, atol 1e-9);
 - DGEMM: NumPy ``matmul`` of two 2000 x 2000 float64 matrices, 2 n^3 flops, best of 5;
@@ -40,7 +40,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hsmc import control, systems
-from hsmc.sim import simulate
+from hsmc.sim import closed_loop_rhs, simulate
 from hsmc.sim.batch import run_batch
 
 X0 = np.array([0.4, 0.2, -0.55, 0.2])
@@ -54,19 +54,6 @@ def best_of(fn, n):
         out = fn()
         times.append(time.perf_counter() - t0)
     return min(times), out
-
-
-def closed_loop_rhs(plant, ctrl):
-    """The 6-state closed loop ``z' = F(t, z)``, plain Python (law continuous in time)."""
-    gains, p = ctrl.gains_vector, plant.p
-    law, affine = ctrl.spec.law, plant.affine_kernel
-
-    def rhs(t, z):
-        f1, f2, g1, g2 = affine(z[0], z[1], z[2], z[3], p)
-        u, zeta, _, _, _ = law(t, *z, f1, f2, g1, g2, gains)
-        return [z[1], f1 + g1 * u, z[3], f2 + g2 * u, z[5], zeta]
-
-    return rhs
 
 
 def scipy_run(rhs, z0, rtol=1e-6, atol=1e-9):
