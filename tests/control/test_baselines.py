@@ -140,3 +140,17 @@ def test_bad_gains_are_named(pendubot):
 
 def test_registered_for_the_cli():
     assert {"lqr", "switching", "classic-hsmc"} <= set(control.names())
+
+
+def test_laws_without_a_switching_function_refuse_one():
+    plant = systems.get("pendubot")
+    for name in ("lqr", "switching"):
+        with pytest.raises(ValueError, match=f"controller {name} has no switching function"):
+            control.get(name, plant, switch="sat:0.1")
+
+
+def test_classic_hsmc_singular_reason_names_its_divisor():
+    from hsmc.sim.simulate import singular_reason
+
+    ctrl = control.get("classic-hsmc", systems.get("pendubot"))
+    assert "alpha g1 + g2" in singular_reason(ctrl, [0, 0, 0, 0, 0, 0], 3)

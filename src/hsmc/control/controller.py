@@ -36,6 +36,13 @@ class LawSpec:
     prepare : callable, optional
         ``prepare(system, gains) -> extra`` entries appended to the gains vector (e.g. an
         LQR gain computed from the linearization).
+    defaults : mapping
+        System name -> default gains.
+    uses_switch : bool
+        Whether the law has a switching function (``sgn``/``sat``/``tanh``) to choose.
+    singular_codes : mapping of int to str
+        What the law's own status codes (beyond 1: ``|g1|``, 2: ``|alpha g2/g1 + 1|``) mean,
+        for the reason of a run that stops there.
     """
 
     name: str
@@ -47,6 +54,8 @@ class LawSpec:
     advance: Callable = advance_desired
     prepare: Callable | None = None
     defaults: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    uses_switch: bool = True
+    singular_codes: Mapping[int, str] = field(default_factory=dict)
 
 
 class Controller:
@@ -71,6 +80,9 @@ class Controller:
         self.spec = spec
         self.model = model
         self.switch = Switch.parse(switch)
+        if not spec.uses_switch and self.switch != Switch("sgn"):
+            raise ValueError(f"controller {spec.name} has no switching function to choose, "
+                             f"got switch={str(self.switch)!r}")
         if not (math.isfinite(singular_tol) and singular_tol > 0):
             raise ValueError(f"singular_tol must be > 0, got {singular_tol}")
         self.singular_tol = float(singular_tol)

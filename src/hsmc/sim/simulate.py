@@ -72,7 +72,8 @@ def singular_reason(controller, x, code) -> str:
         den = alpha * g2 / g1 + 1.0
         return (f"singular set: |alpha g2/g1 + 1| = {abs(den):.3g} below {tol:g} at {where} "
                 "(zeta divides by it)")
-    return f"singular set: law code {code} at {where}"
+    what = controller.spec.singular_codes.get(code, f"law code {code}")
+    return f"singular set: {what} at {where}"
 
 
 def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
