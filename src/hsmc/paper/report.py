@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .. import control
 from .claims import Claim
 from .runner import ExperimentResult
 
@@ -67,7 +68,9 @@ def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
               f"- horizon {e.t_final:g} s, RK4 step {e.dt:g} s, controller {period}",
               f"- {e.note}"]
     for r in result.results:
-        lines.append(f"- **{r.run.label}**: `{r.run.controller}`, switch `{r.run.switch}`, "
+        switch = (f"switch `{r.run.switch}`, "
+                  if control.REGISTRY[r.run.controller].uses_switch else "")
+        lines.append(f"- **{r.run.label}**: `{r.run.controller}`, {switch}"
                      f"disturbance `{r.run.disturbance}`; {_gains(r.gains)}")
         if r.switch_time is not None:
             lines.append(f"  - switched to LQR at t = {r.switch_time:.4g} s")
