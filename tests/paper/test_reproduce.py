@@ -93,6 +93,21 @@ def test_quadrotor_offsets_and_uncontrollable_mode(rep):
     np.testing.assert_allclose(q["closed_form_deg"], (phi, theta), atol=2e-3)
 
 
+def test_report_shows_the_quadrotor_stand_at_board_rates(rep):
+    """Noisy, quantized sensors at 50..1000 Hz: the offset stays at the closed form of the
+    conserved Ixx phi - Iyy theta, and the chattering grows with the rate."""
+    text = rep.report.read_text()
+    rows = re.findall(r"^\| (\d+) \| (\w+) \| (-?[\d.]+), (-?[\d.]+) \| [^|]+ \| ([\d.e+]+) \|",
+                      text, re.M)
+    assert [int(r[0]) for r in rows] == [50, 100, 200, 500, 1000]
+    for _, status, phi, theta, _ in rows:
+        assert status in ("finished", "converged")
+        assert float(phi) == pytest.approx(-0.390, abs=0.02)
+        assert float(theta) == pytest.approx(0.390, abs=0.02)
+    tv = [float(r[4]) for r in rows]
+    assert tv == sorted(tv) and tv[-1] > 5 * tv[0]
+
+
 def test_report_is_written_with_the_runs_numbers(rep):
     text = rep.report.read_text()
     for f in paper.all_figures():

@@ -22,31 +22,21 @@ PAPER = {
 }
 
 
-def _unavailable(name: str) -> dict:
-    return {"available": False, "note": f"hsmc.design.{name} is not in this installation"}
-
-
 def design_numbers(system_name: str) -> dict:
     """Eigenvalues of ``A_nominal`` for the paper's design and the placement at its poles."""
     plant = systems.get(system_name)
     paper = PAPER[system_name]
     out: dict = {"system": system_name, "paper_design": list(paper["design"])}
-    if hasattr(design, "check"):
-        chk = design.check(plant, *paper["design"])
-        out["eigenvalues"] = [complex(z) for z in chk.eigenvalues]
-        out["hurwitz"] = bool(chk.hurwitz)
-        out["failures"] = list(chk.failures)
-    else:
-        out["check"] = _unavailable("check")
+    chk = design.check(plant, *paper["design"])
+    out["eigenvalues"] = [complex(z) for z in chk.eigenvalues]
+    out["hurwitz"] = bool(chk.hurwitz)
+    out["failures"] = list(chk.failures)
     if "eigenvalues" in paper:
         out["paper_eigenvalues"] = list(paper["eigenvalues"])
     if "poles" in paper:
         out["poles"] = list(paper["poles"])
-        if hasattr(design, "place"):
-            sols = design.place(plant, paper["poles"])
-            out["placements"] = [(s.alpha, s.c1, s.c2, bool(s.positive)) for s in sols]
-        else:
-            out["place"] = _unavailable("place")
+        sols = design.place(plant, paper["poles"])
+        out["placements"] = [(s.alpha, s.c1, s.c2, bool(s.positive)) for s in sols]
     return out
 
 
@@ -74,19 +64,16 @@ def singular_crossing(system_name: str, alpha: float, axis: int, hi: float) -> f
 def singular_facts() -> dict:
     """Where the pendubot's and the Furuta design's zeta divisor vanishes, and how far the
     paper's initial states are from it."""
-    if not hasattr(design, "singular_terms"):
-        return _unavailable("singular_terms")
     pend_alpha, fur_alpha = PAPER["pendubot"]["design"][0], PAPER["furuta"]["design"][0]
-    out = {"available": True}
+    out = {}
     out["pendubot_abs_x3"] = singular_crossing("pendubot", pend_alpha, 2, 3.0)
     x1 = singular_crossing("furuta", fur_alpha, 0, 1.5)
     out["furuta_abs_x1"] = x1
     out["furuta_cos_x1"] = None if x1 is None else math.cos(x1)
-    if hasattr(design, "distance_to_singular"):
-        pend = systems.get("pendubot")
-        out["pendubot_x0_distance"] = {
-            str(x0): float(design.distance_to_singular(pend, pend_alpha, np.array(x0)))
-            for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))}
+    pend = systems.get("pendubot")
+    out["pendubot_x0_distance"] = {
+        str(x0): float(design.distance_to_singular(pend, pend_alpha, np.array(x0)))
+        for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))}
     return out
 
 
@@ -119,8 +106,7 @@ def quadrotor_facts(traj) -> dict:
     alpha, c1, c2 = PAPER["quadrotor-stand"]["design"]
     out = {"rank_r0": design.controllability(plant).rank,
            "rank_r50": design.controllability(systems.get("quadrotor-stand", r=50.0)).rank}
-    if hasattr(design, "check"):
-        out["eigenvalues"] = [complex(z) for z in design.check(plant, alpha, c1, c2).eigenvalues]
+    out["eigenvalues"] = [complex(z) for z in design.check(plant, alpha, c1, c2).eigenvalues]
     phi0, theta0 = traj.x[0, 0], traj.x[0, 2]
     phi_end = (p["Ixx"] * phi0 - p["Iyy"] * theta0) / (p["Ixx"] + p["Iyy"] * c2 / (alpha * c1))
     out["closed_form_deg"] = (math.degrees(phi_end), math.degrees(-c2 * phi_end / (alpha * c1)))
@@ -128,3 +114,19 @@ def quadrotor_facts(traj) -> dict:
     conserved = p["Ixx"] * traj.x[:, 0] - p["Iyy"] * traj.x[:, 2]
     out["conserved_drift"] = float(np.max(np.abs(conserved - conserved[0])))
     return out
+
+
+#: Sensors of the board run: angle noise 0.05 deg, rate noise 0.1 deg/s (std, seeded) and
+#: 4096-count encoders on both angles (docs/hardware.md).
+BOARD = dict(noise_std=(math.radians(0.05), math.radians(0.1)) * 2, counts_per_rev=4096, seed=0)
+
+
+def quadrotor_rates(rates=(50, 100, 200, 500, 1000), t_final: float = 8.0) -> list[dict]:
+    """Figs. 14-15 on a board: the quadrotor stand's Theorem 1 loop sampled at each rate with
+    the :data:`BOARD` sensors (``hsmc.sim.hardware.rate_sweep``): offsets and chattering."""
+    from ..sim.hardware import Imperfections, rate_sweep
+
+    plant = systems.get("quadrotor-stand")
+    ctrl = control.get("pfl-smc", plant)
+    return rate_sweep(plant, ctrl, control.paper_x0("quadrotor-stand"), rates, t_final=t_final,
+                      tail=2.0, imperfections=Imperfections(**BOARD))

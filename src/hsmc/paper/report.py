@@ -100,14 +100,11 @@ def design_section(numbers: list[dict]) -> list[str]:
         a, c1, c2 = d["paper_design"]
         lines.append(f"### {d['system']}: (alpha, c1, c2) = ({a:g}, {c1:g}, {c2:g})")
         lines.append("")
-        if "eigenvalues" in d:
-            eig = ", ".join(_f(z, ".5g") for z in d["eigenvalues"])
-            lines.append(f"- eigenvalues of A_nominal (hsmc.design.check): {eig}; "
-                         f"Hurwitz: {'yes' if d['hurwitz'] else 'no'}")
-            for f in d.get("failures", []):
-                lines.append(f"  - {f}")
-        else:
-            lines.append(f"- {d['check']['note']}")
+        eig = ", ".join(_f(z, ".5g") for z in d["eigenvalues"])
+        lines.append(f"- eigenvalues of A_nominal (hsmc.design.check): {eig}; "
+                     f"Hurwitz: {'yes' if d['hurwitz'] else 'no'}")
+        for f in d.get("failures", []):
+            lines.append(f"  - {f}")
         if "paper_eigenvalues" in d:
             lines.append("- the paper prints: " + ", ".join(f"{v:g}" for v in
                                                              d["paper_eigenvalues"]))
@@ -116,8 +113,6 @@ def design_section(numbers: list[dict]) -> list[str]:
             sols = "; ".join(f"({a:.5g}, {c1:.5g}, {c2:.5g})" + ("" if pos else " not positive")
                              for a, c1, c2, pos in d["placements"])
             lines.append(f"- placement at {{{poles}}} (hsmc.design.place): {sols or 'none'}")
-        elif "place" in d:
-            lines.append(f"- {d['place']['note']}")
         lines.append("")
     return lines
 
@@ -126,17 +121,14 @@ def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
     lines = ["## What SPEC.md section 5 found, computed by this run", ""]
     lines.append("### The singular set")
     lines.append("")
-    if singular.get("available"):
-        lines.append("- pendubot, alpha = 0.619: alpha g2/g1 + 1 = 0 at |x3| = "
-                     f"{_f(singular['pendubot_abs_x3'])} rad (x1 = x2 = x4 = 0); the paper's "
-                     "x3(0) = -0.55 and -0.65 rad are close to it")
-        for x0, dist in singular.get("pendubot_x0_distance", {}).items():
-            lines.append(f"  - distance to the singular set from x(0) = {x0}: {_f(dist)}")
-        lines.append(f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
-                     f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
-                     f"{_f(singular['furuta_cos_x1'])}")
-    else:
-        lines.append(f"- {singular['note']}")
+    lines.append("- pendubot, alpha = 0.619: alpha g2/g1 + 1 = 0 at |x3| = "
+                 f"{_f(singular['pendubot_abs_x3'])} rad (x1 = x2 = x4 = 0); the paper's "
+                 "x3(0) = -0.55 and -0.65 rad are close to it")
+    for x0, dist in singular["pendubot_x0_distance"].items():
+        lines.append(f"  - distance to the singular set from x(0) = {x0}: {_f(dist)}")
+    lines.append(f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
+                 f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
+                 f"{_f(singular['furuta_cos_x1'])}")
     lines += ["", "### The initial value of x1d", ""]
     for name in ("no initial tracking error", "x1d(0) = x1d'(0) = 0"):
         r = init[name]
@@ -146,16 +138,49 @@ def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
         lines += ["", "### The quadrotor stand with u1 = u2", ""]
         lines.append(f"- rank of the controllability matrix: {quad['rank_r0']} of 4 at r = 0, "
                      f"{quad['rank_r50']} of 4 at r = 50 rad/s (python-control ctrb)")
-        if "eigenvalues" in quad:
-            eig = ", ".join(_f(z, ".4g") for z in quad["eigenvalues"])
-            lines.append(f"- A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues {eig}, so "
-                         "condition (10) does not hold")
+        eig = ", ".join(_f(z, ".4g") for z in quad["eigenvalues"])
+        lines.append(f"- A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues {eig}, so "
+                     "condition (10) does not hold")
         sim_deg, cf = quad["simulated_deg"], quad["closed_form_deg"]
         lines.append(f"- final (phi, theta) of the Fig. 14 run: ({sim_deg[0]:.4f}, "
                      f"{sim_deg[1]:.4f}) deg; closed form from the conserved Ixx phi - Iyy "
                      f"theta: ({cf[0]:.4f}, {cf[1]:.4f}) deg (drift of the conserved quantity "
                      f"over the run: {quad['conserved_drift']:.2g})")
+        if quad.get("rates"):
+            lines += board_rates_section(quad["rates"])
     return lines + [""]
+
+
+def board_rates_section(rows: list[dict]) -> list[str]:
+    """Figs. 14-15 at a board's rates, with noisy, quantized sensors."""
+    lines = ["", "### Figs. 14-15 on a board: the offsets and the chattering against the rate",
+             "", "Theorem 1 sampled at each rate with zero-order hold; angle noise 0.05 deg and "
+             "rate noise 0.1 deg/s (std, seed 0), 4096-count encoders on both angles "
+             "(docs/hardware.md has the `hsmc rate-sweep` commands and more).", "",
+             "| rate [Hz] | status | offset phi, theta [deg] | ripple phi, theta [deg] | "
+             "chattering TV(u)/s | peak \\|u\\| |",
+             "|---:|---|---|---|---:|---:|"]
+    for r in rows:
+        off = "-" if r["offset"] is None else \
+            f"{math.degrees(r['offset'][0]):.3f}, {math.degrees(r['offset'][2]):.3f}"
+        rip = "-" if r["ripple"] is None else \
+            f"{math.degrees(r['ripple'][0]):.2g}, {math.degrees(r['ripple'][2]):.2g}"
+        lines.append(f"| {r['rate_hz']:g} | {r['status']} | {off} | {rip} | "
+                     f"{r['chattering']:.3g} | {r['max_abs_u']:.3g} |")
+    ok = [r for r in rows if r["offset"] is not None]
+    if len(ok) >= 2:
+        spread = max(abs(math.degrees(r["offset"][0] - ok[0]["offset"][0])) for r in ok)
+        tv = [r["chattering"] for r in ok]
+        rip = [r["ripple"][0] for r in ok]
+        grows = all(b > a for a, b in zip(tv, tv[1:], strict=False))
+        shrinks = all(b < a for a, b in zip(rip, rip[1:], strict=False))
+        lines += ["", f"Across the rates the phi offset moves by at most {spread:.3f} deg (the "
+                  "offset is structural: Ixx phi - Iyy theta is conserved); the chattering "
+                  f"{'grows' if grows else 'does not grow monotonically'} with the rate "
+                  f"({tv[0]:.3g} to {tv[-1]:.3g}) and the phi ripple "
+                  f"{'shrinks' if shrinks else 'does not shrink monotonically'} "
+                  f"({math.degrees(rip[0]):.2g} to {math.degrees(rip[-1]):.2g} deg)."]
+    return lines
 
 
 def render(results: dict, claims: list[Claim], design: list[dict], singular: dict,

@@ -95,6 +95,7 @@ def reproduce(out, fmt: str = "png", only=None, t_final=None, progress: bool = T
     quad = None
     if "fig14-15" in results:
         quad = facts.quadrotor_facts(results["fig14-15"].results[0].traj)
+        quad["rates"] = facts.quadrotor_rates(t_final=min(8.0, t_final or 8.0))
     found = claims_mod.check_all(results)
     wall = time.perf_counter() - start
     header = {"experiments": [e.key for e in chosen], "format": fmt,
