@@ -3,16 +3,17 @@
 :func:`build` composes a system's affine form, a control law and a disturbance into
 
 - ``control``: the law evaluated on the controller's model parameters,
-- ``rk4``: one fixed RK4 step of the plant with the input held,
-- ``sample``: one controller period: ``n_sub`` plant steps with ``u`` held (zero-order
-  hold) and the law's internal state ``(x5, x6)`` advanced with ``zeta`` held,
+- ``plant_rhs``: the plant's ``x'`` with input and disturbance,
+- ``rk4``: one fixed RK4 step of the plant (input held, or given at the stage times),
 - ``accumulate``: the online metrics of one sample,
+- ``classify``: diverged / converged / still running,
 - ``loop``: a whole run, with the board's measurement and actuator pipeline (neutral for
   the ideal loop), recorded at the controller's rate or not at all (batches).
 
 With ``jit=True`` every piece is compiled with numba (once per combination, cached for the
 process); with ``jit=False`` the very same functions run as plain Python, which is how
-a Python-callable disturbance is supported. The batch engine reuses these pieces.
+a Python-callable disturbance is supported. ``simulate``, ``sim.hardware`` and the batch
+engine all run ``loop``.
 """
 
 from __future__ import annotations
@@ -94,13 +95,6 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     def control(t, x1, x2, x3, x4, x5, x6, p_model, gains):
         f1, f2, g1, g2 = affine(x1, x2, x3, x4, p_model)
         return law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
-
-    @wrap
-    def sample(t, x1, x2, x3, x4, x5, x6, u, zeta, dt, n_sub, p_plant, dp):
-        for j in range(n_sub):
-            x1, x2, x3, x4 = rk4(t + j * dt, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
-        x5, x6 = advance(x5, x6, zeta, n_sub * dt)
-        return x1, x2, x3, x4, x5, x6
 
     @wrap
     def accumulate(m, k, t, x1, x2, x3, x4, u, applied, tc, settle_tol):
@@ -233,7 +227,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
         return status, law_code, n
 
-    return SimpleNamespace(plant_rhs=plant_rhs, rk4=rk4, control=control, sample=sample,
+    return SimpleNamespace(plant_rhs=plant_rhs, rk4=rk4, control=control,
                            accumulate=accumulate, classify=classify, quantize=quantize,
                            loop=loop, jit=jit)
 
