@@ -57,17 +57,20 @@ def best_of(fn, n):
 
 
 def scipy_run(rhs, z0, rtol=1e-6, atol=1e-9):
-    return solve_ivp(rhs, (0, 10), z0, method="RK45", rtol=rtol, atol=atol,
-                     t_eval=np.linspace(0, 10, 10_001))
+    return solve_ivp(
+        rhs, (0, 10), z0, method="RK45", rtol=rtol, atol=atol, t_eval=np.linspace(0, 10, 10_001)
+    )
 
 
 def python_control_run(rhs, z0):
     import control as ct
 
-    sys = ct.nlsys(lambda t, x, u, params: np.asarray(rhs(t, x)), None, inputs=0, states=6,
-                   outputs=6)
-    return ct.input_output_response(sys, np.linspace(0, 10, 10_001), 0.0, z0,
-                                    solve_ivp_kwargs=dict(rtol=1e-6, atol=1e-9))
+    sys = ct.nlsys(
+        lambda t, x, u, params: np.asarray(rhs(t, x)), None, inputs=0, states=6, outputs=6
+    )
+    return ct.input_output_response(
+        sys, np.linspace(0, 10, 10_001), 0.0, z0, solve_ivp_kwargs=dict(rtol=1e-6, atol=1e-9)
+    )
 
 
 def dgemm_rate(n=2000, repeat=5) -> float:
@@ -103,8 +106,11 @@ class _Ops(ast.NodeVisitor):
 
 
 def count_ops(fn_or_source) -> int:
-    src = fn_or_source if isinstance(fn_or_source, str) else textwrap.dedent(
-        inspect.getsource(fn_or_source))
+    src = (
+        fn_or_source
+        if isinstance(fn_or_source, str)
+        else textwrap.dedent(inspect.getsource(fn_or_source))
+    )
     v = _Ops()
     v.visit(ast.parse(src))
     return v.n
@@ -128,9 +134,14 @@ def flops_per_step(plant, ctrl) -> tuple[int, int]:
         if isinstance(node, ast.FunctionDef) and node.name == "rk4":
             rk4_stages = count_ops(ast.unparse(node))
     step = 4 * (affine + 6) + rk4_stages
-    law = (count_ops(ctrl.spec.law) + count_ops(hierarchical.inner_zeta)
-           + count_ops(hierarchical.sliding_surface) + count_ops(hierarchical.singular_code)
-           + count_ops(switching.switch) + count_ops(hierarchical.advance_desired))
+    law = (
+        count_ops(ctrl.spec.law)
+        + count_ops(hierarchical.inner_zeta)
+        + count_ops(hierarchical.sliding_surface)
+        + count_ops(hierarchical.singular_code)
+        + count_ops(switching.switch)
+        + count_ops(hierarchical.advance_desired)
+    )
     return step, affine + law + 40
 
 
@@ -162,10 +173,19 @@ def million_sweep(n_cases: int) -> dict:
     from hsmc.analysis.distributed import run_sweep
     from hsmc.analysis.sweep import SweepSpec, parse_axis
 
-    axes = [parse_axis(a, True) for a in ("x1=-0.6:0.6", "x2=-0.3:0.3", "x3=-0.6:0.6",
-                                          "x4=-0.3:0.3")]
-    spec = SweepSpec("pendubot", "pfl-smc", axes=axes, samples=n_cases, seed=1, t_final=5.0,
-                     dt=1e-3, chunk=20_000)
+    axes = [
+        parse_axis(a, True) for a in ("x1=-0.6:0.6", "x2=-0.3:0.3", "x3=-0.6:0.6", "x4=-0.3:0.3")
+    ]
+    spec = SweepSpec(
+        "pendubot",
+        "pfl-smc",
+        axes=axes,
+        samples=n_cases,
+        seed=1,
+        t_final=5.0,
+        dt=1e-3,
+        chunk=20_000,
+    )
     path = tempfile.mkdtemp(prefix="hsmc-bench-") + "/sweep.zarr"
     peak, stop = memory_sampler()
     t0 = time.perf_counter()
@@ -196,28 +216,36 @@ def main():
     t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 3)
     n_single = 300
     t_single, _ = best_of(lambda: [simulate(plant, ctrl, x, **KW) for x in x0[:n_single]], 2)
-    t_single_stop, _ = best_of(lambda: [simulate(plant, ctrl, x, stop_on_converge=True, **KW)
-                                        for x in x0[:n_single]], 1)
+    t_single_stop, _ = best_of(
+        lambda: [simulate(plant, ctrl, x, stop_on_converge=True, **KW) for x in x0[:n_single]], 1
+    )
     rhs = closed_loop_rhs(plant, ctrl)
     z0s = [np.concatenate([x, x[:2]]) for x in x0[:3]]
     t_scipy, _ = best_of(lambda: [scipy_run(rhs, z) for z in z0s], 1)
     t_scipy8, _ = best_of(lambda: [scipy_run(rhs, z, 1e-8, 1e-10) for z in z0s], 1)
     t_pyctl, _ = best_of(lambda: [python_control_run(rhs, z) for z in z0s], 1)
 
-    per = {"batch, stop once converged": t_stop / n_batch,
-           "batch, full 10 s": t_full / n_batch,
-           "single path simulate(), full 10 s": t_single / n_single,
-           "single path, stop once converged": t_single_stop / n_single,
-           "scipy solve_ivp RK45, rtol 1e-6": t_scipy / len(z0s),
-           "scipy solve_ivp RK45, rtol 1e-8": t_scipy8 / len(z0s),
-           "python-control input_output_response": t_pyctl / len(z0s)}
-    print(f"10-s pendubot PFL-SMC, sat:0.05, dt = 1e-3; {n_batch:,} cases near the paper's x0 "
-          f"({res.counts()['converged']:,} converged); numba threads on this machine")
-    print(f"  {'path':40s} {'ms / trajectory':>16s} {'vs batch(stop)':>15s} "
-          f"{'vs batch(full)':>15s}")
+    per = {
+        "batch, stop once converged": t_stop / n_batch,
+        "batch, full 10 s": t_full / n_batch,
+        "single path simulate(), full 10 s": t_single / n_single,
+        "single path, stop once converged": t_single_stop / n_single,
+        "scipy solve_ivp RK45, rtol 1e-6": t_scipy / len(z0s),
+        "scipy solve_ivp RK45, rtol 1e-8": t_scipy8 / len(z0s),
+        "python-control input_output_response": t_pyctl / len(z0s),
+    }
+    print(
+        f"10-s pendubot PFL-SMC, sat:0.05, dt = 1e-3; {n_batch:,} cases near the paper's x0 "
+        f"({res.counts()['converged']:,} converged); numba threads on this machine"
+    )
+    print(
+        f"  {'path':40s} {'ms / trajectory':>16s} {'vs batch(stop)':>15s} {'vs batch(full)':>15s}"
+    )
     for name, t in per.items():
-        print(f"  {name:40s} {1e3 * t:16.4f} {t / per['batch, stop once converged']:15.1f} "
-              f"{t / per['batch, full 10 s']:15.1f}")
+        print(
+            f"  {name:40s} {1e3 * t:16.4f} {t / per['batch, stop once converged']:15.1f} "
+            f"{t / per['batch, full 10 s']:15.1f}"
+        )
 
     step, sample = flops_per_step(plant, ctrl)
     steps_stop = float(np.sum(res.n_samples - 1))
@@ -227,26 +255,33 @@ def main():
     rate_full = flops_full / t_full
     rate_stop = flops_stop / t_stop
     peak = dgemm_rate()
-    print(f"  operations: {step} per RK4 step + {sample} per sample "
-          f"-> {(step + sample) * 1e4:.3g} per full trajectory")
-    print(f"  DGEMM (numpy matmul 2000^3): {peak / 1e9:.2f} GFlop/s; batch achieves "
-          f"{rate_full / 1e9:.2f} GFlop/s full ({rate_full / peak:.1%} of DGEMM), "
-          f"{rate_stop / 1e9:.2f} GFlop/s with early stop ({rate_stop / peak:.1%})")
+    print(
+        f"  operations: {step} per RK4 step + {sample} per sample "
+        f"-> {(step + sample) * 1e4:.3g} per full trajectory"
+    )
+    print(
+        f"  DGEMM (numpy matmul 2000^3): {peak / 1e9:.2f} GFlop/s; batch achieves "
+        f"{rate_full / 1e9:.2f} GFlop/s full ({rate_full / peak:.1%} of DGEMM), "
+        f"{rate_stop / 1e9:.2f} GFlop/s with early stop ({rate_stop / peak:.1%})"
+    )
 
     from hsmc.analysis.roa import roa_grid
 
     roa_grid(plant, ctrl, {"x1": (-1, 1, 5), "x3": (-1, 1, 5)})
-    t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, {"x1": (-1, 1, 201),
-                                                        "x3": (-1, 1, 201)}), 1)
-    print(f"  201 x 201 ROA map (t_final 5 s): {t_roa:.2f} s "
-          f"({int((ds['status'] == 1).sum()):,} converged cells)")
+    t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, {"x1": (-1, 1, 201), "x3": (-1, 1, 201)}), 1)
+    print(
+        f"  201 x 201 ROA map (t_final 5 s): {t_roa:.2f} s "
+        f"({int((ds['status'] == 1).sum()):,} converged cells)"
+    )
 
     m = million_sweep(n_sweep)
-    print(f"  {n_sweep:,}-case Monte-Carlo sweep, local Dask cluster -> Zarr: "
-          f"{m['seconds']:.1f} s ({1e3 * m['seconds'] / n_sweep:.3f} ms/case), peak RSS of the "
-          f"process tree {m['peak_rss'] / 2**30:.2f} GiB, converged fraction "
-          f"{m['converged_fraction']:.4f} (Wilson 95% {m['wilson95'][0]:.4f}-"
-          f"{m['wilson95'][1]:.4f})")
+    print(
+        f"  {n_sweep:,}-case Monte-Carlo sweep, local Dask cluster -> Zarr: "
+        f"{m['seconds']:.1f} s ({1e3 * m['seconds'] / n_sweep:.3f} ms/case), peak RSS of the "
+        f"process tree {m['peak_rss'] / 2**30:.2f} GiB, converged fraction "
+        f"{m['converged_fraction']:.4f} (Wilson 95% {m['wilson95'][0]:.4f}-"
+        f"{m['wilson95'][1]:.4f})"
+    )
 
 
 if __name__ == "__main__":

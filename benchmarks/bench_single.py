@@ -32,8 +32,15 @@ def best_of(fn, n):
 def scipy_rk45(plant, ctrl, rtol, atol):
     """SciPy's RK45 on the 6-state closed loop, the law evaluated continuously."""
     z0 = np.concatenate([X0, X0[:2]])
-    return solve_ivp(sim.closed_loop_rhs(plant, ctrl), (0, 10), z0, method="RK45", rtol=rtol,
-                     atol=atol, t_eval=np.linspace(0, 10, 10_001))
+    return solve_ivp(
+        sim.closed_loop_rhs(plant, ctrl),
+        (0, 10),
+        z0,
+        method="RK45",
+        rtol=rtol,
+        atol=atol,
+        t_eval=np.linspace(0, 10, 10_001),
+    )
 
 
 def main():
@@ -50,14 +57,19 @@ def main():
     gap = np.max(np.abs(sol.y.T - traj.x))
     print("10-s pendubot PFL-SMC, sat:0.05, dt = 1e-3 (10,000 RK4 steps)")
     print(f"  first call (numba compile + run)  {compile_s:9.3f} s")
-    rows = [("hsmc compiled kernel", t_jit), ("plain-Python RK4 (same code)", t_plain),
-            ("scipy solve_ivp RK45 rtol=1e-8", t_scipy),
-            ("scipy solve_ivp RK45 rtol=1e-3", t_scipy_loose)]
+    rows = [
+        ("hsmc compiled kernel", t_jit),
+        ("plain-Python RK4 (same code)", t_plain),
+        ("scipy solve_ivp RK45 rtol=1e-8", t_scipy),
+        ("scipy solve_ivp RK45 rtol=1e-3", t_scipy_loose),
+    ]
     print(f"  {'path':34s} {'time [ms]':>10s} {'ratio to hsmc':>14s}")
     for name, t in rows:
         print(f"  {name:34s} {1e3 * t:10.3f} {t / t_jit:14.1f}")
-    print(f"  status {traj.status}; plain path equal to {np.max(np.abs(plain.x - traj.x)):.1e};"
-          f" max |RK4 (held u) - RK45 (continuous u)| = {gap:.1e}")
+    print(
+        f"  status {traj.status}; plain path equal to {np.max(np.abs(plain.x - traj.x)):.1e};"
+        f" max |RK4 (held u) - RK45 (continuous u)| = {gap:.1e}"
+    )
 
 
 if __name__ == "__main__":

@@ -15,10 +15,27 @@ runner = CliRunner()
 
 def test_roa_map_json_netcdf_plot(tmp_path):
     out, png = tmp_path / "m.nc", tmp_path / "m.png"
-    res = runner.invoke(app, ["roa", "pendubot", "--grid", "x1=-1:1:21 x3=-1:1:21",
-                              "--fixed", "x2=0", "--fixed", "x4=0", "--t-final", "4",
-                              "--out", str(out), "--plot", str(png), "--json",
-                              "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "roa",
+            "pendubot",
+            "--grid",
+            "x1=-1:1:21 x3=-1:1:21",
+            "--fixed",
+            "x2=0",
+            "--fixed",
+            "x4=0",
+            "--t-final",
+            "4",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+            "--json",
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     summary = json.loads(res.stdout.strip().splitlines()[-1])
     assert summary["paper_x0_cells"]["Fig. 3"]["status"] == "converged"
@@ -30,17 +47,38 @@ def test_roa_map_json_netcdf_plot(tmp_path):
     plant = systems.get("pendubot")
     ctrl = control.get("pfl-smc", plant, switch="sat:0.05")
     cell = ds.isel(x1=13, x3=7)
-    traj = simulate(plant, ctrl, [float(cell.x1), 0, float(cell.x3), 0], t_final=4.0,
-                    dt=1e-3, stop_on_converge=True)
-    assert ["finished", "converged", "diverged", "singular"][int(cell["status"])] == \
-        traj.status
+    traj = simulate(
+        plant,
+        ctrl,
+        [float(cell.x1), 0, float(cell.x3), 0],
+        t_final=4.0,
+        dt=1e-3,
+        stop_on_converge=True,
+    )
+    assert ["finished", "converged", "diverged", "singular"][int(cell["status"])] == traj.status
 
 
 def test_roa_samples(tmp_path):
     out = tmp_path / "s.nc"
-    res = runner.invoke(app, ["roa", "pendubot", "--samples", "50", "--box",
-                              "x1=-0.3:0.3 x3=-0.3:0.3", "--seed", "4", "--t-final", "3",
-                              "--out", str(out), "--json", "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "roa",
+            "pendubot",
+            "--samples",
+            "50",
+            "--box",
+            "x1=-0.3:0.3 x3=-0.3:0.3",
+            "--seed",
+            "4",
+            "--t-final",
+            "3",
+            "--out",
+            str(out),
+            "--json",
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout.strip().splitlines()[-1])
     assert s["seed"] == 4 and s["n"] == 50 and sum(s["counts"].values()) == 50
@@ -54,24 +92,62 @@ def test_roa_samples(tmp_path):
 
 
 def test_bad_input_exits_2_naming_it():
-    res = runner.invoke(app, ["roa", "pendubot", "--grid", "x1=-1:1:21 x7=-1:1:21",
-                              "--no-progress"])
+    res = runner.invoke(
+        app, ["roa", "pendubot", "--grid", "x1=-1:1:21 x7=-1:1:21", "--no-progress"]
+    )
     assert res.exit_code == 2 and "x7" in res.output
     res = runner.invoke(app, ["roa", "pendubot", "--samples", "10", "--no-progress"])
     assert res.exit_code == 2 and "--box" in res.output
-    res = runner.invoke(app, ["roa", "pendubot", "--samples", "10", "--box", "x1=0:1",
-                              "--plot", "p.png", "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "roa",
+            "pendubot",
+            "--samples",
+            "10",
+            "--box",
+            "x1=0:1",
+            "--plot",
+            "p.png",
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 2 and "--plot draws maps" in res.output
-    res = runner.invoke(app, ["sweep", "pendubot", "--out", "/tmp/never.zarr", "--axis",
-                              "plant.mass=1,2", "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "sweep",
+            "pendubot",
+            "--out",
+            "/tmp/never.zarr",
+            "--axis",
+            "plant.mass=1,2",
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 2 and "plant.mass" in res.output
 
 
 def test_sweep_serial_cli(tmp_path):
     out = tmp_path / "s.zarr"
-    args = ["sweep", "pendubot", "--out", str(out), "--axis", "gain.k=1:3:3", "--axis",
-            "x1=0.2,0.4", "--t-final", "2", "--chunk", "4", "--scheduler", "serial",
-            "--json", "--no-progress"]
+    args = [
+        "sweep",
+        "pendubot",
+        "--out",
+        str(out),
+        "--axis",
+        "gain.k=1:3:3",
+        "--axis",
+        "x1=0.2,0.4",
+        "--t-final",
+        "2",
+        "--chunk",
+        "4",
+        "--scheduler",
+        "serial",
+        "--json",
+        "--no-progress",
+    ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout.strip().splitlines()[-1])

@@ -17,14 +17,37 @@ from hsmc.analysis.sweep import SweepSpec, parse_axis
 # near the paper's x0: the cases converge in 1-2 s, so a chunk takes tens of ms and the
 # kill lands with most chunks still to run
 AXES = ["x1=0.3:0.5:10", "x3=-0.5:-0.3:10", "gain.k=1.5:4:30"]
-ARGS = ["--controller", "pfl-smc", "--t-final", "3", "--dt", "1e-3", "--chunk", "50",
-        "--switch", "sat:0.05"]
+ARGS = [
+    "--controller",
+    "pfl-smc",
+    "--t-final",
+    "3",
+    "--dt",
+    "1e-3",
+    "--chunk",
+    "50",
+    "--switch",
+    "sat:0.05",
+]
 N_CHUNKS = 60  # 3000 cases / 50
 
 
 def _cli(out, *extra):
-    cmd = [sys.executable, "-c", "from hsmc.cli import main; main()", "sweep", "pendubot",
-           "--out", str(out), "--workers", "2", "--no-progress", "--json", *ARGS, *extra]
+    cmd = [
+        sys.executable,
+        "-c",
+        "from hsmc.cli import main; main()",
+        "sweep",
+        "pendubot",
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--no-progress",
+        "--json",
+        *ARGS,
+        *extra,
+    ]
     for a in AXES:
         cmd += ["--axis", a]
     return cmd
@@ -45,8 +68,9 @@ def _n_markers(path) -> int:
 def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     store = tmp_path / "sweep.zarr"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(_cli(store), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True, env=env)
+    proc = subprocess.Popen(
+        _cli(store), stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env
+    )
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline and _n_markers(store) < 3:
@@ -61,8 +85,9 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     assert 3 <= done.sum() < N_CHUNKS, done.sum()
     print(f"killed with {int(done.sum())} of {N_CHUNKS} chunks done")
 
-    res = subprocess.run(_cli(store, "--resume"), capture_output=True, text=True, timeout=180,
-                         env=env)
+    res = subprocess.run(
+        _cli(store, "--resume"), capture_output=True, text=True, timeout=180, env=env
+    )
     assert res.returncode == 0, res.stderr
     import json
 
@@ -72,8 +97,15 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     assert summary["chunks_skipped"] == int(done.sum())
 
     # the uninterrupted run, in this process (no Dask): the same spec as the CLI built
-    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis(a) for a in AXES],
-                     t_final=3.0, dt=1e-3, chunk=50, switch="sat:0.05")
+    spec = SweepSpec(
+        "pendubot",
+        "pfl-smc",
+        axes=[parse_axis(a) for a in AXES],
+        t_final=3.0,
+        dt=1e-3,
+        chunk=50,
+        switch="sat:0.05",
+    )
     ref = tmp_path / "ref.zarr"
     run_sweep(spec, ref, scheduler="serial")
     a, b = zarr.open_group(str(store), mode="r"), zarr.open_group(str(ref), mode="r")
@@ -90,11 +122,16 @@ def test_existing_scheduler_address(tmp_path):
     """--scheduler tcp://HOST:PORT: a cluster started beforehand runs the chunks."""
     from dask.distributed import LocalCluster
 
-    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis("x1=0.3:0.5:4"),
-                                                   parse_axis("gain.k=1.5,4")],
-                     t_final=2.0, chunk=3)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+    spec = SweepSpec(
+        "pendubot",
+        "pfl-smc",
+        axes=[parse_axis("x1=0.3:0.5:4"), parse_axis("gain.k=1.5,4")],
+        t_final=2.0,
+        chunk=3,
+    )
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         out = run_sweep(spec, tmp_path / "c.zarr", scheduler=cluster.scheduler_address)
     assert out["complete"] and out["chunks_run"] == 3
     run_sweep(spec, tmp_path / "r.zarr", scheduler="serial")

@@ -28,8 +28,9 @@ def _x3_singular():
 
 @pytest.fixture(scope="module")
 def roa_map():
-    return roa_grid(PENDUBOT, CTRL, {"x1": (-1, 1, 41), "x3": (-1, 1, 41)},
-                    {"x2": 0.0, "x4": 0.0}, **KW)
+    return roa_grid(
+        PENDUBOT, CTRL, {"x1": (-1, 1, 41), "x3": (-1, 1, 41)}, {"x2": 0.0, "x4": 0.0}, **KW
+    )
 
 
 def test_singular_set_bounds_the_converged_region(roa_map):
@@ -67,8 +68,11 @@ def test_random_cells_agree_with_single_runs(roa_map):
         assert names[int(cell["status"])] == traj.status, x0
         assert float(cell["t_end"]) == pytest.approx(traj.t_event, abs=1e-12)
         st = traj.settling_time
-        assert (np.isnan(float(cell["settling_time"])) if st is None
-                else float(cell["settling_time"]) == pytest.approx(st, abs=1e-12))
+        assert (
+            np.isnan(float(cell["settling_time"]))
+            if st is None
+            else float(cell["settling_time"]) == pytest.approx(st, abs=1e-12)
+        )
 
 
 def test_netcdf_round_trip_and_plot(roa_map, tmp_path):
@@ -76,16 +80,19 @@ def test_netcdf_round_trip_and_plot(roa_map, tmp_path):
     roa_map.to_netcdf(path, engine="scipy")
     back = xr.open_dataset(path, engine="scipy")
     np.testing.assert_array_equal(back["status"].values, roa_map["status"].values)
-    np.testing.assert_array_equal(back["settling_time"].values,
-                                  roa_map["settling_time"].values)
+    np.testing.assert_array_equal(back["settling_time"].values, roa_map["settling_time"].values)
     assert back.attrs["switch"] == "sat:0.05" and back.attrs["dt"] == 1e-3
     png = tmp_path / "roa.png"
     fig = plot_roa(roa_map, PENDUBOT, CTRL, png, markers={"Fig. 3": (0.4, -0.55)})
     assert png.stat().st_size > 10_000
     # the singular sets were overlaid: lines at x3 = +-0.693 in the first panel
     ys = [y for line in fig.axes[0].get_lines() for y in np.ravel(line.get_ydata())]
-    ys += [float(v[1]) for c in fig.axes[0].collections[1:]
-           for p in getattr(c, "get_paths", lambda: [])() for v in p.vertices]
+    ys += [
+        float(v[1])
+        for c in fig.axes[0].collections[1:]
+        for p in getattr(c, "get_paths", lambda: [])()
+        for v in p.vertices
+    ]
     assert any(abs(abs(y) - _x3_singular()) < 0.01 for y in ys)
 
 
@@ -95,8 +102,7 @@ def test_sampled_fraction_and_wilson():
     again = roa_sample(PENDUBOT, CTRL, box, 40, seed=7, **KW)
     np.testing.assert_array_equal(res["x0"], again["x0"])
     assert res["seed"] == 7
-    statuses = [simulate(PENDUBOT, CTRL, x, stop_on_converge=True, **KW).status
-                for x in res["x0"]]
+    statuses = [simulate(PENDUBOT, CTRL, x, stop_on_converge=True, **KW).status for x in res["x0"]]
     k = statuses.count("converged")
     assert res["counts"]["converged"] == k
     assert res["converged_fraction"] == k / 40
@@ -117,12 +123,15 @@ def test_wilson_edges_and_errors():
         wilson_interval(0, 0)
 
 
-@pytest.mark.parametrize("grid, fixed, msg", [
-    ({"x1": (-1, 1, 5)}, {}, "exactly two"),
-    ({"x1": (-1, 1, 5), "x5": (-1, 1, 5)}, {}, r"\['x5'\] are not initial-state"),
-    ({"x1": (1, -1, 5), "x3": (-1, 1, 5)}, {}, "lo < hi"),
-    ({"x1": (-1, 1, 5), "x3": (-1, 1, 5)}, {"x1": 0.0}, r"\['x1'\] are both"),
-])
+@pytest.mark.parametrize(
+    "grid, fixed, msg",
+    [
+        ({"x1": (-1, 1, 5)}, {}, "exactly two"),
+        ({"x1": (-1, 1, 5), "x5": (-1, 1, 5)}, {}, r"\['x5'\] are not initial-state"),
+        ({"x1": (1, -1, 5), "x3": (-1, 1, 5)}, {}, "lo < hi"),
+        ({"x1": (-1, 1, 5), "x3": (-1, 1, 5)}, {"x1": 0.0}, r"\['x1'\] are both"),
+    ],
+)
 def test_grid_errors(grid, fixed, msg):
     with pytest.raises(ValueError, match=msg):
         roa_grid(PENDUBOT, CTRL, grid, fixed, **KW)
@@ -131,8 +140,12 @@ def test_grid_errors(grid, fixed, msg):
 def test_parse_range():
     assert parse_range("x1=-1:1:201") == ("x1", -1.0, 1.0, 201)
     assert parse_range("x2=-0.5:0.5", with_count=False) == ("x2", -0.5, 0.5)
-    for bad, msg in (("x1", "not NAME=LO:HI:N"), ("x1=a:1:3", "must be numbers"),
-                     ("x1=0:1:1", "at least 2"), ("x1=1:0:5", "LO < HI")):
+    for bad, msg in (
+        ("x1", "not NAME=LO:HI:N"),
+        ("x1=a:1:3", "must be numbers"),
+        ("x1=0:1:1", "at least 2"),
+        ("x1=1:0:5", "LO < HI"),
+    ):
         with pytest.raises(ValueError, match=msg):
             parse_range(bad)
 
@@ -141,7 +154,13 @@ def test_progress_bar_shows_count_and_rate(capsys):
     from hsmc.analysis.progress import progress_bar
 
     with progress_bar(40, "roa map") as update:
-        roa_grid(PENDUBOT, CTRL, {"x1": (-0.2, 0.2, 8), "x3": (-0.2, 0.2, 5)},
-                 progress=update, block=10, **KW)
+        roa_grid(
+            PENDUBOT,
+            CTRL,
+            {"x1": (-0.2, 0.2, 8), "x3": (-0.2, 0.2, 5)},
+            progress=update,
+            block=10,
+            **KW,
+        )
     err = capsys.readouterr().err
     assert "40/40" in err and "cases/s" in err and "roa map" in err

@@ -15,10 +15,20 @@ PENDUBOT = systems.get("pendubot")
 
 
 def _spec(**kw):
-    base = dict(system="pendubot", controller="smc-smc", disturbance="paper-sin",
-                t_final=2.0, dt=1e-3, chunk=5,
-                axes=[parse_axis("plant.theta1=0.03:0.038:3"), parse_axis("gain.D2=0,1.5"),
-                      parse_axis("switch=sgn,sat:0.05"), parse_axis("dist.amplitude=0.2,1")])
+    base = dict(
+        system="pendubot",
+        controller="smc-smc",
+        disturbance="paper-sin",
+        t_final=2.0,
+        dt=1e-3,
+        chunk=5,
+        axes=[
+            parse_axis("plant.theta1=0.03:0.038:3"),
+            parse_axis("gain.D2=0,1.5"),
+            parse_axis("switch=sgn,sat:0.05"),
+            parse_axis("dist.amplitude=0.2,1"),
+        ],
+    )
     base.update(kw)
     return SweepSpec(**base)
 
@@ -36,13 +46,19 @@ def test_grid_cases_equal_single_runs():
             plant = dict(zip(names, PENDUBOT.p, strict=True))
             plant["theta1"] = float(vals["plant.theta1"][i])
             dist = disturbance.make("paper-sin", amplitude=float(vals["dist.amplitude"][i]))
-            traj = simulate(PENDUBOT, ctrl, control.paper_x0("pendubot", "smc-smc"),
-                            t_final=2.0, dt=1e-3, disturbance=dist, plant_params=plant,
-                            stop_on_converge=True)
+            traj = simulate(
+                PENDUBOT,
+                ctrl,
+                control.paper_x0("pendubot", "smc-smc"),
+                t_final=2.0,
+                dt=1e-3,
+                disturbance=dist,
+                plant_params=plant,
+                stop_on_converge=True,
+            )
             assert STATUS_NAMES[int(out["status"][i])] == traj.status
             np.testing.assert_allclose(out["final"][i], traj.x[-1], rtol=0, atol=1e-12)
-            np.testing.assert_allclose(out["metrics"][i], traj.metrics_vector, rtol=0,
-                                       atol=1e-12)
+            np.testing.assert_allclose(out["metrics"][i], traj.metrics_vector, rtol=0, atol=1e-12)
 
 
 def test_grid_order_is_last_axis_fastest():
@@ -54,17 +70,23 @@ def test_grid_order_is_last_axis_fastest():
 
 
 def test_poles_axis_uses_placement():
-    spec = SweepSpec("pendubot", "pfl-smc", axes=[parse_axis("poles=-7,-8,-9/-3,-4,-5")],
-                     t_final=3.0, chunk=10)
+    spec = SweepSpec(
+        "pendubot", "pfl-smc", axes=[parse_axis("poles=-7,-8,-9/-3,-4,-5")], t_final=3.0, chunk=10
+    )
     cases = chunk_cases(spec, 0)
     out = run_chunk(spec, 0)
     for i, poles in enumerate(([-7, -8, -9], [-3, -4, -5])):
         p = design.place(PENDUBOT, poles)[0]
-        ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05", alpha=p.alpha, c1=p.c1,
-                           c2=p.c2)
+        ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05", alpha=p.alpha, c1=p.c1, c2=p.c2)
         np.testing.assert_array_equal(cases["gains"][i], ctrl.gains_vector)
-        traj = simulate(PENDUBOT, ctrl, control.paper_x0("pendubot"), t_final=3.0, dt=1e-3,
-                        stop_on_converge=True)
+        traj = simulate(
+            PENDUBOT,
+            ctrl,
+            control.paper_x0("pendubot"),
+            t_final=3.0,
+            dt=1e-3,
+            stop_on_converge=True,
+        )
         assert STATUS_NAMES[int(out["status"][i])] == traj.status
         np.testing.assert_allclose(out["final"][i], traj.x[-1], rtol=0, atol=1e-12)
 
@@ -101,8 +123,7 @@ def test_store_resume_runs_only_pending_chunks(tmp_path):
     assert again["chunks_run"] == 1 and again["chunks_skipped"] == 4 and again["complete"]
     np.testing.assert_array_equal(zarr.open_group(str(tmp_path / "a.zarr"))["final"][:], before)
     # nothing left to do
-    assert run_sweep(spec, tmp_path / "a.zarr", scheduler="serial", resume=True)[
-        "chunks_run"] == 0
+    assert run_sweep(spec, tmp_path / "a.zarr", scheduler="serial", resume=True)["chunks_run"] == 0
 
 
 def test_store_refuses_other_spec_and_existing_path(tmp_path):
@@ -116,14 +137,17 @@ def test_store_refuses_other_spec_and_existing_path(tmp_path):
         open_store(tmp_path / "missing.zarr", spec)
 
 
-@pytest.mark.parametrize("axes, msg", [
-    ([["plant.nope", [1.0]]], r"unknown axis 'plant.nope'.*theta1"),
-    ([["gain.k", [0.0, 1.0]]], "gain k must be > 0"),
-    ([["dist.amplitude", [1.0]]], "unknown axis 'dist.amplitude'"),
-    ([["switch", ["sgn", "bang"]]], "unknown switching function 'bang'"),
-    ([["x1", [0.0]], ["x1", [1.0]]], "repeat a name"),
-    ([], "at least one axis"),
-])
+@pytest.mark.parametrize(
+    "axes, msg",
+    [
+        ([["plant.nope", [1.0]]], r"unknown axis 'plant.nope'.*theta1"),
+        ([["gain.k", [0.0, 1.0]]], "gain k must be > 0"),
+        ([["dist.amplitude", [1.0]]], "unknown axis 'dist.amplitude'"),
+        ([["switch", ["sgn", "bang"]]], "unknown switching function 'bang'"),
+        ([["x1", [0.0]], ["x1", [1.0]]], "repeat a name"),
+        ([], "at least one axis"),
+    ],
+)
 def test_bad_axes_are_named(axes, msg):
     from hsmc.analysis.sweep import setup
 
@@ -143,8 +167,13 @@ def test_parse_axis_forms():
 
 
 def test_marginals_by_axis(tmp_path):
-    spec = _spec(axes=[parse_axis("gain.D2=1.5,0"), parse_axis("switch=sgn,sat:0.05"),
-                       parse_axis("dist.amplitude=0.2,1,3")])
+    spec = _spec(
+        axes=[
+            parse_axis("gain.D2=1.5,0"),
+            parse_axis("switch=sgn,sat:0.05"),
+            parse_axis("dist.amplitude=0.2,1,3"),
+        ]
+    )
     out = run_sweep(spec, tmp_path / "m.zarr", scheduler="serial")
     g = zarr.open_group(str(tmp_path / "m.zarr"), mode="r")
     conv = g["status"][:] == 1

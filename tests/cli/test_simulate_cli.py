@@ -26,8 +26,21 @@ def test_systems_lists_parameters():
 
 
 def test_simulate_pendubot_theorem1_json():
-    result, out = run_json("simulate", "pendubot", "--controller", "pfl-smc", "--x0", "0.4",
-                           "0.2", "-0.55", "0.2", "--t-final", "10", "--dt", "1e-4")
+    result, out = run_json(
+        "simulate",
+        "pendubot",
+        "--controller",
+        "pfl-smc",
+        "--x0",
+        "0.4",
+        "0.2",
+        "-0.55",
+        "0.2",
+        "--t-final",
+        "10",
+        "--dt",
+        "1e-4",
+    )
     assert result.exit_code == 0
     assert out["status"] == "converged"
     assert len(out["final_state"]) == 6
@@ -39,18 +52,22 @@ def test_simulate_pendubot_theorem1_json():
         assert key in out
 
 
-@pytest.mark.parametrize("system,x0", [("pendubot", ["0.4", "0.3", "-0.65", "0.31"]),
-                                       ("furuta", ["0.6", "0.3", "-0.9", "0.3"])])
+@pytest.mark.parametrize(
+    "system,x0",
+    [("pendubot", ["0.4", "0.3", "-0.65", "0.31"]), ("furuta", ["0.6", "0.3", "-0.9", "0.3"])],
+)
 def test_simulate_theorem2_with_disturbance_converges(system, x0):
-    result, out = run_json("simulate", system, "--controller", "smc-smc", "--x0", *x0,
-                           "--disturbance", "paper-sin")
+    result, out = run_json(
+        "simulate", system, "--controller", "smc-smc", "--x0", *x0, "--disturbance", "paper-sin"
+    )
     assert result.exit_code == 0, result.stderr
     assert out["status"] == "converged"
 
 
 def test_zero_internal_state_fails_with_reason():
-    result, out = run_json("simulate", "pendubot", "--controller", "pfl-smc", "--x1d0", "0",
-                           "--dx1d0", "0")
+    result, out = run_json(
+        "simulate", "pendubot", "--controller", "pfl-smc", "--x1d0", "0", "--dx1d0", "0"
+    )
     assert result.exit_code == 1
     assert out["status"] in ("singular", "diverged")
     assert "singular set" in result.stderr or "diverged" in result.stderr
@@ -58,26 +75,42 @@ def test_zero_internal_state_fails_with_reason():
 
 def test_plot_is_written(tmp_path):
     f = tmp_path / "run.png"
-    result = runner.invoke(app, ["simulate", "pendubot", "--t-final", "1", "--dt", "1e-3",
-                                 "--switch", "sat:0.05", "--plot", str(f)])
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            "pendubot",
+            "--t-final",
+            "1",
+            "--dt",
+            "1e-3",
+            "--switch",
+            "sat:0.05",
+            "--plot",
+            str(f),
+        ],
+    )
     assert result.exit_code == 0
     assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["simulate", "robot"], "unknown system 'robot'"),
-    (["simulate", "pendubot", "--controller", "pid"], "unknown controller 'pid'"),
-    (["simulate", "pendubot", "--param", "k=-2"], "gain k must be > 0"),
-    (["simulate", "pendubot", "--param", "k1=0"], "gain k1 must be > 0"),
-    (["simulate", "pendubot", "--param", "mass=1"], "unknown --param ['mass']"),
-    (["simulate", "pendubot", "--param", "k"], "is not NAME=VALUE"),
-    (["simulate", "pendubot", "--x0", "1", "2", "3", "nan"], "x0 must be finite"),
-    (["simulate", "pendubot", "--switch", "sat:0"], "eps must be > 0"),
-    (["simulate", "pendubot", "--switch", "sat:-0.1"], "eps must be > 0"),
-    (["simulate", "pendubot", "--dt", "0"], "dt must be a positive"),
-    (["simulate", "pendubot", "--dt", "20"], "must not exceed t_final"),
-    (["simulate", "pendubot", "--disturbance", "wind"], "unknown disturbance 'wind'"),
-])
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["simulate", "robot"], "unknown system 'robot'"),
+        (["simulate", "pendubot", "--controller", "pid"], "unknown controller 'pid'"),
+        (["simulate", "pendubot", "--param", "k=-2"], "gain k must be > 0"),
+        (["simulate", "pendubot", "--param", "k1=0"], "gain k1 must be > 0"),
+        (["simulate", "pendubot", "--param", "mass=1"], "unknown --param ['mass']"),
+        (["simulate", "pendubot", "--param", "k"], "is not NAME=VALUE"),
+        (["simulate", "pendubot", "--x0", "1", "2", "3", "nan"], "x0 must be finite"),
+        (["simulate", "pendubot", "--switch", "sat:0"], "eps must be > 0"),
+        (["simulate", "pendubot", "--switch", "sat:-0.1"], "eps must be > 0"),
+        (["simulate", "pendubot", "--dt", "0"], "dt must be a positive"),
+        (["simulate", "pendubot", "--dt", "20"], "must not exceed t_final"),
+        (["simulate", "pendubot", "--disturbance", "wind"], "unknown disturbance 'wind'"),
+    ],
+)
 def test_bad_input_exits_2_with_message(args, msg):
     result = runner.invoke(app, args)
     assert result.exit_code == 2
@@ -98,10 +131,12 @@ def test_system_parameter_is_accepted():
 
 def test_warns_when_x0_is_near_the_singular_set():
     """The paper's Fig. 5 x0 is 0.043 rad from |x3| = 0.693 (SPEC.md section 5)."""
-    result = runner.invoke(app, ["simulate", "pendubot", "--controller", "smc-smc",
-                                 "--t-final", "0.5", "--json"])
+    result = runner.invoke(
+        app, ["simulate", "pendubot", "--controller", "smc-smc", "--t-final", "0.5", "--json"]
+    )
     assert result.exit_code == 0
     assert "0.0429 rad from the singular set" in " ".join(result.stderr.split())
-    far = runner.invoke(app, ["simulate", "pendubot", "--x0", "0.1", "0", "0", "0",
-                              "--t-final", "0.5", "--json"])
+    far = runner.invoke(
+        app, ["simulate", "pendubot", "--x0", "0.1", "0", "0", "0", "--t-final", "0.5", "--json"]
+    )
     assert "warning" not in far.stderr

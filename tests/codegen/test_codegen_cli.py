@@ -22,12 +22,25 @@ def run_json(*args):
 
 def test_codegen_writes_compiles_and_bakes_the_gains(tmp_path):
     out = tmp_path / "stand"
-    result, info = run_json("codegen", "quadrotor-stand", "--out", str(out), "--float",
-                            "--rate", "250", "--param", "eta=1.5")
+    result, info = run_json(
+        "codegen",
+        "quadrotor-stand",
+        "--out",
+        str(out),
+        "--float",
+        "--rate",
+        "250",
+        "--param",
+        "eta=1.5",
+    )
     assert result.exit_code == 0, result.output
     assert info["precision"] == "float" and info["gains"]["eta"] == 1.5
     assert sorted(p.name for p in out.iterdir()) == [
-        "hsmc_controller.c", "hsmc_controller.h", "libhsmc_controller.so", "stand.ino"]
+        "hsmc_controller.c",
+        "hsmc_controller.h",
+        "libhsmc_controller.so",
+        "stand.ino",
+    ]
     src = (out / "hsmc_controller.c").read_text()
     assert "gain_eta = 1.5F" in src
     assert "#define HSMC_RATE_HZ 250.0F" in (out / "hsmc_controller.h").read_text()
@@ -37,12 +50,16 @@ def test_codegen_writes_compiles_and_bakes_the_gains(tmp_path):
     z = [0.1, -0.2, 0.05, 0.3, 0.08, -0.1]
     assert c.eval(z[:4], z[4], z[5])[0] == pytest.approx(ctrl(0.0, z)[0], rel=1e-5)
     assert ctrl(0.0, z)[0] != pytest.approx(
-        control.get("pfl-smc", systems.get("quadrotor-stand"))(0.0, z)[0], rel=1e-3)
+        control.get("pfl-smc", systems.get("quadrotor-stand"))(0.0, z)[0], rel=1e-3
+    )
 
 
 def test_codegen_rejects_bad_input(tmp_path):
-    for args, word in [(["--controller", "lqr"], "pfl-smc or smc-smc"),
-                       (["--rate", "0"], "--rate"), (["--param", "k1=-3"], "k1")]:
+    for args, word in [
+        (["--controller", "lqr"], "pfl-smc or smc-smc"),
+        (["--rate", "0"], "--rate"),
+        (["--param", "k1=-3"], "k1"),
+    ]:
         result = runner.invoke(app, ["codegen", "pendubot", "--out", str(tmp_path), *args])
         assert result.exit_code == 2
         assert word in result.output
@@ -61,17 +78,34 @@ def test_rate_sweep_shows_where_the_pendubot_loop_stops_converging():
     assert 10 < ratio < 40
     # each row is the library's sampled run at that rate
     plant = systems.get("pendubot")
-    ref = simulate(plant, control.get("pfl-smc", plant), control.paper_x0("pendubot"),
-                   t_final=4.0, dt=1e-4, control_period=1e-3)
+    ref = simulate(
+        plant,
+        control.get("pfl-smc", plant),
+        control.paper_x0("pendubot"),
+        t_final=4.0,
+        dt=1e-4,
+        control_period=1e-3,
+    )
     assert rows[1000.0]["final_max_abs_x"] == float(np.max(np.abs(ref.x[-1, :4])))
     assert rows[1000.0]["chattering"] == ref.metrics()["chattering"]
 
 
 def test_rate_sweep_with_sensor_imperfections_and_plot(tmp_path):
     plot = tmp_path / "sweep.png"
-    result, info = run_json("rate-sweep", "quadrotor-stand", "--rates", "100,500", "--t-final",
-                            "3", "--noise", "0,0.002,0,0.002", "--counts-per-rev", "4096",
-                            "--plot", str(plot))
+    result, info = run_json(
+        "rate-sweep",
+        "quadrotor-stand",
+        "--rates",
+        "100,500",
+        "--t-final",
+        "3",
+        "--noise",
+        "0,0.002,0,0.002",
+        "--counts-per-rev",
+        "4096",
+        "--plot",
+        str(plot),
+    )
     assert result.exit_code == 0, result.output
     assert plot.stat().st_size > 1000
     assert info["imperfections"]["counts_per_rev"] == 4096
@@ -83,24 +117,52 @@ def test_rate_sweep_with_sensor_imperfections_and_plot(tmp_path):
 
 
 def test_simulate_cli_imperfections_equal_the_library():
-    result, out = run_json("simulate", "pendubot", "--t-final", "1", "--control-period",
-                           "0.002", "--noise", "1e-4,1e-3,1e-4,1e-3", "--counts-per-rev",
-                           "8192", "--delay", "1", "--u-max", "5", "--tau", "0.001", "--seed",
-                           "4", "--plant-param", "theta1=0.035")
+    result, out = run_json(
+        "simulate",
+        "pendubot",
+        "--t-final",
+        "1",
+        "--control-period",
+        "0.002",
+        "--noise",
+        "1e-4,1e-3,1e-4,1e-3",
+        "--counts-per-rev",
+        "8192",
+        "--delay",
+        "1",
+        "--u-max",
+        "5",
+        "--tau",
+        "0.001",
+        "--seed",
+        "4",
+        "--plant-param",
+        "theta1=0.035",
+    )
     assert result.exit_code == 0, result.output
     plant = systems.get("pendubot")
     imp = Imperfections((1e-4, 1e-3, 1e-4, 1e-3), 8192, "measured", 1, 5.0, 1e-3, 4)
-    ref = simulate(plant, control.get("pfl-smc", plant), control.paper_x0("pendubot"),
-                   t_final=1.0, control_period=2e-3, imperfections=imp,
-                   plant_params={"theta1": 0.035})
+    ref = simulate(
+        plant,
+        control.get("pfl-smc", plant),
+        control.paper_x0("pendubot"),
+        t_final=1.0,
+        control_period=2e-3,
+        imperfections=imp,
+        plant_params={"theta1": 0.035},
+    )
     assert out["final_state"] == [float(v) for v in ref.final_state]
     assert out["imperfections"]["delay"] == 1
     assert out["saturated_fraction"] == ref.metrics()["saturated_fraction"]
 
 
 def test_simulate_cli_bad_imperfection_exits_2():
-    for args, word in [(["--noise", "1,2"], "noise"), (["--velocity", "gyro"], "velocity"),
-                       (["--counts-per-rev", "0"], "counts_per_rev"), (["--tau", "-1"], "tau")]:
+    for args, word in [
+        (["--noise", "1,2"], "noise"),
+        (["--velocity", "gyro"], "velocity"),
+        (["--counts-per-rev", "0"], "counts_per_rev"),
+        (["--tau", "-1"], "tau"),
+    ]:
         result = runner.invoke(app, ["simulate", "pendubot", "--t-final", "0.1", *args])
         assert result.exit_code == 2, (args, result.output)
         assert word in result.output

@@ -36,8 +36,7 @@ def _sil(c_ctrl, py_ctrl, plant, x0, t_final, period, dt=1e-4, dist=None):
     """The closed loop with the C controller; returns the trajectory, C's u, Python's u at
     the same states and the gap between the C and the Python internal state."""
     dist = disturbances.make(dist)
-    k = kernel.build(plant.affine_kernel, py_ctrl.spec.law, py_ctrl.spec.advance, dist.kernel,
-                     True)
+    k = kernel.build(plant.affine_kernel, py_ctrl.spec.law, py_ctrl.spec.advance, dist.kernel, True)
     n_sub, n = int(round(period / dt)), int(round(t_final / period))
     x = np.array(x0, float)
     c_ctrl.init(x)
@@ -56,8 +55,10 @@ def _sil(c_ctrl, py_ctrl, plant, x0, t_final, period, dt=1e-4, dist=None):
     return X, Uc, Up, gap
 
 
-@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (PEND, "smc-smc"), (FUR, "smc-smc"),
-                                        (QUAD, "pfl-smc"), (QUAD, "smc-smc")])
+@pytest.mark.parametrize(
+    "plant,name",
+    [(PEND, "pfl-smc"), (PEND, "smc-smc"), (FUR, "smc-smc"), (QUAD, "pfl-smc"), (QUAD, "smc-smc")],
+)
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_generated_c_compiles_warning_free(tmp_path, plant, name, precision):
     """-O2 -Wall -Wextra -std=c99 -pedantic -Werror: compile_shared fails on any message."""
@@ -68,7 +69,9 @@ def test_generated_c_compiles_warning_free(tmp_path, plant, name, precision):
     src = gen.files["hsmc_controller.c"]
     assert "malloc" not in src and "#include <math.h>" in src
     assert [ln for ln in src.splitlines() if ln.startswith("#include")] == [
-        "#include <math.h>", '#include "hsmc_controller.h"']
+        "#include <math.h>",
+        '#include "hsmc_controller.h"',
+    ]
     # float code calls the float functions only
     if precision == "float":
         assert "sin(" not in src.replace("sinf(", "") and "double" not in src
@@ -76,8 +79,9 @@ def test_generated_c_compiles_warning_free(tmp_path, plant, name, precision):
 
 def test_sil_pendubot_theorem1_double_agrees_to_1e9_and_converges(tmp_path):
     ctrl = control.get("pfl-smc", PEND)
-    X, uc, up, gap = _sil(_compiled(tmp_path, ctrl), ctrl, PEND, [0.4, 0.2, -0.55, 0.2],
-                          t_final=4.0, period=1e-3)
+    X, uc, up, gap = _sil(
+        _compiled(tmp_path, ctrl), ctrl, PEND, [0.4, 0.2, -0.55, 0.2], t_final=4.0, period=1e-3
+    )
     assert np.max(np.abs(uc - up)) < 1e-9
     assert gap < 1e-9  # the C integrates (x5, x6) as advance_desired does
     assert np.max(np.abs(X[-1])) < 1e-3  # converged
@@ -88,8 +92,15 @@ def test_sil_pendubot_theorem1_double_agrees_to_1e9_and_converges(tmp_path):
 
 def test_sil_pendubot_theorem2_under_disturbance_double(tmp_path):
     ctrl = control.get("smc-smc", PEND, switch="sat:0.05")
-    X, uc, up, gap = _sil(_compiled(tmp_path, ctrl), ctrl, PEND, [0.4, 0.3, -0.65, 0.31],
-                          t_final=4.0, period=1e-3, dist="paper-sin")
+    X, uc, up, gap = _sil(
+        _compiled(tmp_path, ctrl),
+        ctrl,
+        PEND,
+        [0.4, 0.3, -0.65, 0.31],
+        t_final=4.0,
+        period=1e-3,
+        dist="paper-sin",
+    )
     assert np.max(np.abs(uc - up)) < 1e-9 and gap < 1e-9
     assert np.max(np.abs(X[-1])) < 1e-2
 
@@ -98,25 +109,28 @@ def test_sil_quadrotor_stand_double_matches_the_offsets(tmp_path):
     """SPEC.md 5: the stand settles at -0.39 and +0.39 deg (Ixx phi - Iyy theta conserved)."""
     ctrl = control.get("pfl-smc", QUAD)
     x0 = [math.radians(10), 0.0, math.radians(10), 0.0]
-    X, uc, up, gap = _sil(_compiled(tmp_path, ctrl), ctrl, QUAD, x0, t_final=4.0,
-                          period=2e-3)
+    X, uc, up, gap = _sil(_compiled(tmp_path, ctrl), ctrl, QUAD, x0, t_final=4.0, period=2e-3)
     assert np.max(np.abs(uc - up)) < 1e-9 and gap < 1e-9
     conserved = QUAD.params["Ixx"] * x0[0] - QUAD.params["Iyy"] * x0[2]
     assert QUAD.params["Ixx"] * X[-1, 0] - QUAD.params["Iyy"] * X[-1, 2] == pytest.approx(
-        conserved, abs=1e-9)
+        conserved, abs=1e-9
+    )
     assert math.degrees(X[-1, 0]) == pytest.approx(-0.39, abs=0.01)
     assert math.degrees(X[-1, 2]) == pytest.approx(0.39, abs=0.01)
 
 
-@pytest.mark.parametrize("name,switch,x0", [("pfl-smc", "sgn", [0.4, 0.2, -0.55, 0.2]),
-                                            ("smc-smc", "sat:0.05", [0.4, 0.3, -0.65, 0.31])])
+@pytest.mark.parametrize(
+    "name,switch,x0",
+    [("pfl-smc", "sgn", [0.4, 0.2, -0.55, 0.2]), ("smc-smc", "sat:0.05", [0.4, 0.3, -0.65, 0.31])],
+)
 def test_sil_float_within_the_stated_bound_and_converges(tmp_path, name, switch, x0):
     """Theorem 2 with sgn on its outer s is left out on purpose: where |s| is below float
     resolution the sign can differ from double's, and u then differs by the switching jump
     (eta_outer + D1)/g1 = 0.016 (measured) at that sample; that is what float allows."""
     ctrl = control.get(name, PEND, switch=switch)
-    X, uc, up, gap = _sil(_compiled(tmp_path, ctrl, "float"), ctrl, PEND, x0, t_final=4.0,
-                          period=1e-3)
+    X, uc, up, gap = _sil(
+        _compiled(tmp_path, ctrl, "float"), ctrl, PEND, x0, t_final=4.0, period=1e-3
+    )
     err = np.max(np.abs(uc - up) / np.maximum(1.0, np.abs(up)))
     assert err < FLOAT_BOUND
     assert err > 1e-9  # really single precision: double would agree to 1e-12
@@ -190,15 +204,45 @@ def test_arduino_sketch_compiles_against_a_stub_core(tmp_path):
     (tmp_path / "Arduino.h").write_text(
         "struct SerialStub { void begin(long) {} void print(const char *) {}\n"
         "  void println(const char *) {} void println(int) {} };\n"
-        "static SerialStub Serial; static unsigned long micros() { return 0; }\n")
+        "static SerialStub Serial; static unsigned long micros() { return 0; }\n"
+    )
     main = tmp_path / "main.cpp"
-    main.write_text('#include "Arduino.h"\n#include "stand/stand.ino"\n'
-                    "int main() { setup(); loop(); return 0; }\n")
+    main.write_text(
+        '#include "Arduino.h"\n#include "stand/stand.ino"\n'
+        "int main() { setup(); loop(); return 0; }\n"
+    )
     obj_c = tmp_path / "c.o"
-    subprocess.run([codegen.build.compiler(), "-c", "-std=c99", "-Wall", "-Wextra", "-pedantic",
-                    "-Werror", str(tmp_path / "stand" / "hsmc_controller.c"), "-o",
-                    str(obj_c)], check=True)
-    res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-I", str(tmp_path), str(main),
-                          str(obj_c), "-o", str(tmp_path / "a.out"), "-lm"],
-                         capture_output=True, text=True, check=False)
+    subprocess.run(
+        [
+            codegen.build.compiler(),
+            "-c",
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-pedantic",
+            "-Werror",
+            str(tmp_path / "stand" / "hsmc_controller.c"),
+            "-o",
+            str(obj_c),
+        ],
+        check=True,
+    )
+    res = subprocess.run(
+        [
+            "g++",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-I",
+            str(tmp_path),
+            str(main),
+            str(obj_c),
+            "-o",
+            str(tmp_path / "a.out"),
+            "-lm",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert res.returncode == 0, res.stderr

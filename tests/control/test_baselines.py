@@ -25,9 +25,9 @@ def test_lqr_gain_and_lyapunov_matrix_against_python_control(pendubot):
     Q, R = np.diag([3.0, 0.5, 7.0, 0.2]), 2.0
     K, S, _ = ct.lqr(A, B, Q, R)  # independent: the Riccati solution S
     off = 4 + len(lqr_mod.PARAMETERS)
-    np.testing.assert_allclose(ctrl.gains_vector[off:off + 4], np.ravel(K), rtol=1e-8)
+    np.testing.assert_allclose(ctrl.gains_vector[off : off + 4], np.ravel(K), rtol=1e-8)
     # the closed loop's Lyapunov matrix equals the Riccati solution for the LQR gain
-    P = ctrl.gains_vector[off + 4:off + 20].reshape(4, 4)
+    P = ctrl.gains_vector[off + 4 : off + 20].reshape(4, 4)
     np.testing.assert_allclose(P, S, rtol=1e-6)
     x = np.array([0.05, -0.1, 0.02, 0.3])
     u, zeta, V, v, code = law_at(ctrl, x)
@@ -45,8 +45,12 @@ def test_lyapunov_redesign_is_khalils_term(pendubot):
         b = np.array([0.0, g1, 0.0, g2])
         # w = dV/dx b by central differences of V (the law's s output)
         h = 1e-6
-        grad = np.array([(law_at(plain, x + h * e)[2] - law_at(plain, x - h * e)[2]) / (2 * h)
-                         for e in np.eye(4)])
+        grad = np.array(
+            [
+                (law_at(plain, x + h * e)[2] - law_at(plain, x - h * e)[2]) / (2 * h)
+                for e in np.eye(4)
+            ]
+        )
         w = grad @ b
         expected = -eta * np.clip(eta * w / eps, -1.0, 1.0)
         u, _, _, v, _ = law_at(ctrl, x)
@@ -59,7 +63,7 @@ def test_lqr_small_motion_follows_the_linear_closed_loop(pendubot):
     x0 = np.array([0.01, 0.0, -0.01, 0.0])
     traj = sim.simulate(pendubot, ctrl, x0, t_final=2.0, dt=1e-3)
     A, B = design.linearization(pendubot)
-    K = ctrl.gains_vector[4 + len(lqr_mod.PARAMETERS):][:4]
+    K = ctrl.gains_vector[4 + len(lqr_mod.PARAMETERS) :][:4]
     x_lin = expm((A - B @ K[None, :]) * 2.0) @ x0
     np.testing.assert_allclose(traj.x[-1, :4], x_lin, atol=2e-4 * np.max(np.abs(x0)) * 10)
     assert np.max(np.abs(traj.x[-1, :4])) < 0.2 * np.max(np.abs(x0))

@@ -88,9 +88,14 @@ def test_switching_functions():
     assert switch(0.1, TANH, 0.2) == pytest.approx(math.tanh(0.5))
     assert Switch.parse("sat:0.05") == Switch("sat", 0.05)
     assert str(Switch.parse("tanh:0.1")) == "tanh:0.1"
-    for bad, msg in [("sat:0", "eps must be > 0"), ("sat", "needs a boundary layer"),
-                     ("sgn:1", "takes no"), ("relay", "unknown switching"),
-                     ("tanh:x", "not a number"), ("sat:-1", "eps must be > 0")]:
+    for bad, msg in [
+        ("sat:0", "eps must be > 0"),
+        ("sat", "needs a boundary layer"),
+        ("sgn:1", "takes no"),
+        ("relay", "unknown switching"),
+        ("tanh:x", "not a number"),
+        ("sat:-1", "eps must be > 0"),
+    ]:
         with pytest.raises(ValueError, match=msg):
             Switch.parse(bad)
 

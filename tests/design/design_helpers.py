@@ -12,8 +12,9 @@ def closed_loop_field(system, controller):
     (``control`` then ``plant_rhs``), plain Python so finite differences see double precision.
     """
     none = disturbance.make(None)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, none.kernel,
-              False)
+    k = build(
+        system.affine_kernel, controller.spec.law, controller.spec.advance, none.kernel, False
+    )
     p, gains = system.p, controller.gains_vector
 
     def field(z):

@@ -25,13 +25,19 @@ def test_pendubot_placement_and_check():
     assert code == 0
     assert [round(d[k], 4) for k in ("alpha", "c1", "c2")] == [0.6190, 7.5676, 5.6899]
     np.testing.assert_allclose(sorted(e[0] for e in d["eigenvalues"]), [-9, -8, -7], atol=1e-9)
-    code, d = run_json("design", "pendubot", "--alpha", "0.619", "--c1", "7.5676",
-                       "--c2", "5.6899")
+    code, d = run_json("design", "pendubot", "--alpha", "0.619", "--c1", "7.5676", "--c2", "5.6899")
     assert code == 0
     assert sorted(round(e[0], 4) for e in d["eigenvalues"]) == [-9.0158, -7.9998, -6.9942]
     assert [c["pass"] for c in d["routh_hurwitz"]] == [True] * 4
-    for key in ("a", "hurwitz", "robust", "max_mu2", "controllable", "controllability_rank",
-                "singular"):
+    for key in (
+        "a",
+        "hurwitz",
+        "robust",
+        "max_mu2",
+        "controllable",
+        "controllability_rank",
+        "singular",
+    ):
         assert key in d
     assert len(d["a"]) == 6 and d["controllable"] and d["controllability_rank"] == 4
     assert round(d["singular"]["den"]["distance_from_equilibrium"], 3) == 0.693
@@ -57,13 +63,15 @@ def test_quadrotor_paper_design_fails_plainly_in_both_forms():
 
 
 def test_complex_poles_and_outer_poles():
-    code, d = run_json("design", "pendubot", "--poles", "-4+2j", "-4-2j", "-10",
-                       "--outer-poles", "-10", "-12")
+    code, d = run_json(
+        "design", "pendubot", "--poles", "-4+2j", "-4-2j", "-10", "--outer-poles", "-10", "-12"
+    )
     assert code == 0
     eig = sorted((round(e[0], 6), round(e[1], 6)) for e in d["eigenvalues"])
     assert eig == [(-10, 0), (-4, -2), (-4, 2)]
-    assert d["outer"]["pfl-smc"]["k1"] == pytest.approx(120) and \
-        d["outer"]["pfl-smc"]["k2"] == pytest.approx(22)
+    assert d["outer"]["pfl-smc"]["k1"] == pytest.approx(120) and d["outer"]["pfl-smc"][
+        "k2"
+    ] == pytest.approx(22)
     assert d["outer"]["smc-smc"]["c_outer"] == pytest.approx(10)
 
 
@@ -75,15 +83,18 @@ def test_robust_margin_failure_exits_1():
     assert code == 0 and d["robust_pass"]
 
 
-@pytest.mark.parametrize("args, code, words", [
-    (["quadrotor-stand", "--poles", "-7", "-8", "-9"], 1, "eigenvalue 0 for every design"),
-    (["pendubot", "--poles", "1", "2", "3"], 1, "positive"),
-    (["pendubot", "--poles", "-4+2j", "-4", "-10"], 2, "conjugate"),
-    (["pendubot", "--poles", "-7", "x", "-9"], 2, "not a number"),
-    (["pendubot", "--alpha", "1"], 2, "all of --alpha"),
-    (["pendubot", "--mu2", "-1"], 2, "mu2"),
-    (["segway"], 2, "unknown system"),
-])
+@pytest.mark.parametrize(
+    "args, code, words",
+    [
+        (["quadrotor-stand", "--poles", "-7", "-8", "-9"], 1, "eigenvalue 0 for every design"),
+        (["pendubot", "--poles", "1", "2", "3"], 1, "positive"),
+        (["pendubot", "--poles", "-4+2j", "-4", "-10"], 2, "conjugate"),
+        (["pendubot", "--poles", "-7", "x", "-9"], 2, "not a number"),
+        (["pendubot", "--alpha", "1"], 2, "all of --alpha"),
+        (["pendubot", "--mu2", "-1"], 2, "mu2"),
+        (["segway"], 2, "unknown system"),
+    ],
+)
 def test_failures_exit_nonzero_with_the_reason(args, code, words):
     r = run("design", *args)
     assert r.exit_code == code

@@ -21,14 +21,14 @@ def test_routh_hurwitz_agrees_with_eigenvalues_on_random_designs(pendubot, furut
     seen = {True: 0, False: 0}
     for system in (pendubot, furuta):
         for _ in range(40):
-            alpha, c1, c2 = rng.uniform(0.05, 6.0), rng.uniform(-2.0, 12.0), rng.uniform(
-                -2.0, 12.0)
+            alpha, c1, c2 = rng.uniform(0.05, 6.0), rng.uniform(-2.0, 12.0), rng.uniform(-2.0, 12.0)
             d = check(system, alpha, c1, c2)
             eig = np.linalg.eigvals(reduced_jacobian(system, alpha, c1, c2))
             assert d.hurwitz == bool(np.all(eig.real < 0))
             assert d.hurwitz == all(c.passed for c in d.routh_hurwitz)
-            np.testing.assert_allclose(np.sort_complex(d.eigenvalues), np.sort_complex(eig),
-                                       rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(
+                np.sort_complex(d.eigenvalues), np.sort_complex(eig), rtol=1e-9, atol=1e-9
+            )
             seen[d.hurwitz] += 1
     assert seen[True] > 5 and seen[False] > 5  # both outcomes exercised
 
@@ -37,13 +37,18 @@ def test_paper_pendubot_design_passes_26_with_values(pendubot):
     d = check(pendubot, 0.619, 7.5676, 5.6899)
     assert d.hurwitz and [c.passed for c in d.routh_hurwitz] == [True] * 4
     a1, a2, a3, a4, a5, a6 = d.a
-    values = [a2 + a6, a2 * a6 - a3 * a5 - a1, a1 * a6 - a3 * a4,
-              (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4]
+    values = [
+        a2 + a6,
+        a2 * a6 - a3 * a5 - a1,
+        a1 * a6 - a3 * a4,
+        (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4,
+    ]
     np.testing.assert_allclose([c.value for c in d.routh_hurwitz], values, rtol=1e-12)
     # (37): the coefficients are the elementary symmetric functions of the eigenvalues
     e = d.eigenvalues.real
-    np.testing.assert_allclose(values[:3], [e.sum(), e[0] * e[1] + e[0] * e[2] + e[1] * e[2],
-                                            -e.prod()], rtol=1e-9)
+    np.testing.assert_allclose(
+        values[:3], [e.sum(), e[0] * e[1] + e[0] * e[2] + e[1] * e[2], -e.prod()], rtol=1e-9
+    )
 
 
 @pytest.mark.parametrize("design", [(0.619, 7.5676, 5.6899), (0.886, 5.12, 4.6), (0.66, 7.8, 5.9)])

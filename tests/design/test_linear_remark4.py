@@ -43,9 +43,13 @@ def test_pendubot_and_furuta_are_controllable(pendubot, furuta):
         assert uncontrollable_modes(s) == []
 
 
-@pytest.mark.parametrize("name, x_star", [
-    ("pendubot", lambda a: math.acos(0.0125 * (1 - a) / (a * 0.01))),
-    ("furuta", lambda a: math.acos(a * 0.0065 / 0.0301))])
+@pytest.mark.parametrize(
+    "name, x_star",
+    [
+        ("pendubot", lambda a: math.acos(0.0125 * (1 - a) / (a * 0.01))),
+        ("furuta", lambda a: math.acos(a * 0.0065 / 0.0301)),
+    ],
+)
 def test_remark4_faster_poles_smaller_distance(name, x_star):
     rows = remark4(systems.get(name), scaled_poles([-7, -8, -9], [0.5, 1, 2, 4]))
     assert len(rows) == 4
@@ -53,8 +57,7 @@ def test_remark4_faster_poles_smaller_distance(name, x_star):
     assert all(a > b for a, b in zip(d, d[1:], strict=False))
     for r in rows:
         assert r["distance"] == pytest.approx(x_star(r["alpha"]), abs=1e-9)
-    assert rows[1]["alpha"] == pytest.approx(0.6190 if name == "pendubot" else 3.7410,
-                                             abs=5e-5)
+    assert rows[1]["alpha"] == pytest.approx(0.6190 if name == "pendubot" else 3.7410, abs=5e-5)
 
 
 def test_remark4_reports_pole_sets_without_design(quadrotor):

@@ -8,8 +8,13 @@ from design_helpers import closed_loop_field, fd_jacobian
 from hsmc import control, systems
 from hsmc.design import outer_pfl_gains, outer_smc_gains, place, reduced_jacobian
 
-POLE_SETS = [[-7, -8, -9], [-1, -2, -3], [-4 + 2j, -4 - 2j, -10], [-20, -30, -40],
-             [-2.5, -6 + 1j, -6 - 1j]]
+POLE_SETS = [
+    [-7, -8, -9],
+    [-1, -2, -3],
+    [-4 + 2j, -4 - 2j, -10],
+    [-20, -30, -40],
+    [-2.5, -6 + 1j, -6 - 1j],
+]
 
 
 @pytest.mark.parametrize("name", ["pendubot", "furuta"])
@@ -44,9 +49,15 @@ def test_quadrotor_stand_cannot_be_placed_and_says_why(r):
         place(systems.get("quadrotor-stand", r=r), [-7, -8, -9])
 
 
-@pytest.mark.parametrize("poles, match", [
-    ([-1, -2], "exactly 3"), ([-1 + 1j, -2, -3], "no conjugate"), (["x", -1, -2], "numbers"),
-    ([float("inf"), -1, -2], "finite")])
+@pytest.mark.parametrize(
+    "poles, match",
+    [
+        ([-1, -2], "exactly 3"),
+        ([-1 + 1j, -2, -3], "no conjugate"),
+        (["x", -1, -2], "numbers"),
+        ([float("inf"), -1, -2], "finite"),
+    ],
+)
 def test_malformed_poles_are_rejected(pendubot, poles, match):
     with pytest.raises(ValueError, match=match):
         place(pendubot, poles)
@@ -56,8 +67,9 @@ def test_outer_gains_of_theorem_1_match_numpy_poly():
     for poles in ([-3, -5], [-9.5 + 9.987492177719089j, -9.5 - 9.987492177719089j]):
         k1, k2 = outer_pfl_gains(poles)
         np.testing.assert_allclose([1, k2, k1], np.real(np.poly(poles)), rtol=1e-12)
-    assert outer_pfl_gains([-9.5 + 9.987492177719089j, -9.5 - 9.987492177719089j]) == \
-        pytest.approx((190.0, 19.0))
+    assert outer_pfl_gains([-9.5 + 9.987492177719089j, -9.5 - 9.987492177719089j]) == pytest.approx(
+        (190.0, 19.0)
+    )
     with pytest.raises(ValueError, match="negative real parts"):
         outer_pfl_gains([1, -2])
     with pytest.raises(ValueError, match="real poles"):

@@ -8,8 +8,11 @@ from design_helpers import closed_loop_field, fd_jacobian, pfl
 from hsmc import control, systems
 from hsmc.design import characteristic_coefficients, entries, reduced_jacobian
 
-PAPER = {"pendubot": (0.619, 7.5676, 5.6899), "furuta": (3.741, 2.6387, 6.7434),
-         "quadrotor-stand": (1.0, 5.0, 5.0)}
+PAPER = {
+    "pendubot": (0.619, 7.5676, 5.6899),
+    "furuta": (3.741, 2.6387, 6.7434),
+    "quadrotor-stand": (1.0, 5.0, 5.0),
+}
 OTHER = [(0.9, 3.0, 2.0), (2.5, 1.5, 8.0), (0.3, 12.0, 0.7)]
 
 
@@ -35,8 +38,7 @@ def test_symbolic_jacobian_matches_finite_differences_of_the_closed_loop(name, w
     A = reduced_jacobian(system, *design)
     A_fd = reduced_fd(system, *design)
     assert A[0].tolist() == [0.0, 1.0, 0.0]
-    np.testing.assert_allclose(A[2], [-design[0] * design[1], -design[0], -design[2]],
-                               rtol=1e-15)
+    np.testing.assert_allclose(A[2], [-design[0] * design[1], -design[0], -design[2]], rtol=1e-15)
     np.testing.assert_allclose(A_fd, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
 
 
@@ -48,8 +50,13 @@ def test_full_closed_loop_spectrum_is_reduced_plus_outer_plus_reaching(name):
     alpha, c1, c2 = PAPER[name]
     ctrl = control.get("pfl-smc", system, switch="sat:0.5", k=2.5, eta=0.1, k1=30.0, k2=11.0)
     J = fd_jacobian(closed_loop_field(system, ctrl), np.zeros(6), 1e-6)
-    expected = np.concatenate([np.linalg.eigvals(reduced_jacobian(system, alpha, c1, c2)),
-                               np.roots([1.0, 11.0, 30.0]), [-(2.5 + 0.1 / 0.5)]])
+    expected = np.concatenate(
+        [
+            np.linalg.eigvals(reduced_jacobian(system, alpha, c1, c2)),
+            np.roots([1.0, 11.0, 30.0]),
+            [-(2.5 + 0.1 / 0.5)],
+        ]
+    )
     got = np.sort_complex(np.linalg.eigvals(J))
     np.testing.assert_allclose(got, np.sort_complex(expected), rtol=1e-5, atol=1e-5)
 

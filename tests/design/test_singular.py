@@ -92,7 +92,8 @@ def test_warning_near_the_set(pendubot):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert warn_near_singular(pendubot, 0.619, np.zeros(4)) == pytest.approx(
-            pendubot_x3_star(0.619), abs=1e-9)
+            pendubot_x3_star(0.619), abs=1e-9
+        )
 
 
 def test_plot_draws_both_sets_where_they_are(furuta):
@@ -101,8 +102,14 @@ def test_plot_draws_both_sets_where_they_are(furuta):
     assert out is ax
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels[:2] == ["alpha g2/g1 + 1 = 0", "g1 = 0"]
-    xs = sorted({round(float(v), 3) for c in ax.collections for p in c.get_paths()
-                 for v in p.vertices[:, 0]})
+    xs = sorted(
+        {
+            round(float(v), 3)
+            for c in ax.collections
+            for p in c.get_paths()
+            for v in p.vertices[:, 0]
+        }
+    )
     x1 = furuta_x1_star(3.741)
     expected = {round(-np.pi / 2, 3), round(-x1, 3), round(x1, 3), round(np.pi / 2, 3)}
     assert expected <= set(xs) and len(xs) == 4

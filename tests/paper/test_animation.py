@@ -28,8 +28,9 @@ def test_furuta_links():
 
 def test_gif_has_one_frame_per_step(tmp_path):
     plant = systems.get("pendubot")
-    traj = sim.simulate(plant, control.get("pfl-smc", plant), [0.1, 0, -0.1, 0], t_final=0.4,
-                        dt=1e-3)
+    traj = sim.simulate(
+        plant, control.get("pfl-smc", plant), [0.1, 0, -0.1, 0], t_final=0.4, dt=1e-3
+    )
     path = animate(traj, tmp_path / "a.gif", fps=10)
     assert path.read_bytes()[:6] == b"GIF89a"
     with Image.open(path) as im:
@@ -38,8 +39,9 @@ def test_gif_has_one_frame_per_step(tmp_path):
 
 def test_bad_input(tmp_path):
     plant = systems.get("pendubot")
-    traj = sim.simulate(plant, control.get("pfl-smc", plant), [0.1, 0, -0.1, 0], t_final=0.1,
-                        dt=1e-3)
+    traj = sim.simulate(
+        plant, control.get("pfl-smc", plant), [0.1, 0, -0.1, 0], t_final=0.1, dt=1e-3
+    )
     with pytest.raises(ValueError, match="must end in .gif"):
         animate(traj, tmp_path / "a.mp4")
     with pytest.raises(ValueError, match="cannot draw system 'quadrotor-stand'"):
@@ -50,8 +52,10 @@ def test_bad_input(tmp_path):
 
 def test_cli_animate_furuta(tmp_path):
     out = tmp_path / "f.gif"
-    res = CliRunner().invoke(app, ["animate", "furuta", "--out", str(out), "--t-final", "0.5",
-                                   "--dt", "0.001", "--fps", "8"])
+    res = CliRunner().invoke(
+        app,
+        ["animate", "furuta", "--out", str(out), "--t-final", "0.5", "--dt", "0.001", "--fps", "8"],
+    )
     assert res.exit_code == 0, res.output
     with Image.open(out) as im:
         assert im.n_frames == 5

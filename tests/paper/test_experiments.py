@@ -29,7 +29,12 @@ def test_gains_are_the_papers():
     t2, run = gains_of(E.get("fig5"), E.T2)
     # (51) in Theorem 2's names: c1 = 2, k1 = k2 = 2.5, eta1 = eta2 = 0.1, D1 = D2 = 0.5
     assert (t2["c_outer"], t2["k_outer"], t2["k"], t2["eta_outer"], t2["eta"]) == (
-        2, 2.5, 2.5, 0.1, 0.1)
+        2,
+        2.5,
+        2.5,
+        0.1,
+        0.1,
+    )
     assert (t2["D1"], t2["D2"]) == (0.5, 0.5) and run.disturbance == "paper-sin:amplitude=0.5"
     fur, _ = gains_of(E.get("fig11"), E.T2)
     assert (fur["alpha"], fur["c1"], fur["c2"]) == (3.741, 2.6387, 6.7434)

@@ -25,8 +25,10 @@ def rep(tmp_path_factory):
 
 def test_every_figure_is_written_as_a_png(rep):
     names = sorted(p.name for p in rep.out.glob("*.png"))
-    expected = sorted([f"fig{n}.png" for n in (3, 4, 5, 6, 7, 8, 9, 11, 12, 14, 15)]
-                      + ["baselines-states.png", "baselines-control.png"])
+    expected = sorted(
+        [f"fig{n}.png" for n in (3, 4, 5, 6, 7, 8, 9, 11, 12, 14, 15)]
+        + ["baselines-states.png", "baselines-control.png"]
+    )
     assert names == expected
     assert sorted(f"{f}.png" for f in paper.all_figures(paper_only=True)) == expected[2:]
     for p in rep.figures:
@@ -51,7 +53,7 @@ def test_switching_jump_at_its_switching_time(rep, key, t_switch):
     r = rep.results[key].by_label(REF28)
     assert r.switch_time == pytest.approx(t_switch, abs=1e-9)
     k = int(np.searchsorted(r.traj.t, t_switch))
-    du = np.abs(np.diff(r.traj.u[:k + 1]))
+    du = np.abs(np.diff(r.traj.u[: k + 1]))
     jump = abs(r.traj.u[k] - r.traj.u[k - 1])
     assert jump == pytest.approx(du[-1])
     assert jump > 100 * np.median(du[:-1]) and jump > 10 * np.max(du[:-1])
@@ -61,8 +63,9 @@ def test_switching_jump_at_its_switching_time(rep, key, t_switch):
 def test_larger_d2_gives_smaller_error(rep):
     res = rep.results["fig9"]
     for dist in {r.run.disturbance for r in res.results}:
-        runs = sorted((r for r in res.results if r.run.disturbance == dist),
-                      key=lambda r: r.gains["D2"])
+        runs = sorted(
+            (r for r in res.results if r.run.disturbance == dist), key=lambda r: r.gains["D2"]
+        )
         assert [r.gains["D2"] for r in runs] == list(experiments.FIG9_D2)
         # the error recomputed from the samples (rectangle rule with the held step)
         err = [np.sum(np.abs(r.traj.x[:-1, :4])) * np.diff(r.traj.t)[0] for r in runs]
@@ -97,8 +100,9 @@ def test_report_shows_the_quadrotor_stand_at_board_rates(rep):
     """Noisy, quantized sensors at 50..1000 Hz: the offset stays at the closed form of the
     conserved Ixx phi - Iyy theta, and the chattering grows with the rate."""
     text = rep.report.read_text()
-    rows = re.findall(r"^\| (\d+) \| (\w+) \| (-?[\d.]+), (-?[\d.]+) \| [^|]+ \| ([\d.e+]+) \|",
-                      text, re.M)
+    rows = re.findall(
+        r"^\| (\d+) \| (\w+) \| (-?[\d.]+), (-?[\d.]+) \| [^|]+ \| ([\d.e+]+) \|", text, re.M
+    )
     assert [int(r[0]) for r in rows] == [50, 100, 200, 500, 1000]
     for _, status, phi, theta, _ in rows:
         assert status in ("finished", "converged")
@@ -134,17 +138,25 @@ def test_report_design_numbers_come_from_hsmc_design(rep):
     if not hasattr(design, "place"):
         pytest.skip("hsmc.design.place has not landed")
     text = rep.report.read_text()
-    m = re.search(r"pendubot.*?placement at \{-7, -8, -9\}.*?: \(([-\d.]+), ([-\d.]+), "
-                  r"([-\d.]+)\)", text, re.S)
+    m = re.search(
+        r"pendubot.*?placement at \{-7, -8, -9\}.*?: \(([-\d.]+), ([-\d.]+), "
+        r"([-\d.]+)\)",
+        text,
+        re.S,
+    )
     assert m, "no placement line for the pendubot"
-    np.testing.assert_allclose([float(v) for v in m.groups()], (0.619, 7.5676, 5.6899),
-                               atol=6e-5)
-    eig = re.search(r"### pendubot.*?eigenvalues of A_nominal \(hsmc.design.check\): ([^;]+);",
-                    text, re.S).group(1)
-    np.testing.assert_allclose(sorted(float(v) for v in eig.split(",")),
-                               (-9.0158, -7.9998, -6.9942), atol=6e-5)
-    quad = re.search(r"A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues ([^,]+), ([^,]+), "
-                     r"([^,]+), so", text)
+    np.testing.assert_allclose([float(v) for v in m.groups()], (0.619, 7.5676, 5.6899), atol=6e-5)
+    eig = re.search(
+        r"### pendubot.*?eigenvalues of A_nominal \(hsmc.design.check\): ([^;]+);", text, re.S
+    ).group(1)
+    np.testing.assert_allclose(
+        sorted(float(v) for v in eig.split(",")), (-9.0158, -7.9998, -6.9942), atol=6e-5
+    )
+    quad = re.search(
+        r"A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues ([^,]+), ([^,]+), "
+        r"([^,]+), so",
+        text,
+    )
     np.testing.assert_allclose(sorted(float(v) for v in quad.groups()), (-5, 0, 0), atol=1e-9)
     assert re.search(r"vanishes at \|x1\| = [\d.]+ rad, cos x1 = 0\.80[78]", text)
     x3 = float(re.search(r"alpha g2/g1 \+ 1 = 0 at \|x3\| = ([\d.]+)", text).group(1))
@@ -175,16 +187,28 @@ def test_cli_experiments_and_reproduce(tmp_path):
     assert [r["key"] for r in rows] == [e.key for e in paper.EXPERIMENTS]
     fig78 = next(r for r in rows if r["key"] == "fig7-8")
     assert fig78["runs"][1]["gains"]["t_switch"] == 1.9
-    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), "--only", "fig3-4",
-                              "--t-final", "3", "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "reproduce",
+            "--out",
+            str(tmp_path),
+            "--only",
+            "fig3-4",
+            "--t-final",
+            "3",
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "holds" in res.stdout and (tmp_path / "fig4.png").exists()
     res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), "--format", "gif"])
     assert res.exit_code == 2 and "accepted: png, svg, pdf" in res.output
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    res = runner.invoke(app, ["reproduce", "--out", str(blocker), "--only", "fig14",
-                              "--no-progress"])
+    res = runner.invoke(
+        app, ["reproduce", "--out", str(blocker), "--only", "fig14", "--no-progress"]
+    )
     assert res.exit_code == 2 and "cannot write the results to --out" in res.output
 
 

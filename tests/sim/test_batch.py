@@ -30,8 +30,14 @@ def test_batch_equals_single_path_per_case():
     ctrl = control.get("smc-smc", PENDUBOT, switch="sat:0.05")
     rng = np.random.default_rng(11)
     n = 24
-    x0 = np.column_stack([rng.uniform(-0.8, 0.8, n), rng.uniform(-1, 1, n),
-                          rng.uniform(-0.9, 0.9, n), rng.uniform(-1, 1, n)])
+    x0 = np.column_stack(
+        [
+            rng.uniform(-0.8, 0.8, n),
+            rng.uniform(-1, 1, n),
+            rng.uniform(-0.9, 0.9, n),
+            rng.uniform(-1, 1, n),
+        ]
+    )
     names = list(PENDUBOT.params)
     P = np.tile(PENDUBOT.p, (n, 1))
     P[:, names.index("theta1")] *= rng.uniform(0.8, 1.2, n)
@@ -40,8 +46,17 @@ def test_batch_equals_single_path_per_case():
     d2_col = 4 + list(ctrl.spec.parameters).index("D2")
     G[:, d2_col] = rng.uniform(0.0, 1.5, n)
     dp = rng.uniform(0.0, 1.0, (n, 1))
-    res = run_batch(PENDUBOT, ctrl, x0, t_final=3.0, dt=1e-3, disturbance="paper-sin",
-                    plant_params=P, gains=G, dp=dp)
+    res = run_batch(
+        PENDUBOT,
+        ctrl,
+        x0,
+        t_final=3.0,
+        dt=1e-3,
+        disturbance="paper-sin",
+        plant_params=P,
+        gains=G,
+        dp=dp,
+    )
     counts = res.counts()
     assert counts["converged"] > 0 and counts["singular"] + counts["diverged"] > 0, counts
     for i in range(n):
@@ -49,9 +64,16 @@ def test_batch_equals_single_path_per_case():
         switch = "sgn" if G[i, 0] == 0 else "sat:0.05"
         ci = control.get("smc-smc", PENDUBOT, switch=switch, **gains)
         plant = dict(zip(names, P[i], strict=True))
-        traj = simulate(PENDUBOT, ci, x0[i], t_final=3.0, dt=1e-3, disturbance="paper-sin"
-                        if dp[i, 0] == 0.5 else _dist(dp[i, 0]), plant_params=plant,
-                        stop_on_converge=True)
+        traj = simulate(
+            PENDUBOT,
+            ci,
+            x0[i],
+            t_final=3.0,
+            dt=1e-3,
+            disturbance="paper-sin" if dp[i, 0] == 0.5 else _dist(dp[i, 0]),
+            plant_params=plant,
+            stop_on_converge=True,
+        )
         _compare(res, i, traj)
 
 
@@ -87,14 +109,17 @@ def test_blocks_do_not_change_results():
     np.testing.assert_array_equal(a.status, b.status)
 
 
-@pytest.mark.parametrize("kw, msg", [
-    (dict(x0=np.zeros((3, 5))), "x0 must have shape"),
-    (dict(plant_params=np.ones((2, 6))), r"plant_params must have shape \(6,\) or \(3, 6\)"),
-    (dict(gains=np.ones(3)), "gains must have shape"),
-    (dict(x0=np.array([[0, 0, np.nan, 0]] * 3)), "x0 must be finite"),
-    (dict(t_final=1.0, dt=0.3), "t_final = 1.0 must be a whole multiple"),
-    (dict(block=0), "block must be a positive integer"),
-])
+@pytest.mark.parametrize(
+    "kw, msg",
+    [
+        (dict(x0=np.zeros((3, 5))), "x0 must have shape"),
+        (dict(plant_params=np.ones((2, 6))), r"plant_params must have shape \(6,\) or \(3, 6\)"),
+        (dict(gains=np.ones(3)), "gains must have shape"),
+        (dict(x0=np.array([[0, 0, np.nan, 0]] * 3)), "x0 must be finite"),
+        (dict(t_final=1.0, dt=0.3), "t_final = 1.0 must be a whole multiple"),
+        (dict(block=0), "block must be a positive integer"),
+    ],
+)
 def test_bad_input_is_named(kw, msg):
     ctrl = control.get("pfl-smc", PENDUBOT)
     args = dict(x0=np.zeros((3, 4)), t_final=0.1, dt=1e-3) | kw

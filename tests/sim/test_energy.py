@@ -9,16 +9,18 @@ from hsmc.sim import disturbance, kernel
 def pendubot_energy(x, t1, t2, t3, t4, t5, g):
     """Kinetic + potential energy of the pendubot (46), q1 = x1 + pi/2, q2 = x3."""
     q1, dq1, q2, dq2 = x[0] + np.pi / 2, x[1], x[2], x[3]
-    D = np.array([[t1 + t2 + 2 * t3 * np.cos(q2), t2 + t3 * np.cos(q2)],
-                  [t2 + t3 * np.cos(q2), t2]])
+    D = np.array(
+        [[t1 + t2 + 2 * t3 * np.cos(q2), t2 + t3 * np.cos(q2)], [t2 + t3 * np.cos(q2), t2]]
+    )
     dq = np.array([dq1, dq2])
     return 0.5 * dq @ D @ dq + t4 * g * np.sin(q1) + t5 * g * np.sin(q1 + q2)
 
 
 def open_loop(system, x0, dt, n):
     ctrl = control.get("pfl-smc", system)
-    k = kernel.build(system.affine_kernel, ctrl.spec.law, ctrl.spec.advance,
-                     disturbance.make().kernel, True)
+    k = kernel.build(
+        system.affine_kernel, ctrl.spec.law, ctrl.spec.advance, disturbance.make().kernel, True
+    )
     x = tuple(x0)
     dp = np.zeros(0)
     out = [x]

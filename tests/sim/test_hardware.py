@@ -18,8 +18,7 @@ X0 = [0.4, 0.2, -0.55, 0.2]
 
 
 def run(imp, t_final=1.0, period=1e-3, **kw):
-    return simulate(PEND, CTRL, X0, t_final=t_final, control_period=period,
-                    imperfections=imp, **kw)
+    return simulate(PEND, CTRL, X0, t_final=t_final, control_period=period, imperfections=imp, **kw)
 
 
 def test_no_imperfection_is_the_ideal_sampled_loop():
@@ -34,15 +33,22 @@ def test_no_imperfection_is_the_ideal_sampled_loop():
 
 
 def test_plant_mismatch_passes_through():
-    ideal = simulate(PEND, CTRL, X0, t_final=1.0, control_period=1e-3,
-                     plant_params={"theta1": 0.036})
+    ideal = simulate(
+        PEND, CTRL, X0, t_final=1.0, control_period=1e-3, plant_params={"theta1": 0.036}
+    )
     hw = run(Imperfections(), plant_params={"theta1": 0.036})
     np.testing.assert_array_equal(hw.x, ideal.x)
 
 
 def test_compiled_and_plain_paths_agree_with_every_imperfection():
-    imp = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=8192, delay=1,
-                        u_max=2.5, tau=2e-3, seed=5)
+    imp = Imperfections(
+        noise_std=(1e-4, 1e-3, 1e-4, 1e-3),
+        counts_per_rev=8192,
+        delay=1,
+        u_max=2.5,
+        tau=2e-3,
+        seed=5,
+    )
     a, b = run(imp, t_final=0.3), run(imp, t_final=0.3, jit=False)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12)
@@ -67,8 +73,7 @@ def test_noise_is_seeded_and_is_what_the_law_sees():
 def test_encoder_quantization_and_differenced_velocity():
     cpr = 2000
     q = 2 * math.pi / cpr
-    hw = run(Imperfections(counts_per_rev=cpr, velocity="difference"), t_final=0.5,
-             period=2e-3)
+    hw = run(Imperfections(counts_per_rev=cpr, velocity="difference"), t_final=0.5, period=2e-3)
     counts = hw.y[:, [0, 2]] / q
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-9)
     assert np.max(np.abs(hw.y[:, [0, 2]] - hw.x[:, [0, 2]])) <= q / 2 + 1e-12
@@ -117,12 +122,15 @@ def test_actuator_lag_against_an_adaptive_integration():
 
     z = np.array([*X0, 0.0])
     for k in range(len(hw.t) - 1):
-        z = solve_ivp(rhs, (hw.t[k], hw.t[k + 1]), z, method="DOP853", rtol=1e-12,
-                      atol=1e-13).y[:, -1]
+        z = solve_ivp(rhs, (hw.t[k], hw.t[k + 1]), z, method="DOP853", rtol=1e-12, atol=1e-13).y[
+            :, -1
+        ]
         assert np.max(np.abs(z[:4] - hw.x[k + 1, :4])) < 5e-8
     # and the lag matters: without it the run is a different one
-    assert np.max(np.abs(hw.x[:, :4] - run(Imperfections(), t_final=0.4, period=period)
-                         .x[:, :4])) > 1e-3
+    assert (
+        np.max(np.abs(hw.x[:, :4] - run(Imperfections(), t_final=0.4, period=period).x[:, :4]))
+        > 1e-3
+    )
 
 
 def test_quadrotor_stand_at_a_microcontroller_rate_with_realistic_sensors():
@@ -130,8 +138,9 @@ def test_quadrotor_stand_at_a_microcontroller_rate_with_realistic_sensors():
     and a 4096-count encoder; the error stays within a few encoder counts of them."""
     ctrl = control.get("pfl-smc", QUAD)
     x0 = [math.radians(10), 0.0, math.radians(10), 0.0]
-    imp = Imperfections(noise_std=(0.0, math.radians(0.05), 0.0, math.radians(0.05)),
-                        counts_per_rev=4096, seed=1)
+    imp = Imperfections(
+        noise_std=(0.0, math.radians(0.05), 0.0, math.radians(0.05)), counts_per_rev=4096, seed=1
+    )
     hw = simulate(QUAD, ctrl, x0, t_final=6.0, control_period=5e-3, imperfections=imp)
     assert hw.ok
     tail = hw.t > 4.0
@@ -140,12 +149,23 @@ def test_quadrotor_stand_at_a_microcontroller_rate_with_realistic_sensors():
     assert abs(phi - (-0.39)) < 3 * count and abs(theta - 0.39) < 3 * count
 
 
-@pytest.mark.parametrize("kw,word", [
-    (dict(noise_std=-1.0), "noise_std"), (dict(noise_std=(1, 2)), "noise_std"),
-    (dict(counts_per_rev=0), "counts_per_rev"), (dict(counts_per_rev=10.5), "counts_per_rev"),
-    (dict(velocity="gyro"), "velocity"), (dict(delay=-1), "delay"),
-    (dict(delay=1.5), "delay"), (dict(u_max=0.0), "u_max"), (dict(u_max=math.inf), "u_max"),
-    (dict(tau=-1e-3), "tau"), (dict(tau=math.nan), "tau"), (dict(seed=1.5), "seed")])
+@pytest.mark.parametrize(
+    "kw,word",
+    [
+        (dict(noise_std=-1.0), "noise_std"),
+        (dict(noise_std=(1, 2)), "noise_std"),
+        (dict(counts_per_rev=0), "counts_per_rev"),
+        (dict(counts_per_rev=10.5), "counts_per_rev"),
+        (dict(velocity="gyro"), "velocity"),
+        (dict(delay=-1), "delay"),
+        (dict(delay=1.5), "delay"),
+        (dict(u_max=0.0), "u_max"),
+        (dict(u_max=math.inf), "u_max"),
+        (dict(tau=-1e-3), "tau"),
+        (dict(tau=math.nan), "tau"),
+        (dict(seed=1.5), "seed"),
+    ],
+)
 def test_bad_imperfections_are_named(kw, word):
     with pytest.raises(ValueError, match=word):
         Imperfections(**kw)
@@ -153,8 +173,14 @@ def test_bad_imperfections_are_named(kw, word):
 
 def test_imperfections_need_the_fixed_step_loop():
     with pytest.raises(ValueError, match="rk4"):
-        simulate(PEND, control.get("pfl-smc", PEND, switch="sat:0.1"), X0, t_final=0.1,
-                 method="RK45", imperfections=Imperfections())
+        simulate(
+            PEND,
+            control.get("pfl-smc", PEND, switch="sat:0.1"),
+            X0,
+            t_final=0.1,
+            method="RK45",
+            imperfections=Imperfections(),
+        )
 
 
 def test_singular_stop_names_the_measured_state():
@@ -169,8 +195,14 @@ def test_singular_stop_names_the_measured_state():
         return alpha * g2 / g1 + 1.0
 
     x3s = brentq(den, 0.5, 1.0, xtol=1e-14)
-    hw = simulate(PEND, CTRL, [0.0, 0.0, x3s, 0.0], t_final=0.1, control_period=1e-3,
-                  imperfections=Imperfections(noise_std=1e-6, seed=3))
+    hw = simulate(
+        PEND,
+        CTRL,
+        [0.0, 0.0, x3s, 0.0],
+        t_final=0.1,
+        control_period=1e-3,
+        imperfections=Imperfections(noise_std=1e-6, seed=3),
+    )
     assert hw.status == "singular" and len(hw.t) == 1
     assert "measured state" in hw.reason and "alpha g2/g1 + 1" in hw.reason
     y = hw.y[0]

@@ -54,8 +54,7 @@ def test_quadrotor_stand_offsets():
 def test_plain_path_equals_compiled_path():
     ctrl = control.get("smc-smc", PEND, switch="sat:0.05")
     a = sim.simulate(PEND, ctrl, X0_FIG5, t_final=2, dt=1e-3, disturbance="paper-sin")
-    b = sim.simulate(PEND, ctrl, X0_FIG5, t_final=2, dt=1e-3, disturbance="paper-sin",
-                     jit=False)
+    b = sim.simulate(PEND, ctrl, X0_FIG5, t_final=2, dt=1e-3, disturbance="paper-sin", jit=False)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-10)
 
@@ -63,8 +62,14 @@ def test_plain_path_equals_compiled_path():
 def test_callable_disturbance_equals_named_one():
     ctrl = control.get("smc-smc", PEND, switch="sat:0.05")
     a = sim.simulate(PEND, ctrl, X0_FIG5, t_final=1, dt=1e-3, disturbance="paper-sin")
-    b = sim.simulate(PEND, ctrl, X0_FIG5, t_final=1, dt=1e-3,
-                     disturbance=lambda x, t: (0.5 * np.sin(x[2]), 0.5 * np.sin(x[2])))
+    b = sim.simulate(
+        PEND,
+        ctrl,
+        X0_FIG5,
+        t_final=1,
+        dt=1e-3,
+        disturbance=lambda x, t: (0.5 * np.sin(x[2]), 0.5 * np.sin(x[2])),
+    )
     np.testing.assert_allclose(a.x, b.x, atol=1e-12)
 
 
@@ -77,7 +82,7 @@ def test_rk4_with_held_input_converges_to_adaptive_solver_for_smooth_law():
     for hold in (4e-4, 2e-4):
         held = sim.simulate(PEND, ctrl, X0_FIG3, t_final=3, dt=1e-5, control_period=hold)
         assert held.status == ref.status
-        gaps.append(np.max(np.abs(held.x - ref.x[::int(round(hold / 2e-4))])))
+        gaps.append(np.max(np.abs(held.x - ref.x[:: int(round(hold / 2e-4))])))
     assert gaps[1] < 1e-2
     assert 1.7 < gaps[0] / gaps[1] < 2.3
 
@@ -85,8 +90,7 @@ def test_rk4_with_held_input_converges_to_adaptive_solver_for_smooth_law():
 def test_adaptive_solver_reports_the_singular_set_with_its_time():
     ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
     fixed = sim.simulate(PEND, ctrl, X0_FIG3, t_final=1, dt=1e-4, x1d0=0, dx1d0=0)
-    adaptive = sim.simulate(PEND, ctrl, X0_FIG3, t_final=1, dt=1e-4, x1d0=0, dx1d0=0,
-                            method="RK45")
+    adaptive = sim.simulate(PEND, ctrl, X0_FIG3, t_final=1, dt=1e-4, x1d0=0, dx1d0=0, method="RK45")
     assert fixed.status == adaptive.status == "singular"
     assert adaptive.t_event == pytest.approx(fixed.t_event, abs=2e-3)
     assert len(adaptive.t) > 100 and "singular set" in adaptive.reason
@@ -96,8 +100,7 @@ def test_adaptive_solver_refuses_sgn():
     with pytest.raises(ValueError, match="discontinuous sgn"):
         sim.simulate(PEND, control.get("pfl-smc", PEND), X0_FIG3, method="RK45")
     with pytest.raises(ValueError, match="unknown method"):
-        sim.simulate(PEND, control.get("pfl-smc", PEND, switch="sat:0.1"), X0_FIG3,
-                     method="euler")
+        sim.simulate(PEND, control.get("pfl-smc", PEND, switch="sat:0.1"), X0_FIG3, method="euler")
 
 
 def test_sampled_data_holds_the_input():
@@ -128,8 +131,9 @@ def test_sat_removes_chattering():
     """Remark 3: sat(S/eps) in place of sgn removes the chattering."""
     kw = dict(t_final=5, dt=1e-3, disturbance="paper-sin")
     sgn = sim.simulate(PEND, control.get("smc-smc", PEND), X0_FIG5, **kw).metrics()
-    sat = sim.simulate(PEND, control.get("smc-smc", PEND, switch="sat:0.05"), X0_FIG5,
-                       **kw).metrics()
+    sat = sim.simulate(
+        PEND, control.get("smc-smc", PEND, switch="sat:0.05"), X0_FIG5, **kw
+    ).metrics()
     assert sat["chattering"] < 0.2 * sgn["chattering"]
 
 
@@ -138,8 +142,13 @@ def test_stop_on_converge_and_diverged_status():
     traj = sim.simulate(PEND, ctrl, X0_FIG3, dt=1e-3, stop_on_converge=True)
     assert traj.status == "converged" and traj.t_event < 10
     assert np.max(np.abs(traj.final_state[:4])) < 1e-3
-    bad = sim.simulate(PEND, control.get("pfl-smc", PEND, switch="sat:0.05", k1=1.0, k2=0.01),
-                       [1.2, 0, 0, 0], dt=1e-3, diverge_bound=20)
+    bad = sim.simulate(
+        PEND,
+        control.get("pfl-smc", PEND, switch="sat:0.05", k1=1.0, k2=0.01),
+        [1.2, 0, 0, 0],
+        dt=1e-3,
+        diverge_bound=20,
+    )
     assert bad.status in ("diverged", "singular"), bad.reason
 
 
@@ -155,23 +164,27 @@ def test_trajectory_outputs():
     assert len(s["final_state"]) == 6 and s["status"] == "finished"
 
 
-@pytest.mark.parametrize("kwargs,msg", [
-    (dict(dt=0), "dt must be a positive"),
-    (dict(dt=-1e-3), "dt must be a positive"),
-    (dict(dt=20.0), "must not exceed t_final"),
-    (dict(t_final=float("inf")), "t_final must be a positive finite"),
-    (dict(control_period=1.5e-4), "whole multiple of dt"),
-    (dict(disturbance="wind"), "unknown disturbance 'wind'"),
-    (dict(plant_params={"mass": 1.0}), "unknown parameter 'mass'"),
-    (dict(x1d0=float("nan")), "must be finite"),
-])
+@pytest.mark.parametrize(
+    "kwargs,msg",
+    [
+        (dict(dt=0), "dt must be a positive"),
+        (dict(dt=-1e-3), "dt must be a positive"),
+        (dict(dt=20.0), "must not exceed t_final"),
+        (dict(t_final=float("inf")), "t_final must be a positive finite"),
+        (dict(control_period=1.5e-4), "whole multiple of dt"),
+        (dict(disturbance="wind"), "unknown disturbance 'wind'"),
+        (dict(plant_params={"mass": 1.0}), "unknown parameter 'mass'"),
+        (dict(x1d0=float("nan")), "must be finite"),
+    ],
+)
 def test_bad_simulation_input(kwargs, msg):
     with pytest.raises(ValueError, match=msg):
         sim.simulate(PEND, control.get("pfl-smc", PEND), X0_FIG3, **kwargs)
 
 
-@pytest.mark.parametrize("x0,msg", [([1, 2, 3], "4 entries"), ([0, 0, np.nan, 0], "finite"),
-                                    ("abc", "numbers")])
+@pytest.mark.parametrize(
+    "x0,msg", [([1, 2, 3], "4 entries"), ([0, 0, np.nan, 0], "finite"), ("abc", "numbers")]
+)
 def test_bad_initial_state(x0, msg):
     with pytest.raises(ValueError, match=msg):
         sim.simulate(PEND, control.get("pfl-smc", PEND), x0)

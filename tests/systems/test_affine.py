@@ -17,12 +17,18 @@ def pendubot_closed_form(x, t1, t2, t3, t4, t5, g):
     """Paper (47) with SPEC.md's erratum: g2 = -(t2 + t3 cos x3) / det."""
     x1, x2, x3, x4 = x.T
     det = t1 * t2 - t3**2 * np.cos(x3) ** 2
-    f1 = (t2 * t3 * np.sin(x3) * (x2 + x4) ** 2 + np.sin(x3) * np.cos(x3) * t3**2 * x2**2
-          + t2 * t4 * g * np.sin(x1) - t3 * t5 * g * np.cos(x3) * np.sin(x1 + x3)) / det
-    f2 = (-t3 * (t2 + t3 * np.cos(x3)) * np.sin(x3) * (x2 + x4) ** 2
-          - t3 * x2**2 * np.sin(x3) * (t1 + t3 * np.cos(x3))
-          - t4 * g * np.sin(x1) * (t2 + t3 * np.cos(x3))
-          + t5 * g * np.sin(x1 + x3) * (t1 + t3 * np.cos(x3))) / det
+    f1 = (
+        t2 * t3 * np.sin(x3) * (x2 + x4) ** 2
+        + np.sin(x3) * np.cos(x3) * t3**2 * x2**2
+        + t2 * t4 * g * np.sin(x1)
+        - t3 * t5 * g * np.cos(x3) * np.sin(x1 + x3)
+    ) / det
+    f2 = (
+        -t3 * (t2 + t3 * np.cos(x3)) * np.sin(x3) * (x2 + x4) ** 2
+        - t3 * x2**2 * np.sin(x3) * (t1 + t3 * np.cos(x3))
+        - t4 * g * np.sin(x1) * (t2 + t3 * np.cos(x3))
+        + t5 * g * np.sin(x1 + x3) * (t1 + t3 * np.cos(x3))
+    ) / det
     return f1, f2, t2 / det, -(t2 + t3 * np.cos(x3)) / det
 
 
@@ -30,10 +36,17 @@ def furuta_closed_form(x, t1, t2, t3, t4):
     """Paper (53) as printed."""
     x1, x2, x3, x4 = x.T
     det = t1 * t3 + t1**2 * np.sin(x1) ** 2 - t2**2 * np.cos(x1) ** 2
-    f1 = (t1 * t2 * np.sin(2 * x1) * np.cos(x1) * x2 * x4 - 0.5 * t2**2 * np.sin(2 * x1) * x2**2
-          + (t3 + t1 * np.sin(x1) ** 2) * np.sin(x1) * (t1 * np.cos(x1) * x4**2 - t4)) / det
-    f2 = (-(t1**2) * np.sin(2 * x1) * x2 * x4 - 0.5 * t1 * t2 * np.sin(2 * x1) * np.cos(x1) * x4**2
-          + t1 * t2 * np.sin(x1) * x2**2 + t2 * t4 * np.sin(x1) * np.cos(x1)) / det
+    f1 = (
+        t1 * t2 * np.sin(2 * x1) * np.cos(x1) * x2 * x4
+        - 0.5 * t2**2 * np.sin(2 * x1) * x2**2
+        + (t3 + t1 * np.sin(x1) ** 2) * np.sin(x1) * (t1 * np.cos(x1) * x4**2 - t4)
+    ) / det
+    f2 = (
+        -(t1**2) * np.sin(2 * x1) * x2 * x4
+        - 0.5 * t1 * t2 * np.sin(2 * x1) * np.cos(x1) * x4**2
+        + t1 * t2 * np.sin(x1) * x2**2
+        + t2 * t4 * np.sin(x1) * np.cos(x1)
+    ) / det
     return f1, f2, -t2 * np.cos(x1) / det, t1 / det
 
 
@@ -43,8 +56,11 @@ def quadrotor_closed_form(x, Ixx, Iyy, Izz, Irotor, r):
     return r * Irotor * x4 / Ixx, -r * Irotor * x2 / Iyy, 1 / Ixx + 0 * x2, 1 / Iyy + 0 * x2
 
 
-CLOSED = {"pendubot": pendubot_closed_form, "furuta": furuta_closed_form,
-          "quadrotor-stand": quadrotor_closed_form}
+CLOSED = {
+    "pendubot": pendubot_closed_form,
+    "furuta": furuta_closed_form,
+    "quadrotor-stand": quadrotor_closed_form,
+}
 
 
 @pytest.mark.parametrize("name", list(CLOSED))
@@ -102,8 +118,15 @@ def test_new_system_from_matrices_simple_pendulum_on_cart_like():
     """A user-defined system: two decoupled unit inertias, gravity on q1 only."""
     q1, q2, dq1, dq2, m, gr = sp.symbols("q1 q2 dq1 dq2 m grav", real=True)
     sysm = systems.MechanicalSystem(
-        "toy", (q1, q2), (dq1, dq2), [[m, 0], [0, 2 * m]], [[0, 0], [0, 0]],
-        [-m * gr * sp.sin(q1), 0], [1, 1], {"m": 0.5, "grav": 9.81})
+        "toy",
+        (q1, q2),
+        (dq1, dq2),
+        [[m, 0], [0, 2 * m]],
+        [[0, 0], [0, 0]],
+        [-m * gr * sp.sin(q1), 0],
+        [1, 1],
+        {"m": 0.5, "grav": 9.81},
+    )
     f1, f2, g1, g2 = sysm.affine([0.3, 0.0, 0.1, 0.0])
     assert f1 == pytest.approx(9.81 * np.sin(0.3)) and f2 == 0.0
     assert (g1, g2) == (pytest.approx(2.0), pytest.approx(1.0))
@@ -112,14 +135,25 @@ def test_new_system_from_matrices_simple_pendulum_on_cart_like():
 def test_bad_system_definitions():
     q1, q2, dq1, dq2, m = sp.symbols("q1 q2 dq1 dq2 m", real=True)
     with pytest.raises(ValueError, match="have no value"):
-        systems.MechanicalSystem("bad", (q1, q2), (dq1, dq2), [[m, 0], [0, m]],
-                                 [[0, 0], [0, 0]], [0, 0], [1, 0], {})
+        systems.MechanicalSystem(
+            "bad", (q1, q2), (dq1, dq2), [[m, 0], [0, m]], [[0, 0], [0, 0]], [0, 0], [1, 0], {}
+        )
     with pytest.raises(ValueError, match="shape"):
-        systems.MechanicalSystem("bad", (q1, q2), (dq1, dq2), [[m, 0]], [[0, 0], [0, 0]],
-                                 [0, 0], [1, 0], {"m": 1.0})
+        systems.MechanicalSystem(
+            "bad", (q1, q2), (dq1, dq2), [[m, 0]], [[0, 0], [0, 0]], [0, 0], [1, 0], {"m": 1.0}
+        )
     with pytest.raises(ValueError, match="x1 must be"):
-        systems.MechanicalSystem("bad", (q1, q2), (dq1, dq2), [[m, 0], [0, m]],
-                                 [[0, 0], [0, 0]], [0, 0], [1, 0], {"m": 1.0}, x1="q3")
+        systems.MechanicalSystem(
+            "bad",
+            (q1, q2),
+            (dq1, dq2),
+            [[m, 0], [0, m]],
+            [[0, 0], [0, 0]],
+            [0, 0],
+            [1, 0],
+            {"m": 1.0},
+            x1="q3",
+        )
     with pytest.raises(ValueError, match="unknown system 'nope'"):
         systems.get("nope")
     with pytest.raises(ValueError, match="unknown parameter 'theta9'"):

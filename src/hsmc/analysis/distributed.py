@@ -43,27 +43,54 @@ def create_store(path, spec: SweepSpec, overwrite: bool = False):
 
     path = Path(path)
     if path.exists() and not overwrite:
-        raise ValueError(f"store {path} exists; pass resume=True (--resume) to continue it "
-                         "or overwrite=True (--overwrite) to start again")
+        raise ValueError(
+            f"store {path} exists; pass resume=True (--resume) to continue it "
+            "or overwrite=True (--overwrite) to start again"
+        )
     setup(spec)  # validate before writing anything
     group = zarr.open_group(str(path), mode="w")
     n, m = spec.n_cases, spec.chunk
     for name, (trailing, dtype) in OUTPUTS.items():
         fill = np.nan if np.dtype(dtype).kind == "f" else -1
-        group.create_array(name, shape=(n, *trailing), chunks=(m, *trailing), dtype=dtype,
-                           fill_value=fill, dimension_names=DIMS.get(name, ("case",)))
+        group.create_array(
+            name,
+            shape=(n, *trailing),
+            chunks=(m, *trailing),
+            dtype=dtype,
+            fill_value=fill,
+            dimension_names=DIMS.get(name, ("case",)),
+        )
     for name, _ in spec.axes:
         trailing = axis_shape(spec, name)
         dtype = np.int64 if name == "switch" else np.float64
         fill = -1 if name == "switch" else np.nan
-        group.create_array(f"axis_{name}", shape=(n, *trailing), chunks=(m, *trailing),
-                           dtype=dtype, fill_value=fill,
-                           dimension_names=("case",) + (("pole",) if trailing else ()))
-    group.create_array("done", shape=(spec.n_chunks,), chunks=(1,), dtype=np.uint8,
-                       fill_value=0, dimension_names=("chunk",))
-    group.attrs.update({"spec": spec.to_json(), "seed": spec.seed, "n_cases": n,
-                        "n_chunks": spec.n_chunks, "chunk": m, "n_metrics": N_METRICS,
-                        "status_names": [STATUS_NAMES[i] for i in range(4)]})
+        group.create_array(
+            f"axis_{name}",
+            shape=(n, *trailing),
+            chunks=(m, *trailing),
+            dtype=dtype,
+            fill_value=fill,
+            dimension_names=("case",) + (("pole",) if trailing else ()),
+        )
+    group.create_array(
+        "done",
+        shape=(spec.n_chunks,),
+        chunks=(1,),
+        dtype=np.uint8,
+        fill_value=0,
+        dimension_names=("chunk",),
+    )
+    group.attrs.update(
+        {
+            "spec": spec.to_json(),
+            "seed": spec.seed,
+            "n_cases": n,
+            "n_chunks": spec.n_chunks,
+            "chunk": m,
+            "n_metrics": N_METRICS,
+            "status_names": [STATUS_NAMES[i] for i in range(4)],
+        }
+    )
     return group
 
 
@@ -112,9 +139,16 @@ def pending_chunks(group) -> list[int]:
     return [int(c) for c in np.flatnonzero(group["done"][:] == 0)]
 
 
-def run_sweep(spec: SweepSpec, path, *, scheduler: str | None = None,
-              n_workers: int | None = None, resume: bool = False, overwrite: bool = False,
-              progress=None) -> dict:
+def run_sweep(
+    spec: SweepSpec,
+    path,
+    *,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress=None,
+) -> dict:
     """Run every pending chunk of ``spec`` and stream each into the store at ``path``.
 
     Parameters
@@ -145,8 +179,10 @@ def run_sweep(spec: SweepSpec, path, *, scheduler: str | None = None,
     if n_workers is not None and not (isinstance(n_workers, int) and n_workers >= 1):
         raise ValueError(f"n_workers must be a positive integer, got {n_workers!r}")
     if scheduler not in (None, SERIAL) and not str(scheduler).startswith(ADDRESS_SCHEMES):
-        raise ValueError(f"scheduler {scheduler!r}: give tcp://HOST:PORT, 'serial', or nothing "
-                         "for a local cluster")
+        raise ValueError(
+            f"scheduler {scheduler!r}: give tcp://HOST:PORT, 'serial', or nothing "
+            "for a local cluster"
+        )
     group = open_store(path, spec) if resume else create_store(path, spec, overwrite)
     todo = pending_chunks(group)
     sizes = {c: spec.chunk_range(c)[1] - spec.chunk_range(c)[0] for c in range(spec.n_chunks)}
@@ -162,9 +198,14 @@ def run_sweep(spec: SweepSpec, path, *, scheduler: str | None = None,
                 progress(done_cases)
     elif todo:
         _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progress)
-    return {"path": path, "n_cases": spec.n_cases, "n_chunks": spec.n_chunks,
-            "chunks_run": len(todo), "chunks_skipped": spec.n_chunks - len(todo),
-            **summarize(path)}
+    return {
+        "path": path,
+        "n_cases": spec.n_cases,
+        "n_chunks": spec.n_chunks,
+        "chunks_run": len(todo),
+        "chunks_skipped": spec.n_chunks - len(todo),
+        **summarize(path),
+    }
 
 
 def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progress):
@@ -173,15 +214,17 @@ def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progres
     cluster = None
     if scheduler is None:
         workers = n_workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as e:
-            raise RuntimeError(f"cannot reach the Dask scheduler at {scheduler} within "
-                               f"{CONNECT_TIMEOUT} s: {e}") from e
+            raise RuntimeError(
+                f"cannot reach the Dask scheduler at {scheduler} within {CONNECT_TIMEOUT} s: {e}"
+            ) from e
     try:
         text = spec.to_json()
         futures = [client.submit(chunk_task, text, path, c, pure=False) for c in todo]
@@ -216,8 +259,12 @@ def summarize(path) -> dict:
         mask[a:b] = True
     st = status[mask]
     counts = {STATUS_NAMES[i]: int(np.sum(st == i)) for i in range(4)}
-    out = {"seed": spec.seed, "complete": bool(np.all(done == 1)),
-           "cases_done": int(mask.sum()), "counts": counts}
+    out = {
+        "seed": spec.seed,
+        "complete": bool(np.all(done == 1)),
+        "cases_done": int(mask.sum()),
+        "counts": counts,
+    }
     if st.size:
         k = counts["converged"]
         out["converged_fraction"] = k / st.size

@@ -34,9 +34,16 @@ def progress_bar(total: int, description: str, unit: str = "cases", enabled: boo
             speed = task.finished_speed or task.speed
             return TextColumn(f"{speed:,.0f} {unit}/s" if speed else f"- {unit}/s").render(task)
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TaskProgressColumn(), Rate(), TimeElapsedColumn(), TextColumn("left"),
-               TimeRemainingColumn())
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TaskProgressColumn(),
+        Rate(),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+    )
     with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
         task = bar.add_task(description, total=total)
         yield lambda n_done: bar.update(task, completed=n_done)

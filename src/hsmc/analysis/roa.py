@@ -60,8 +60,7 @@ def parse_range(text: str, with_count: bool = True):
 def _check_state_names(names, what):
     bad = [n for n in names if n not in STATE]
     if bad:
-        raise ValueError(f"{what} {bad} are not initial-state coordinates; accepted: "
-                         f"{list(STATE)}")
+        raise ValueError(f"{what} {bad} are not initial-state coordinates; accepted: {list(STATE)}")
 
 
 def _batch_kw(kw):
@@ -70,8 +69,9 @@ def _batch_kw(kw):
     return out
 
 
-def roa_grid(system, controller, grid: dict, fixed: dict | None = None, *, progress=None,
-             **batch_kw):
+def roa_grid(
+    system, controller, grid: dict, fixed: dict | None = None, *, progress=None, **batch_kw
+):
     """Labelled map of the outcome over a grid of two initial-state coordinates.
 
     Parameters
@@ -112,8 +112,7 @@ def roa_grid(system, controller, grid: dict, fixed: dict | None = None, *, progr
     for name in names:
         lo, hi, n = grid[name]
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and int(n) >= 2):
-            raise ValueError(f"grid {name}: need finite lo < hi and n >= 2, got "
-                             f"{(lo, hi, n)}")
+            raise ValueError(f"grid {name}: need finite lo < hi and n >= 2, got {(lo, hi, n)}")
         axes[name] = np.linspace(float(lo), float(hi), int(n))
     A, B = np.meshgrid(axes[names[0]], axes[names[1]], indexing="ij")
     x0 = np.zeros((A.size, 4))
@@ -128,13 +127,24 @@ def roa_grid(system, controller, grid: dict, fixed: dict | None = None, *, progr
     coords = {n: (n, axes[n], {"units": STATE_UNITS[n]}) for n in names}
     ds = xr.Dataset(
         {
-            "status": (dims, res.status.reshape(shape).astype(np.int8),
-                       {"flag_values": np.arange(4, dtype=np.int8),
-                        "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4))}),
-            "code": (dims, res.code.reshape(shape).astype(np.int8),
-                     {"meaning": "law code: 0 ok, 1 |g1| small, 2 |alpha g2/g1 + 1| small"}),
-            "settling_time": (dims, res.settling_time.reshape(shape),
-                              {"units": "s", "meaning": "NaN: not settled at the end"}),
+            "status": (
+                dims,
+                res.status.reshape(shape).astype(np.int8),
+                {
+                    "flag_values": np.arange(4, dtype=np.int8),
+                    "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4)),
+                },
+            ),
+            "code": (
+                dims,
+                res.code.reshape(shape).astype(np.int8),
+                {"meaning": "law code: 0 ok, 1 |g1| small, 2 |alpha g2/g1 + 1| small"},
+            ),
+            "settling_time": (
+                dims,
+                res.settling_time.reshape(shape),
+                {"units": "s", "meaning": "NaN: not settled at the end"},
+            ),
             "t_end": (dims, res.t_end.reshape(shape), {"units": "s"}),
         },
         coords=coords,
@@ -155,8 +165,17 @@ def _attrs(system, controller, info, **extra) -> dict:
     return attrs
 
 
-def roa_sample(system, controller, box: dict, n: int, seed: int = 0, *, progress=None,
-               level: float = 0.95, **batch_kw) -> dict:
+def roa_sample(
+    system,
+    controller,
+    box: dict,
+    n: int,
+    seed: int = 0,
+    *,
+    progress=None,
+    level: float = 0.95,
+    **batch_kw,
+) -> dict:
     """Converged fraction over ``n`` initial states drawn uniformly from a 4-D box.
 
     Parameters
@@ -192,12 +211,21 @@ def roa_sample(system, controller, box: dict, n: int, seed: int = 0, *, progress
             x0[:, i] = rng.uniform(lo, hi, n)
     res = run_batch(system, controller, x0, progress=progress, **_batch_kw(batch_kw))
     k = int(np.sum(res.status == CONVERGED))
-    return {"n": n, "seed": seed, "box": {k_: list(v) for k_, v in box.items()},
-            "counts": res.counts(), "converged_fraction": k / n,
-            "wilson": wilson_interval(k, n, level), "level": level,
-            "x0": x0, "status": res.status, "settling_time": res.settling_time,
-            "t_end": res.t_end, "info": res.info,
-            "dataset": lambda: _sample_dataset(system, controller, res, x0, box, seed)}
+    return {
+        "n": n,
+        "seed": seed,
+        "box": {k_: list(v) for k_, v in box.items()},
+        "counts": res.counts(),
+        "converged_fraction": k / n,
+        "wilson": wilson_interval(k, n, level),
+        "level": level,
+        "x0": x0,
+        "status": res.status,
+        "settling_time": res.settling_time,
+        "t_end": res.t_end,
+        "info": res.info,
+        "dataset": lambda: _sample_dataset(system, controller, res, x0, box, seed),
+    }
 
 
 def _sample_dataset(system, controller, res, x0, box, seed):
@@ -205,16 +233,27 @@ def _sample_dataset(system, controller, res, x0, box, seed):
     import xarray as xr
 
     return xr.Dataset(
-        {"x0": (("case", "state"), x0, {"units": "rad, rad/s, rad, rad/s"}),
-         "status": ("case", res.status.astype(np.int8),
-                    {"flag_values": np.arange(4, dtype=np.int8),
-                     "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4))}),
-         "settling_time": ("case", res.settling_time,
-                           {"units": "s", "meaning": "NaN: not settled at the end"}),
-         "t_end": ("case", res.t_end, {"units": "s"})},
+        {
+            "x0": (("case", "state"), x0, {"units": "rad, rad/s, rad, rad/s"}),
+            "status": (
+                "case",
+                res.status.astype(np.int8),
+                {
+                    "flag_values": np.arange(4, dtype=np.int8),
+                    "flag_meanings": " ".join(STATUS_NAMES[i] for i in range(4)),
+                },
+            ),
+            "settling_time": (
+                "case",
+                res.settling_time,
+                {"units": "s", "meaning": "NaN: not settled at the end"},
+            ),
+            "t_end": ("case", res.t_end, {"units": "s"}),
+        },
         coords={"state": list(STATE)},
-        attrs=_attrs(system, controller, res.info, box={k: list(v) for k, v in box.items()},
-                     seed=seed),
+        attrs=_attrs(
+            system, controller, res.info, box={k: list(v) for k, v in box.items()}, seed=seed
+        ),
     )
 
 
@@ -256,17 +295,30 @@ def plot_roa(ds, system, controller, path=None, markers=None):
         ax.set_ylim(xb[0], xb[-1])
         for label, (pa, pb) in (markers or {}).items():
             ax.plot(pa, pb, "w*", ms=12, mec="k")
-            ax.annotate(label, (pa, pb), textcoords="offset points", xytext=(6, 6),
-                        fontsize=8, color="k", backgroundcolor="w")
+            ax.annotate(
+                label,
+                (pa, pb),
+                textcoords="offset points",
+                xytext=(6, 6),
+                fontsize=8,
+                color="k",
+                backgroundcolor="w",
+            )
     # titles and the status legend after the overlay (which sets its own); keep both legends
     fixed = json.loads(ds.attrs.get("fixed", "{}"))
     sub = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
-    axes[0].set_title(f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
-                      f"outcome" + (f" at {sub}" if sub else ""), fontsize=10)
+    axes[0].set_title(
+        f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
+        f"outcome" + (f" at {sub}" if sub else ""),
+        fontsize=10,
+    )
     axes[1].set_title("settling time of the converged cases", fontsize=10)
     overlay_legend = axes[0].get_legend()
-    axes[0].legend(handles=[Patch(color=STATUS_COLORS[i], label=STATUS_NAMES[i])
-                            for i in range(4)], loc="lower left", fontsize=8)
+    axes[0].legend(
+        handles=[Patch(color=STATUS_COLORS[i], label=STATUS_NAMES[i]) for i in range(4)],
+        loc="lower left",
+        fontsize=8,
+    )
     if overlay_legend is not None:
         axes[0].add_artist(overlay_legend)
     if path is not None:
@@ -279,8 +331,14 @@ def _overlay_singular(ax, system, controller, xa, xb):
 
     draw = getattr(design, "plot_singular_sets", None)
     if draw is None:  # the design tools are not there: say so on the figure, draw nothing
-        ax.text(0.01, 0.01, "singular sets: hsmc.design.plot_singular_sets missing",
-                transform=ax.transAxes, fontsize=7)
+        ax.text(
+            0.01,
+            0.01,
+            "singular sets: hsmc.design.plot_singular_sets missing",
+            transform=ax.transAxes,
+            fontsize=7,
+        )
         return
-    draw(system, controller.gains["alpha"], ax=ax, x1_range=(xa[0], xa[-1]),
-         x3_range=(xb[0], xb[-1]))
+    draw(
+        system, controller.gains["alpha"], ax=ax, x1_range=(xa[0], xa[-1]), x3_range=(xb[0], xb[-1])
+    )

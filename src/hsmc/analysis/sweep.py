@@ -157,8 +157,10 @@ def _setup_cached(text: str):
     gains = {k: v for k, v in spec.params.items() if k in law.parameters}
     unknown = sorted(set(spec.params) - set(sys_params) - set(gains))
     if unknown:
-        raise ValueError(f"unknown params {unknown}; accepted: gains {list(law.parameters)}, "
-                         f"system parameters {list(base.params)}")
+        raise ValueError(
+            f"unknown params {unknown}; accepted: gains {list(law.parameters)}, "
+            f"system parameters {list(base.params)}"
+        )
     system = systems.get(spec.system, **sys_params)
     ctrl = control.get(spec.controller, system, switch=spec.switch, **gains)
     dist = disturbances.parse(spec.disturbance)
@@ -189,8 +191,7 @@ def _validate(spec, system, ctrl, dist):
         raise ValueError("a sweep needs at least one axis")
     for name, values in spec.axes:
         if spec.samples and (len(values) != 2 or not values[0] < values[1]):
-            raise ValueError(f"Monte-Carlo axis {name} needs [lo, hi] with lo < hi, "
-                             f"got {values}")
+            raise ValueError(f"Monte-Carlo axis {name} needs [lo, hi] with lo < hi, got {values}")
         if not spec.samples and len(values) < 1:
             raise ValueError(f"grid axis {name} has no values")
         kind, _, key = name.partition(".")
@@ -207,22 +208,29 @@ def _validate(spec, system, ctrl, dist):
             continue
         if kind == "gain" and key in ctrl.spec.parameters:
             if ctrl.spec.prepare is not None:
-                raise ValueError(f"controller {ctrl.name} derives extra gains from its "
-                                 "parameters; gain axes are not supported for it")
+                raise ValueError(
+                    f"controller {ctrl.name} derives extra gains from its "
+                    "parameters; gain axes are not supported for it"
+                )
             low = float(np.min(numeric))
             if key in ctrl.spec.positive and low <= 0:
                 raise ValueError(f"axis {name}: gain {key} must be > 0, got {low}")
             if key not in ctrl.spec.positive and key not in ctrl.spec.signed and low < 0:
                 raise ValueError(f"axis {name}: gain {key} must be >= 0, got {low}")
             continue
-        if kind == "dist" and dist.compilable and dist.name in NAMED \
-                and key in NAMED[dist.name].parameters:
+        if (
+            kind == "dist"
+            and dist.compilable
+            and dist.name in NAMED
+            and key in NAMED[dist.name].parameters
+        ):
             continue
         dist_params = list(NAMED[dist.name].parameters) if dist.name in NAMED else []
         raise ValueError(
             f"unknown axis {name!r}; accepted: {list(STATE)}, poles, switch, "
             f"plant.{{{','.join(system.params)}}}, gain.{{{','.join(ctrl.spec.parameters)}}}, "
-            f"dist.{{{','.join(dist_params)}}}")
+            f"dist.{{{','.join(dist_params)}}}"
+        )
 
 
 def _as_tuples(values) -> tuple:
@@ -306,24 +314,45 @@ def chunk_cases(spec: SweepSpec, c: int) -> dict:
 
 
 #: Per-case outputs of a sweep: name -> (trailing shape, dtype).
-OUTPUTS = {"status": ((), np.int8), "code": ((), np.int8), "t_end": ((), np.float64),
-           "settling_time": ((), np.float64), "final": ((6,), np.float64),
-           "metrics": ((N_METRICS,), np.float64)}
+OUTPUTS = {
+    "status": ((), np.int8),
+    "code": ((), np.int8),
+    "t_end": ((), np.float64),
+    "settling_time": ((), np.float64),
+    "final": ((6,), np.float64),
+    "metrics": ((N_METRICS,), np.float64),
+}
 
 
 def run_chunk(spec: SweepSpec, c: int, parallel: bool = True) -> dict:
     """Run chunk ``c``; returns the :data:`OUTPUTS` arrays and the axis values."""
     system, ctrl, dist, _ = setup(spec)
     cases = chunk_cases(spec, c)
-    res = run_batch(system, ctrl, cases["x0"], t_final=spec.t_final, dt=spec.dt,
-                    control_period=spec.control_period, disturbance=dist,
-                    plant_params=cases["plant_params"], gains=cases["gains"], dp=cases["dp"],
-                    converge_tol=spec.converge_tol, settle_tol=spec.settle_tol,
-                    diverge_bound=spec.diverge_bound, stop_on_converge=True,
-                    parallel=parallel)
-    out = {"status": res.status.astype(np.int8), "code": res.code.astype(np.int8),
-           "t_end": res.t_end, "settling_time": res.settling_time, "final": res.final,
-           "metrics": res.metrics}
+    res = run_batch(
+        system,
+        ctrl,
+        cases["x0"],
+        t_final=spec.t_final,
+        dt=spec.dt,
+        control_period=spec.control_period,
+        disturbance=dist,
+        plant_params=cases["plant_params"],
+        gains=cases["gains"],
+        dp=cases["dp"],
+        converge_tol=spec.converge_tol,
+        settle_tol=spec.settle_tol,
+        diverge_bound=spec.diverge_bound,
+        stop_on_converge=True,
+        parallel=parallel,
+    )
+    out = {
+        "status": res.status.astype(np.int8),
+        "code": res.code.astype(np.int8),
+        "t_end": res.t_end,
+        "settling_time": res.settling_time,
+        "final": res.final,
+        "metrics": res.metrics,
+    }
     out["values"] = cases["values"]
     return out
 
@@ -331,4 +360,3 @@ def run_chunk(spec: SweepSpec, c: int, parallel: bool = True) -> dict:
 def axis_shape(spec: SweepSpec, name: str) -> tuple:
     """Trailing shape of an axis's per-case values."""
     return (3,) if name == "poles" else ()
-

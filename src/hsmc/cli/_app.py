@@ -48,6 +48,7 @@ def parse_params(items: list[str] | None) -> dict[str, float]:
 
 def print_json(obj) -> None:
     """One JSON object on stdout (non-finite floats as null)."""
+
     def clean(o):
         if isinstance(o, float):
             return o if math.isfinite(o) else None

@@ -17,18 +17,25 @@ from ._app import app, console, fail, parse_params, print_json
 # build_setup is imported inside the commands: cli/simulate imports the options below
 
 # The imperfection options, shared with ``hsmc simulate``.
-NoiseOpt = Annotated[str | None, typer.Option(
-    help="measurement noise std: one value or X1,X2,X3,X4 [rad, rad/s] (seeded)")]
-CountsOpt = Annotated[int | None, typer.Option(
-    help="encoder counts per revolution of the angles x1, x3 (quantization)")]
-VelocityOpt = Annotated[str, typer.Option(
-    help="measured | difference (x2, x4 from the measured angles)")]
+NoiseOpt = Annotated[
+    str | None,
+    typer.Option(help="measurement noise std: one value or X1,X2,X3,X4 [rad, rad/s] (seeded)"),
+]
+CountsOpt = Annotated[
+    int | None,
+    typer.Option(help="encoder counts per revolution of the angles x1, x3 (quantization)"),
+]
+VelocityOpt = Annotated[
+    str, typer.Option(help="measured | difference (x2, x4 from the measured angles)")
+]
 DelayOpt = Annotated[int, typer.Option(help="measurement delay [controller samples]")]
 UMaxOpt = Annotated[float | None, typer.Option(help="actuator limit |u| <= U_MAX")]
 TauOpt = Annotated[float, typer.Option(help="first-order actuator lag time constant [s]")]
 SeedOpt = Annotated[int, typer.Option(help="seed of the measurement noise")]
-PlantParamOpt = Annotated[list[str] | None, typer.Option(
-    help="NAME=VALUE: true plant parameter differing from the model (repeatable)")]
+PlantParamOpt = Annotated[
+    list[str] | None,
+    typer.Option(help="NAME=VALUE: true plant parameter differing from the model (repeatable)"),
+]
 
 
 def imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed):
@@ -44,15 +51,22 @@ def codegen_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
     out: Annotated[Path, typer.Option(help="output folder (the sketch is named after it)")],
     controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc")] = "pfl-smc",
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a gain or a model parameter baked into the C (repeatable)")] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option(help="NAME=VALUE: a gain or a model parameter baked into the C (repeatable)"),
+    ] = None,
     switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
     rate: Annotated[float, typer.Option(help="controller rate [Hz]")] = 1000.0,
-    double: Annotated[bool, typer.Option(
-        "--double/--float", help="hsmc_real is double (default) or float (AVR boards)")] = True,
+    double: Annotated[
+        bool,
+        typer.Option(
+            "--double/--float", help="hsmc_real is double (default) or float (AVR boards)"
+        ),
+    ] = True,
     sketch: Annotated[bool, typer.Option(help="also write the Arduino sketch")] = True,
-    check: Annotated[bool, typer.Option(
-        help="compile with -Wall -Wextra -std=c99 -pedantic -Werror")] = True,
+    check: Annotated[
+        bool, typer.Option(help="compile with -Wall -Wextra -std=c99 -pedantic -Werror")
+    ] = True,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ):
     """Write portable C99 for a controller (and an Arduino sketch calling it at --rate)."""
@@ -72,14 +86,25 @@ def codegen_cmd(
             compiled = str(codegen.compile_shared(out))
         except RuntimeError as e:
             fail(f"the generated C does not compile cleanly: {e}", 1)
-    summary = {"system": gen.system, "controller": gen.controller, "precision": precision,
-               "rate_hz": rate, "switch": gen.switch, "gains": gen.gains, "params": gen.params,
-               "files": [str(p) for p in paths], "compiled": compiled}
+    summary = {
+        "system": gen.system,
+        "controller": gen.controller,
+        "precision": precision,
+        "rate_hz": rate,
+        "switch": gen.switch,
+        "gains": gen.gains,
+        "params": gen.params,
+        "files": [str(p) for p in paths],
+        "compiled": compiled,
+    }
     if json_out:
         print_json(summary)
         return
-    console.print(f"[bold]{ctrl.spec.title}[/] for [bold]{gen.system}[/], {precision}, "
-                  f"{rate:g} Hz, switch {gen.switch}", highlight=False)
+    console.print(
+        f"[bold]{ctrl.spec.title}[/] for [bold]{gen.system}[/], {precision}, "
+        f"{rate:g} Hz, switch {gen.switch}",
+        highlight=False,
+    )
     for p in paths:
         console.print(f"  wrote {p}", highlight=False)
     if compiled:
@@ -90,18 +115,24 @@ def codegen_cmd(
 def rate_sweep_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
     controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
-    rates: Annotated[str, typer.Option(help="controller rates [Hz], comma-separated")] =
-        "20,50,100,200,500,1000,2000",
+    rates: Annotated[
+        str, typer.Option(help="controller rates [Hz], comma-separated")
+    ] = "20,50,100,200,500,1000,2000",
     t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
     dt_max: Annotated[float, typer.Option(help="largest plant RK4 step [s]")] = 1e-4,
     tail: Annotated[float, typer.Option(help="final window for offset and ripple [s]")] = 1.0,
     switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
+    param: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE: a gain or a system parameter (repeatable)")
+    ] = None,
     plant_param: PlantParamOpt = None,
-    noise: NoiseOpt = None, counts_per_rev: CountsOpt = None, velocity: VelocityOpt =
-        "measured", delay: DelayOpt = 0, u_max: UMaxOpt = None, tau: TauOpt = 0.0,
-        seed: SeedOpt = 0,
+    noise: NoiseOpt = None,
+    counts_per_rev: CountsOpt = None,
+    velocity: VelocityOpt = "measured",
+    delay: DelayOpt = 0,
+    u_max: UMaxOpt = None,
+    tau: TauOpt = 0.0,
+    seed: SeedOpt = 0,
     plot: Annotated[str | None, typer.Option(help="write a plot to this file")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
     markdown: Annotated[bool, typer.Option(help="print the table as Markdown")] = False,
@@ -119,9 +150,17 @@ def rate_sweep_cmd(
     sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
     imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
     try:
-        rows = hardware.rate_sweep(sysm, ctrl, control.paper_x0(system, controller), rate_list,
-                                   t_final=t_final, dt_max=dt_max, imperfections=imp,
-                                   tail=tail, plant_params=parse_params(plant_param) or None)
+        rows = hardware.rate_sweep(
+            sysm,
+            ctrl,
+            control.paper_x0(system, controller),
+            rate_list,
+            t_final=t_final,
+            dt_max=dt_max,
+            imperfections=imp,
+            tail=tail,
+            plant_params=parse_params(plant_param) or None,
+        )
     except ValueError as e:
         fail(str(e))
     # the lowest rate from which every faster one converged, the fastest that broke down
@@ -132,17 +171,35 @@ def rate_sweep_cmd(
             break
         conv_from = r["rate_hz"]
     broke = [r["rate_hz"] for r in rows if r["status"] in ("diverged", "singular")]
-    verdict = {"converged_from_hz": conv_from,
-               "breaks_down_at_or_below_hz": max(broke) if broke else None}
+    verdict = {
+        "converged_from_hz": conv_from,
+        "breaks_down_at_or_below_hz": max(broke) if broke else None,
+    }
     if plot:
         _plot(rows, plot, f"{system} {controller} ({'imperfect' if imp else 'ideal'} sensors)")
     if json_out:
-        print_json({"system": system, "controller": controller, "switch": str(ctrl.switch),
-                    "imperfections": imp.describe() if imp else None, **verdict, "rows": rows})
+        print_json(
+            {
+                "system": system,
+                "controller": controller,
+                "switch": str(ctrl.switch),
+                "imperfections": imp.describe() if imp else None,
+                **verdict,
+                "rows": rows,
+            }
+        )
         return
-    cols = ("rate [Hz]", "status", "settling [s]", "TV(u) per s", "max abs u",
-            "final max abs x", "offset x1, x3 [deg]", "ripple x1, x3 [deg]",
-            "ripple x2, x4 [deg/s]")
+    cols = (
+        "rate [Hz]",
+        "status",
+        "settling [s]",
+        "TV(u) per s",
+        "max abs u",
+        "final max abs x",
+        "offset x1, x3 [deg]",
+        "ripple x1, x3 [deg]",
+        "ripple x2, x4 [deg/s]",
+    )
     cells = [_cells(r) for r in rows]
     if markdown:
         print("| " + " | ".join(cols) + " |")
@@ -150,8 +207,10 @@ def rate_sweep_cmd(
         for c in cells:
             print("| " + " | ".join(c) + " |")
     else:
-        table = Table(title=f"{system}, {ctrl.spec.title}, switch {ctrl.switch}"
-                      + (", with imperfections" if imp else ""))
+        table = Table(
+            title=f"{system}, {ctrl.spec.title}, switch {ctrl.switch}"
+            + (", with imperfections" if imp else "")
+        )
         for col in cols:
             table.add_column(col, justify="right")
         for c in cells:
@@ -161,21 +220,31 @@ def rate_sweep_cmd(
     console.print(
         ("no rate converged" if conv is None else f"converged at every rate from {conv:g} Hz")
         + " (max |x1..x4| < 1e-3 at the end); "
-        + ("none diverged or went singular" if broke_at is None
-           else f"diverged or singular at {broke_at:g} Hz (and slower rates where tried)")
+        + (
+            "none diverged or went singular"
+            if broke_at is None
+            else f"diverged or singular at {broke_at:g} Hz (and slower rates where tried)"
+        )
         + "; 'finished': bounded, with the sampled sliding-mode ripple above 1e-3",
-        highlight=False)
+        highlight=False,
+    )
 
 
 def _cells(r) -> list[str]:
     def pair(v, i, j, fmt):
         return "-" if v is None else f"{math.degrees(v[i]):{fmt}}, {math.degrees(v[j]):{fmt}}"
 
-    return [f"{r['rate_hz']:g}", r["status"],
-            "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
-            f"{r['chattering']:.3g}", f"{r['max_abs_u']:.3g}", f"{r['final_max_abs_x']:.2g}",
-            pair(r["offset"], 0, 2, ".3f"), pair(r["ripple"], 0, 2, ".2g"),
-            pair(r["ripple"], 1, 3, ".3g")]
+    return [
+        f"{r['rate_hz']:g}",
+        r["status"],
+        "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
+        f"{r['chattering']:.3g}",
+        f"{r['max_abs_u']:.3g}",
+        f"{r['final_max_abs_x']:.2g}",
+        pair(r["offset"], 0, 2, ".3f"),
+        pair(r["ripple"], 0, 2, ".2g"),
+        pair(r["ripple"], 1, 3, ".3g"),
+    ]
 
 
 def _plot(rows, path, title):
@@ -186,10 +255,15 @@ def _plot(rows, path, title):
 
     rates = [r["rate_hz"] for r in rows]
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
-    colors = {"converged": "tab:green", "finished": "tab:orange", "diverged": "tab:red",
-              "singular": "tab:purple"}
-    axes[0].scatter(rates, [r["final_max_abs_x"] for r in rows],
-                    c=[colors[r["status"]] for r in rows])
+    colors = {
+        "converged": "tab:green",
+        "finished": "tab:orange",
+        "diverged": "tab:red",
+        "singular": "tab:purple",
+    }
+    axes[0].scatter(
+        rates, [r["final_max_abs_x"] for r in rows], c=[colors[r["status"]] for r in rows]
+    )
     axes[0].set_yscale("log")
     axes[0].set_ylabel("final max |x1..x4|")
     axes[0].set_title(title + "\ngreen converged, orange bounded, red diverged")

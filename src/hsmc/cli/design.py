@@ -76,21 +76,32 @@ def _outer_from_poles(poles: list[complex]) -> dict:
 @app.command("design")
 def design_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
-    poles: Annotated[tuple[str, str, str] | None, typer.Option(
-        help="place A_nominal's eigenvalues: P1 P2 P3 (complex as -4+2j, in pairs)")] = None,
+    poles: Annotated[
+        tuple[str, str, str] | None,
+        typer.Option(help="place A_nominal's eigenvalues: P1 P2 P3 (complex as -4+2j, in pairs)"),
+    ] = None,
     alpha: Annotated[float | None, typer.Option(help="check this design: alpha")] = None,
     c1: Annotated[float | None, typer.Option(help="check this design: c1")] = None,
     c2: Annotated[float | None, typer.Option(help="check this design: c2")] = None,
-    mu2: Annotated[float, typer.Option(
-        help="Corollary 1: bound on |d d2/d x3| for the robust conditions (45)")] = 0.0,
-    outer_poles: Annotated[tuple[str, str] | None, typer.Option(
-        help="outer-loop poles P1 P2 -> k1, k2 (Theorem 1) and c_outer, k_outer "
-             "(Theorem 2)")] = None,
-    x0: Annotated[tuple[float, float, float, float] | None, typer.Option(
-        help="an initial state X1 X2 X3 X4 to measure against the singular sets "
-             "(default: the paper's)")] = None,
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a system parameter (repeatable)")] = None,
+    mu2: Annotated[
+        float, typer.Option(help="Corollary 1: bound on |d d2/d x3| for the robust conditions (45)")
+    ] = 0.0,
+    outer_poles: Annotated[
+        tuple[str, str] | None,
+        typer.Option(
+            help="outer-loop poles P1 P2 -> k1, k2 (Theorem 1) and c_outer, k_outer (Theorem 2)"
+        ),
+    ] = None,
+    x0: Annotated[
+        tuple[float, float, float, float] | None,
+        typer.Option(
+            help="an initial state X1 X2 X3 X4 to measure against the singular sets "
+            "(default: the paper's)"
+        ),
+    ] = None,
+    param: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE: a system parameter (repeatable)")
+    ] = None,
     plot: Annotated[str | None, typer.Option(help="draw the singular sets to this file")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ):
@@ -120,18 +131,33 @@ def design_cmd(
             placements = design.place(sysm, wanted)
         except ValueError as e:
             if json_out:
-                print_json({"system": system, "poles": [[p.real, p.imag] for p in wanted],
-                            "placements": [], "error": str(e)})
+                print_json(
+                    {
+                        "system": system,
+                        "poles": [[p.real, p.imag] for p in wanted],
+                        "placements": [],
+                        "error": str(e),
+                    }
+                )
             fail(str(e), EXIT_FAILED)
         good = [p for p in placements if p.positive]
         if not good:
-            reason = (f"no placement of {[_fmt(p) for p in wanted]} on {system} has positive "
-                      "alpha, c1, c2; real solutions: " + "; ".join(
-                          f"alpha={p.alpha:.6g}, c1={p.c1:.6g}, c2={p.c2:.6g}"
-                          for p in placements))
+            reason = (
+                f"no placement of {[_fmt(p) for p in wanted]} on {system} has positive "
+                "alpha, c1, c2; real solutions: "
+                + "; ".join(
+                    f"alpha={p.alpha:.6g}, c1={p.c1:.6g}, c2={p.c2:.6g}" for p in placements
+                )
+            )
             if json_out:
-                print_json({"system": system, "poles": [[p.real, p.imag] for p in wanted],
-                            "placements": [p.to_dict() for p in placements], "error": reason})
+                print_json(
+                    {
+                        "system": system,
+                        "poles": [[p.real, p.imag] for p in wanted],
+                        "placements": [p.to_dict() for p in placements],
+                        "error": reason,
+                    }
+                )
             fail(reason, EXIT_FAILED)
         chosen = good[0]
         a_, c1_, c2_ = chosen.alpha, chosen.c1, chosen.c2
@@ -162,8 +188,7 @@ def design_cmd(
     if placements is not None:
         report["placements"] = [p.to_dict() for p in placements]
     if outer_poles is not None:
-        report["outer"] = _outer_from_poles([_parse_pole(p, "--outer-poles")
-                                             for p in outer_poles])
+        report["outer"] = _outer_from_poles([_parse_pole(p, "--outer-poles") for p in outer_poles])
     else:
         report["outer"] = _paper_outer(system)
     if plot:
@@ -185,8 +210,9 @@ def _plot(sysm, alpha, x0s, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 5))
-    design.plot_singular_sets(sysm, alpha, ax=ax, x1_range=(-2, 2), x3_range=(-2, 2),
-                              states=x0s or None)
+    design.plot_singular_sets(
+        sysm, alpha, ax=ax, x1_range=(-2, 2), x3_range=(-2, 2), states=x0s or None
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -197,45 +223,70 @@ def _yes(flag: bool) -> str:
 
 
 def _print_report(r: dict) -> None:
-    console.print(f"[bold]{r['system']}[/]: alpha = {r['alpha']:.6g}, c1 = {r['c1']:.6g}, "
-                  f"c2 = {r['c2']:.6g}  ({r['source']})", highlight=False)
+    console.print(
+        f"[bold]{r['system']}[/]: alpha = {r['alpha']:.6g}, c1 = {r['c1']:.6g}, "
+        f"c2 = {r['c2']:.6g}  ({r['source']})",
+        highlight=False,
+    )
     for p in r.get("placements", [])[1:]:
-        console.print(f"  other real solution: alpha = {p['alpha']:.6g}, c1 = {p['c1']:.6g}, "
-                      f"c2 = {p['c2']:.6g} ({'positive' if p['positive'] else 'not positive'})",
-                      highlight=False)
+        console.print(
+            f"  other real solution: alpha = {p['alpha']:.6g}, c1 = {p['c1']:.6g}, "
+            f"c2 = {p['c2']:.6g} ({'positive' if p['positive'] else 'not positive'})",
+            highlight=False,
+        )
     a = ", ".join(f"a{i + 1} = {v:.6g}" for i, v in enumerate(r["a"]))
     console.print(f"  A_nominal (10): {a}", highlight=False)
     eig = ", ".join(_fmt(complex(re, im)) for re, im in r["eigenvalues"])
-    console.print(f"  eigenvalues: {eig}  -> "
-                  + ("Hurwitz" if r["hurwitz"] else "[bold red]NOT Hurwitz: (10) fails[/]"),
-                  highlight=False)
+    console.print(
+        f"  eigenvalues: {eig}  -> "
+        + ("Hurwitz" if r["hurwitz"] else "[bold red]NOT Hurwitz: (10) fails[/]"),
+        highlight=False,
+    )
     t = Table(title=f"Routh-Hurwitz (26) and robust (45) with mu2 = {r['mu2']:g}")
     for col in ("", "condition", "value", "(26)", "(45) bound", "(45)"):
         t.add_column(col)
     for c, rc in zip(r["routh_hurwitz"], r["robust"], strict=True):
-        t.add_row(c["name"], c["expression"], f"{c['value']:.6g}", _yes(c["pass"]),
-                  f"{rc['relation']} {rc['bound']:.6g}", _yes(rc["pass"]))
+        t.add_row(
+            c["name"],
+            c["expression"],
+            f"{c['value']:.6g}",
+            _yes(c["pass"]),
+            f"{rc['relation']} {rc['bound']:.6g}",
+            _yes(rc["pass"]),
+        )
     console.print(t)
     m = r["max_mu2"]
-    console.print("  largest mu2 tolerated (45): "
-                  + (f"{m:.6g}" if m is not None else "none: (26) fails"), highlight=False)
+    console.print(
+        "  largest mu2 tolerated (45): " + (f"{m:.6g}" if m is not None else "none: (26) fails"),
+        highlight=False,
+    )
     console.print("  singular sets (zero velocities, (x1, x3) plane):")
     for s in r["singular"].values():
         d = s["distance_from_equilibrium"]
-        console.print(f"    {s['expression']}: {s['text']}; distance from the equilibrium "
-                      + (f"{d:.4f} rad" if math.isfinite(d) else "inf"), highlight=False)
+        console.print(
+            f"    {s['expression']}: {s['text']}; distance from the equilibrium "
+            + (f"{d:.4f} rad" if math.isfinite(d) else "inf"),
+            highlight=False,
+        )
     for s in r["initial_states"]:
         d = s["distance"]
         warn = " [bold yellow](close: the law blows up there)[/]" if d < 0.2 else ""
-        console.print(f"    x0 = {s['x0']}: distance "
-                      + (f"{d:.4f} rad" if math.isfinite(d) else "inf") + warn, highlight=False)
+        console.print(
+            f"    x0 = {s['x0']}: distance "
+            + (f"{d:.4f} rad" if math.isfinite(d) else "inf")
+            + warn,
+            highlight=False,
+        )
     rank = r["controllability_rank"]
     if r["controllable"]:
         console.print(f"  linearization: controllable (rank {rank} of 4)", highlight=False)
     else:
         modes = ", ".join(_fmt(complex(*m)) for m in r["uncontrollable_modes"])
-        console.print(f"  linearization: [bold red]NOT controllable[/] (rank {rank} of 4; "
-                      f"uncontrollable modes {modes})", highlight=False)
+        console.print(
+            f"  linearization: [bold red]NOT controllable[/] (rank {rank} of 4; "
+            f"uncontrollable modes {modes})",
+            highlight=False,
+        )
     for ctrl, o in r.get("outer", {}).items():
         if "error" in o:
             console.print(f"  outer loop {ctrl}: {o['error']}", highlight=False)
@@ -243,19 +294,27 @@ def _print_report(r: dict) -> None:
         gains = ", ".join(f"{k} = {v:.6g}" for k, v in o.items() if k != "poles")
         poles = ", ".join(_fmt(complex(*p)) for p in o["poles"])
         console.print(f"  outer loop {ctrl}: {gains} (poles {poles})", highlight=False)
-    console.print("  verdict: " + ("[green]design OK[/]" if r["ok"] else
-                                   "[bold red]design fails[/]"), highlight=False)
+    console.print(
+        "  verdict: " + ("[green]design OK[/]" if r["ok"] else "[bold red]design fails[/]"),
+        highlight=False,
+    )
 
 
 @app.command("remark4")
 def remark4_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
-    poles: Annotated[tuple[str, str, str], typer.Option(
-        help="base eigenvalues P1 P2 P3 of A_nominal")] = ("-7", "-8", "-9"),
-    scale: Annotated[list[float] | None, typer.Option(
-        help="multiply the base poles by this factor (repeatable; default 0.25 ... 8)")] = None,
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a system parameter (repeatable)")] = None,
+    poles: Annotated[
+        tuple[str, str, str], typer.Option(help="base eigenvalues P1 P2 P3 of A_nominal")
+    ] = ("-7", "-8", "-9"),
+    scale: Annotated[
+        list[float] | None,
+        typer.Option(
+            help="multiply the base poles by this factor (repeatable; default 0.25 ... 8)"
+        ),
+    ] = None,
+    param: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE: a system parameter (repeatable)")
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ):
     """Remark 4 in numbers: faster eigenvalues, smaller distance from the equilibrium to the
@@ -269,8 +328,14 @@ def remark4_cmd(
         fail(str(e))
     scales = list(scale or _DEFAULT_SCALES)
     if json_out:
-        print_json({"system": system, "base_poles": [[p.real, p.imag] for p in base],
-                    "scales": scales, "rows": rows})
+        print_json(
+            {
+                "system": system,
+                "base_poles": [[p.real, p.imag] for p in base],
+                "scales": scales,
+                "rows": rows,
+            }
+        )
     else:
         t = Table(title=f"Remark 4 on {system}: distance from the equilibrium to the singular set")
         for col in ("poles", "alpha", "c1", "c2", "distance [rad]"):
@@ -281,10 +346,16 @@ def remark4_cmd(
                 t.add_row(ps, "-", "-", "-", row["reason"])
                 continue
             d = row["distance"]
-            t.add_row(ps, f"{row['alpha']:.4f}", f"{row['c1']:.4f}", f"{row['c2']:.4f}",
-                      f"{d:.4f}" if math.isfinite(d) else "inf (none within pi)")
+            t.add_row(
+                ps,
+                f"{row['alpha']:.4f}",
+                f"{row['c1']:.4f}",
+                f"{row['c2']:.4f}",
+                f"{d:.4f}" if math.isfinite(d) else "inf (none within pi)",
+            )
         console.print(t)
     if all(row["alpha"] is None for row in rows):
-        err_console.print(f"no pole set could be placed on {system}: {rows[0]['reason']}",
-                          highlight=False)
+        err_console.print(
+            f"no pole set could be placed on {system}: {rows[0]['reason']}", highlight=False
+        )
         raise typer.Exit(EXIT_FAILED)

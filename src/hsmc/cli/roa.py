@@ -46,25 +46,36 @@ def _paper_markers(system_name: str, grid_names) -> dict:
 def roa_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
     controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
-    grid: Annotated[list[str] | None, typer.Option(
-        help="NAME=LO:HI:N for two of x1..x4 (repeat, or both in one quoted value)")] = None,
-    fixed: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE for the other coordinates (default 0)")] = None,
-    samples: Annotated[int, typer.Option(
-        help="instead of a map: N random initial states in the --box")] = 0,
-    box: Annotated[list[str] | None, typer.Option(
-        help="NAME=LO:HI of the sampled box (x1..x4; a missing one is 0)")] = None,
+    grid: Annotated[
+        list[str] | None,
+        typer.Option(help="NAME=LO:HI:N for two of x1..x4 (repeat, or both in one quoted value)"),
+    ] = None,
+    fixed: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE for the other coordinates (default 0)")
+    ] = None,
+    samples: Annotated[
+        int, typer.Option(help="instead of a map: N random initial states in the --box")
+    ] = 0,
+    box: Annotated[
+        list[str] | None,
+        typer.Option(help="NAME=LO:HI of the sampled box (x1..x4; a missing one is 0)"),
+    ] = None,
     seed: Annotated[int, typer.Option(help="seed of the random sampling")] = 0,
     t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
     dt: Annotated[float, typer.Option(help="fixed RK4 step [s]")] = 1e-3,
-    control_period: Annotated[float | None, typer.Option(
-        help="sampled-data: controller period [s] (default dt)")] = None,
-    switch: Annotated[str, typer.Option(
-        help="sgn | sat:EPS | tanh:EPS (sat keeps dt = 1e-3 honest; sgn wants dt <= 1e-4)")]
-    = "sat:0.05",
+    control_period: Annotated[
+        float | None, typer.Option(help="sampled-data: controller period [s] (default dt)")
+    ] = None,
+    switch: Annotated[
+        str,
+        typer.Option(
+            help="sgn | sat:EPS | tanh:EPS (sat keeps dt = 1e-3 honest; sgn wants dt <= 1e-4)"
+        ),
+    ] = "sat:0.05",
     disturbance: Annotated[str, typer.Option(help="none | paper-sin | ... NAME:k=v")] = "none",
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
+    param: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE: a gain or a system parameter (repeatable)")
+    ] = None,
     out: Annotated[str | None, typer.Option(help="write the map to FILE.nc (NetCDF)")] = None,
     plot: Annotated[str | None, typer.Option(help="draw the map to FILE.png")] = None,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
@@ -90,19 +101,35 @@ def roa_cmd(
             if not spans:
                 raise ValueError("--samples needs at least one --box NAME=LO:HI")
             with progress_bar(samples, "roa samples", enabled=progress) as bar:
-                res = roa_sample(sysm, ctrl, {n: (lo, hi) for n, lo, hi in spans}, samples,
-                                 seed, progress=bar, **kw)
-            summary = {k: res[k] for k in ("n", "seed", "box", "counts",
-                                           "converged_fraction", "wilson", "level")}
-            summary.update(system=system, controller=controller, switch=str(ctrl.switch),
-                           t_final=t_final, dt=dt)
+                res = roa_sample(
+                    sysm,
+                    ctrl,
+                    {n: (lo, hi) for n, lo, hi in spans},
+                    samples,
+                    seed,
+                    progress=bar,
+                    **kw,
+                )
+            summary = {
+                k: res[k]
+                for k in ("n", "seed", "box", "counts", "converged_fraction", "wilson", "level")
+            }
+            summary.update(
+                system=system,
+                controller=controller,
+                switch=str(ctrl.switch),
+                t_final=t_final,
+                dt=dt,
+            )
             if out:
                 res["dataset"]().to_netcdf(out, engine="scipy")
                 summary["out"] = out
             _report(summary, json_out)
             return
         ranges = [parse_range(g) for g in _split(grid)] or [
-            ("x1", -1.0, 1.0, 201), ("x3", -1.0, 1.0, 201)]
+            ("x1", -1.0, 1.0, 201),
+            ("x3", -1.0, 1.0, 201),
+        ]
         grid_d = {n: (lo, hi, k) for n, lo, hi, k in ranges}
         fix = _fixed(fixed)
         for n in ("x1", "x2", "x3", "x4"):
@@ -115,24 +142,38 @@ def roa_cmd(
         fail(str(e))
     names = list(grid_d)
     status = ds["status"].values
-    counts = {name: int(np.sum(status == i)) for i, name in
-              enumerate(("finished", "converged", "diverged", "singular"))}
+    counts = {
+        name: int(np.sum(status == i))
+        for i, name in enumerate(("finished", "converged", "diverged", "singular"))
+    }
     markers = _paper_markers(system, names)
     at = {}
     # only the paper's states that lie inside the map (nearest cell of one outside is no answer)
-    markers = {label: (a, b) for label, (a, b) in markers.items()
-               if grid_d[names[0]][0] <= a <= grid_d[names[0]][1]
-               and grid_d[names[1]][0] <= b <= grid_d[names[1]][1]}
+    markers = {
+        label: (a, b)
+        for label, (a, b) in markers.items()
+        if grid_d[names[0]][0] <= a <= grid_d[names[0]][1]
+        and grid_d[names[1]][0] <= b <= grid_d[names[1]][1]
+    }
     for label, (a, b) in markers.items():
         cell = ds.sel({names[0]: a, names[1]: b}, method="nearest")
-        at[label] = {names[0]: float(a), names[1]: float(b),
-                     "status": ("finished", "converged", "diverged", "singular")[
-                         int(cell["status"])]}
-    summary = {"system": system, "controller": controller, "switch": str(ctrl.switch),
-               "grid": {n: list(v) for n, v in grid_d.items()}, "fixed": fix,
-               "t_final": t_final, "dt": dt, "counts": counts,
-               "converged_fraction": counts["converged"] / status.size,
-               "paper_x0_cells": at}
+        at[label] = {
+            names[0]: float(a),
+            names[1]: float(b),
+            "status": ("finished", "converged", "diverged", "singular")[int(cell["status"])],
+        }
+    summary = {
+        "system": system,
+        "controller": controller,
+        "switch": str(ctrl.switch),
+        "grid": {n: list(v) for n, v in grid_d.items()},
+        "fixed": fix,
+        "t_final": t_final,
+        "dt": dt,
+        "counts": counts,
+        "converged_fraction": counts["converged"] / status.size,
+        "paper_x0_cells": at,
+    }
     if out:
         ds.to_netcdf(out, engine="scipy")
         summary["out"] = out
@@ -146,8 +187,10 @@ def _report(summary: dict, json_out: bool):
     if json_out:
         print_json(summary)
         return
-    table = Table(show_header=False, title=f"{summary.get('system')} "
-                  f"{summary.get('controller')} ({summary.get('switch', '')})")
+    table = Table(
+        show_header=False,
+        title=f"{summary.get('system')} {summary.get('controller')} ({summary.get('switch', '')})",
+    )
     for k, v in summary.items():
         if k in ("system", "controller", "switch", "by_axis"):
             continue
@@ -158,8 +201,11 @@ def _report(summary: dict, json_out: bool):
         for col in (name, "converged", "cases"):
             axis.add_column(col, justify="right")
         for value, frac, n in rows:
-            axis.add_row(f"{value:.4g}" if isinstance(value, float) else str(value),
-                         "-" if frac is None else f"{frac:.3f}", str(n))
+            axis.add_row(
+                f"{value:.4g}" if isinstance(value, float) else str(value),
+                "-" if frac is None else f"{frac:.3f}",
+                str(n),
+            )
         console.print(axis)
 
 
@@ -168,28 +214,40 @@ def sweep_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
     out: Annotated[str, typer.Option(help="Zarr store (directory) of the results")],
     controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
-    axis: Annotated[list[str] | None, typer.Option(
-        help="grid axis: NAME=LO:HI:N or NAME=V1,V2 (x1..x4, plant.P, gain.G, dist.P), "
-        "poles=-7,-8,-9/-4,-5,-6, switch=sgn,sat:0.05; with --samples: NAME=LO:HI")] = None,
-    samples: Annotated[int, typer.Option(
-        help="Monte-Carlo: N cases, each --axis uniform in [LO, HI]")] = 0,
+    axis: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="grid axis: NAME=LO:HI:N or NAME=V1,V2 (x1..x4, plant.P, gain.G, dist.P), "
+            "poles=-7,-8,-9/-4,-5,-6, switch=sgn,sat:0.05; with --samples: NAME=LO:HI"
+        ),
+    ] = None,
+    samples: Annotated[
+        int, typer.Option(help="Monte-Carlo: N cases, each --axis uniform in [LO, HI]")
+    ] = 0,
     seed: Annotated[int, typer.Option(help="seed of the Monte-Carlo draws")] = 0,
-    x0: Annotated[tuple[float, float, float, float] | None, typer.Option(
-        help="nominal initial state (default the paper's)")] = None,
+    x0: Annotated[
+        tuple[float, float, float, float] | None,
+        typer.Option(help="nominal initial state (default the paper's)"),
+    ] = None,
     t_final: Annotated[float, typer.Option(help="horizon [s]")] = 5.0,
     dt: Annotated[float, typer.Option(help="fixed RK4 step [s]")] = 1e-3,
     control_period: Annotated[float | None, typer.Option(help="controller period [s]")] = None,
     switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sat:0.05",
     disturbance: Annotated[str, typer.Option(help="none | paper-sin | ... NAME:k=v")] = "none",
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: nominal gain or system parameter (repeatable)")] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option(help="NAME=VALUE: nominal gain or system parameter (repeatable)"),
+    ] = None,
     chunk: Annotated[int, typer.Option(help="cases per chunk (one Dask task each)")] = 1000,
-    scheduler: Annotated[str | None, typer.Option(
-        help="tcp://HOST:PORT of a Dask scheduler, 'serial' (this process), default: a "
-        "local cluster on this machine's cores")] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="tcp://HOST:PORT of a Dask scheduler, 'serial' (this process), default: a "
+            "local cluster on this machine's cores"
+        ),
+    ] = None,
     workers: Annotated[int | None, typer.Option(help="local cluster workers")] = None,
-    resume: Annotated[bool, typer.Option(help="continue the store: skip finished chunks")]
-    = False,
+    resume: Annotated[bool, typer.Option(help="continue the store: skip finished chunks")] = False,
     overwrite: Annotated[bool, typer.Option(help="replace an existing store")] = False,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
@@ -205,16 +263,34 @@ def sweep_cmd(
     build_setup(system, controller, params, switch)  # clear errors for names and gains
     try:
         axes = [parse_axis(a, monte_carlo=samples > 0) for a in _split(axis)]
-        spec = SweepSpec(system, controller, axes=axes, samples=samples, seed=seed,
-                         params=params, switch=switch, disturbance=disturbance,
-                         x0=None if x0 is None else list(x0), t_final=t_final, dt=dt,
-                         control_period=control_period, chunk=chunk)
+        spec = SweepSpec(
+            system,
+            controller,
+            axes=axes,
+            samples=samples,
+            seed=seed,
+            params=params,
+            switch=switch,
+            disturbance=disturbance,
+            x0=None if x0 is None else list(x0),
+            t_final=t_final,
+            dt=dt,
+            control_period=control_period,
+            chunk=chunk,
+        )
         from ..analysis.sweep import setup
 
         setup(spec)
         with progress_bar(spec.n_cases, "sweep", enabled=progress) as bar:
-            summary = run_sweep(spec, out, scheduler=scheduler, n_workers=workers,
-                                resume=resume, overwrite=overwrite, progress=bar)
+            summary = run_sweep(
+                spec,
+                out,
+                scheduler=scheduler,
+                n_workers=workers,
+                resume=resume,
+                overwrite=overwrite,
+                progress=bar,
+            )
     except ValueError as e:
         fail(str(e))
     except RuntimeError as e:

@@ -43,8 +43,9 @@ def systems_cmd(json_out: Annotated[bool, typer.Option("--json", help="JSON outp
         console.print(f"  x1 = {r['x1']} offset, equilibrium q = {r['equilibrium']}, B = {r['B']}")
 
 
-def build_setup(system_name: str, controller_name: str, params: dict, switch: str,
-                singular_tol: float = 1e-3):
+def build_setup(
+    system_name: str, controller_name: str, params: dict, switch: str, singular_tol: float = 1e-3
+):
     """System and controller from CLI names; ``params`` may hold gains and system parameters.
 
     Returns ``(system, controller)`` or exits with a clear error.
@@ -52,8 +53,7 @@ def build_setup(system_name: str, controller_name: str, params: dict, switch: st
     try:
         base = systems.get(system_name)
         if controller_name not in control.names():
-            raise ValueError(
-                f"unknown controller {controller_name!r}; accepted: {control.names()}")
+            raise ValueError(f"unknown controller {controller_name!r}; accepted: {control.names()}")
         spec = control.REGISTRY[controller_name]
         sys_params = {k: v for k, v in params.items() if k in base.params}
         gains = {k: v for k, v in params.items() if k in spec.parameters}
@@ -61,10 +61,12 @@ def build_setup(system_name: str, controller_name: str, params: dict, switch: st
         if unknown:
             raise ValueError(
                 f"unknown --param {unknown} for {system_name} with {controller_name}; accepted: "
-                f"gains {list(spec.parameters)}, system parameters {list(base.params)}")
+                f"gains {list(spec.parameters)}, system parameters {list(base.params)}"
+            )
         system = systems.get(system_name, **sys_params)
-        ctrl = control.get(controller_name, system, switch=switch, singular_tol=singular_tol,
-                           **gains)
+        ctrl = control.get(
+            controller_name, system, switch=switch, singular_tol=singular_tol, **gains
+        )
     except ValueError as e:
         fail(str(e))
     return system, ctrl
@@ -89,26 +91,39 @@ def warn_if_near_singular(system, ctrl, x0) -> None:
 def simulate_cmd(
     system: Annotated[str, typer.Argument(help="pendubot | furuta | quadrotor-stand")],
     controller: Annotated[str, typer.Option(help="pfl-smc | smc-smc | ...")] = "pfl-smc",
-    x0: Annotated[tuple[float, float, float, float] | None, typer.Option(
-        help="initial plant state X1 X2 X3 X4 [rad, rad/s] (default: the paper's)")] = None,
+    x0: Annotated[
+        tuple[float, float, float, float] | None,
+        typer.Option(help="initial plant state X1 X2 X3 X4 [rad, rad/s] (default: the paper's)"),
+    ] = None,
     x1d0: Annotated[float | None, typer.Option(help="x5(0) = x1d(0) (default x1(0))")] = None,
     dx1d0: Annotated[float | None, typer.Option(help="x6(0) = x1d'(0) (default x2(0))")] = None,
     t_final: Annotated[float, typer.Option(help="horizon [s]")] = 10.0,
     dt: Annotated[float, typer.Option(help="fixed RK4 step [s]")] = 1e-4,
-    control_period: Annotated[float | None, typer.Option(
-        help="sampled-data: controller period [s], a multiple of dt (default dt)")] = None,
+    control_period: Annotated[
+        float | None,
+        typer.Option(help="sampled-data: controller period [s], a multiple of dt (default dt)"),
+    ] = None,
     switch: Annotated[str, typer.Option(help="sgn | sat:EPS | tanh:EPS")] = "sgn",
-    disturbance: Annotated[str, typer.Option(
-        help="none | paper-sin | paper-varying | constant, optionally NAME:k=v,k=v")] = "none",
-    param: Annotated[list[str] | None, typer.Option(
-        help="NAME=VALUE: a gain or a system parameter (repeatable)")] = None,
-    method: Annotated[str, typer.Option(help="rk4 | RK45 | LSODA ... (adaptive: smooth "
-                                        "switching only)")] = "rk4",
+    disturbance: Annotated[
+        str,
+        typer.Option(help="none | paper-sin | paper-varying | constant, optionally NAME:k=v,k=v"),
+    ] = "none",
+    param: Annotated[
+        list[str] | None, typer.Option(help="NAME=VALUE: a gain or a system parameter (repeatable)")
+    ] = None,
+    method: Annotated[
+        str, typer.Option(help="rk4 | RK45 | LSODA ... (adaptive: smooth switching only)")
+    ] = "rk4",
     plot: Annotated[str | None, typer.Option(help="write a plot to this file")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    plant_param: PlantParamOpt = None, noise: NoiseOpt = None, counts_per_rev: CountsOpt = None,
-    velocity: VelocityOpt = "measured", delay: DelayOpt = 0, u_max: UMaxOpt = None,
-    tau: TauOpt = 0.0, seed: SeedOpt = 0,
+    plant_param: PlantParamOpt = None,
+    noise: NoiseOpt = None,
+    counts_per_rev: CountsOpt = None,
+    velocity: VelocityOpt = "measured",
+    delay: DelayOpt = 0,
+    u_max: UMaxOpt = None,
+    tau: TauOpt = 0.0,
+    seed: SeedOpt = 0,
 ):
     """Simulate a closed loop; exit 0 if it converged or finished, 1 if singular or diverged.
 
@@ -122,10 +137,20 @@ def simulate_cmd(
     try:
         warn_if_near_singular(sysm, ctrl, check_x0(list(x0)))
         dist = disturbances.parse(disturbance)
-        traj = run_simulation(sysm, ctrl, list(x0), t_final=t_final, dt=dt,
-                              control_period=control_period, x1d0=x1d0, dx1d0=dx1d0,
-                              disturbance=dist, method=method, imperfections=imp,
-                              plant_params=parse_params(plant_param) or None)
+        traj = run_simulation(
+            sysm,
+            ctrl,
+            list(x0),
+            t_final=t_final,
+            dt=dt,
+            control_period=control_period,
+            x1d0=x1d0,
+            dx1d0=dx1d0,
+            disturbance=dist,
+            method=method,
+            imperfections=imp,
+            plant_params=parse_params(plant_param) or None,
+        )
     except ValueError as e:
         fail(str(e))
     summary = traj.summary()
@@ -141,8 +166,11 @@ def simulate_cmd(
     if json_out:
         print_json(summary)
     else:
-        console.print(f"[bold]{system}[/] with [bold]{ctrl.spec.title}[/]: "
-                      f"[bold]{traj.status}[/] ({traj.reason})", highlight=False)
+        console.print(
+            f"[bold]{system}[/] with [bold]{ctrl.spec.title}[/]: "
+            f"[bold]{traj.status}[/] ({traj.reason})",
+            highlight=False,
+        )
         m = traj.metrics()
         table = Table(show_header=False)
         for k in ("settling_time", "max_abs_u", "control_energy", "chattering"):

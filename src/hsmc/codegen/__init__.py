@@ -13,5 +13,13 @@ from .build import STRICT_FLAGS, CController, compile_shared, write
 from .c99 import PRECISIONS, GeneratedC, generate
 from .trace import trace_law
 
-__all__ = ["CController", "GeneratedC", "PRECISIONS", "STRICT_FLAGS", "compile_shared",
-           "generate", "trace_law", "write"]
+__all__ = [
+    "CController",
+    "GeneratedC",
+    "PRECISIONS",
+    "STRICT_FLAGS",
+    "compile_shared",
+    "generate",
+    "trace_law",
+    "write",
+]

@@ -18,8 +18,7 @@ from .arduino import sketch
 from .c99 import SOURCE
 
 #: The flags the generated C must compile cleanly with.
-STRICT_FLAGS = ("-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-std=c99", "-pedantic",
-                "-Werror")
+STRICT_FLAGS = ("-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-std=c99", "-pedantic", "-Werror")
 
 
 def write(gen, out_dir, sketch_name: str | None = None) -> list[Path]:
@@ -104,8 +103,9 @@ class CController:
     def step(self, y, h: float) -> tuple[float, int]:
         """``hsmc_step``: returns ``(u, code)`` and advances the internal state."""
         u = self.real(0.0)
-        code = self._lib.hsmc_step(ctypes.byref(self.state), self._vec4(*map(float, y)),
-                                   float(h), ctypes.byref(u))
+        code = self._lib.hsmc_step(
+            ctypes.byref(self.state), self._vec4(*map(float, y)), float(h), ctypes.byref(u)
+        )
         return float(u.value), int(code)
 
     def eval(self, y, x5: float, x6: float) -> tuple[float, float, float, float, int]:

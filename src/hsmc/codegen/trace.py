@@ -66,6 +66,7 @@ class TracedLaw:
 @contextmanager
 def _stand_ins(law, record):
     """Replace ``switch`` and ``singular_code`` in the law's module and in ``hierarchical``."""
+
     def switch_stand_in(S, kind, eps):
         return hsmc_switch(S)
 
@@ -73,8 +74,7 @@ def _stand_ins(law, record):
         record.append((g1, g2, alpha))
         return hierarchical.OK
 
-    originals = {switching.switch: switch_stand_in,
-                 hierarchical.singular_code: singular_stand_in}
+    originals = {switching.switch: switch_stand_in, hierarchical.singular_code: singular_stand_in}
     modules = {sys.modules[law.__module__], hierarchical}
     patched = []
     try:
@@ -102,7 +102,7 @@ def trace_law(controller) -> TracedLaw:
     gains = [int(gv[SWITCH_KIND]), EPS, TOL, G1_REF_SYM]
     assert len(gains) == N_COMMON and SWITCH_EPS == 1 and SINGULAR_TOL == 2 and G1_REF == 3
     gains += [gain_symbols[k] for k in spec.parameters]
-    gains += [sp.Float(float(v), 17) for v in gv[N_COMMON + len(spec.parameters):]]
+    gains += [sp.Float(float(v), 17) for v in gv[N_COMMON + len(spec.parameters) :]]
     record: list = []
     with _stand_ins(spec.law, record):
         u, zeta, s, S, code = spec.law(T, *XS, F1, F2, G1, G2, gains)
@@ -114,8 +114,9 @@ def trace_law(controller) -> TracedLaw:
     free = set().union(*(e.free_symbols for e in exprs))
     allowed = set(XS) | {F1, F2, G1, G2, EPS, TOL, G1_REF_SYM} | set(gain_symbols.values())
     if T in free:
-        raise ValueError(f"law {spec.name} depends on time t; codegen supports "
-                         "time-invariant laws only")
+        raise ValueError(
+            f"law {spec.name} depends on time t; codegen supports time-invariant laws only"
+        )
     if free - allowed:
         raise RuntimeError(f"traced law has unexpected symbols {sorted(map(str, free - allowed))}")
     return TracedLaw(*exprs, guards=record, gain_symbols=gain_symbols)

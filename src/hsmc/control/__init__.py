@@ -27,14 +27,26 @@ def register(spec: LawSpec) -> LawSpec:
     return spec
 
 
-register(LawSpec(
-    "pfl-smc", "Theorem 1: PFL-SMC (nominal)", pfl_smc.law, pfl_smc.PARAMETERS,
-    positive=("alpha", "c1", "c2", "k", "k1", "k2"), defaults=_defaults_for("pfl-smc"),
-))
-register(LawSpec(
-    "smc-smc", "Theorem 2: SMC-SMC (robust)", smc_smc.law, smc_smc.PARAMETERS,
-    positive=("alpha", "c1", "c2", "k", "c_outer", "k_outer"), defaults=_defaults_for("smc-smc"),
-))
+register(
+    LawSpec(
+        "pfl-smc",
+        "Theorem 1: PFL-SMC (nominal)",
+        pfl_smc.law,
+        pfl_smc.PARAMETERS,
+        positive=("alpha", "c1", "c2", "k", "k1", "k2"),
+        defaults=_defaults_for("pfl-smc"),
+    )
+)
+register(
+    LawSpec(
+        "smc-smc",
+        "Theorem 2: SMC-SMC (robust)",
+        smc_smc.law,
+        smc_smc.PARAMETERS,
+        positive=("alpha", "c1", "c2", "k", "c_outer", "k_outer"),
+        defaults=_defaults_for("smc-smc"),
+    )
+)
 
 
 def names() -> list[str]:

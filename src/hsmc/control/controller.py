@@ -81,8 +81,10 @@ class Controller:
         self.model = model
         self.switch = Switch.parse(switch)
         if not spec.uses_switch and self.switch != Switch("sgn"):
-            raise ValueError(f"controller {spec.name} has no switching function to choose, "
-                             f"got switch={str(self.switch)!r}")
+            raise ValueError(
+                f"controller {spec.name} has no switching function to choose, "
+                f"got switch={str(self.switch)!r}"
+            )
         if not (math.isfinite(singular_tol) and singular_tol > 0):
             raise ValueError(f"singular_tol must be > 0, got {singular_tol}")
         self.singular_tol = float(singular_tol)
@@ -131,5 +133,10 @@ class Controller:
         return self.spec.law(t, *map(float, x), f1, f2, g1, g2, self.gains_vector)
 
     def describe(self) -> dict:
-        return {"controller": self.spec.name, "title": self.spec.title,
-                "switch": str(self.switch), "singular_tol": self.singular_tol, **self.gains}
+        return {
+            "controller": self.spec.name,
+            "title": self.spec.title,
+            "switch": str(self.switch),
+            "singular_tol": self.singular_tol,
+            **self.gains,
+        }

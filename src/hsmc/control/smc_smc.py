@@ -29,8 +29,14 @@ def law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains):
     (23), and zeta from (25) with reaching gain ``eta + alpha D2``.
     """
     n = N_COMMON
-    alpha, c1, c2, k, eta, D2 = (gains[n], gains[n + 1], gains[n + 2], gains[n + 3],
-                                 gains[n + 4], gains[n + 5])
+    alpha, c1, c2, k, eta, D2 = (
+        gains[n],
+        gains[n + 1],
+        gains[n + 2],
+        gains[n + 3],
+        gains[n + 4],
+        gains[n + 5],
+    )
     c_outer, k_outer, eta_outer, D1 = gains[n + 6], gains[n + 7], gains[n + 8], gains[n + 9]
     s = c_outer * (x1 - x5) + (x2 - x6)
     S = sliding_surface(x3, x4, x5, x6, alpha, c1, c2)

@@ -46,8 +46,14 @@ class Condition:
     relation: str = ">"
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "expression": self.expression, "value": self.value,
-                "relation": self.relation, "bound": self.bound, "pass": self.passed}
+        return {
+            "name": self.name,
+            "expression": self.expression,
+            "value": self.value,
+            "relation": self.relation,
+            "bound": self.bound,
+            "pass": self.passed,
+        }
 
 
 def _condition(name, expression, lhs, rhs, relation=">") -> Condition:
@@ -63,8 +69,12 @@ def routh_hurwitz(a) -> list[Condition]:
         _condition("RH1", "a2 + a6 < 0", a2 + a6, 0, "<"),
         _condition("RH2", "a2 a6 - a3 a5 - a1 > 0", a2 * a6 - a3 * a5 - a1, 0),
         _condition("RH3", "a1 a6 - a3 a4 > 0", a1 * a6 - a3 * a4, 0),
-        _condition("RH4", "(a2 + a6)(-a2 a6 + a3 a5 + a1) - a1 a6 + a3 a4 > 0",
-                   (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4, 0),
+        _condition(
+            "RH4",
+            "(a2 + a6)(-a2 a6 + a3 a5 + a1) - a1 a6 + a3 a4 > 0",
+            (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4,
+            0,
+        ),
     ]
 
 
@@ -80,8 +90,12 @@ def robust(a, mu2) -> list[Condition]:
         _condition("R1", "a2 + a6 < 0", a2 + a6, 0, "<"),
         _condition("R2", "a2 a6 - a3 a5 - a1 > mu2", a2 * a6 - a3 * a5 - a1, m),
         _condition("R3", "a1 a6 - a3 a4 > -a6 mu2", a1 * a6 - a3 * a4, abs(a6) * m),
-        _condition("R4", "(a2 + a6)(-a2 a6 + a3 a5 + a1) - a1 a6 + a3 a4 > |a2| mu2",
-                   (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4, abs(a2) * m),
+        _condition(
+            "R4",
+            "(a2 + a6)(-a2 a6 + a3 a5 + a1) - a1 a6 + a3 a4 > |a2| mu2",
+            (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4,
+            abs(a2) * m,
+        ),
     ]
 
 
@@ -96,8 +110,11 @@ def max_mu2(a) -> float | None:
     if not all(c.passed for c in rh):
         return None
     a1, a2, a3, a4, a5, a6 = a
-    H = [a2 * a6 - a3 * a5 - a1, a1 * a6 - a3 * a4,
-         (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4]
+    H = [
+        a2 * a6 - a3 * a5 - a1,
+        a1 * a6 - a3 * a4,
+        (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4,
+    ]
     k = [sp.Integer(1), abs(a6), abs(a2)]
     return float(min(h / ki for h, ki in zip(H, k, strict=True) if ki > 0))
 
@@ -148,18 +165,27 @@ class DesignCheck:
         if not self.hurwitz:
             eig = ", ".join(_fmt_complex(z) for z in self.eigenvalues)
             out.append(f"A_nominal is not Hurwitz (condition (10)): eigenvalues {eig}")
-        out += [f"(26) {c.name} fails: {c.expression} with value {c.value:.6g}"
-                for c in self.routh_hurwitz if not c.passed]
+        out += [
+            f"(26) {c.name} fails: {c.expression} with value {c.value:.6g}"
+            for c in self.routh_hurwitz
+            if not c.passed
+        ]
         if self.hurwitz:
-            out += [f"(45) {c.name} fails for mu2 = {self.mu2:g}: {c.expression} with value "
-                    f"{c.value:.6g} against {c.bound:.6g}" for c in self.robust if not c.passed]
+            out += [
+                f"(45) {c.name} fails for mu2 = {self.mu2:g}: {c.expression} with value "
+                f"{c.value:.6g} against {c.bound:.6g}"
+                for c in self.robust
+                if not c.passed
+            ]
         return out
 
     def to_dict(self) -> dict:
         """The JSON form: floats, lists, ``eigenvalues`` as ``[re, im]`` pairs."""
         return {
             "system": self.system,
-            "alpha": self.alpha, "c1": self.c1, "c2": self.c2,
+            "alpha": self.alpha,
+            "c1": self.c1,
+            "c2": self.c2,
             "a": list(self.a),
             "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
             "hurwitz": self.hurwitz,
@@ -200,8 +226,15 @@ def check(system, alpha: float, c1: float, c2: float, mu2: float = 0.0) -> Desig
     a = reduced.entries(system, alpha, c1, c2)
     rh = routh_hurwitz(a)
     return DesignCheck(
-        system=system.name, alpha=float(alpha), c1=float(c1), c2=float(c2),
-        a=tuple(float(v) for v in a), eigenvalues=reduced.eigenvalues(a),
-        hurwitz=all(c.passed for c in rh), routh_hurwitz=rh, mu2=float(mu2),
-        robust=robust(a, mu2), max_mu2=max_mu2(a),
+        system=system.name,
+        alpha=float(alpha),
+        c1=float(c1),
+        c2=float(c2),
+        a=tuple(float(v) for v in a),
+        eigenvalues=reduced.eigenvalues(a),
+        hurwitz=all(c.passed for c in rh),
+        routh_hurwitz=rh,
+        mu2=float(mu2),
+        robust=robust(a, mu2),
+        max_mu2=max_mu2(a),
     )

@@ -107,7 +107,8 @@ def lqr_gain(system, Q=None, R=1.0) -> np.ndarray:
         raise ValueError(
             f"the linearization of {system.name} is not stabilizable: modes "
             f"{[complex(round(m.real, 9), round(m.imag, 9)) for m in bad]} are uncontrollable "
-            f"(controllability rank {controllability(system).rank} of 4); no LQR gain exists")
+            f"(controllability rank {controllability(system).rank} of 4); no LQR gain exists"
+        )
     A, B = linearization(system)
     Q = np.eye(4) if Q is None else np.asarray(Q, dtype=float)
     try:
@@ -117,6 +118,8 @@ def lqr_gain(system, Q=None, R=1.0) -> np.ndarray:
     K = np.asarray(K, dtype=float).ravel()
     closed = np.linalg.eigvals(A - B @ K[None, :])
     if not np.all(closed.real < 0):
-        raise ValueError(f"LQR on the linearization of {system.name} gave a closed loop that is "
-                         f"not Hurwitz: eigenvalues {closed}")
+        raise ValueError(
+            f"LQR on the linearization of {system.name} gave a closed loop that is "
+            f"not Hurwitz: eigenvalues {closed}"
+        )
     return K

@@ -45,8 +45,13 @@ class Placement:
     eigenvalues: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"alpha": self.alpha, "c1": self.c1, "c2": self.c2, "positive": self.positive,
-                "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues]}
+        return {
+            "alpha": self.alpha,
+            "c1": self.c1,
+            "c2": self.c2,
+            "positive": self.positive,
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
+        }
 
 
 def check_poles(poles, n: int, what: str = "poles") -> list[complex]:
@@ -73,7 +78,8 @@ def check_poles(poles, n: int, what: str = "poles") -> list[complex]:
         if not match:
             raise ValueError(
                 f"{what}: complex pole {p} has no conjugate {p.conjugate()} among {values}; "
-                "a real system has conjugate pairs")
+                "a real system has conjugate pairs"
+            )
         rest.remove(match[0])
         out += [p, p.conjugate()]
     return out
@@ -90,8 +96,7 @@ def desired_coefficients(poles: Sequence[complex]) -> tuple:
 
 def _no_solution_reason(system, p_design) -> str:
     """Why the coefficients cannot match: those that do not depend on the design at all."""
-    fixed = [(label, sp.cancel(c)) for label, c in zip(("p2", "p1", "p0"), p_design,
-                                                          strict=True)]
+    fixed = [(label, sp.cancel(c)) for label, c in zip(("p2", "p1", "p0"), p_design, strict=True)]
     fixed = [(label, c) for label, c in fixed if not c.free_symbols & {ALPHA, C1, C2}]
     if not fixed:
         return ""
@@ -99,10 +104,15 @@ def _no_solution_reason(system, p_design) -> str:
     zeros = [label for label, c in fixed if c == 0]
     extra = ""
     if "p0" in zeros:
-        extra = (": A_nominal has a double eigenvalue 0 for every design" if "p1" in zeros
-                 else ": A_nominal has an eigenvalue 0 for every design")
-    return (f"the coefficients of (37) {said} are the same for every alpha, c1, c2 on "
-            f"{system.name}{extra}")
+        extra = (
+            ": A_nominal has a double eigenvalue 0 for every design"
+            if "p1" in zeros
+            else ": A_nominal has an eigenvalue 0 for every design"
+        )
+    return (
+        f"the coefficients of (37) {said} are the same for every alpha, c1, c2 on "
+        f"{system.name}{extra}"
+    )
 
 
 def _solve_triangular(basis, gens) -> list[dict]:
@@ -134,8 +144,11 @@ def _solve_triangular(basis, gens) -> list[dict]:
             for c in cands:
                 s = {**sol, var: c}
                 # keep the points every basis polynomial in these variables vanishes on
-                if all(abs(p.as_expr().subs(s)) < sp.Float(10) ** (-20) * (1 + _size(p, s))
-                       for p in polys if leading_gen(p) >= i):
+                if all(
+                    abs(p.as_expr().subs(s)) < sp.Float(10) ** (-20) * (1 + _size(p, s))
+                    for p in polys
+                    if leading_gen(p) >= i
+                ):
                     new.append(s)
         solutions = new
     return solutions
@@ -143,8 +156,11 @@ def _solve_triangular(basis, gens) -> list[dict]:
 
 def _size(p, s):
     """Scale of the terms of ``p`` at ``s`` (for a relative residual)."""
-    return max(abs(sp.Float(c, _DIGITS)) * abs(sp.prod([s[g] ** e for g, e in zip(
-        p.gens, m, strict=True) if e])) for m, c in p.terms())
+    return max(
+        abs(sp.Float(c, _DIGITS))
+        * abs(sp.prod([s[g] ** e for g, e in zip(p.gens, m, strict=True) if e]))
+        for m, c in p.terms()
+    )
 
 
 def place(system, poles) -> list[Placement]:
@@ -183,11 +199,15 @@ def place(system, poles) -> list[Placement]:
     where = f"eigenvalues {[_fmt(p) for p in poles]} for A_nominal of {system.name}"
     if list(basis.exprs) == [1]:
         why = _no_solution_reason(system, got)
-        raise ValueError(f"no (alpha, c1, c2) gives {where}: the equations are inconsistent"
-                         + (f"; {why}" if why else ""))
+        raise ValueError(
+            f"no (alpha, c1, c2) gives {where}: the equations are inconsistent"
+            + (f"; {why}" if why else "")
+        )
     if not basis.is_zero_dimensional:
-        raise ValueError(f"infinitely many (alpha, c1, c2) give {where}; fix one of them and "
-                         "check the design with hsmc.design.check")
+        raise ValueError(
+            f"infinitely many (alpha, c1, c2) give {where}; fix one of them and "
+            "check the design with hsmc.design.check"
+        )
     elim = [g for g in basis.exprs if t not in g.free_symbols]
     points = _solve_triangular(elim, gens[1:])
     if not points:
@@ -196,8 +216,9 @@ def place(system, poles) -> list[Placement]:
     for s in points:
         alpha, c1, c2 = (float(s[v]) for v in (ALPHA, C1, C2))
         a = reduced.entries(system, alpha, c1, c2)
-        out.append(Placement(alpha, c1, c2, alpha > 0 and c1 > 0 and c2 > 0,
-                             reduced.eigenvalues(a)))
+        out.append(
+            Placement(alpha, c1, c2, alpha > 0 and c1 > 0 and c2 > 0, reduced.eigenvalues(a))
+        )
     return sorted(out, key=lambda p: (not p.positive, p.alpha, p.c1, p.c2))
 
 
@@ -216,8 +237,10 @@ def outer_pfl_gains(poles) -> tuple[float, float]:
     p, q = check_poles(poles, 2, "outer-loop poles")
     k2, k1 = -(p + q).real, (p * q).real
     if not (p.real < 0 and q.real < 0):
-        raise ValueError(f"outer-loop poles {_fmt(p)}, {_fmt(q)} must have negative real parts "
-                         f"(k1 = {k1:g}, k2 = {k2:g} must be > 0)")
+        raise ValueError(
+            f"outer-loop poles {_fmt(p)}, {_fmt(q)} must have negative real parts "
+            f"(k1 = {k1:g}, k2 = {k2:g} must be > 0)"
+        )
     return k1, k2
 
 
@@ -235,6 +258,8 @@ def outer_smc_gains(poles) -> tuple[float, float]:
     """
     p, q = check_poles(poles, 2, "outer-loop poles")
     if p.imag or q.imag or p.real >= 0 or q.real >= 0:
-        raise ValueError(f"Theorem 2's outer loop has real poles -c_outer, -k_outer < 0; "
-                         f"got {_fmt(p)}, {_fmt(q)}")
+        raise ValueError(
+            f"Theorem 2's outer loop has real poles -c_outer, -k_outer < 0; "
+            f"got {_fmt(p)}, {_fmt(q)}"
+        )
     return -p.real, -q.real

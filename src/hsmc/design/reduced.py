@@ -109,7 +109,8 @@ def entries(system, alpha, c1, c2) -> tuple:
     if den0 == 0:
         raise ValueError(
             f"alpha = {alpha} puts the origin on the singular set of {system.name}: "
-            "alpha g2/g1 + 1 = 0 there, zeta (6) is undefined")
+            "alpha g2/g1 + 1 = 0 there, zeta (6) is undefined"
+        )
     return tuple(sp.Rational(e.subs(design)) for e in entries_symbolic(system))
 
 

@@ -53,9 +53,24 @@ def remark4(system, pole_sets) -> list[dict]:
         except ValueError as e:
             designs, reason = [], str(e)
         if not designs:
-            rows.append({"poles": pairs, "alpha": None, "c1": None, "c2": None,
-                         "distance": None, "reason": reason})
+            rows.append(
+                {
+                    "poles": pairs,
+                    "alpha": None,
+                    "c1": None,
+                    "c2": None,
+                    "distance": None,
+                    "reason": reason,
+                }
+            )
         for d in designs:
-            rows.append({"poles": pairs, "alpha": d.alpha, "c1": d.c1, "c2": d.c2,
-                         "distance": distance_to_singular(system, d.alpha, np.zeros(4))})
+            rows.append(
+                {
+                    "poles": pairs,
+                    "alpha": d.alpha,
+                    "c1": d.c1,
+                    "c2": d.c2,
+                    "distance": distance_to_singular(system, d.alpha, np.zeros(4)),
+                }
+            )
     return rows

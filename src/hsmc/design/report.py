@@ -14,8 +14,15 @@ from .linear import controllability, uncontrollable_modes
 from .singular import describe_singular, nearest_singular
 
 
-def design_report(system, alpha: float, c1: float, c2: float, mu2: float = 0.0,
-                  x0s: Sequence | None = None, source: str = "") -> dict:
+def design_report(
+    system,
+    alpha: float,
+    c1: float,
+    c2: float,
+    mu2: float = 0.0,
+    x0s: Sequence | None = None,
+    source: str = "",
+) -> dict:
     """The JSON-ready report of a design ``(alpha, c1, c2)`` on ``system``.
 
     Parameters
@@ -54,5 +61,8 @@ def design_report(system, alpha: float, c1: float, c2: float, mu2: float = 0.0,
 
 def _initial_state(system, alpha, x0) -> dict:
     near = nearest_singular(system, alpha, x0)
-    return {"x0": [float(v) for v in x0], "distance": min(s.distance for s in near),
-            "nearest": [s.to_dict() for s in near]}
+    return {
+        "x0": [float(v) for v in x0],
+        "distance": min(s.distance for s in near),
+        "nearest": [s.to_dict() for s in near],
+    }

@@ -93,8 +93,10 @@ def _crossings(F, u, v):
         b = np.take(F, range(1, F.shape[axis]), axis=axis)
         m = (a * b) < 0
         t = a[m] / (a[m] - b[m])  # linear interpolation of the zero along the edge
-        ua, va = np.take(U, range(U.shape[axis] - 1), axis)[m], np.take(
-            V, range(V.shape[axis] - 1), axis)[m]
+        ua, va = (
+            np.take(U, range(U.shape[axis] - 1), axis)[m],
+            np.take(V, range(V.shape[axis] - 1), axis)[m],
+        )
         du = (u[1] - u[0]) if axis == 0 else 0.0
         dv = (v[1] - v[0]) if axis == 1 else 0.0
         pts.append(np.stack([ua + t * du, va + t * dv], -1))
@@ -110,8 +112,9 @@ def _foot_point(f, p, q0, scale, step):
     h = 1e-6
 
     def grad(q):
-        return np.array([(f(q + [h, 0]) - f(q - [h, 0])) / (2 * h),
-                         (f(q + [0, h]) - f(q - [0, h])) / (2 * h)])
+        return np.array(
+            [(f(q + [h, 0]) - f(q - [h, 0])) / (2 * h), (f(q + [0, h]) - f(q - [0, h])) / (2 * h)]
+        )
 
     def eqs(q):
         gx, gy = grad(q)
@@ -145,12 +148,16 @@ class SingularPoint:
     set: str
 
     def to_dict(self) -> dict:
-        return {"set": self.set, "distance": self.distance,
-                "point": None if self.point is None else list(self.point)}
+        return {
+            "set": self.set,
+            "distance": self.distance,
+            "point": None if self.point is None else list(self.point),
+        }
 
 
-def nearest_singular(system, alpha: float, x, window: float = math.pi,
-                     n: int = 361) -> list[SingularPoint]:
+def nearest_singular(
+    system, alpha: float, x, window: float = math.pi, n: int = 361
+) -> list[SingularPoint]:
     """The nearest point of each singular set to state ``x`` (see the module docstring).
 
     Parameters
@@ -221,7 +228,9 @@ def warn_near_singular(system, alpha: float, x0, margin: float = 0.2) -> float:
             f"{near.distance:.3g} rad from the "
             f"singular set {near.set} of {system.name} (alpha = {alpha:g}) at (x1, x3) = "
             f"({near.point[0]:.4g}, {near.point[1]:.4g}): the law blows up there",
-            SingularSetWarning, stacklevel=2)
+            SingularSetWarning,
+            stacklevel=2,
+        )
     return near.distance
 
 
@@ -267,31 +276,52 @@ def describe_singular(system, alpha: float) -> dict:
     out = {}
     for k, (key, name) in enumerate((("den", DEN), ("g1", G1))):
         dep = _depends_on(system, alpha, name)
-        entry = {"expression": name, "depends_on": dep, "values": None,
-                 "nearest_to_equilibrium": near[k].to_dict(),
-                 "distance_from_equilibrium": near[k].distance}
+        entry = {
+            "expression": name,
+            "depends_on": dep,
+            "values": None,
+            "nearest_to_equilibrium": near[k].to_dict(),
+            "distance_from_equilibrium": near[k].distance,
+        }
         if not dep:
             value = singular_terms(system, alpha, np.zeros(4))[k]
-            entry["text"] = ("everywhere" if value == 0 else
-                             f"empty: {name.split(' =')[0]} is the constant {value:.6g}")
+            entry["text"] = (
+                "everywhere"
+                if value == 0
+                else f"empty: {name.split(' =')[0]} is the constant {value:.6g}"
+            )
         elif dep in (["x1"], ["x3"]):
             roots = _roots_1d(system, alpha, k, dep[0])
             other = "x3" if dep[0] == "x1" else "x1"
             entry["values"] = {dep[0]: roots}
-            entry["text"] = (f"{dep[0]} = " + ", ".join(f"{r:.4f}" for r in roots)
-                             + f" rad (any {other}) in [-pi, pi]" if roots
-                             else f"empty for {dep[0]} in [-pi, pi]")
+            entry["text"] = (
+                f"{dep[0]} = "
+                + ", ".join(f"{r:.4f}" for r in roots)
+                + f" rad (any {other}) in [-pi, pi]"
+                if roots
+                else f"empty for {dep[0]} in [-pi, pi]"
+            )
         else:
             d = near[k]
-            entry["text"] = ("a curve in (x1, x3); nearest to the equilibrium at "
-                             f"({d.point[0]:.4f}, {d.point[1]:.4f}), {d.distance:.4f} rad"
-                             if d.point else "none within pi rad of the equilibrium")
+            entry["text"] = (
+                "a curve in (x1, x3); nearest to the equilibrium at "
+                f"({d.point[0]:.4f}, {d.point[1]:.4f}), {d.distance:.4f} rad"
+                if d.point
+                else "none within pi rad of the equilibrium"
+            )
         out[key] = entry
     return out
 
 
-def plot_singular_sets(system, alpha: float, ax=None, x1_range=(-1.0, 1.0),
-                       x3_range=(-1.0, 1.0), n: int = 401, states=None):
+def plot_singular_sets(
+    system,
+    alpha: float,
+    ax=None,
+    x1_range=(-1.0, 1.0),
+    x3_range=(-1.0, 1.0),
+    n: int = 401,
+    states=None,
+):
     """Draw both singular sets in the (x1, x3) plane at zero velocities.
 
     Parameters
@@ -325,12 +355,20 @@ def plot_singular_sets(system, alpha: float, ax=None, x1_range=(-1.0, 1.0),
     hden, g1 = _fields(system, alpha, U, V)
     handles = []
     for F, color, style, label in ((hden, "tab:red", "-", DEN), (g1, "tab:purple", "--", G1)):
-        seen = bool(np.any(F == 0) or np.any(F[:-1] * F[1:] < 0)
-                    or np.any(F[:, :-1] * F[:, 1:] < 0))
+        seen = bool(
+            np.any(F == 0) or np.any(F[:-1] * F[1:] < 0) or np.any(F[:, :-1] * F[:, 1:] < 0)
+        )
         if seen:
             ax.contour(U, V, F, levels=[0.0], colors=color, linestyles=style)
-        handles.append(Line2D([], [], color=color, linestyle=style,
-                              label=label + ("" if seen else " (none in view)")))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=color,
+                linestyle=style,
+                label=label + ("" if seen else " (none in view)"),
+            )
+        )
     ax.plot([0], [0], marker="+", color="k", ms=10, ls="none")
     handles.append(Line2D([], [], marker="+", color="k", ls="none", label="equilibrium"))
     if states is not None:

@@ -9,5 +9,4 @@
 from .experiments import EXPERIMENTS, Experiment, Run, all_figures, get
 from .reproduce import Reproduction, reproduce
 
-__all__ = ["EXPERIMENTS", "Experiment", "Reproduction", "Run", "all_figures", "get",
-           "reproduce"]
+__all__ = ["EXPERIMENTS", "Experiment", "Reproduction", "Run", "all_figures", "get", "reproduce"]

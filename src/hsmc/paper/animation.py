@@ -31,8 +31,9 @@ def link_points(system: str, x) -> np.ndarray:
     elif system == "furuta":
         arm = np.stack([np.cos(x[:, 2]), np.sin(x[:, 2]), np.zeros(n)], axis=1)
         normal = np.stack([-np.sin(x[:, 2]), np.cos(x[:, 2]), np.zeros(n)], axis=1)
-        pend = (np.sin(x[:, 0])[:, None] * normal
-                + np.cos(x[:, 0])[:, None] * np.array([0.0, 0.0, 1.0]))
+        pend = np.sin(x[:, 0])[:, None] * normal + np.cos(x[:, 0])[:, None] * np.array(
+            [0.0, 0.0, 1.0]
+        )
         project = np.array([[1.0, 0.0], [0.45, 0.3], [0.0, 1.0]])  # oblique: (x, y, z) -> 2-D
         elbow, tip = arm @ project, (arm + pend) @ project
     else:

@@ -26,8 +26,12 @@ class Claim:
     evidence: str
 
     def to_dict(self) -> dict:
-        return {"figure": self.figure, "statement": self.statement, "holds": self.holds,
-                "evidence": self.evidence}
+        return {
+            "figure": self.figure,
+            "statement": self.statement,
+            "holds": self.holds,
+            "evidence": self.evidence,
+        }
 
 
 def total_iae(traj) -> float:
@@ -39,8 +43,12 @@ def peak_u(result: ExperimentResult) -> Claim:
     """Figs. 3-4: Theorem 2's peak |u| below Theorem 1's on the nominal pendubot."""
     u1 = result.by_label(T1).traj.metrics()["max_abs_u"]
     u2 = result.by_label(T2).traj.metrics()["max_abs_u"]
-    return Claim("fig4", "Theorem 2's peak |u| is below Theorem 1's (nominal pendubot)",
-                 bool(u2 < u1), f"peak |u|: Theorem 2 {u2:.4g}, Theorem 1 {u1:.4g}")
+    return Claim(
+        "fig4",
+        "Theorem 2's peak |u| is below Theorem 1's (nominal pendubot)",
+        bool(u2 < u1),
+        f"peak |u|: Theorem 2 {u2:.4g}, Theorem 1 {u1:.4g}",
+    )
 
 
 def switching_jump(result: ExperimentResult) -> Claim:
@@ -49,15 +57,22 @@ def switching_jump(result: ExperimentResult) -> Claim:
     fig = result.experiment.figures[-1]
     jump = r.control_jump()
     if jump is None:
-        return Claim(fig, "ref. [28]'s control jumps at its switching time", False,
-                     "the switching controller never switched")
+        return Claim(
+            fig,
+            "ref. [28]'s control jumps at its switching time",
+            False,
+            "the switching controller never switched",
+        )
     size, typical = jump
     ratio = size / typical if typical > 0 else float("inf")
-    return Claim(fig, "ref. [28]'s control jumps at its switching time",
-                 bool(ratio > JUMP_FACTOR),
-                 f"|u(t_s) - u(t_s-)| = {size:.4g} at t_s = {r.switch_time:.4g} s, "
-                 f"{ratio:.3g} x the run's median sample-to-sample change {typical:.3g} "
-                 f"(visible: > {JUMP_FACTOR:g} x)")
+    return Claim(
+        fig,
+        "ref. [28]'s control jumps at its switching time",
+        bool(ratio > JUMP_FACTOR),
+        f"|u(t_s) - u(t_s-)| = {size:.4g} at t_s = {r.switch_time:.4g} s, "
+        f"{ratio:.3g} x the run's median sample-to-sample change {typical:.3g} "
+        f"(visible: > {JUMP_FACTOR:g} x)",
+    )
 
 
 def d2_effect(result: ExperimentResult) -> list[Claim]:
@@ -72,8 +87,14 @@ def d2_effect(result: ExperimentResult) -> list[Claim]:
         err = [total_iae(r.traj) for r in runs]
         ok = all(r.traj.ok for r in runs) and bool(np.all(np.diff(err) < 0))
         pairs = ", ".join(f"D2={a:g}: {b:.4g}" for a, b in zip(d2, err, strict=True))
-        out.append(Claim("fig9", f"a larger D2 gives the smaller error under {dist}", ok,
-                         f"total IAE of x1..x4: {pairs}"))
+        out.append(
+            Claim(
+                "fig9",
+                f"a larger D2 gives the smaller error under {dist}",
+                ok,
+                f"total IAE of x1..x4: {pairs}",
+            )
+        )
     return out
 
 
@@ -82,12 +103,14 @@ def converges(result: ExperimentResult, label: str, tol: float) -> Claim:
     traj = result.by_label(label).traj
     tail = traj.x[traj.t >= 0.9 * traj.t[-1], :4]
     worst = float(np.max(np.abs(tail)))
-    return Claim(result.experiment.figures[0],
-                 f"{result.experiment.system}: the states converge under {label}",
-                 bool(traj.ok and worst < tol),
-                 f"status {traj.status}; max |x1..x4| over the last 10% of "
-                 f"{traj.t[-1]:g} s = {worst:.3g} (< {tol:g}); settling time "
-                 f"{traj.settling_time}")
+    return Claim(
+        result.experiment.figures[0],
+        f"{result.experiment.system}: the states converge under {label}",
+        bool(traj.ok and worst < tol),
+        f"status {traj.status}; max |x1..x4| over the last 10% of "
+        f"{traj.t[-1]:g} s = {worst:.3g} (< {tol:g}); settling time "
+        f"{traj.settling_time}",
+    )
 
 
 def check_all(results: dict) -> list[Claim]:

@@ -59,8 +59,13 @@ class Run:
     disturbance: str = "none"
 
     def describe(self) -> dict:
-        return {"label": self.label, "controller": self.controller, "gains": dict(self.gains),
-                "switch": self.switch, "disturbance": self.disturbance}
+        return {
+            "label": self.label,
+            "controller": self.controller,
+            "gains": dict(self.gains),
+            "switch": self.switch,
+            "disturbance": self.disturbance,
+        }
 
 
 @dataclass(frozen=True)
@@ -111,10 +116,19 @@ class Experiment:
         return replace(self, t_final=min(self.t_final, t_final))
 
     def describe(self) -> dict:
-        return {"key": self.key, "figures": list(self.figures), "title": self.title,
-                "system": self.system, "x0": list(self.x0), "t_final": self.t_final,
-                "dt": self.dt, "control_period": self.control_period, "layout": self.layout,
-                "runs": [r.describe() for r in self.runs], "note": self.note}
+        return {
+            "key": self.key,
+            "figures": list(self.figures),
+            "title": self.title,
+            "system": self.system,
+            "x0": list(self.x0),
+            "t_final": self.t_final,
+            "dt": self.dt,
+            "control_period": self.control_period,
+            "layout": self.layout,
+            "runs": [r.describe() for r in self.runs],
+            "note": self.note,
+        }
 
 
 def lyapunov_eta(system_name: str, bound: float) -> float:
@@ -140,63 +154,111 @@ def build() -> tuple[Experiment, ...]:
     eta_sin, eta_var = lyapunov_eta("pendubot", D_SIN), lyapunov_eta("pendubot", D_VARYING)
     fig9 = tuple(
         Run(f"D2 = {d2:g}, {name}", "smc-smc", {"D2": d2}, disturbance=dist)
-        for name, dist in (("d: 0.5 sin x3", sin), ("d: varying", varying)) for d2 in FIG9_D2)
+        for name, dist in (("d: 0.5 sin x3", sin), ("d: varying", varying))
+        for d2 in FIG9_D2
+    )
     quad_x0 = (math.radians(10), 0.0, math.radians(10), 0.0)
     return (
         Experiment(
-            "fig3-4", ("fig3", "fig4"), "Pendubot, nominal: Theorem 1 against Theorem 2",
-            "pendubot", _x0("pfl-smc", "pendubot"),
-            (Run(T1, "pfl-smc"),
-             # Theorem 2 as a nominal controller: its gains (51), the plant undisturbed
-             Run(T2, "smc-smc")),
+            "fig3-4",
+            ("fig3", "fig4"),
+            "Pendubot, nominal: Theorem 1 against Theorem 2",
+            "pendubot",
+            _x0("pfl-smc", "pendubot"),
+            (
+                Run(T1, "pfl-smc"),
+                # Theorem 2 as a nominal controller: its gains (51), the plant undisturbed
+                Run(T2, "smc-smc"),
+            ),
             t_final=5.0,
             note="gains (49)-(51), x(0) of Fig. 3; Theorem 2 with its gains (51) on the "
-                 "nominal plant"),
+            "nominal plant",
+        ),
         Experiment(
-            "fig5-6", ("fig5", "fig6"),
+            "fig5-6",
+            ("fig5", "fig6"),
             "Pendubot, d1 = d2 = 0.5 sin(x3): Theorem 2 against ref. [28] (switch at 3.2 s)",
-            "pendubot", _x0("smc-smc", "pendubot"),
-            (Run(T2, "smc-smc", disturbance=sin),
-             Run(REF28, "switching", {"t_switch": 3.2, "eta_lyap": eta_sin}, disturbance=sin)),
-            t_final=8.0, note="gains (51), x(0) of Fig. 5; ref. [28] switches at 3.2 s"),
+            "pendubot",
+            _x0("smc-smc", "pendubot"),
+            (
+                Run(T2, "smc-smc", disturbance=sin),
+                Run(REF28, "switching", {"t_switch": 3.2, "eta_lyap": eta_sin}, disturbance=sin),
+            ),
+            t_final=8.0,
+            note="gains (51), x(0) of Fig. 5; ref. [28] switches at 3.2 s",
+        ),
         Experiment(
-            "fig7-8", ("fig7", "fig8"),
+            "fig7-8",
+            ("fig7", "fig8"),
             "Pendubot, varying disturbance: Theorem 2 against ref. [28] (switch at 1.9 s)",
-            "pendubot", _x0("smc-smc", "pendubot"),
-            (Run(T2, "smc-smc", {"D1": D_VARYING, "D2": D_VARYING}, disturbance=varying),
-             Run(REF28, "switching", {"t_switch": 1.9, "eta_lyap": eta_var},
-                 disturbance=varying)),
+            "pendubot",
+            _x0("smc-smc", "pendubot"),
+            (
+                Run(T2, "smc-smc", {"D1": D_VARYING, "D2": D_VARYING}, disturbance=varying),
+                Run(
+                    REF28, "switching", {"t_switch": 1.9, "eta_lyap": eta_var}, disturbance=varying
+                ),
+            ),
             t_final=8.0,
             note="gains (51) with D1 = D2 = 5 (the disturbance's bound); d1 = d2 = "
-                 "5 sin(2 pi 0.5 t) sin(x3); ref. [28] switches at 1.9 s"),
+            "5 sin(2 pi 0.5 t) sin(x3); ref. [28] switches at 1.9 s",
+        ),
         Experiment(
-            "fig9", ("fig9",), "Pendubot: the effect of D2 under both disturbances",
-            "pendubot", _x0("smc-smc", "pendubot"), fig9, t_final=8.0, layout="sweep",
-            note="gains (51), D2 varied; x(0) of Fig. 5"),
+            "fig9",
+            ("fig9",),
+            "Pendubot: the effect of D2 under both disturbances",
+            "pendubot",
+            _x0("smc-smc", "pendubot"),
+            fig9,
+            t_final=8.0,
+            layout="sweep",
+            note="gains (51), D2 varied; x(0) of Fig. 5",
+        ),
         Experiment(
-            "fig11-12", ("fig11", "fig12"), "Furuta pendulum, d1 = d2 = 0.5 sin(x3): Theorem 2",
-            "furuta", _x0("smc-smc", "furuta"), (Run(T2, "smc-smc", disturbance=sin),),
-            t_final=10.0, note="gains (54), x(0) (55)"),
+            "fig11-12",
+            ("fig11", "fig12"),
+            "Furuta pendulum, d1 = d2 = 0.5 sin(x3): Theorem 2",
+            "furuta",
+            _x0("smc-smc", "furuta"),
+            (Run(T2, "smc-smc", disturbance=sin),),
+            t_final=10.0,
+            note="gains (54), x(0) (55)",
+        ),
         Experiment(
-            "fig14-15", ("fig14", "fig15"),
+            "fig14-15",
+            ("fig14", "fig15"),
             f"Quadrotor stand: Theorem 1, sampled-data at {QUADROTOR_RATE_HZ:g} Hz",
-            "quadrotor-stand", quad_x0, (Run(T1, "pfl-smc"),), t_final=10.0,
-            control_period=1.0 / QUADROTOR_RATE_HZ, degrees=True,
-            note="gains and x(0) of Section 5; u1 = u2 = u; r = 0"),
+            "quadrotor-stand",
+            quad_x0,
+            (Run(T1, "pfl-smc"),),
+            t_final=10.0,
+            control_period=1.0 / QUADROTOR_RATE_HZ,
+            degrees=True,
+            note="gains and x(0) of Section 5; u1 = u2 = u; r = 0",
+        ),
         Experiment(
-            "baselines", ("baselines-states", "baselines-control"),
+            "baselines",
+            ("baselines-states", "baselines-control"),
             "Not in the paper: every controller of hsmc on Fig. 5's case",
-            "pendubot", _x0("smc-smc", "pendubot"),
-            (Run(T2, "smc-smc", disturbance=sin),
-             Run(T1, "pfl-smc", disturbance=sin),
-             Run("LQR + Lyapunov redesign", "lqr", {"eta_lyap": eta_sin}, disturbance=sin),
-             Run("ref. [28], switch when V(x) <= 2", "switching",
-                 {"t_switch": 0.0, "v_switch": 2.0, "eta_lyap": eta_sin}, disturbance=sin),
-             Run("classic HSMC (Wang et al.)", "classic-hsmc", disturbance=sin)),
+            "pendubot",
+            _x0("smc-smc", "pendubot"),
+            (
+                Run(T2, "smc-smc", disturbance=sin),
+                Run(T1, "pfl-smc", disturbance=sin),
+                Run("LQR + Lyapunov redesign", "lqr", {"eta_lyap": eta_sin}, disturbance=sin),
+                Run(
+                    "ref. [28], switch when V(x) <= 2",
+                    "switching",
+                    {"t_switch": 0.0, "v_switch": 2.0, "eta_lyap": eta_sin},
+                    disturbance=sin,
+                ),
+                Run("classic HSMC (Wang et al.)", "classic-hsmc", disturbance=sin),
+            ),
             t_final=8.0,
             note="d1 = d2 = 0.5 sin(x3), x(0) of Fig. 5; the switching baseline with the "
-                 "state-based switch; classic HSMC with its defaults (tuned on the "
-                 "linearization)"),
+            "state-based switch; classic HSMC with its defaults (tuned on the "
+            "linearization)",
+        ),
     )
 
 
@@ -215,5 +277,4 @@ def get(key: str) -> Experiment:
 def all_figures(paper_only: bool = False) -> list[str]:
     """Every figure the experiments produce, e.g. ``["fig3", "fig4", ...]`` (with
     ``paper_only``, only the paper's numbered figures)."""
-    return [f for e in EXPERIMENTS for f in e.figures
-            if not paper_only or f.startswith("fig")]
+    return [f for e in EXPERIMENTS for f in e.figures if not paper_only or f.startswith("fig")]

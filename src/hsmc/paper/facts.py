@@ -15,8 +15,11 @@ from .. import control, design, sim, systems
 
 #: What the paper prints, to be compared with what hsmc computes.
 PAPER = {
-    "pendubot": {"design": (0.619, 7.5676, 5.6899), "eigenvalues": (-6.9942, -7.9998, -9.0158),
-                 "poles": (-7.0, -8.0, -9.0)},
+    "pendubot": {
+        "design": (0.619, 7.5676, 5.6899),
+        "eigenvalues": (-6.9942, -7.9998, -9.0158),
+        "poles": (-7.0, -8.0, -9.0),
+    },
     "furuta": {"design": (3.741, 2.6387, 6.7434), "poles": (-7.0, -8.0, -9.0)},
     "quadrotor-stand": {"design": (1.0, 5.0, 5.0)},
 }
@@ -73,7 +76,8 @@ def singular_facts() -> dict:
     pend = systems.get("pendubot")
     out["pendubot_x0_distance"] = {
         str(x0): float(design.distance_to_singular(pend, pend_alpha, np.array(x0)))
-        for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))}
+        for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))
+    }
     return out
 
 
@@ -84,11 +88,16 @@ def x1d_initialization(t_final: float = 3.0) -> dict:
     ctrl = control.get("pfl-smc", plant)
     x0 = list(control.paper_x0("pendubot", "pfl-smc"))
     out = {"x0": x0}
-    for name, kw in (("no initial tracking error", {}), ("x1d(0) = x1d'(0) = 0",
-                                                          {"x1d0": 0.0, "dx1d0": 0.0})):
+    for name, kw in (
+        ("no initial tracking error", {}),
+        ("x1d(0) = x1d'(0) = 0", {"x1d0": 0.0, "dx1d0": 0.0}),
+    ):
         traj = sim.simulate(plant, ctrl, x0, t_final=t_final, **kw)
-        out[name] = {"status": traj.status, "reason": traj.reason,
-                     "settling_time": traj.settling_time}
+        out[name] = {
+            "status": traj.status,
+            "reason": traj.reason,
+            "settling_time": traj.settling_time,
+        }
     return out
 
 
@@ -104,8 +113,10 @@ def quadrotor_facts(traj) -> dict:
     plant = systems.get("quadrotor-stand")
     p = plant.params
     alpha, c1, c2 = PAPER["quadrotor-stand"]["design"]
-    out = {"rank_r0": design.controllability(plant).rank,
-           "rank_r50": design.controllability(systems.get("quadrotor-stand", r=50.0)).rank}
+    out = {
+        "rank_r0": design.controllability(plant).rank,
+        "rank_r50": design.controllability(systems.get("quadrotor-stand", r=50.0)).rank,
+    }
     out["eigenvalues"] = [complex(z) for z in design.check(plant, alpha, c1, c2).eigenvalues]
     phi0, theta0 = traj.x[0, 0], traj.x[0, 2]
     phi_end = (p["Ixx"] * phi0 - p["Iyy"] * theta0) / (p["Ixx"] + p["Iyy"] * c2 / (alpha * c1))
@@ -128,5 +139,12 @@ def quadrotor_rates(rates=(50, 100, 200, 500, 1000), t_final: float = 8.0) -> li
 
     plant = systems.get("quadrotor-stand")
     ctrl = control.get("pfl-smc", plant)
-    return rate_sweep(plant, ctrl, control.paper_x0("quadrotor-stand"), rates, t_final=t_final,
-                      tail=2.0, imperfections=Imperfections(**BOARD))
+    return rate_sweep(
+        plant,
+        ctrl,
+        control.paper_x0("quadrotor-stand"),
+        rates,
+        t_final=t_final,
+        tail=2.0,
+        imperfections=Imperfections(**BOARD),
+    )

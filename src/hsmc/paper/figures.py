@@ -84,7 +84,7 @@ def control_figure(result: ExperimentResult, title: str):
     fig, ax = plt.subplots(figsize=(9, 3.5))
     shown = []
     for r in result.results:
-        line, = ax.step(r.traj.t, r.traj.u, where="post", label=_label(r), lw=0.9)
+        (line,) = ax.step(r.traj.t, r.traj.u, where="post", label=_label(r), lw=0.9)
         shown.append(r.traj.u[_visible(r)])
         if r.switch_time is not None:
             ax.axvline(r.switch_time, ls=":", color=line.get_color())
@@ -110,8 +110,12 @@ def sweep_figure(result: ExperimentResult, title: str):
         for i in range(4):
             ax = axes[i, j]
             for r in runs:
-                ax.plot(r.traj.t, r.traj.x[:, i], lw=1.0,
-                        label=_label(r).split(",")[0] + ("" if r.traj.ok else " (failed)"))
+                ax.plot(
+                    r.traj.t,
+                    r.traj.x[:, i],
+                    lw=1.0,
+                    label=_label(r).split(",")[0] + ("" if r.traj.ok else " (failed)"),
+                )
             ax.set_ylabel(_LABELS[i])
             ax.grid(alpha=0.3)
         axes[0, j].set_title(f"d = {dist}", fontsize=9)
@@ -163,4 +167,3 @@ def save(result: ExperimentResult, out_dir, fmt: str = "png", dpi: int = 110) ->
         plt.close(fig)
         paths.append(path)
     return paths
-

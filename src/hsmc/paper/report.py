@@ -45,15 +45,19 @@ def _gains(d: dict) -> str:
 
 def metrics_table(result: ExperimentResult) -> list[str]:
     """Markdown table: one row per run."""
-    lines = ["| run | status | settling time [s] | peak \\|u\\| | IAE x1, x2, x3, x4 | "
-             "control energy | chattering (TV(u)/s) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| run | status | settling time [s] | peak \\|u\\| | IAE x1, x2, x3, x4 | "
+        "control energy | chattering (TV(u)/s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in result.results:
         m = r.traj.metrics()
         iae = ", ".join(_f(v, ".3g") for v in m["iae"])
-        lines.append(f"| {_cell(r.run.label)} | {r.traj.status} | {_f(m['settling_time'])} | "
-                     f"{_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
-                     f"{_f(m['chattering'])} |")
+        lines.append(
+            f"| {_cell(r.run.label)} | {r.traj.status} | {_f(m['settling_time'])} | "
+            f"{_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
+            f"{_f(m['chattering'])} |"
+        )
     return lines
 
 
@@ -62,35 +66,51 @@ def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
     figs = ", ".join(f"Fig. {f[3:]}" if f[3:].isdigit() else f for f in e.figures)
     lines = [f"## {figs}: {e.title}", ""]
     lines += [f"![{f}]({f}.{fmt})" for f in e.figures] + [""]
-    period = "every step" if e.control_period is None else (
-        f"every {e.control_period:g} s ({1 / e.control_period:g} Hz, zero-order hold)")
-    lines += [f"- system `{e.system}`, x(0) = {list(e.x0)}, x5(0) = x1(0), x6(0) = x2(0)",
-              f"- horizon {e.t_final:g} s, RK4 step {e.dt:g} s, controller {period}",
-              f"- {e.note}"]
+    period = (
+        "every step"
+        if e.control_period is None
+        else (f"every {e.control_period:g} s ({1 / e.control_period:g} Hz, zero-order hold)")
+    )
+    lines += [
+        f"- system `{e.system}`, x(0) = {list(e.x0)}, x5(0) = x1(0), x6(0) = x2(0)",
+        f"- horizon {e.t_final:g} s, RK4 step {e.dt:g} s, controller {period}",
+        f"- {e.note}",
+    ]
     for r in result.results:
-        switch = (f"switch `{r.run.switch}`, "
-                  if control.REGISTRY[r.run.controller].uses_switch else "")
-        lines.append(f"- **{r.run.label}**: `{r.run.controller}`, {switch}"
-                     f"disturbance `{r.run.disturbance}`; {_gains(r.gains)}")
+        switch = (
+            f"switch `{r.run.switch}`, " if control.REGISTRY[r.run.controller].uses_switch else ""
+        )
+        lines.append(
+            f"- **{r.run.label}**: `{r.run.controller}`, {switch}"
+            f"disturbance `{r.run.disturbance}`; {_gains(r.gains)}"
+        )
         if r.switch_time is not None:
             lines.append(f"  - switched to LQR at t = {r.switch_time:.4g} s")
         if not r.traj.ok:
             lines.append(f"  - {r.traj.status}: {r.traj.reason}")
         away = turns_away(r.traj)
         if away is not None:
-            lines.append(f"  - ends at the upright {away[0]} turn(s) of x1 and {away[1]} of x3 "
-                         "away from x = 0 (a link turned over and was caught there): "
-                         f"final x = [{', '.join(f'{v:.4g}' for v in r.traj.x[-1, :4])}]")
+            lines.append(
+                f"  - ends at the upright {away[0]} turn(s) of x1 and {away[1]} of x3 "
+                "away from x = 0 (a link turned over and was caught there): "
+                f"final x = [{', '.join(f'{v:.4g}' for v in r.traj.x[-1, :4])}]"
+            )
     lines += [""] + metrics_table(result) + [""]
     return lines
 
 
 def claims_section(claims: list[Claim]) -> list[str]:
-    lines = ["## The paper's claims, checked", "", "| figure | claim | holds | numbers |",
-             "|---|---|---|---|"]
+    lines = [
+        "## The paper's claims, checked",
+        "",
+        "| figure | claim | holds | numbers |",
+        "|---|---|---|---|",
+    ]
     for c in claims:
-        lines.append(f"| {c.figure} | {_cell(c.statement)} | {'yes' if c.holds else '**no**'} | "
-                     f"{_cell(c.evidence)} |")
+        lines.append(
+            f"| {c.figure} | {_cell(c.statement)} | {'yes' if c.holds else '**no**'} | "
+            f"{_cell(c.evidence)} |"
+        )
     return lines + [""]
 
 
@@ -101,17 +121,22 @@ def design_section(numbers: list[dict]) -> list[str]:
         lines.append(f"### {d['system']}: (alpha, c1, c2) = ({a:g}, {c1:g}, {c2:g})")
         lines.append("")
         eig = ", ".join(_f(z, ".5g") for z in d["eigenvalues"])
-        lines.append(f"- eigenvalues of A_nominal (hsmc.design.check): {eig}; "
-                     f"Hurwitz: {'yes' if d['hurwitz'] else 'no'}")
+        lines.append(
+            f"- eigenvalues of A_nominal (hsmc.design.check): {eig}; "
+            f"Hurwitz: {'yes' if d['hurwitz'] else 'no'}"
+        )
         for f in d.get("failures", []):
             lines.append(f"  - {f}")
         if "paper_eigenvalues" in d:
-            lines.append("- the paper prints: " + ", ".join(f"{v:g}" for v in
-                                                             d["paper_eigenvalues"]))
+            lines.append(
+                "- the paper prints: " + ", ".join(f"{v:g}" for v in d["paper_eigenvalues"])
+            )
         if "placements" in d:
             poles = ", ".join(f"{p:g}" for p in d["poles"])
-            sols = "; ".join(f"({a:.5g}, {c1:.5g}, {c2:.5g})" + ("" if pos else " not positive")
-                             for a, c1, c2, pos in d["placements"])
+            sols = "; ".join(
+                f"({a:.5g}, {c1:.5g}, {c2:.5g})" + ("" if pos else " not positive")
+                for a, c1, c2, pos in d["placements"]
+            )
             lines.append(f"- placement at {{{poles}}} (hsmc.design.place): {sols or 'none'}")
         lines.append("")
     return lines
@@ -121,31 +146,42 @@ def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
     lines = ["## What SPEC.md section 5 found, computed by this run", ""]
     lines.append("### The singular set")
     lines.append("")
-    lines.append("- pendubot, alpha = 0.619: alpha g2/g1 + 1 = 0 at |x3| = "
-                 f"{_f(singular['pendubot_abs_x3'])} rad (x1 = x2 = x4 = 0); the paper's "
-                 "x3(0) = -0.55 and -0.65 rad are close to it")
+    lines.append(
+        "- pendubot, alpha = 0.619: alpha g2/g1 + 1 = 0 at |x3| = "
+        f"{_f(singular['pendubot_abs_x3'])} rad (x1 = x2 = x4 = 0); the paper's "
+        "x3(0) = -0.55 and -0.65 rad are close to it"
+    )
     for x0, dist in singular["pendubot_x0_distance"].items():
         lines.append(f"  - distance to the singular set from x(0) = {x0}: {_f(dist)}")
-    lines.append(f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
-                 f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
-                 f"{_f(singular['furuta_cos_x1'])}")
+    lines.append(
+        f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
+        f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
+        f"{_f(singular['furuta_cos_x1'])}"
+    )
     lines += ["", "### The initial value of x1d", ""]
     for name in ("no initial tracking error", "x1d(0) = x1d'(0) = 0"):
         r = init[name]
-        lines.append(f"- Theorem 1, pendubot, x(0) = {init['x0']}, {name}: **{r['status']}** "
-                     f"({r['reason']})")
+        lines.append(
+            f"- Theorem 1, pendubot, x(0) = {init['x0']}, {name}: **{r['status']}** ({r['reason']})"
+        )
     if quad is not None:
         lines += ["", "### The quadrotor stand with u1 = u2", ""]
-        lines.append(f"- rank of the controllability matrix: {quad['rank_r0']} of 4 at r = 0, "
-                     f"{quad['rank_r50']} of 4 at r = 50 rad/s (python-control ctrb)")
+        lines.append(
+            f"- rank of the controllability matrix: {quad['rank_r0']} of 4 at r = 0, "
+            f"{quad['rank_r50']} of 4 at r = 50 rad/s (python-control ctrb)"
+        )
         eig = ", ".join(_f(z, ".4g") for z in quad["eigenvalues"])
-        lines.append(f"- A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues {eig}, so "
-                     "condition (10) does not hold")
+        lines.append(
+            f"- A_nominal for alpha = 1, c1 = c2 = 5: eigenvalues {eig}, so "
+            "condition (10) does not hold"
+        )
         sim_deg, cf = quad["simulated_deg"], quad["closed_form_deg"]
-        lines.append(f"- final (phi, theta) of the Fig. 14 run: ({sim_deg[0]:.4f}, "
-                     f"{sim_deg[1]:.4f}) deg; closed form from the conserved Ixx phi - Iyy "
-                     f"theta: ({cf[0]:.4f}, {cf[1]:.4f}) deg (drift of the conserved quantity "
-                     f"over the run: {quad['conserved_drift']:.2g})")
+        lines.append(
+            f"- final (phi, theta) of the Fig. 14 run: ({sim_deg[0]:.4f}, "
+            f"{sim_deg[1]:.4f}) deg; closed form from the conserved Ixx phi - Iyy "
+            f"theta: ({cf[0]:.4f}, {cf[1]:.4f}) deg (drift of the conserved quantity "
+            f"over the run: {quad['conserved_drift']:.2g})"
+        )
         if quad.get("rates"):
             lines += board_rates_section(quad["rates"])
     return lines + [""]
@@ -153,20 +189,33 @@ def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
 
 def board_rates_section(rows: list[dict]) -> list[str]:
     """Figs. 14-15 at a board's rates, with noisy, quantized sensors."""
-    lines = ["", "### Figs. 14-15 on a board: the offsets and the chattering against the rate",
-             "", "Theorem 1 sampled at each rate with zero-order hold; angle noise 0.05 deg and "
-             "rate noise 0.1 deg/s (std, seed 0), 4096-count encoders on both angles "
-             "(docs/hardware.md has the `hsmc rate-sweep` commands and more).", "",
-             "| rate [Hz] | status | offset phi, theta [deg] | ripple phi, theta [deg] | "
-             "chattering TV(u)/s | peak \\|u\\| |",
-             "|---:|---|---|---|---:|---:|"]
+    lines = [
+        "",
+        "### Figs. 14-15 on a board: the offsets and the chattering against the rate",
+        "",
+        "Theorem 1 sampled at each rate with zero-order hold; angle noise 0.05 deg and "
+        "rate noise 0.1 deg/s (std, seed 0), 4096-count encoders on both angles "
+        "(docs/hardware.md has the `hsmc rate-sweep` commands and more).",
+        "",
+        "| rate [Hz] | status | offset phi, theta [deg] | ripple phi, theta [deg] | "
+        "chattering TV(u)/s | peak \\|u\\| |",
+        "|---:|---|---|---|---:|---:|",
+    ]
     for r in rows:
-        off = "-" if r["offset"] is None else \
-            f"{math.degrees(r['offset'][0]):.3f}, {math.degrees(r['offset'][2]):.3f}"
-        rip = "-" if r["ripple"] is None else \
-            f"{math.degrees(r['ripple'][0]):.2g}, {math.degrees(r['ripple'][2]):.2g}"
-        lines.append(f"| {r['rate_hz']:g} | {r['status']} | {off} | {rip} | "
-                     f"{r['chattering']:.3g} | {r['max_abs_u']:.3g} |")
+        off = (
+            "-"
+            if r["offset"] is None
+            else f"{math.degrees(r['offset'][0]):.3f}, {math.degrees(r['offset'][2]):.3f}"
+        )
+        rip = (
+            "-"
+            if r["ripple"] is None
+            else f"{math.degrees(r['ripple'][0]):.2g}, {math.degrees(r['ripple'][2]):.2g}"
+        )
+        lines.append(
+            f"| {r['rate_hz']:g} | {r['status']} | {off} | {rip} | "
+            f"{r['chattering']:.3g} | {r['max_abs_u']:.3g} |"
+        )
     ok = [r for r in rows if r["offset"] is not None]
     if len(ok) >= 2:
         spread = max(abs(math.degrees(r["offset"][0] - ok[0]["offset"][0])) for r in ok)
@@ -174,22 +223,40 @@ def board_rates_section(rows: list[dict]) -> list[str]:
         rip = [r["ripple"][0] for r in ok]
         grows = all(b > a for a, b in zip(tv, tv[1:], strict=False))
         shrinks = all(b < a for a, b in zip(rip, rip[1:], strict=False))
-        lines += ["", f"Across the rates the phi offset moves by at most {spread:.3f} deg (the "
-                  "offset is structural: Ixx phi - Iyy theta is conserved); the chattering "
-                  f"{'grows' if grows else 'does not grow monotonically'} with the rate "
-                  f"({tv[0]:.3g} to {tv[-1]:.3g}) and the phi ripple "
-                  f"{'shrinks' if shrinks else 'does not shrink monotonically'} "
-                  f"({math.degrees(rip[0]):.2g} to {math.degrees(rip[-1]):.2g} deg)."]
+        lines += [
+            "",
+            f"Across the rates the phi offset moves by at most {spread:.3f} deg (the "
+            "offset is structural: Ixx phi - Iyy theta is conserved); the chattering "
+            f"{'grows' if grows else 'does not grow monotonically'} with the rate "
+            f"({tv[0]:.3g} to {tv[-1]:.3g}) and the phi ripple "
+            f"{'shrinks' if shrinks else 'does not shrink monotonically'} "
+            f"({math.degrees(rip[0]):.2g} to {math.degrees(rip[-1]):.2g} deg).",
+        ]
     return lines
 
 
-def render(results: dict, claims: list[Claim], design: list[dict], singular: dict,
-           init: dict, quad: dict | None, fmt: str, header: dict) -> str:
+def render(
+    results: dict,
+    claims: list[Claim],
+    design: list[dict],
+    singular: dict,
+    init: dict,
+    quad: dict | None,
+    fmt: str,
+    header: dict,
+) -> str:
     """The whole report as Markdown."""
-    lines = ["# hsmc: the paper's figures, reproduced", "",
-             "Aminsafaee & Shafiei, Robotica 2020. Written by `hsmc reproduce`; every number "
-             "below comes from the run that wrote this file.", "",
-             "```", json.dumps(header, indent=1), "```", ""]
+    lines = [
+        "# hsmc: the paper's figures, reproduced",
+        "",
+        "Aminsafaee & Shafiei, Robotica 2020. Written by `hsmc reproduce`; every number "
+        "below comes from the run that wrote this file.",
+        "",
+        "```",
+        json.dumps(header, indent=1),
+        "```",
+        "",
+    ]
     lines += claims_section(claims)
     for result in results.values():
         lines += experiment_section(result, fmt)

@@ -49,8 +49,9 @@ def select(only=None, t_final=None) -> list:
     return chosen
 
 
-def reproduce(out, fmt: str = "png", only=None, t_final=None, progress: bool = True,
-              dpi: int = 110) -> Reproduction:
+def reproduce(
+    out, fmt: str = "png", only=None, t_final=None, progress: bool = True, dpi: int = 110
+) -> Reproduction:
     """Run the experiments and write ``OUT/figN.FMT``, ``OUT/report.md``, ``OUT/claims.json``.
 
     Parameters
@@ -98,9 +99,13 @@ def reproduce(out, fmt: str = "png", only=None, t_final=None, progress: bool = T
         quad["rates"] = facts.quadrotor_rates(t_final=min(8.0, t_final or 8.0))
     found = claims_mod.check_all(results)
     wall = time.perf_counter() - start
-    header = {"experiments": [e.key for e in chosen], "format": fmt,
-              "shortened_to_s": t_final, "python": platform.python_version(),
-              "wall_s_before_report": round(wall, 2)}
+    header = {
+        "experiments": [e.key for e in chosen],
+        "format": fmt,
+        "shortened_to_s": t_final,
+        "python": platform.python_version(),
+        "wall_s_before_report": round(wall, 2),
+    }
     path = out / "report.md"
     path.write_text(report.render(results, found, design, singular, init, quad, fmt, header))
     (out / "claims.json").write_text(json.dumps([c.to_dict() for c in found], indent=1))

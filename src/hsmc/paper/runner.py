@@ -42,8 +42,14 @@ class RunResult:
 
     def summary(self) -> dict:
         out = self.traj.summary()
-        out.update(label=self.run.label, gains=self.gains, disturbance=self.disturbance,
-                   switch=self.run.switch, wall_s=self.wall_s, switch_time=self.switch_time)
+        out.update(
+            label=self.run.label,
+            gains=self.gains,
+            disturbance=self.disturbance,
+            switch=self.run.switch,
+            wall_s=self.wall_s,
+            switch_time=self.switch_time,
+        )
         return out
 
 
@@ -65,9 +71,15 @@ def simulate_run(experiment: Experiment, run: Run) -> RunResult:
     ctrl = control.get(run.controller, plant, switch=run.switch, **run.gains)
     dist = sim.disturbance.parse(run.disturbance)
     start = time.perf_counter()
-    traj = sim.simulate(plant, ctrl, list(experiment.x0), t_final=experiment.t_final,
-                        dt=experiment.dt, control_period=experiment.control_period,
-                        disturbance=dist)
+    traj = sim.simulate(
+        plant,
+        ctrl,
+        list(experiment.x0),
+        t_final=experiment.t_final,
+        dt=experiment.dt,
+        control_period=experiment.control_period,
+        disturbance=dist,
+    )
     return RunResult(run, traj, dict(ctrl.gains), dist.describe(), time.perf_counter() - start)
 
 

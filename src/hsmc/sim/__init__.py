@@ -12,5 +12,15 @@ from .kernel import STATUS_NAMES, build
 from .simulate import SingularLaw, augmented_x0, check_x0, closed_loop_rhs, simulate
 from .trajectory import Trajectory
 
-__all__ = ["Disturbance", "STATUS_NAMES", "SingularLaw", "Trajectory", "augmented_x0", "build",
-           "check_x0", "closed_loop_rhs", "disturbance", "simulate"]
+__all__ = [
+    "Disturbance",
+    "STATUS_NAMES",
+    "SingularLaw",
+    "Trajectory",
+    "augmented_x0",
+    "build",
+    "check_x0",
+    "closed_loop_rhs",
+    "disturbance",
+    "simulate",
+]

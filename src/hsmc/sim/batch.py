@@ -72,34 +72,109 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
 
         prange = numba.prange
     else:
+
         def njit(fn, par=False):
             return fn
 
         prange = range
 
-    def run_case(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
-                 settle_tol, stop_on_converge, board, final, m, hw):
+    def run_case(
+        x0,
+        dt,
+        n_sub,
+        n_samples,
+        p_plant,
+        p_model,
+        gains,
+        dp,
+        conv_tol,
+        div_bound,
+        settle_tol,
+        stop_on_converge,
+        board,
+        final,
+        m,
+        hw,
+    ):
         """``kernel.loop`` without records; returns ``(status, code, n)``."""
         # scratch of the unrecorded loop: a ring of measurements, series of length 1
         Y = np.empty((int(board[B_DELAY]) + 2, 4))
         one = np.empty(1)
-        return loop(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol,
-                    div_bound, settle_tol, stop_on_converge, board, np.zeros((1, 4)), m, hw,
-                    final, False, one, np.empty((1, 6)), Y, one, one, one, one)
+        return loop(
+            x0,
+            dt,
+            n_sub,
+            n_samples,
+            p_plant,
+            p_model,
+            gains,
+            dp,
+            conv_tol,
+            div_bound,
+            settle_tol,
+            stop_on_converge,
+            board,
+            np.zeros((1, 4)),
+            m,
+            hw,
+            final,
+            False,
+            one,
+            np.empty((1, 6)),
+            Y,
+            one,
+            one,
+            one,
+            one,
+        )
 
     run_case = njit(run_case)
 
-    def run_batch(X0, dt, n_sub, n_samples, P_plant, P_model, G, DP, conv_tol, div_bound,
-                  settle_tol, stop_on_converge, board, status, code, n_rec, final, M, H):
+    def run_batch(
+        X0,
+        dt,
+        n_sub,
+        n_samples,
+        P_plant,
+        P_model,
+        G,
+        DP,
+        conv_tol,
+        div_bound,
+        settle_tol,
+        stop_on_converge,
+        board,
+        status,
+        code,
+        n_rec,
+        final,
+        M,
+        H,
+    ):
         n = X0.shape[0]
         # interleave: worker w takes cases w, w + stride, ...; neighbouring cases (which tend
         # to stop at similar times) land on different threads
         stride = min(n, 256)
         for w in prange(stride):
             for i in range(w, n, stride):
-                st, cd, nr = run_case(X0[i], dt, n_sub, n_samples, P_plant[i], P_model[i],
-                                      G[i], DP[i], conv_tol, div_bound, settle_tol,
-                                      stop_on_converge, board, final[i], M[i], H[i])
+                st, cd, nr = run_case(
+                    X0[i],
+                    dt,
+                    n_sub,
+                    n_samples,
+                    P_plant[i],
+                    P_model[i],
+                    G[i],
+                    DP[i],
+                    conv_tol,
+                    div_bound,
+                    settle_tol,
+                    stop_on_converge,
+                    board,
+                    final[i],
+                    M[i],
+                    H[i],
+                )
                 status[i], code[i], n_rec[i] = st, cd, nr
 
     return njit(run_batch, parallel and kernels.jit)
@@ -168,12 +243,14 @@ def _rows(value, n, width, what):
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != width or arr.shape[0] not in (1, n):
-        raise ValueError(f"{what} must have shape ({width},) or ({n}, {width}), got "
-                         f"{np.shape(value)}")
+        raise ValueError(
+            f"{what} must have shape ({width},) or ({n}, {width}), got {np.shape(value)}"
+        )
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{what} must be finite, row {bad[0]} column {bad[1]} is "
-                         f"{arr[tuple(bad)]}")
+        raise ValueError(
+            f"{what} must be finite, row {bad[0]} column {bad[1]} is {arr[tuple(bad)]}"
+        )
     return np.broadcast_to(arr, (n, width))
 
 
@@ -200,17 +277,34 @@ def steps(t_final, dt, control_period=None) -> tuple[int, int, float]:
         raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
     n_samples = int(round(t_final / period))
     if abs(n_samples * period - t_final) > 1e-9 * t_final:
-        raise ValueError(f"t_final = {t_final} must be a whole multiple of the sample period "
-                         f"{period}")
+        raise ValueError(
+            f"t_final = {t_final} must be a whole multiple of the sample period {period}"
+        )
     return n_sub, n_samples, n_sub * dt
 
 
-def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
-              control_period: float | None = None, disturbance=None, plant_params=None,
-              model_params=None, gains=None, dp=None, converge_tol: float = 1e-3,
-              settle_tol: float = 1e-2, diverge_bound: float = 1e2,
-              stop_on_converge: bool = True, parallel: bool = True, jit: bool | None = None,
-              block: int = DEFAULT_BLOCK, progress=None) -> BatchResult:
+def run_batch(
+    system,
+    controller,
+    x0,
+    *,
+    t_final: float = 10.0,
+    dt: float = 1e-4,
+    control_period: float | None = None,
+    disturbance=None,
+    plant_params=None,
+    model_params=None,
+    gains=None,
+    dp=None,
+    converge_tol: float = 1e-3,
+    settle_tol: float = 1e-2,
+    diverge_bound: float = 1e2,
+    stop_on_converge: bool = True,
+    parallel: bool = True,
+    jit: bool | None = None,
+    block: int = DEFAULT_BLOCK,
+    progress=None,
+) -> BatchResult:
     """Run many closed loops of ``system`` under ``controller`` at once.
 
     Parameters
@@ -248,8 +342,11 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
     -------
     BatchResult
     """
-    for name, value in (("converge_tol", converge_tol), ("settle_tol", settle_tol),
-                        ("diverge_bound", diverge_bound)):
+    for name, value in (
+        ("converge_tol", converge_tol),
+        ("settle_tol", settle_tol),
+        ("diverge_bound", diverge_bound),
+    ):
         _positive(name, value)
     if not (isinstance(block, int) and block >= 1):
         raise ValueError(f"block must be a positive integer, got {block!r}")
@@ -259,11 +356,13 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
         raise ValueError(f"x0 must be finite, row {np.argwhere(~np.isfinite(X0))[0][0]} is not")
     n = X0.shape[0]
     dist = disturbances.make(disturbance)
-    P_plant = _rows(system.p if plant_params is None else plant_params, n, system.p.size,
-                    "plant_params")
+    P_plant = _rows(
+        system.p if plant_params is None else plant_params, n, system.p.size, "plant_params"
+    )
     model_p = controller.model.p
-    P_model = _rows(model_p if model_params is None else model_params, n, model_p.size,
-                    "model_params")
+    P_model = _rows(
+        model_p if model_params is None else model_params, n, model_p.size, "model_params"
+    )
     gv = controller.gains_vector
     G = _rows(gv if gains is None else gains, n, gv.size, "gains")
     DP = _rows(dist.dp if dp is None else dp, n, dist.dp.size, "dp")
@@ -271,8 +370,14 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
     dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
-    runner = build_batch(system.affine_kernel, controller.spec.law, controller.spec.advance,
-                         dkernel, use_jit, parallel)
+    runner = build_batch(
+        system.affine_kernel,
+        controller.spec.law,
+        controller.spec.advance,
+        dkernel,
+        use_jit,
+        parallel,
+    )
 
     status = np.empty(n, dtype=np.int64)
     code = np.empty(n, dtype=np.int64)
@@ -286,20 +391,54 @@ def run_batch(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4
         b = min(n, a + block)
         sl = slice(a, b)
         # contiguous copies of each block's rows: the compiled loop sees (n, k) C arrays
-        runner(np.ascontiguousarray(X0[sl]), dt, n_sub, n_samples,
-               np.ascontiguousarray(P_plant[sl]), np.ascontiguousarray(P_model[sl]),
-               np.ascontiguousarray(G[sl]), np.ascontiguousarray(DP[sl]), converge_tol,
-               diverge_bound, settle_tol, stop_on_converge, board, status[sl], code[sl],
-               n_rec[sl], final[sl], M[sl], H[sl])
+        runner(
+            np.ascontiguousarray(X0[sl]),
+            dt,
+            n_sub,
+            n_samples,
+            np.ascontiguousarray(P_plant[sl]),
+            np.ascontiguousarray(P_model[sl]),
+            np.ascontiguousarray(G[sl]),
+            np.ascontiguousarray(DP[sl]),
+            converge_tol,
+            diverge_bound,
+            settle_tol,
+            stop_on_converge,
+            board,
+            status[sl],
+            code[sl],
+            n_rec[sl],
+            final[sl],
+            M[sl],
+            H[sl],
+        )
         if progress is not None:
             progress(b)
-    info = {"system": system.name, "controller": controller.name, "dt": dt,
-            "control_period": period, "t_final": float(t_final),
-            "switch": str(controller.switch), "disturbance": dist.name,
-            "converge_tol": converge_tol, "settle_tol": settle_tol,
-            "diverge_bound": diverge_bound, "stop_on_converge": bool(stop_on_converge)}
+    info = {
+        "system": system.name,
+        "controller": controller.name,
+        "dt": dt,
+        "control_period": period,
+        "t_final": float(t_final),
+        "switch": str(controller.switch),
+        "disturbance": dist.name,
+        "converge_tol": converge_tol,
+        "settle_tol": settle_tol,
+        "diverge_bound": diverge_bound,
+        "stop_on_converge": bool(stop_on_converge),
+    }
     return BatchResult(status, code, n_rec, final, M, period, info)
 
 
-__all__ = ["BatchResult", "build_batch", "run_batch", "augmented", "steps", "CONVERGED",
-           "DIVERGED", "FINISHED", "SINGULAR", "DEFAULT_BLOCK"]
+__all__ = [
+    "BatchResult",
+    "build_batch",
+    "run_batch",
+    "augmented",
+    "steps",
+    "CONVERGED",
+    "DIVERGED",
+    "FINISHED",
+    "SINGULAR",
+    "DEFAULT_BLOCK",
+]

@@ -50,18 +50,31 @@ class NamedDisturbance:
 NAMED = {
     "none": NamedDisturbance("none", _none, (), (), "d1 = d2 = 0"),
     "paper-sin": NamedDisturbance(
-        "paper-sin", _paper_sin, ("amplitude",), (0.5,),
+        "paper-sin",
+        _paper_sin,
+        ("amplitude",),
+        (0.5,),
         "d1 = d2 = amplitude sin(x3) (paper Figs. 5-6, 9, 11-12; amplitude 0.5)",
-        bound=lambda dp: (abs(dp[0]), abs(dp[0]))),
+        bound=lambda dp: (abs(dp[0]), abs(dp[0])),
+    ),
     "paper-varying": NamedDisturbance(
-        "paper-varying", _paper_varying, ("amplitude", "frequency"), (5.0, 0.5),
+        "paper-varying",
+        _paper_varying,
+        ("amplitude", "frequency"),
+        (5.0, 0.5),
         "d1 = d2 = amplitude sin(2 pi frequency t) sin(x3): a sinusoid in x3 whose amplitude "
         "varies between -amplitude and +amplitude (paper Figs. 7-8 give no formula; "
         "amplitude 5, frequency 0.5 Hz chosen here)",
-        bound=lambda dp: (abs(dp[0]), abs(dp[0]))),
+        bound=lambda dp: (abs(dp[0]), abs(dp[0])),
+    ),
     "constant": NamedDisturbance(
-        "constant", _constant, ("d1", "d2"), (0.1, 0.1), "d1, d2 constant",
-        bound=lambda dp: (abs(dp[0]), abs(dp[1]))),
+        "constant",
+        _constant,
+        ("d1", "d2"),
+        (0.1, 0.1),
+        "d1, d2 constant",
+        bound=lambda dp: (abs(dp[0]), abs(dp[1])),
+    ),
 }
 
 
@@ -92,8 +105,11 @@ class Disturbance:
         if self.callable is not None:
             return {"name": self.name}
         spec = NAMED[self.name]
-        return {"name": self.name, "formula": spec.doc,
-                **dict(zip(spec.parameters, map(float, self.dp), strict=True))}
+        return {
+            "name": self.name,
+            "formula": spec.doc,
+            **dict(zip(spec.parameters, map(float, self.dp), strict=True)),
+        }
 
 
 def make(spec: str | Callable | Disturbance | None = None, **params: float) -> Disturbance:

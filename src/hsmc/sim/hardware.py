@@ -83,11 +83,15 @@ class Imperfections:
     _std: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
-        std = np.broadcast_to(np.asarray(self.noise_std, dtype=float), (4,)) \
-            if np.ndim(self.noise_std) == 0 else np.asarray(self.noise_std, dtype=float)
+        std = (
+            np.broadcast_to(np.asarray(self.noise_std, dtype=float), (4,))
+            if np.ndim(self.noise_std) == 0
+            else np.asarray(self.noise_std, dtype=float)
+        )
         if std.shape != (4,) or not np.all(np.isfinite(std)) or np.any(std < 0):
-            raise ValueError("noise_std must be one or 4 finite numbers >= 0 "
-                             f"(x1..x4), got {self.noise_std!r}")
+            raise ValueError(
+                f"noise_std must be one or 4 finite numbers >= 0 (x1..x4), got {self.noise_std!r}"
+            )
         object.__setattr__(self, "_std", tuple(float(v) for v in std))
         cpr = self.counts_per_rev
         if cpr is not None and not (float(cpr) == int(cpr) and int(cpr) >= 1):
@@ -158,9 +162,25 @@ class HardwareTrajectory(Trajectory):
         return out
 
 
-def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dist, dkernel,
-                      use_jit, converge_tol, settle_tol, diverge_bound, stop_on_converge,
-                      imperfections: Imperfections, info: dict, reason):
+def simulate_hardware(
+    system,
+    controller,
+    z0,
+    dt,
+    n_sub,
+    n_samples,
+    p_plant,
+    dist,
+    dkernel,
+    use_jit,
+    converge_tol,
+    settle_tol,
+    diverge_bound,
+    stop_on_converge,
+    imperfections: Imperfections,
+    info: dict,
+    reason,
+):
     """Run the sampled-data loop; what :func:`hsmc.sim.simulate` calls with
     ``imperfections`` (its arguments already checked there).
 
@@ -171,18 +191,40 @@ def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dis
     imp = imperfections
     if not isinstance(imp, Imperfections):
         raise ValueError(f"imperfections must be an Imperfections, got {type(imp).__name__}")
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel,
-              use_jit)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, use_jit)
     n = n_samples + 1
     rng = np.random.default_rng(int(imp.seed))
     noise = rng.standard_normal((n, 4)) * imp.std  # drawn before the loop: reproducible
     T, U, Uc, s, S = (np.empty(n) for _ in range(5))
     X, Y = np.empty((n, 6)), np.empty((n, 4))
     m, hw = new_metrics(), np.zeros(3)
-    status, code, n_rec = k.loop(z0, dt, n_sub, n_samples, p_plant, controller.model.p,
-                                 controller.gains_vector, dist.dp, converge_tol, diverge_bound,
-                                 settle_tol, stop_on_converge, imp.board(), noise, m, hw,
-                                 np.empty(6), True, T, X, Y, U, Uc, s, S)
+    status, code, n_rec = k.loop(
+        z0,
+        dt,
+        n_sub,
+        n_samples,
+        p_plant,
+        controller.model.p,
+        controller.gains_vector,
+        dist.dp,
+        converge_tol,
+        diverge_bound,
+        settle_tol,
+        stop_on_converge,
+        imp.board(),
+        noise,
+        m,
+        hw,
+        np.empty(6),
+        True,
+        T,
+        X,
+        Y,
+        U,
+        Uc,
+        s,
+        S,
+    )
     X, T = X[:n_rec], T[:n_rec]
     info = dict(info, imperfections=imp.describe())
     if status == SINGULAR:
@@ -191,14 +233,36 @@ def simulate_hardware(system, controller, z0, dt, n_sub, n_samples, p_plant, dis
         why = reason(status, code, seen, T[-1]) + " (measured state)"
     else:
         why = reason(status, code, X[-1], T[-1])
-    return HardwareTrajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status],
-                              why, float(T[-1]), m, settle_tol, info, y=Y[:n_rec],
-                              u_command=Uc[:n_rec], actuator=hw)
+    return HardwareTrajectory(
+        T,
+        X,
+        U[:n_rec],
+        s[:n_rec],
+        S[:n_rec],
+        STATUS_NAMES[status],
+        why,
+        float(T[-1]),
+        m,
+        settle_tol,
+        info,
+        y=Y[:n_rec],
+        u_command=Uc[:n_rec],
+        actuator=hw,
+    )
 
 
-def rate_sweep(system, controller, x0, rates, *, t_final: float = 5.0, dt_max: float = 1e-4,
-               imperfections: Imperfections | None = None, tail: float = 1.0,
-               **simulate_kw) -> list[dict]:
+def rate_sweep(
+    system,
+    controller,
+    x0,
+    rates,
+    *,
+    t_final: float = 5.0,
+    dt_max: float = 1e-4,
+    imperfections: Imperfections | None = None,
+    tail: float = 1.0,
+    **simulate_kw,
+) -> list[dict]:
     """The closed loop at each controller rate: where the sampled loop stops converging.
 
     Parameters
@@ -234,27 +298,47 @@ def rate_sweep(system, controller, x0, rates, *, t_final: float = 5.0, dt_max: f
         period = 1.0 / float(rate)
         n_sub = max(1, math.ceil(period / dt_max - 1e-9))
         n = max(1, math.ceil(t_final / period - 1e-9))
-        traj = simulate(system, controller, x0, t_final=n * period, dt=period / n_sub,
-                        control_period=period, imperfections=imperfections, **simulate_kw)
+        traj = simulate(
+            system,
+            controller,
+            x0,
+            t_final=n * period,
+            dt=period / n_sub,
+            control_period=period,
+            imperfections=imperfections,
+            **simulate_kw,
+        )
         m = traj.metrics()
         window = traj.t >= n * period - tail - 1e-12
         whole = traj.ok and window.sum() >= 2
         xw = traj.x[window] if whole else None
-        row = {"rate_hz": float(rate), "period": period, "status": traj.status,
-               "reason": traj.reason, "settling_time": m["settling_time"],
-               "chattering": m["chattering"], "max_abs_u": m["max_abs_u"],
-               "final_max_abs_x": float(np.max(np.abs(traj.x[-1, :4]))),
-               "offset": [float(v) for v in xw[:, :4].mean(axis=0)] if whole else None,
-               "ripple": [float(v) for v in np.ptp(xw[:, :4], axis=0)] if whole else None}
+        row = {
+            "rate_hz": float(rate),
+            "period": period,
+            "status": traj.status,
+            "reason": traj.reason,
+            "settling_time": m["settling_time"],
+            "chattering": m["chattering"],
+            "max_abs_u": m["max_abs_u"],
+            "final_max_abs_x": float(np.max(np.abs(traj.x[-1, :4]))),
+            "offset": [float(v) for v in xw[:, :4].mean(axis=0)] if whole else None,
+            "ripple": [float(v) for v in np.ptp(xw[:, :4], axis=0)] if whole else None,
+        }
         if imperfections is not None:
             row["saturated_fraction"] = m["saturated_fraction"]
         rows.append(row)
     return rows
 
 
-def from_options(noise: str | None = None, counts_per_rev: int | None = None,
-                 velocity: str = "measured", delay: int = 0, u_max: float | None = None,
-                 tau: float = 0.0, seed: int = 0) -> Imperfections | None:
+def from_options(
+    noise: str | None = None,
+    counts_per_rev: int | None = None,
+    velocity: str = "measured",
+    delay: int = 0,
+    u_max: float | None = None,
+    tau: float = 0.0,
+    seed: int = 0,
+) -> Imperfections | None:
     """:class:`Imperfections` from command-line values, or None when none is asked for.
 
     ``noise`` is one standard deviation for all four measured states or four

@@ -25,8 +25,12 @@ import numpy as np
 
 #: Run status codes.
 FINISHED, CONVERGED, DIVERGED, SINGULAR = 0, 1, 2, 3
-STATUS_NAMES = {FINISHED: "finished", CONVERGED: "converged", DIVERGED: "diverged",
-                SINGULAR: "singular"}
+STATUS_NAMES = {
+    FINISHED: "finished",
+    CONVERGED: "converged",
+    DIVERGED: "diverged",
+    SINGULAR: "singular",
+}
 
 #: Layout of the metrics vector filled by ``accumulate``.
 M_LAST_ABOVE, M_PEAK_U, M_IAE, M_ISE, M_ENERGY, M_TV_U, M_U_PREV = 0, 1, 2, 6, 10, 11, 12
@@ -81,15 +85,22 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         step fourth order)."""
         a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
         hh = 0.5 * h
-        b1, b2, b3, b4 = plant_rhs(t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
-                                   x4 + hh * a4, uh, p, dp)
-        c1, c2, c3, c4 = plant_rhs(t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
-                                   x4 + hh * b4, uh, p, dp)
-        e1, e2, e3, e4 = plant_rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3,
-                                   x4 + h * c4, u1, p, dp)
+        b1, b2, b3, b4 = plant_rhs(
+            t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, uh, p, dp
+        )
+        c1, c2, c3, c4 = plant_rhs(
+            t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, uh, p, dp
+        )
+        e1, e2, e3, e4 = plant_rhs(
+            t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u1, p, dp
+        )
         w = h / 6.0
-        return (x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1), x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
-                x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3), x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4))
+        return (
+            x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+            x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+            x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3),
+            x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4),
+        )
 
     @wrap
     def control(t, x1, x2, x3, x4, x5, x6, p_model, gains):
@@ -137,9 +148,33 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         return np.floor(v / q + 0.5) * q if q > 0.0 else v
 
     @wrap
-    def loop(x0, dt, n_sub, n_samples, p_plant, p_model, gains, dp, conv_tol, div_bound,
-             settle_tol, stop_on_converge, board, noise, m, hw, final, record,
-             T, X, Y, U, Uc, s_out, S_out):
+    def loop(
+        x0,
+        dt,
+        n_sub,
+        n_samples,
+        p_plant,
+        p_model,
+        gains,
+        dp,
+        conv_tol,
+        div_bound,
+        settle_tol,
+        stop_on_converge,
+        board,
+        noise,
+        m,
+        hw,
+        final,
+        record,
+        T,
+        X,
+        Y,
+        U,
+        Uc,
+        s_out,
+        S_out,
+    ):
         """The closed loop from ``x0`` (shape (6,)) over ``n_samples`` controller periods.
 
         Parameters beyond ``run``'s
@@ -163,8 +198,11 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         """
         x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
         tc = n_sub * dt
-        quantum, differenced, delay = board[B_QUANTUM], board[B_DIFFERENCE] > 0.0, \
-            int(board[B_DELAY])
+        quantum, differenced, delay = (
+            board[B_QUANTUM],
+            board[B_DIFFERENCE] > 0.0,
+            int(board[B_DELAY]),
+        )
         u_max, tau = board[B_U_MAX], board[B_TAU]
         # the lag with the command held: ua(t + r) = u + (ua(t) - u) exp(-r / tau), exact
         # at the RK4 stage times r = dt/2 and dt
@@ -186,8 +224,9 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
             i = k % ny
             Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3] = y1, y2, y3, y4
             j = (k - delay if k >= delay else 0) % ny
-            uc, zeta, s, S, code = control(t, Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], x5, x6,
-                                           p_model, gains)
+            uc, zeta, s, S, code = control(
+                t, Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], x5, x6, p_model, gains
+            )
             # the actuator's limit: a physical model, counted in hw (NaN passes through and
             # is caught as diverged)
             saturated = not abs(uc) <= u_max
@@ -203,8 +242,9 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
                 status, law_code, n = SINGULAR, code, k + 1
                 break
             status = classify(x1, x2, x3, x4, x5, x6, conv_tol, div_bound)
-            last = k == n_samples or status == DIVERGED or (
-                stop_on_converge and status == CONVERGED)
+            last = (
+                k == n_samples or status == DIVERGED or (stop_on_converge and status == CONVERGED)
+            )
             accumulate(m, k, t, x1, x2, x3, x4, u, not last, tc, settle_tol)
             if last:
                 n = k + 1
@@ -217,8 +257,9 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
             for q in range(n_sub):
                 if tau > 0.0:
                     u1 = u + (ua - u) * a
-                    x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1,
-                                         dt, p_plant, dp)
+                    x1, x2, x3, x4 = rk4(
+                        t + q * dt, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1, dt, p_plant, dp
+                    )
                     ua = u1
                 else:
                     x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
@@ -227,9 +268,16 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         final[0], final[1], final[2], final[3], final[4], final[5] = x1, x2, x3, x4, x5, x6
         return status, law_code, n
 
-    return SimpleNamespace(plant_rhs=plant_rhs, rk4=rk4, control=control,
-                           accumulate=accumulate, classify=classify, quantize=quantize,
-                           loop=loop, jit=jit)
+    return SimpleNamespace(
+        plant_rhs=plant_rhs,
+        rk4=rk4,
+        control=control,
+        accumulate=accumulate,
+        classify=classify,
+        quantize=quantize,
+        loop=loop,
+        jit=jit,
+    )
 
 
 def neutral_board() -> np.ndarray:

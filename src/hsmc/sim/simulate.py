@@ -65,24 +65,40 @@ def singular_reason(controller, x, code) -> str:
     tol = controller.gains_vector[SINGULAR_TOL]
     where = "x = [" + ", ".join(f"{v:.4g}" for v in x[:4]) + "]"
     if code == SINGULAR_G1:
-        return (f"singular set: |g1| = {abs(g1):.3g} below {tol:g} |g1(0)| at {where} "
-                "(u divides by g1)")
+        return (
+            f"singular set: |g1| = {abs(g1):.3g} below {tol:g} |g1(0)| at {where} (u divides by g1)"
+        )
     if code == SINGULAR_DEN:
         alpha = controller.gains.get("alpha", float("nan"))
         den = alpha * g2 / g1 + 1.0
-        return (f"singular set: |alpha g2/g1 + 1| = {abs(den):.3g} below {tol:g} at {where} "
-                "(zeta divides by it)")
+        return (
+            f"singular set: |alpha g2/g1 + 1| = {abs(den):.3g} below {tol:g} at {where} "
+            "(zeta divides by it)"
+        )
     what = controller.spec.singular_codes.get(code, f"law code {code}")
     return f"singular set: {what} at {where}"
 
 
-def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
-             control_period: float | None = None, x1d0: float | None = None,
-             dx1d0: float | None = None, disturbance=None,
-             plant_params: Mapping[str, float] | None = None, method: str = "rk4",
-             converge_tol: float = 1e-3, settle_tol: float = 1e-2, diverge_bound: float = 1e2,
-             stop_on_converge: bool = False, jit: bool | None = None,
-             imperfections=None) -> Trajectory:
+def simulate(
+    system,
+    controller,
+    x0,
+    *,
+    t_final: float = 10.0,
+    dt: float = 1e-4,
+    control_period: float | None = None,
+    x1d0: float | None = None,
+    dx1d0: float | None = None,
+    disturbance=None,
+    plant_params: Mapping[str, float] | None = None,
+    method: str = "rk4",
+    converge_tol: float = 1e-3,
+    settle_tol: float = 1e-2,
+    diverge_bound: float = 1e2,
+    stop_on_converge: bool = False,
+    jit: bool | None = None,
+    imperfections=None,
+) -> Trajectory:
     """Simulate the closed loop of ``system`` under ``controller`` from ``x0``.
 
     Parameters
@@ -135,61 +151,131 @@ def simulate(system, controller, x0, *, t_final: float = 10.0, dt: float = 1e-4,
     dt = _positive("dt", dt)
     if dt > t_final:
         raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
-    for name, value in (("converge_tol", converge_tol), ("settle_tol", settle_tol),
-                        ("diverge_bound", diverge_bound)):
+    for name, value in (
+        ("converge_tol", converge_tol),
+        ("settle_tol", settle_tol),
+        ("diverge_bound", diverge_bound),
+    ):
         _positive(name, value)
     period = dt if control_period is None else _positive("control_period", control_period)
     n_sub = int(round(period / dt))
     if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
-        raise ValueError(
-            f"control_period = {period} must be a whole multiple of dt = {dt}")
+        raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
     n_samples = int(round(t_final / period))
     if abs(n_samples * period - t_final) > 1e-9 * t_final:
-        raise ValueError(f"t_final = {t_final} must be a whole multiple of the sample period "
-                         f"{period}")
+        raise ValueError(
+            f"t_final = {t_final} must be a whole multiple of the sample period {period}"
+        )
     z0 = augmented_x0(x0, x1d0, dx1d0)
     dist = disturbances.make(disturbance)
     p_plant = system.param_vector(plant_params)
     p_model = controller.model.p
-    info = {"system": system.name, "controller": controller.name, "dt": dt,
-            "control_period": period, "switch": str(controller.switch),
-            "disturbance": dist.name, "method": method}
+    info = {
+        "system": system.name,
+        "controller": controller.name,
+        "dt": dt,
+        "control_period": period,
+        "switch": str(controller.switch),
+        "disturbance": dist.name,
+        "method": method,
+    }
 
     if method != "rk4":
         if imperfections is not None:
             raise ValueError("imperfections need the sampled-data loop: method='rk4'")
-        return _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_params,
-                                  method, converge_tol, settle_tol, diverge_bound, info)
+        return _simulate_adaptive(
+            system,
+            controller,
+            z0,
+            t_final,
+            period,
+            dist,
+            plant_params,
+            method,
+            converge_tol,
+            settle_tol,
+            diverge_bound,
+            info,
+        )
 
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
     dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel,
-              use_jit)
+    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, use_jit)
     if imperfections is not None:
         from .hardware import simulate_hardware
 
         return simulate_hardware(
-            system, controller, z0, dt, n_sub, n_samples, p_plant, dist, dkernel, use_jit,
-            converge_tol, settle_tol, diverge_bound, stop_on_converge, imperfections, info,
-            lambda st, c, x, t: _reason(st, c, controller, x, t, converge_tol, diverge_bound))
+            system,
+            controller,
+            z0,
+            dt,
+            n_sub,
+            n_samples,
+            p_plant,
+            dist,
+            dkernel,
+            use_jit,
+            converge_tol,
+            settle_tol,
+            diverge_bound,
+            stop_on_converge,
+            imperfections,
+            info,
+            lambda st, c, x, t: _reason(st, c, controller, x, t, converge_tol, diverge_bound),
+        )
     n = n_samples + 1
     T, U, Uc, s, S = (np.empty(n) for _ in range(5))
     X, Y = np.empty((n, 6)), np.empty((n, 4))
     m = new_metrics()
-    status, code, n_rec = k.loop(z0, dt, n_sub, n_samples, p_plant, p_model,
-                                 controller.gains_vector, dist.dp, converge_tol, diverge_bound,
-                                 settle_tol, stop_on_converge, neutral_board(), np.zeros((1, 4)),
-                                 m, np.zeros(3), np.empty(6), True, T, X, Y, U, Uc, s, S)
+    status, code, n_rec = k.loop(
+        z0,
+        dt,
+        n_sub,
+        n_samples,
+        p_plant,
+        p_model,
+        controller.gains_vector,
+        dist.dp,
+        converge_tol,
+        diverge_bound,
+        settle_tol,
+        stop_on_converge,
+        neutral_board(),
+        np.zeros((1, 4)),
+        m,
+        np.zeros(3),
+        np.empty(6),
+        True,
+        T,
+        X,
+        Y,
+        U,
+        Uc,
+        s,
+        S,
+    )
     X, T = X[:n_rec], T[:n_rec]
     reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
-    return Trajectory(T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status], reason,
-                      float(T[-1]), m, settle_tol, info)
+    return Trajectory(
+        T,
+        X,
+        U[:n_rec],
+        s[:n_rec],
+        S[:n_rec],
+        STATUS_NAMES[status],
+        reason,
+        float(T[-1]),
+        m,
+        settle_tol,
+        info,
+    )
 
 
 def _callable_kernel(fn):
     """A disturbance kernel (plain path) around a user's ``d(x, t)``."""
+
     def kernel(t, x1, x2, x3, x4, dp):
         d1, d2 = fn(np.array([x1, x2, x3, x4]), t)
         return float(d1), float(d2)
@@ -202,8 +288,10 @@ def _reason(status, code, controller, x, t, converge_tol, diverge_bound) -> str:
         return f"t = {t:.4g} s: " + singular_reason(controller, x, code)
     if status == DIVERGED:
         big = np.max(np.abs(x)) if np.all(np.isfinite(x)) else float("inf")
-        return (f"t = {t:.4g} s: diverged, max |x| = {big:.3g} beyond the bound "
-                f"{diverge_bound:g} (or not finite)")
+        return (
+            f"t = {t:.4g} s: diverged, max |x| = {big:.3g} beyond the bound "
+            f"{diverge_bound:g} (or not finite)"
+        )
     plant = float(np.max(np.abs(x[:4])))
     if status == CONVERGED:
         return f"t = {t:.4g} s: max |x1..x4| = {plant:.3g} below {converge_tol:g}"
@@ -238,8 +326,20 @@ def closed_loop_rhs(system, controller, disturbance=None, plant_params=None):
     return rhs
 
 
-def _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_params, method,
-                       converge_tol, settle_tol, diverge_bound, info) -> Trajectory:
+def _simulate_adaptive(
+    system,
+    controller,
+    z0,
+    t_final,
+    period,
+    dist,
+    plant_params,
+    method,
+    converge_tol,
+    settle_tol,
+    diverge_bound,
+    info,
+) -> Trajectory:
     """SciPy's adaptive solver on the 6-state ODE (smooth laws only), sampled at ``period``."""
     from scipy.integrate import solve_ivp
 
@@ -248,20 +348,34 @@ def _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_para
     if not controller.switch.smooth:
         raise ValueError(
             f"method {method} cannot integrate the discontinuous sgn switching function "
-            "(adaptive steps stall on it); use method='rk4' or switch='sat:EPS'/'tanh:EPS'")
+            "(adaptive steps stall on it); use method='rk4' or switch='sat:EPS'/'tanh:EPS'"
+        )
     if controller.spec.advance is not advance_desired:
-        raise ValueError(f"controller {controller.name} has a discrete internal state; "
-                         "use method='rk4'")
+        raise ValueError(
+            f"controller {controller.name} has a discrete internal state; use method='rk4'"
+        )
     rhs = closed_loop_rhs(system, controller, dist, plant_params)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance,
-              dist.kernel if dist.compilable else _callable_kernel(dist.callable), False)
+    k = build(
+        system.affine_kernel,
+        controller.spec.law,
+        controller.spec.advance,
+        dist.kernel if dist.compilable else _callable_kernel(dist.callable),
+        False,
+    )
     gains, p_model = controller.gains_vector, controller.model.p
     t_eval = np.linspace(0.0, t_final, int(round(t_final / period)) + 1)
     status, code, tail, t_end = FINISHED, 0, None, t_final
     while True:
         try:
-            sol = solve_ivp(rhs, (0.0, t_end), z0, method=method, t_eval=t_eval[t_eval <= t_end],
-                            rtol=1e-8, atol=1e-10)
+            sol = solve_ivp(
+                rhs,
+                (0.0, t_end),
+                z0,
+                method=method,
+                t_eval=t_eval[t_eval <= t_end],
+                rtol=1e-8,
+                atol=1e-10,
+            )
             break
         except SingularLaw as e:
             # integrate again to the last sample before the breakdown; the record ends with
@@ -284,8 +398,19 @@ def _simulate_adaptive(system, controller, z0, t_final, period, dist, plant_para
     if status == FINISHED:
         status = k.classify(*X[-1], converge_tol, diverge_bound)
     reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
-    return Trajectory(T, X, outs[:, 0], outs[:, 2], outs[:, 3], STATUS_NAMES[status], reason,
-                      float(T[-1]), m, settle_tol, info)
+    return Trajectory(
+        T,
+        X,
+        outs[:, 0],
+        outs[:, 2],
+        outs[:, 3],
+        STATUS_NAMES[status],
+        reason,
+        float(T[-1]),
+        m,
+        settle_tol,
+        info,
+    )
 
 
 class SingularLaw(Exception):

@@ -10,8 +10,14 @@ import numpy as np
 from .kernel import M_ENERGY, M_IAE, M_ISE, M_LAST_ABOVE, M_PEAK_U, M_TV_U
 
 STATE_NAMES = ("x1", "x2", "x3", "x4", "x5", "x6")
-STATE_LABELS = ("x1 [rad]", "x2 [rad/s]", "x3 [rad]", "x4 [rad/s]", "x5 = x1d [rad]",
-                "x6 = x1d' [rad/s]")
+STATE_LABELS = (
+    "x1 [rad]",
+    "x2 [rad/s]",
+    "x3 [rad]",
+    "x4 [rad/s]",
+    "x5 = x1d [rad]",
+    "x6 = x1d' [rad/s]",
+)
 
 
 @dataclass
@@ -91,20 +97,26 @@ class Trajectory:
         return {
             "settling_time": self.settling_time,
             "max_abs_u": float(m[M_PEAK_U]),
-            "iae": [float(v) for v in m[M_IAE:M_IAE + 4]],
-            "ise": [float(v) for v in m[M_ISE:M_ISE + 4]],
+            "iae": [float(v) for v in m[M_IAE : M_IAE + 4]],
+            "ise": [float(v) for v in m[M_ISE : M_ISE + 4]],
             "control_energy": float(m[M_ENERGY]),
             "chattering": float(m[M_TV_U] / duration) if duration > 0 else 0.0,
         }
 
     def summary(self) -> dict:
         """JSON-ready status, reason, final state and metrics (non-finite values as None)."""
+
         def clean(v):
             return float(v) if math.isfinite(v) else None
 
-        return {"status": self.status, "reason": self.reason, "t_end": float(self.t_event),
-                "final_state": [clean(v) for v in self.final_state], **self.metrics(),
-                **{k: v for k, v in self.info.items() if k in ("system", "controller")}}
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "t_end": float(self.t_event),
+            "final_state": [clean(v) for v in self.final_state],
+            **self.metrics(),
+            **{k: v for k, v in self.info.items() if k in ("system", "controller")},
+        }
 
     def to_xarray(self):
         """The run as an ``xarray.Dataset`` (dims ``time``, ``state``), metrics as attrs."""
@@ -114,8 +126,12 @@ class Trajectory:
         for k, v in self.info.items():
             attrs[k] = v if isinstance(v, int | float | str) else str(v)
         return xr.Dataset(
-            {"x": (("time", "state"), self.x), "u": ("time", self.u), "s": ("time", self.s),
-             "S": ("time", self.S)},
+            {
+                "x": (("time", "state"), self.x),
+                "u": ("time", self.u),
+                "s": ("time", self.s),
+                "S": ("time", self.S),
+            },
             coords={"time": self.t, "state": list(STATE_NAMES)},
             attrs=attrs,
         )

@@ -21,11 +21,25 @@ def pendubot(**params: float) -> MechanicalSystem:
     values = dict(theta1=0.034, theta2=0.0125, theta3=0.01, theta4=0.215, theta5=0.073, g=9.81)
     values.update(params)
     return MechanicalSystem(
-        "pendubot", (q1, q2), (dq1, dq2), D, C, G, [1, 0], values,
-        equilibrium=(sp.pi / 2, 0.0), x1="q1",
+        "pendubot",
+        (q1, q2),
+        (dq1, dq2),
+        D,
+        C,
+        G,
+        [1, 0],
+        values,
+        equilibrium=(sp.pi / 2, 0.0),
+        x1="q1",
         description="pendubot, torque on joint 1, upright (Table I)",
-        units=dict(theta1="kg m^2", theta2="kg m^2", theta3="kg m^2", theta4="kg m",
-                   theta5="kg m", g="m/s^2"),
+        units=dict(
+            theta1="kg m^2",
+            theta2="kg m^2",
+            theta3="kg m^2",
+            theta4="kg m",
+            theta5="kg m",
+            g="m/s^2",
+        ),
     )
 
 
@@ -40,8 +54,16 @@ def furuta(**params: float) -> MechanicalSystem:
     values = dict(theta1=0.0065, theta2=0.0301, theta3=0.58, theta4=-0.2953)
     values.update(params)
     return MechanicalSystem(
-        "furuta", (q1, q2), (dq1, dq2), D, C, G, [0, 1], values,
-        equilibrium=(0.0, 0.0), x1="q1",
+        "furuta",
+        (q1, q2),
+        (dq1, dq2),
+        D,
+        C,
+        G,
+        [0, 1],
+        values,
+        equilibrium=(0.0, 0.0),
+        x1="q1",
         description="Furuta pendulum, torque on the arm, pendulum upright (Table II)",
         units=dict(theta1="kg m^2", theta2="kg m^2", theta3="kg m^2", theta4="N m"),
     )
@@ -61,8 +83,16 @@ def quadrotor_stand(**params: float) -> MechanicalSystem:
     values = dict(Ixx=0.0283, Iyy=0.0306, Izz=0.0439, Irotor=8.3e-5, r=0.0)
     values.update(params)
     return MechanicalSystem(
-        "quadrotor-stand", (q1, q2), (dq1, dq2), D, C, G, [1, 1], values,
-        equilibrium=(0.0, 0.0), x1="q1",
+        "quadrotor-stand",
+        (q1, q2),
+        (dq1, dq2),
+        D,
+        C,
+        G,
+        [1, 1],
+        values,
+        equilibrium=(0.0, 0.0),
+        x1="q1",
         description="quadrotor stand, yaw locked, same torque on roll and pitch (Table III)",
         units=dict(Ixx="kg m^2", Iyy="kg m^2", Izz="kg m^2", Irotor="kg m^2", r="rad/s"),
     )

@@ -125,8 +125,11 @@ class MechanicalSystem:
         for k, v in self.params.items():
             if not math.isfinite(v):
                 raise ValueError(f"parameter {k}={v} of {self.name} is not finite")
-        free = (self.D.free_symbols | self.C.free_symbols | self.G.free_symbols
-                | self.B.free_symbols) - set(self.q) - set(self.dq)
+        free = (
+            (self.D.free_symbols | self.C.free_symbols | self.G.free_symbols | self.B.free_symbols)
+            - set(self.q)
+            - set(self.dq)
+        )
         unknown = sorted(str(s) for s in free if str(s) not in self.params)
         if unknown:
             raise ValueError(f"symbols {unknown} of {self.name} have no value in params")
@@ -149,8 +152,9 @@ class MechanicalSystem:
         sub[self.q[1 - i]] = x3 + q_eq[1 - i]
         sub[self.dq[i]] = x2
         sub[self.dq[1 - i]] = x4
-        for s in (self.D.free_symbols | self.C.free_symbols | self.G.free_symbols
-                  | self.B.free_symbols):
+        for s in (
+            self.D.free_symbols | self.C.free_symbols | self.G.free_symbols | self.B.free_symbols
+        ):
             if s.name in self.params and s not in sub:
                 sub[s] = sp.Symbol(s.name, real=True)
         return sub, i
@@ -163,9 +167,21 @@ class MechanicalSystem:
         The simplified result is kept in a disk cache keyed by the model's definition
         (``$HSMC_CACHE_DIR``, default ``~/.cache/hsmc``): the derivation takes seconds.
         """
-        key = hashlib.sha256(sp.srepr((self.D, self.C, self.G, self.B, self.q, self.dq,
-                                       tuple(self.equilibrium), self.x1,
-                                       tuple(self.params))).encode()).hexdigest()[:24]
+        key = hashlib.sha256(
+            sp.srepr(
+                (
+                    self.D,
+                    self.C,
+                    self.G,
+                    self.B,
+                    self.q,
+                    self.dq,
+                    tuple(self.equilibrium),
+                    self.x1,
+                    tuple(self.params),
+                )
+            ).encode()
+        ).hexdigest()[:24]
         path = _cache_dir() / f"affine-{key}.srepr"
         try:
             return tuple(sp.sympify(path.read_text()))
@@ -231,8 +247,20 @@ class MechanicalSystem:
     def with_params(self, **overrides: float) -> MechanicalSystem:
         """A copy of this system with other nominal parameter values."""
         p = dict(zip(self.params, self.param_vector(overrides), strict=True))
-        new = MechanicalSystem(self.name, self.q, self.dq, self.D, self.C, self.G, self.B,
-                               p, self.equilibrium, self.x1, self.description, self.units)
+        new = MechanicalSystem(
+            self.name,
+            self.q,
+            self.dq,
+            self.D,
+            self.C,
+            self.G,
+            self.B,
+            p,
+            self.equilibrium,
+            self.x1,
+            self.description,
+            self.units,
+        )
         # the symbolic derivation does not depend on the values: share it
         for attr in ("affine_exprs", "affine_source", "affine_kernel"):
             if attr in self.__dict__:
@@ -258,8 +286,12 @@ class MechanicalSystem:
             raise ValueError(f"x must have shape (4,) or (N, 4), got {x.shape}")
         p = self.p if p is None else np.asarray(p, dtype=float)
         out = self.affine_kernel(x[..., 0], x[..., 1], x[..., 2], x[..., 3], p)
-        return tuple(np.broadcast_to(np.asarray(v, dtype=float), x.shape[:-1]) * 1.0
-                     if x.ndim == 2 else float(v) for v in out)
+        return tuple(
+            np.broadcast_to(np.asarray(v, dtype=float), x.shape[:-1]) * 1.0
+            if x.ndim == 2
+            else float(v)
+            for v in out
+        )
 
     def dynamics(self, x, u: float = 0.0, p: np.ndarray | None = None) -> np.ndarray:
         """``x'`` of the plant for a state of shape (4,) or (N, 4) and input ``u``."""

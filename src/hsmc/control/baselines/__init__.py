@@ -27,23 +27,48 @@ SWITCHING_DEFAULTS = {name: dict(_FIRST, **_LQR) for name in LQR_DEFAULTS}
 #: only: from the paper's initial states it diverges (see docs/reproduce.md).
 CLASSIC_DEFAULTS = {"pendubot": dict(alpha=1.77, c1=11.6, c2=12.9, k=14.5, eta=0.1)}
 
-LQR = register(LawSpec(
-    "lqr", "LQR on the linearization (python-control), Lyapunov redesign (Khalil 14.2)",
-    lqr.law, lqr.PARAMETERS, positive=("r", "eps_lyap"), advance=lqr.advance_hold,
-    prepare=lqr.prepare, defaults=LQR_DEFAULTS, uses_switch=False,
-))
-SWITCHING = register(LawSpec(
-    "switching", "ref. [28]: collocated PFL, switch to LQR + Lyapunov redesign",
-    switched.law, switched.PARAMETERS, positive=("r", "eps_lyap"),
-    advance=switched.advance_latch, prepare=switched.prepare, defaults=SWITCHING_DEFAULTS,
-    uses_switch=False,
-))
-CLASSIC = register(LawSpec(
-    "classic-hsmc", "classic aggregated hierarchical SMC (Wang et al. 2004)",
-    classic.law, classic.PARAMETERS, positive=("c1", "c2", "k"), signed=("alpha",),
-    advance=lqr.advance_hold, defaults=CLASSIC_DEFAULTS,
-    singular_codes={classic.SINGULAR_AGGREGATE:
-                    "|alpha g1 + g2| below singular_tol |g1(0)| (u divides by it)"},
-))
+LQR = register(
+    LawSpec(
+        "lqr",
+        "LQR on the linearization (python-control), Lyapunov redesign (Khalil 14.2)",
+        lqr.law,
+        lqr.PARAMETERS,
+        positive=("r", "eps_lyap"),
+        advance=lqr.advance_hold,
+        prepare=lqr.prepare,
+        defaults=LQR_DEFAULTS,
+        uses_switch=False,
+    )
+)
+SWITCHING = register(
+    LawSpec(
+        "switching",
+        "ref. [28]: collocated PFL, switch to LQR + Lyapunov redesign",
+        switched.law,
+        switched.PARAMETERS,
+        positive=("r", "eps_lyap"),
+        advance=switched.advance_latch,
+        prepare=switched.prepare,
+        defaults=SWITCHING_DEFAULTS,
+        uses_switch=False,
+    )
+)
+CLASSIC = register(
+    LawSpec(
+        "classic-hsmc",
+        "classic aggregated hierarchical SMC (Wang et al. 2004)",
+        classic.law,
+        classic.PARAMETERS,
+        positive=("c1", "c2", "k"),
+        signed=("alpha",),
+        advance=lqr.advance_hold,
+        defaults=CLASSIC_DEFAULTS,
+        singular_codes={
+            classic.SINGULAR_AGGREGATE: (
+                "|alpha g1 + g2| below singular_tol |g1(0)| (u divides by it)"
+            )
+        },
+    )
+)
 
 __all__ = ["CLASSIC", "LQR", "SWITCHING", "classic", "lqr", "switched"]
