@@ -234,3 +234,17 @@ def test_markdown_tables_have_a_fixed_number_of_columns(rep):
     for line in rep.report.read_text().splitlines():
         if line.startswith("| fig"):  # claims table: 4 columns, pipes in text escaped
             assert len(re.split(r"(?<!\\)\|", line)) == 6, line
+
+
+def test_furuta_initial_state_is_close_to_its_singular_set():
+    """alpha g2/g1 + 1 = 1 - alpha t1 / (t2 cos x1) vanishes on the lines cos x1 = alpha t1/t2:
+    the paper's x1(0) = 0.6 is 0.03 rad from x1 = arccos(0.808)."""
+    from hsmc import systems
+    from hsmc.paper import facts
+
+    p = systems.get("furuta").params
+    edge = math.acos(3.741 * p["theta1"] / p["theta2"])
+    found = facts.singular_facts()
+    assert found["furuta_abs_x1"] == pytest.approx(edge, abs=1e-8)
+    (dist,) = found["furuta_x0_distance"].values()
+    assert dist == pytest.approx(edge - 0.6, abs=1e-6)

@@ -78,6 +78,10 @@ def singular_facts() -> dict:
         str(x0): float(design.distance_to_singular(pend, pend_alpha, np.array(x0)))
         for x0 in ((0.4, 0.2, -0.55, 0.2), (0.4, 0.3, -0.65, 0.31))
     }
+    x0 = control.paper_x0("furuta", "smc-smc")
+    out["furuta_x0_distance"] = {
+        str(tuple(x0)): float(design.distance_to_singular(systems.get("furuta"), fur_alpha, x0))
+    }
     return out
 
 

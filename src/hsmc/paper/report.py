@@ -156,8 +156,10 @@ def facts_section(singular: dict, init: dict, quad: dict | None) -> list[str]:
     lines.append(
         f"- Furuta, alpha = 3.741: it vanishes at |x1| = "
         f"{_f(singular['furuta_abs_x1'])} rad, cos x1 = "
-        f"{_f(singular['furuta_cos_x1'])}"
+        f"{_f(singular['furuta_cos_x1'])}; the paper's x1(0) = 0.6 rad is close to it"
     )
+    for x0, dist in singular["furuta_x0_distance"].items():
+        lines.append(f"  - distance to the singular set from x(0) = {x0}: {_f(dist)}")
     lines += ["", "### The initial value of x1d", ""]
     for name in ("no initial tracking error", "x1d(0) = x1d'(0) = 0"):
         r = init[name]
