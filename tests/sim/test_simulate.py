@@ -28,6 +28,7 @@ def test_theorem1_from_zero_internal_state_breaks_down():
     assert traj.status in ("singular", "diverged")
     assert traj.t_event < 0.5
     assert "singular set" in traj.reason or "diverged" in traj.reason
+    assert "measured" not in traj.reason  # the ideal loop measures the true state
 
 
 @pytest.mark.parametrize("system,x0", [(PEND, X0_FIG5), (FUR, [0.6, 0.3, -0.9, 0.3])])

@@ -39,11 +39,7 @@ from .kernel import (
     H_APPLIED,
     H_PEAK_COMMAND,
     H_SATURATED,
-    SINGULAR,
-    STATUS_NAMES,
-    build,
     neutral_board,
-    new_metrics,
 )
 from .trajectory import Trajectory
 
@@ -117,6 +113,11 @@ class Imperfections:
         """Angle step of one encoder count [rad] (0: not quantized)."""
         return 0.0 if self.counts_per_rev is None else 2.0 * math.pi / int(self.counts_per_rev)
 
+    def noise(self, n: int) -> np.ndarray:
+        """The measurement noise of ``n`` samples, shape (n, 4), drawn before the loop from
+        ``default_rng(seed)`` (reproducible, equal on the plain and compiled paths)."""
+        return np.random.default_rng(int(self.seed)).standard_normal((n, 4)) * self.std
+
     def board(self) -> np.ndarray:
         """The pipeline vector of ``kernel.loop`` (``kernel.B_*`` layout)."""
         board = neutral_board()
@@ -160,95 +161,6 @@ class HardwareTrajectory(Trajectory):
         out["saturated_fraction"] = float(self.actuator[H_SATURATED] / n) if n else 0.0
         out["max_abs_u_command"] = float(self.actuator[H_PEAK_COMMAND])
         return out
-
-
-def simulate_hardware(
-    system,
-    controller,
-    z0,
-    dt,
-    n_sub,
-    n_samples,
-    p_plant,
-    dist,
-    dkernel,
-    use_jit,
-    converge_tol,
-    settle_tol,
-    diverge_bound,
-    stop_on_converge,
-    imperfections: Imperfections,
-    info: dict,
-    reason,
-):
-    """Run the sampled-data loop; what :func:`hsmc.sim.simulate` calls with
-    ``imperfections`` (its arguments already checked there).
-
-    Returns
-    -------
-    HardwareTrajectory
-    """
-    imp = imperfections
-    if not isinstance(imp, Imperfections):
-        raise ValueError(f"imperfections must be an Imperfections, got {type(imp).__name__}")
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, use_jit)
-    n = n_samples + 1
-    rng = np.random.default_rng(int(imp.seed))
-    noise = rng.standard_normal((n, 4)) * imp.std  # drawn before the loop: reproducible
-    T, U, Uc, s, S = (np.empty(n) for _ in range(5))
-    X, Y = np.empty((n, 6)), np.empty((n, 4))
-    m, hw = new_metrics(), np.zeros(3)
-    status, code, n_rec = k.loop(
-        z0,
-        dt,
-        n_sub,
-        n_samples,
-        p_plant,
-        controller.model.p,
-        controller.gains_vector,
-        dist.dp,
-        converge_tol,
-        diverge_bound,
-        settle_tol,
-        stop_on_converge,
-        imp.board(),
-        noise,
-        m,
-        hw,
-        np.empty(6),
-        True,
-        T,
-        X,
-        Y,
-        U,
-        Uc,
-        s,
-        S,
-    )
-    X, T = X[:n_rec], T[:n_rec]
-    info = dict(info, imperfections=imp.describe())
-    if status == SINGULAR:
-        # the law stopped on what it measured: name that state, not the true one
-        seen = np.concatenate([Y[max(n_rec - 1 - int(imp.delay), 0)], X[-1, 4:]])
-        why = reason(status, code, seen, T[-1]) + " (measured state)"
-    else:
-        why = reason(status, code, X[-1], T[-1])
-    return HardwareTrajectory(
-        T,
-        X,
-        U[:n_rec],
-        s[:n_rec],
-        S[:n_rec],
-        STATUS_NAMES[status],
-        why,
-        float(T[-1]),
-        m,
-        settle_tol,
-        info,
-        y=Y[:n_rec],
-        u_command=Uc[:n_rec],
-        actuator=hw,
-    )
 
 
 def rate_sweep(

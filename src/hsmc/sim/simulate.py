@@ -203,74 +203,40 @@ def simulate(
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
     dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
     k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, use_jit)
+    board, noise, hw = neutral_board(), np.zeros((1, 4)), np.zeros(3)
     if imperfections is not None:
-        from .hardware import simulate_hardware
+        from .hardware import Imperfections
 
-        return simulate_hardware(
-            system,
-            controller,
-            z0,
-            dt,
-            n_sub,
-            n_samples,
-            p_plant,
-            dist,
-            dkernel,
-            use_jit,
-            converge_tol,
-            settle_tol,
-            diverge_bound,
-            stop_on_converge,
-            imperfections,
-            info,
-            lambda st, c, x, t: _reason(st, c, controller, x, t, converge_tol, diverge_bound),
-        )
+        if not isinstance(imperfections, Imperfections):
+            raise ValueError(
+                f"imperfections must be an Imperfections, got {type(imperfections).__name__}"
+            )
+        board, noise = imperfections.board(), imperfections.noise(n_samples + 1)
+        info["imperfections"] = imperfections.describe()
     n = n_samples + 1
     T, U, Uc, s, S = (np.empty(n) for _ in range(5))
     X, Y = np.empty((n, 6)), np.empty((n, 4))
     m = new_metrics()
+    gains = controller.gains_vector
     status, code, n_rec = k.loop(
-        z0,
-        dt,
-        n_sub,
-        n_samples,
-        p_plant,
-        p_model,
-        controller.gains_vector,
-        dist.dp,
-        converge_tol,
-        diverge_bound,
-        settle_tol,
-        stop_on_converge,
-        neutral_board(),
-        np.zeros((1, 4)),
-        m,
-        np.zeros(3),
-        np.empty(6),
-        True,
-        T,
-        X,
-        Y,
-        U,
-        Uc,
-        s,
-        S,
-    )
+        z0, dt, n_sub, n_samples, p_plant, p_model, gains, dist.dp, converge_tol, diverge_bound,
+        settle_tol, stop_on_converge, board, noise, m, hw, np.empty(6), True,
+        T, X, Y, U, Uc, s, S,
+    )  # fmt: skip
     X, T = X[:n_rec], T[:n_rec]
-    reason = _reason(status, code, controller, X[-1], T[-1], converge_tol, diverge_bound)
-    return Trajectory(
-        T,
-        X,
-        U[:n_rec],
-        s[:n_rec],
-        S[:n_rec],
-        STATUS_NAMES[status],
-        reason,
-        float(T[-1]),
-        m,
-        settle_tol,
-        info,
-    )
+    measured = status == SINGULAR and imperfections is not None
+    # a law that stopped on what it measured: name that state, not the true one
+    seen = np.concatenate([Y[max(n_rec - 1 - int(imperfections.delay), 0)], X[-1, 4:]]) \
+        if measured else X[-1]  # fmt: skip
+    reason = _reason(status, code, controller, seen, T[-1], converge_tol, diverge_bound)
+    reason += " (measured state)" if measured else ""
+    args = (T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status], reason, float(T[-1]),
+            m, settle_tol, info)  # fmt: skip
+    if imperfections is None:
+        return Trajectory(*args)
+    from .hardware import HardwareTrajectory
+
+    return HardwareTrajectory(*args, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=hw)
 
 
 def _callable_kernel(fn):
