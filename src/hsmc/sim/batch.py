@@ -34,7 +34,7 @@ from .kernel import (
     build,
     neutral_board,
 )
-from .simulate import _callable_kernel, _positive
+from .simulate import _callable_kernel, _positive, steps
 
 #: Cases per compiled call: progress is reported between calls, memory stays bounded.
 DEFAULT_BLOCK = 8192
@@ -263,24 +263,6 @@ def augmented(x0) -> np.ndarray:
     if x0.shape[1] == 4:
         x0 = np.concatenate([x0, x0[:, :2]], axis=1)
     return x0
-
-
-def steps(t_final, dt, control_period=None) -> tuple[int, int, float]:
-    """``(n_sub, n_samples, period)`` as :func:`hsmc.sim.simulate` derives them."""
-    t_final = _positive("t_final", t_final)
-    dt = _positive("dt", dt)
-    if dt > t_final:
-        raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
-    period = dt if control_period is None else _positive("control_period", control_period)
-    n_sub = int(round(period / dt))
-    if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
-        raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
-    n_samples = int(round(t_final / period))
-    if abs(n_samples * period - t_final) > 1e-9 * t_final:
-        raise ValueError(
-            f"t_final = {t_final} must be a whole multiple of the sample period {period}"
-        )
-    return n_sub, n_samples, n_sub * dt
 
 
 def run_batch(

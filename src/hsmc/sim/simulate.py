@@ -79,6 +79,25 @@ def singular_reason(controller, x, code) -> str:
     return f"singular set: {what} at {where}"
 
 
+def steps(t_final, dt, control_period=None) -> tuple[int, int, float]:
+    """``(n_sub, n_samples, period)``: plant steps per controller period, controller periods
+    in the horizon, and the period [s], with a clear error for inconsistent step sizes."""
+    t_final = _positive("t_final", t_final)
+    dt = _positive("dt", dt)
+    if dt > t_final:
+        raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
+    period = dt if control_period is None else _positive("control_period", control_period)
+    n_sub = int(round(period / dt))
+    if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
+        raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
+    n_samples = int(round(t_final / period))
+    if abs(n_samples * period - t_final) > 1e-9 * t_final:
+        raise ValueError(
+            f"t_final = {t_final} must be a whole multiple of the sample period {period}"
+        )
+    return n_sub, n_samples, n_sub * dt
+
+
 def simulate(
     system,
     controller,
@@ -147,25 +166,14 @@ def simulate(
     -------
     Trajectory
     """
-    t_final = _positive("t_final", t_final)
-    dt = _positive("dt", dt)
-    if dt > t_final:
-        raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
+    n_sub, n_samples, period = steps(t_final, dt, control_period)
+    dt = float(dt)
     for name, value in (
         ("converge_tol", converge_tol),
         ("settle_tol", settle_tol),
         ("diverge_bound", diverge_bound),
     ):
         _positive(name, value)
-    period = dt if control_period is None else _positive("control_period", control_period)
-    n_sub = int(round(period / dt))
-    if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
-        raise ValueError(f"control_period = {period} must be a whole multiple of dt = {dt}")
-    n_samples = int(round(t_final / period))
-    if abs(n_samples * period - t_final) > 1e-9 * t_final:
-        raise ValueError(
-            f"t_final = {t_final} must be a whole multiple of the sample period {period}"
-        )
     z0 = augmented_x0(x0, x1d0, dx1d0)
     dist = disturbances.make(disturbance)
     p_plant = system.param_vector(plant_params)
