@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .hierarchical import N_COMMON, advance_desired
+from .hierarchical import advance_desired
 from .switching import Switch
 
 
@@ -117,7 +117,6 @@ class Controller:
         self.gains_vector = np.concatenate(
             [head, [self.gains[k] for k in spec.parameters], np.asarray(extra, float)]
         )
-        assert self.gains_vector[N_COMMON:].size >= len(spec.parameters)
 
     @property
     def name(self) -> str:

@@ -34,7 +34,7 @@ from .kernel import (
     build,
     neutral_board,
 )
-from .simulate import _callable_kernel, _positive, steps
+from .simulate import _positive, steps
 
 #: Cases per compiled call: progress is reported between calls, memory stays bounded.
 DEFAULT_BLOCK = 8192
@@ -351,12 +351,11 @@ def run_batch(
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
-    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
     runner = build_batch(
         system.affine_kernel,
         controller.spec.law,
         controller.spec.advance,
-        dkernel,
+        dist.kernel,
         use_jit,
         parallel,
     )

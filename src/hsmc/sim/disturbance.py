@@ -32,8 +32,14 @@ def _constant(t, x1, x2, x3, x4, dp):
     return dp[0], dp[1]
 
 
-def _custom(t, x1, x2, x3, x4, dp):  # placeholder kernel for a Python callable
-    raise NotImplementedError
+def _callable_kernel(fn):
+    """A kernel (plain path only) around a user's ``d(x, t) -> (d1, d2)``."""
+
+    def kernel(t, x1, x2, x3, x4, dp):
+        d1, d2 = fn(np.array([x1, x2, x3, x4]), t)
+        return float(d1), float(d2)
+
+    return kernel
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,7 @@ class Disturbance:
     """
 
     name: str
-    kernel: Callable
+    kernel: Callable  # for a user's callable: a plain-path wrapper around it
     dp: np.ndarray
     callable: Callable | None = None  # a user's d(x, t) (plain path only)
 
@@ -126,7 +132,9 @@ def make(spec: str | Callable | Disturbance | None = None, **params: float) -> D
     if spec is None:
         spec = "none"
     if callable(spec):
-        return Disturbance(getattr(spec, "__name__", "custom"), _custom, np.zeros(0), spec)
+        return Disturbance(
+            getattr(spec, "__name__", "custom"), _callable_kernel(spec), np.zeros(0), spec
+        )
     if spec not in NAMED:
         raise ValueError(f"unknown disturbance {spec!r}; accepted: {list(NAMED)} or a callable")
     named = NAMED[spec]

@@ -209,8 +209,9 @@ def simulate(
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
-    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, use_jit)
+    k = build(
+        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, use_jit
+    )
     board, noise, hw = neutral_board(), np.zeros((1, 4)), np.zeros(3)
     if imperfections is not None:
         from .hardware import Imperfections
@@ -247,16 +248,6 @@ def simulate(
     return HardwareTrajectory(*args, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=hw)
 
 
-def _callable_kernel(fn):
-    """A disturbance kernel (plain path) around a user's ``d(x, t)``."""
-
-    def kernel(t, x1, x2, x3, x4, dp):
-        d1, d2 = fn(np.array([x1, x2, x3, x4]), t)
-        return float(d1), float(d2)
-
-    return kernel
-
-
 def _reason(status, code, controller, x, t, converge_tol, diverge_bound) -> str:
     if status == SINGULAR:
         return f"t = {t:.4g} s: " + singular_reason(controller, x, code)
@@ -286,8 +277,9 @@ def closed_loop_rhs(system, controller, disturbance=None, plant_params=None):
         ``rhs(t, z) -> list of 6 floats``, order ``[x1', x2', x3', x4', x5', x6']``.
     """
     dist = disturbances.make(disturbance)
-    dkernel = dist.kernel if dist.compilable else _callable_kernel(dist.callable)
-    k = build(system.affine_kernel, controller.spec.law, controller.spec.advance, dkernel, False)
+    k = build(
+        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, False
+    )
     gains, p_model = controller.gains_vector, controller.model.p
     p_plant, dp = system.param_vector(plant_params), dist.dp
 
@@ -333,7 +325,7 @@ def _simulate_adaptive(
         system.affine_kernel,
         controller.spec.law,
         controller.spec.advance,
-        dist.kernel if dist.compilable else _callable_kernel(dist.callable),
+        dist.kernel,
         False,
     )
     gains, p_model = controller.gains_vector, controller.model.p

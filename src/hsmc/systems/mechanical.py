@@ -286,12 +286,10 @@ class MechanicalSystem:
             raise ValueError(f"x must have shape (4,) or (N, 4), got {x.shape}")
         p = self.p if p is None else np.asarray(p, dtype=float)
         out = self.affine_kernel(x[..., 0], x[..., 1], x[..., 2], x[..., 3], p)
-        return tuple(
-            np.broadcast_to(np.asarray(v, dtype=float), x.shape[:-1]) * 1.0
-            if x.ndim == 2
-            else float(v)
-            for v in out
-        )
+        if x.ndim == 1:
+            return tuple(float(v) for v in out)
+        # constant entries (e.g. g1 = 1/Ixx) come back as scalars: give them the batch shape
+        return tuple(np.full(x.shape[0], v) if np.ndim(v) == 0 else np.asarray(v) for v in out)
 
     def dynamics(self, x, u: float = 0.0, p: np.ndarray | None = None) -> np.ndarray:
         """``x'`` of the plant for a state of shape (4,) or (N, 4) and input ``u``."""
