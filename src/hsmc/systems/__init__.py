@@ -9,6 +9,10 @@ paper's lumped ones (``systems.get("pendubot", m1=..., m2=..., l1=..., lc1=..., 
 I1=..., I2=...)``, inertias about the centres of mass; :data:`PHYSICAL`). A new system:
 build a :class:`MechanicalSystem` from sympy matrices, or from its Lagrangian with
 :mod:`hsmc.systems.lagrangian` (see ``docs/systems.md``).
+
+A built-in system is read from its model card (:mod:`.card`) when one is cached: importing
+this package and ``get(name)`` then load no sympy (it is imported when a symbolic field such
+as ``D`` or ``affine_exprs`` is first asked for).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from .builtin import (
     quadrotor_stand,
     tora,
 )
-from .mechanical import MechanicalSystem, X
+from .mechanical import MechanicalSystem
 
 BUILTIN = {
     "pendubot": pendubot,
@@ -43,7 +47,26 @@ BUILTIN = {
 
 @cache
 def _nominal(name: str) -> MechanicalSystem:
-    return BUILTIN[name]()
+    """The built-in system from its model card, or built (with sympy) and its card written."""
+    from .card import card_key, read_card, write_card
+
+    build = BUILTIN[name]
+    key = card_key(name)
+    system = read_card(name, key, build)
+    if system is None:
+        system = build()
+        system.__dict__["_model_key"] = key
+        write_card(system, key)
+    return system
+
+
+def __getattr__(name):
+    # X (the state symbols, sympy): made when first asked for
+    if name == "X":
+        from .mechanical import state_symbols
+
+        return state_symbols()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def names() -> list[str]:

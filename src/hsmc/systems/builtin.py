@@ -18,16 +18,25 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cache
 
-import sympy as sp
-
-from .lagrangian import Body, euler_lagrange, gravity_potential, kinetic_energy
 from .mechanical import MechanicalSystem
 
-q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
+# sympy is imported inside the builders: a system read from its model card (.card) is made
+# without it
+
+
+@cache
+def _coordinates() -> tuple:
+    """The symbols ``q1, q2, dq1, dq2`` every builder uses."""
+    import sympy as sp
+
+    return sp.symbols("q1 q2 dq1 dq2", real=True)
 
 
 def _symbols(names: str):
+    import sympy as sp
+
     return sp.symbols(names, real=True)
 
 
@@ -45,6 +54,10 @@ def pendubot(**params: float) -> MechanicalSystem:
 
     ``x1 = q1 - pi/2`` (actuated link), ``x3 = q2`` (passive link, relative angle).
     """
+    import sympy as sp
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     t1, t2, t3, t4, t5, g = _symbols("theta1 theta2 theta3 theta4 theta5 g")
     D = [[t1 + t2 + 2 * t3 * sp.cos(q2), t2 + t3 * sp.cos(q2)], [t2 + t3 * sp.cos(q2), t2]]
     C = [[-t3 * sp.sin(q2) * dq2, -t3 * sp.sin(q2) * (dq1 + dq2)], [t3 * sp.sin(q2) * dq1, 0]]
@@ -87,6 +100,10 @@ def furuta(**params: float) -> MechanicalSystem:
     """Furuta pendulum (52), Table II. Torque on the arm; ``x1 = q1`` the pendulum angle
     from upright, ``x3 = q2`` the arm angle (docs/method.md section 4.2: the method needs
     ``g1 != 0``)."""
+    import sympy as sp
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     t1, t2, t3, t4 = _symbols("theta1 theta2 theta3 theta4")
     s, c = sp.sin(q1), sp.cos(q1)
     D = [[t1, t2 * c], [t2 * c, t3 + t1 * s**2]]
@@ -123,6 +140,10 @@ def quadrotor_stand(**params: float) -> MechanicalSystem:
     ``x1 = phi`` (roll), ``x3 = theta`` (pitch); ``r`` is the rotors' residual speed term
     (not given in the paper; default 0, as in hover).
     """
+    import sympy as sp
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     Ixx, Iyy, Izz, Ir, r = _symbols("Ixx Iyy Izz Irotor r")
     D = [[Ixx, 0], [0, Iyy]]
     # phi'' Ixx = u + theta' r Irotor, theta'' Iyy = u - phi' r Irotor
@@ -156,6 +177,12 @@ def quadrotor_stand(**params: float) -> MechanicalSystem:
 
 def _lagrangian_system(name, bodies, g, actuated, extra_potential=0, **kw) -> MechanicalSystem:
     """A system whose ``D, C, G, B`` come from its bodies' Lagrangian."""
+    import sympy as sp
+
+    from .lagrangian import euler_lagrange, gravity_potential, kinetic_energy
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     T = kinetic_energy(bodies, (q1, q2), (dq1, dq2))
     V = sp.expand(gravity_potential(bodies, g) + extra_potential)
     D, C, G, B = euler_lagrange(T, V, (q1, q2), (dq1, dq2), actuated)
@@ -164,6 +191,8 @@ def _lagrangian_system(name, bodies, g, actuated, extra_potential=0, **kw) -> Me
 
 def _upright_link(length, angle):
     """A point ``length`` along a link at ``angle`` from the upright, counter-clockwise."""
+    import sympy as sp
+
     return (-length * sp.sin(angle), length * sp.cos(angle))
 
 
@@ -174,6 +203,11 @@ def acrobot(**params: float) -> MechanicalSystem:
     relative to link 1, counter-clockwise positive. ``x1 = q2`` (actuated elbow, collocated),
     ``x3 = q1``.
     """
+
+    from .lagrangian import Body
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     m1, m2, l1, l2, lc1, lc2, I1, I2, g = _symbols("m1 m2 l1 l2 lc1 lc2 I1 I2 g")
     elbow = _upright_link(l1, q1)
     c2 = _upright_link(lc2, q1 + q2)
@@ -224,6 +258,12 @@ def cart_pole(**params: float) -> MechanicalSystem:
     ``q1 = x`` the cart position [m], ``q2 = theta`` the pole angle from the upright, positive
     when the pole leans towards +x. ``x1 = x`` (actuated, collocated), ``x3 = theta``.
     """
+    import sympy as sp
+
+    from .lagrangian import Body
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     mc, mp, l, Ip, g = _symbols("mc mp l I g")
     bodies = [
         Body(mc, 0, (q1, 0), 0),
@@ -262,6 +302,10 @@ def inertia_wheel(**params: float) -> MechanicalSystem:
     ``q1`` the pendulum angle from the upright, ``q2`` the wheel angle relative to the
     pendulum, counter-clockwise positive. ``x1 = q2`` (actuated wheel), ``x3 = q1``.
     """
+    from .lagrangian import Body
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     m1, m2, l1, lc1, I1, I2, g = _symbols("m1 m2 l1 lc1 I1 I2 g")
     bodies = [
         Body(m1, I1, _upright_link(lc1, q1), q1),
@@ -299,6 +343,12 @@ def tora(**params: float) -> MechanicalSystem:
     angle; horizontal plane (no gravity). ``x1 = theta`` (actuated, collocated),
     ``x3 = xc``.
     """
+    import sympy as sp
+
+    from .lagrangian import Body
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     M, m, e, Ir, k = _symbols("M m e I k")
     bodies = [
         Body(M, 0, (q1, 0), 0),
@@ -339,6 +389,12 @@ def crane(**params: float) -> MechanicalSystem:
     ``q1 = x`` the trolley position [m], ``q2 = phi`` the swing angle from hanging down,
     positive towards +x. ``x1 = x`` (actuated, collocated), ``x3 = phi``.
     """
+    import sympy as sp
+
+    from .lagrangian import Body
+
+    q1, q2, dq1, dq2 = _coordinates()
+
     M, m, l, Ip, g = _symbols("M m l I g")
     bodies = [
         Body(M, 0, (q1, 0), 0),

@@ -128,6 +128,83 @@ def from_tree(tree, symbols: dict, depth: int = 0):
     raise ValueError(f"node {kind!r} with {len(children)} arguments is not allowed")
 
 
+def validate(tree, names, depth: int = 0) -> None:
+    """Check that ``tree`` is a well-formed tree of allowed nodes whose symbols are among
+    ``names``, without building anything (no sympy): what a cache reader calls before it
+    evaluates a tree.
+
+    Raises
+    ------
+    ValueError
+        As :func:`from_tree` does.
+    """
+    if depth > MAX_DEPTH:
+        raise ValueError("expression tree too deep")
+    if not (isinstance(tree, list) and tree and isinstance(tree[0], str)):
+        raise ValueError(f"not an expression node: {str(tree)[:60]!r}")
+    kind, args = tree[0], tree[1:]
+    if kind in ("sym", "int", "rat", "float", "pi", "E"):
+        n = {"sym": 1, "int": 1, "rat": 2, "float": 1}.get(kind, 0)
+        if len(args) != n or not all(isinstance(a, str) for a in args):
+            raise ValueError(f"node {kind!r} needs {n} strings")
+        if kind == "sym" and args[0] not in names:
+            raise ValueError(f"symbol {args[0]!r} is not one of {sorted(names)}")
+        if kind in ("int", "rat"):
+            for a in args:
+                _integer(a)
+            if kind == "rat" and _integer(args[1]) == 0:
+                raise ValueError("rational with a zero denominator")
+        if kind == "float" and not math.isfinite(float(args[0])):
+            raise ValueError(f"float {args[0]!r} is not finite")
+        return
+    ok = (kind in ("add", "mul") or kind in FUNCTIONS) and args
+    if not (ok or (kind == "pow" and len(args) == 2)):
+        raise ValueError(f"node {kind!r} with {len(args)} arguments is not allowed")
+    for a in args:
+        validate(a, names, depth + 1)
+
+
+def free_names(tree) -> set:
+    """The symbol names a (well-formed) tree uses."""
+    if tree[0] == "sym":
+        return {tree[1]}
+    if tree[0] in ("int", "rat", "float", "pi", "E"):
+        return set()
+    return set().union(*(free_names(a) for a in tree[1:]))
+
+
+def evaluate_exact(tree, values: dict, depth: int = 0):
+    """The exact value of a rational tree (numbers, symbols, sums, products, integer
+    powers) with :class:`fractions.Fraction` ``values`` for its symbols: the rational
+    functions of the design cache evaluated without sympy and without round-off.
+
+    Raises
+    ------
+    ValueError
+        For a float, a constant such as ``pi``, a function or a non-integer power.
+    ZeroDivisionError
+        Where a denominator vanishes.
+    """
+    from fractions import Fraction
+
+    if depth > MAX_DEPTH:
+        raise ValueError("expression tree too deep")
+    kind, args = tree[0], tree[1:]
+    if kind == "sym":
+        return values[args[0]]
+    if kind == "int":
+        return Fraction(_integer(args[0]))
+    if kind == "rat":
+        return Fraction(_integer(args[0]), _integer(args[1]))
+    if kind == "add":
+        return sum((evaluate_exact(a, values, depth + 1) for a in args), Fraction(0))
+    if kind == "mul":
+        return math.prod((evaluate_exact(a, values, depth + 1) for a in args), start=Fraction(1))
+    if kind == "pow" and args[1][0] == "int" and abs(_integer(args[1][1])) <= 64:
+        return evaluate_exact(args[0], values, depth + 1) ** _integer(args[1][1])
+    raise ValueError(f"node {kind!r} is not a rational operation")
+
+
 def _integer(text: str) -> int:
     """A decimal integer string (digits and an optional sign, at most 4000 digits)."""
     body = text[1:] if text[:1] == "-" else text

@@ -8,19 +8,35 @@ by numba, the path used inside every fast simulation kernel.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
-#: State symbols of the affine form (2), shared by every system.
-X = sp.symbols("x1 x2 x3 x4", real=True)
+#: Names of the state symbols ``X`` of the affine form (2), shared by every system.
+STATE_NAMES = ("x1", "x2", "x3", "x4")
+
+
+@cache
+def state_symbols() -> tuple:
+    """The sympy symbols ``x1..x4`` (:data:`X`), made on first use: importing this module
+    does not load sympy (a system read from its model card never needs it)."""
+    import sympy as sp
+
+    return sp.symbols(" ".join(STATE_NAMES), real=True)
+
+
+def __getattr__(name):
+    # X, the state symbols: made (with sympy) when first asked for
+    if name == "X":
+        return state_symbols()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 #: Format tag of the model cache files (JSON expression trees, :mod:`.exprjson`).
@@ -46,6 +62,8 @@ def _no_strings(value, what):
 
 
 def _as_matrix(value, shape, what):
+    import sympy as sp
+
     _no_strings(value, what)
     m = sp.Matrix(value)
     if m.shape != shape:
@@ -53,13 +71,14 @@ def _as_matrix(value, shape, what):
     return m
 
 
-def python_source(name: str, args: Sequence[str], exprs: Sequence[sp.Expr], params) -> str:
+def python_source(name: str, args: Sequence[str], exprs: Sequence, params) -> str:
     """Source of a function ``name(*args, p)`` returning ``exprs`` (a tuple).
 
     ``params`` are the parameter symbols, read from the vector ``p`` in that order. The
     expressions go through common-subexpression elimination; functions are printed as
     ``np.sin`` etc. so the same function works on floats, on arrays and under numba.
     """
+    import sympy as sp
     from sympy.printing.numpy import NumPyPrinter
 
     printer = NumPyPrinter({"fully_qualified_modules": True, "inline": True})
@@ -78,6 +97,53 @@ def compile_source(source: str, name: str):
     fn = namespace[name]
     fn.__hsmc_source__ = source
     return fn
+
+
+def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8) -> bool:
+    """Whether the trees of ``(f1, f2, g1, g2)`` equal ``D^-1 (-h)`` and ``D^-1 B``, solved
+    numerically, at ``n`` seeded random states and parameter values near ``p0`` (every tree
+    evaluated by :func:`.exprjson.evaluate`: no code is generated).
+
+    Parameters
+    ----------
+    trees : list of 4 trees
+        ``(f1, f2, g1, g2)`` in ``x1..x4`` and the parameters.
+    D, h, B : lists of 4, 2, 2 trees
+        ``D(q)`` row by row, ``C(q, q') q' + G(q)`` and ``B``, in the state symbols.
+    i : int
+        Index in ``(q1, q2)`` of the coordinate ``x1`` (``MechanicalSystem.outer``).
+    params : sequence of str
+        The parameter names, in the order of ``p0``.
+    """
+    from .exprjson import evaluate
+
+    rng = np.random.default_rng(0)
+    p0 = np.asarray(p0, dtype=float)
+    params = list(params)
+    names = STATE_NAMES
+    for _ in range(n):
+        values = dict(zip(names, rng.uniform(-1.0, 1.0, 4), strict=True))
+        # near the nominal values; a zero one (e.g. a rotor speed) away from zero, so a
+        # term it multiplies is checked too
+        p = np.where(p0 != 0, p0 * rng.uniform(0.8, 1.2, p0.shape), rng.uniform(0.5, 1.5))
+        values.update(zip(params, p, strict=True))
+        try:
+            Dn = np.array([evaluate(t, values) for t in D]).reshape(2, 2)
+            hn = np.array([evaluate(t, values) for t in h])
+            Bn = np.array([evaluate(t, values) for t in B])
+            f = np.linalg.solve(Dn, -hn)
+            g = np.linalg.solve(Dn, Bn)
+            got = np.array([evaluate(t, values) for t in trees])
+        except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError):
+            return False
+        want = np.array([f[i], f[1 - i], g[i], g[1 - i]])
+        if not np.allclose(got, want, rtol=rtol, atol=rtol * (1 + np.max(np.abs(want)))):
+            return False
+    return True
+
+
+#: The fields a system read from its card builds on first use (they need sympy).
+_SYMBOLIC = ("q", "dq", "D", "C", "G", "B", "potential")
 
 
 @dataclass(eq=False)
@@ -140,10 +206,10 @@ class MechanicalSystem:
     name: str
     q: tuple
     dq: tuple
-    D: sp.Matrix
-    C: sp.Matrix
-    G: sp.Matrix
-    B: sp.Matrix
+    D: object  # sympy.Matrix (annotations name no sympy type: this module loads without it)
+    C: object
+    G: object
+    B: object
     params: Mapping[str, float]
     equilibrium: tuple = (0.0, 0.0)
     x1: str = "q1"
@@ -152,7 +218,7 @@ class MechanicalSystem:
     revolute: tuple = (True, True)
     coordinate_names: tuple = ("q1", "q2")
     coordinate_units: tuple = ("rad", "rad")
-    potential: sp.Expr | None = None
+    potential: object = None
     physical: Mapping[str, float] = field(default_factory=dict)
     conventions: str = ""
     source: str = ""
@@ -195,7 +261,41 @@ class MechanicalSystem:
             )
         self.physical = {str(k): float(v) for k, v in self.physical.items()}
         if self.potential is not None:
+            import sympy as sp
+
             self.potential = sp.sympify(self.potential)
+
+    # -- a system read from its model card (:mod:`.card`): sympy only when asked for ------
+    def __getattr__(self, name):
+        # only reached for an attribute the instance lacks: the symbolic fields of a system
+        # read from its card, built (with sympy) by its builder on first use
+        if name in _SYMBOLIC and "_build" in self.__dict__:
+            self._materialize()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _materialize(self) -> None:
+        """Build the symbolic fields of a system read from its card (no-op otherwise)."""
+        build = self.__dict__.pop("_build", None)
+        if build is not None:
+            full = build()
+            for name in _SYMBOLIC:
+                self.__dict__[name] = getattr(full, name)
+
+    @property
+    def model_key(self) -> str:
+        """SHA-256 naming this model's derivation in the caches: the model card's key for a
+        built-in system (its builder's source), else :meth:`_cache_key` (its matrices)."""
+        key = self.__dict__.get("_model_key")
+        return key if key is not None else self._cache_key()
+
+    @property
+    def input_entries(self) -> tuple:
+        """``B`` as 2 floats when it is constant (it is for every built-in system), else the
+        sympy entries."""
+        if "_B_values" in self.__dict__:
+            return self._B_values
+        return tuple(float(b) if b.is_number else b for b in self.B)
 
     # -- coordinates ------------------------------------------------------------------
     @property
@@ -230,7 +330,7 @@ class MechanicalSystem:
     @property
     def input_unit(self) -> str:
         """Unit of ``u``: ``"N"`` for a force on a translation, ``"N m"`` for a torque."""
-        on = [u for b, u in zip(self.B, self.coordinate_units, strict=True) if b != 0]
+        on = [u for b, u in zip(self.input_entries, self.coordinate_units, strict=True) if b != 0]
         return "N" if on and all(u == "m" for u in on) else "N m"
 
     @property
@@ -258,11 +358,15 @@ class MechanicalSystem:
     @cached_property
     def param_symbols(self) -> tuple:
         """The parameter symbols in the order of the parameter vector ``p``."""
+        import sympy as sp
+
         return tuple(sp.Symbol(k, real=True) for k in self.params)
 
     def _to_state(self):
         """Substitution from (q, q') and the parameter names to the state symbols x1..x4."""
-        x1, x2, x3, x4 = X
+        import sympy as sp
+
+        x1, x2, x3, x4 = state_symbols()
         i = 0 if self.x1 == "q1" else 1
         q_eq = [sp.nsimplify(v, [sp.pi]) for v in self.equilibrium]
         sub = {}
@@ -288,6 +392,12 @@ class MechanicalSystem:
         types (:mod:`.exprjson`), never evaluated; a file that is not hsmc's, is for another
         model, or disagrees numerically with ``D, C, G, B`` is ignored and re-derived.
         """
+        trees = self.__dict__.get("_affine_trees")
+        if trees is not None:  # read from the model card (:mod:`.card`), checked there
+            from .exprjson import from_tree
+
+            symbols = {s.name: s for s in (*state_symbols(), *self.param_symbols)}
+            return tuple(from_tree(t, symbols) for t in trees)
         key = self._cache_key()
         path = _cache_dir() / f"affine-{key[:24]}.json"
         exprs = self._read_affine_cache(path, key)
@@ -300,6 +410,8 @@ class MechanicalSystem:
     # -- the model cache: JSON trees parsed over an allow-list, checked, never evaluated ---
     def _cache_key(self) -> str:
         """SHA-256 of everything the derivation depends on (not the parameter values)."""
+        import sympy as sp
+
         return hashlib.sha256(
             sp.srepr(
                 (
@@ -333,7 +445,7 @@ class MechanicalSystem:
                 return None
             if doc.get("key") != key or not isinstance(doc.get("exprs"), list):
                 return None
-            symbols = {s.name: s for s in (*X, *self.param_symbols)}
+            symbols = {s.name: s for s in (*state_symbols(), *self.param_symbols)}
             exprs = tuple(from_tree(t, symbols) for t in doc["exprs"])
             if len(exprs) != 4 or not self._affine_matches_model(doc["exprs"]):
                 return None
@@ -362,7 +474,9 @@ class MechanicalSystem:
         """The cached trees equal ``D^-1 (-C q' - G)`` and ``D^-1 B``, solved numerically
         from the model's own matrices, at ``n`` seeded random states and parameter values
         (both sides evaluated by :func:`.exprjson.evaluate`: no code is generated)."""
-        from .exprjson import evaluate, to_tree
+        import sympy as sp
+
+        from .exprjson import to_tree
 
         sub, i = self._to_state()
         dq = sp.Matrix([self.dq[0], self.dq[1]]).subs(sub)
@@ -372,30 +486,11 @@ class MechanicalSystem:
             B = [to_tree(e) for e in self.B.subs(sub)]
         except ValueError:
             return False  # a model outside the allow-list is never read from the cache
-        names = [s.name for s in X]
-        rng = np.random.default_rng(0)
-        p0 = self.p
-        for _ in range(n):
-            values = dict(zip(names, rng.uniform(-1.0, 1.0, 4), strict=True))
-            # near the nominal values; a zero one (e.g. a rotor speed) away from zero, so a
-            # term it multiplies is checked too
-            p = np.where(p0 != 0, p0 * rng.uniform(0.8, 1.2, p0.shape), rng.uniform(0.5, 1.5))
-            values.update(zip(self.params, p, strict=True))
-            try:
-                Dn = np.array([evaluate(t, values) for t in D]).reshape(2, 2)
-                hn = np.array([evaluate(t, values) for t in h])
-                Bn = np.array([evaluate(t, values) for t in B])
-                f = np.linalg.solve(Dn, -hn)
-                g = np.linalg.solve(Dn, Bn)
-                got = np.array([evaluate(t, values) for t in trees])
-            except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError):
-                return False
-            want = np.array([f[i], f[1 - i], g[i], g[1 - i]])
-            if not np.allclose(got, want, rtol=rtol, atol=rtol * (1 + np.max(np.abs(want)))):
-                return False
-        return True
+        return affine_matches(trees, D, h, B, i, self.params, self.p, n, rtol)
 
     def _derive_affine(self) -> tuple:
+        import sympy as sp
+
         sub, i = self._to_state()
         D = self.D.subs(sub)
         det = sp.simplify(D.det())
@@ -445,7 +540,16 @@ class MechanicalSystem:
     def with_params(self, **overrides: float) -> MechanicalSystem:
         """A copy of this system with other nominal parameter values."""
         p = dict(zip(self.params, self.param_vector(overrides), strict=True))
+        if "_build" in self.__dict__:  # read from its card: stays so (no sympy)
+            new = copy.copy(self)
+            new.__dict__.update(params={k: float(v) for k, v in p.items()}, physical={})
+            for k, v in new.params.items():
+                if not math.isfinite(v):
+                    raise ValueError(f"parameter {k}={v} of {self.name} is not finite")
+            return new
         new = replace(self, params=p, physical={})
+        if "_model_key" in self.__dict__:
+            new.__dict__["_model_key"] = self._model_key
         # the symbolic derivation does not depend on the values: share it
         for attr in ("affine_exprs", "affine_source", "affine_kernel"):
             if attr in self.__dict__:
@@ -492,8 +596,10 @@ class MechanicalSystem:
 
     def inertia(self, x, p: np.ndarray | None = None) -> np.ndarray:
         """``D(q)`` at state ``x`` of shape (4,), as a (2, 2) array."""
+        import sympy as sp
+
         sub, _ = self._to_state()
-        D = sp.lambdify([X, self.param_symbols], self.D.subs(sub), "numpy")
+        D = sp.lambdify([state_symbols(), self.param_symbols], self.D.subs(sub), "numpy")
         return np.asarray(D(np.asarray(x, float), self.p if p is None else p), float)
 
     def energy(self, x, p: np.ndarray | None = None) -> float:
@@ -504,12 +610,15 @@ class MechanicalSystem:
         ValueError
             If the system has no :attr:`potential`.
         """
+        self._materialize()
         if self.potential is None:
             raise ValueError(f"{self.name} has no potential energy to evaluate")
+        import sympy as sp
+
         sub, i = self._to_state()
         dq = sp.Matrix(self.dq).subs(sub)
         expr = (dq.T * self.D.subs(sub) * dq)[0] / 2 + self.potential.subs(sub)
-        E = sp.lambdify([X, self.param_symbols], expr, "numpy")
+        E = sp.lambdify([state_symbols(), self.param_symbols], expr, "numpy")
         return float(E(np.asarray(x, float), self.p if p is None else p))
 
     def summary(self) -> dict:
@@ -523,7 +632,7 @@ class MechanicalSystem:
             "physical": dict(self.physical),
             "equilibrium": [float(v) for v in self.equilibrium],
             "x1": self.x1,
-            "B": [str(b) for b in self.B],
+            "B": list(self.__dict__.get("_B_text") or [str(b) for b in self.B]),
             "coordinate_names": list(self.coordinate_names),
             "coordinate_units": list(self.coordinate_units),
             "revolute": list(self.revolute),
