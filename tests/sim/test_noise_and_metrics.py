@@ -31,7 +31,9 @@ def test_normal_draws_are_standard_normal_and_independent():
 
 
 def test_normal_is_the_same_compiled():
-    import numba
+    from hsmc.jit import numba as load_numba
+
+    numba = load_numba()  # with hsmc's helpers registered
 
     jitted = numba.njit(lambda a, b, c, k, ch: normal(a, b, c, k, ch))
     for args in [(0, 0, 0, 0, 0), (2**32 - 1, 5, 3, 10**10, 4), (11, 0, 123456, 77, 2)]:
@@ -203,9 +205,11 @@ def test_a_second_process_loads_the_compiled_loop_from_the_cache():
         " sim.disturbance.make(None).kernel, True);"
         "s = k.loop.stats; print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))"
     )
+    # HSMC_AOT=0: the numba loop, not an ahead-of-time one another test may have built
     out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ)
-    )
+        [sys.executable, "-c", code], capture_output=True, text=True,
+        env={**os.environ, "HSMC_AOT": "0"},
+    )  # fmt: skip
     assert out.returncode == 0, out.stderr
     hits, misses = map(int, out.stdout.split())
     assert hits >= 1 and misses == 0

@@ -262,6 +262,7 @@ def _run(o: dict):
     from .. import control
     from ..sim import check_x0
     from ..sim import disturbance as disturbances
+    from ..sim import kernel_cache
     from ..sim import simulate as run_simulation
     from ._app import parse_params
     from .setup import check_plant_params, imperfections, warn_singular_approach
@@ -290,6 +291,8 @@ def _run(o: dict):
     try:
         x0 = check_x0(list(x0)).tolist()
         dist = disturbances.parse(o["disturbance"])
+        # a command is a fresh process: the ahead-of-time loop spares it numba (built once)
+        kernel_cache.BUILD_AOT = True
         traj = run_simulation(
             sysm,
             ctrl,

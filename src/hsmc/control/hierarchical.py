@@ -7,7 +7,7 @@ plain Python on scalars: the plain path calls it as it is, numba compiles the sa
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
+from ..jit import register_jitable
 
 from .switching import switch
 

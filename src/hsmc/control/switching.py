@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numba.extending import register_jitable
+from ..jit import register_jitable
 
 #: Codes of the switching functions inside the gains vector of a law.
 SGN, SAT, TANH = 0, 1, 2

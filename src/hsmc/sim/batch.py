@@ -448,9 +448,9 @@ def _typing_error():
 
 
 def _threads() -> int:
-    import numba
+    from ..jit import numba
 
-    return int(numba.get_num_threads())
+    return int(numba().get_num_threads())
 
 
 def _run_lanes(runner, X0, run, par, u_max, M, rows, threads):

@@ -36,7 +36,7 @@ from functools import lru_cache
 from types import SimpleNamespace
 
 import numpy as np
-from numba.extending import register_jitable
+from ..jit import register_jitable
 
 #: Run status codes.
 FINISHED, CONVERGED, DIVERGED, SINGULAR = 0, 1, 2, 3
@@ -243,8 +243,9 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         mod.affine, mod.law, mod.advance, mod.disturbance = affine, law, advance, disturbance
         mod.run_batch_serial = mod.run_batch
         return _namespace(mod, False)
-    import numba
+    from ..jit import numba as load_numba
 
+    numba = load_numba()
     # numba resolves a function's globals when it compiles it: bind jitted pieces first
     def njit(fn, **kw):
         return numba.njit(fn, **{**NJIT_OPTIONS, **kw})

@@ -14,8 +14,8 @@ loop and the vector kernel all use these same functions.
 from __future__ import annotations
 
 import numpy as np
-from numba import types
-from numba.extending import overload, register_jitable
+
+from ..jit import overload, register_jitable
 
 _SMALL = 0.78
 _TWO_OVER_PI = 6.36619772367581382433e-01
@@ -41,6 +41,8 @@ def _shortcut(x, p):
 
 @overload(_shortcut)
 def _shortcut_jit(x, p):
+    from numba import types
+
     if isinstance(x, types.Float) and isinstance(p, types.Array):
         return lambda x, p: abs(x) < _SMALL
     return lambda x, p: False

@@ -256,9 +256,10 @@ def simulate(
             f"imperfections must be an Imperfections, got {type(imperfections).__name__}"
         )
     n_rec_max = record_rows(n_samples, record_every, max_record_bytes)
-    k = build(
-        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, use_jit
-    )
+    pieces = (system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel)
+    # the ahead-of-time compiled loop when there is one (the same numbers), else numba's
+    loop = kernel_cache.load_loop(*pieces) if use_jit else None
+    k = None if loop is not None else build(*pieces, use_jit)
     revolute = revolute_of(system)
     run = settings(
         dt, n_sub, n_samples, converge_tol, diverge_bound, settle_tol, stop_on_converge, revolute
@@ -274,8 +275,8 @@ def simulate(
     rec = Record(True, int(record_every), T, X, Y, U, Uc, s, S)
     out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
     par = Params(p_plant, p_model, controller.gains_vector, dist.dp)
-    status, code, _, n_rec = k.loop(z0, 0, run, par, board, out, rec)
-    if k.jit:
+    status, code, _, n_rec = (loop or k.loop)(z0, 0, run, par, board, out, rec)
+    if k is not None and k.jit:
         kernel_cache.seal(k.module)
     X, T = X[:n_rec], T[:n_rec]
     measured = status == SINGULAR and imperfections is not None

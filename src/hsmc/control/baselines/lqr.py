@@ -16,7 +16,7 @@ the LQR weights are ``Q = diag(q1..q4)``, ``R = r``.
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from ...jit import register_jitable
 
 from ..hierarchical import N_COMMON, OK
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba.extending import register_jitable
+from ...jit import register_jitable
 
 from ..hierarchical import G1_REF, N_COMMON, OK, SINGULAR_G1, SINGULAR_TOL
 from .lqr import PARAMETERS as LQR_PARAMETERS

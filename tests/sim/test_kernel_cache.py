@@ -1,0 +1,77 @@
+"""The ahead-of-time compiled loop: the same bits as numba's, and only what hsmc built."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hsmc import control, systems
+from hsmc.sim import kernel_cache, simulate
+from hsmc.sim.disturbance import make
+from hsmc.sim.imperfections import Imperfections
+from hsmc.sim.kernel import kernel_affine
+
+PEND = systems.get("pendubot")
+CTRL = control.get("pfl-smc", PEND, switch="sat:0.05")
+X0 = [0.4, 0.2, -0.55, 0.2]
+# every stage of the board's pipeline, so that the flat arguments carry each field
+BOARD = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=4096,
+                      velocity="difference", delay=1, u_max=3.0, tau=2e-3, seed=7,
+                      torque_noise_std=0.01)  # fmt: skip
+RUN = dict(t_final=1.5, dt=1e-3, control_period=2e-3, disturbance="paper-sin",
+           imperfections=BOARD, record_every=3)  # fmt: skip
+
+
+def _pieces(dist="paper-sin"):
+    return (PEND.affine_kernel, CTRL.spec.law, CTRL.spec.advance, make(dist).kernel)
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
+    return tmp_path / "kernels"
+
+
+def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch):
+    jit = simulate(PEND, CTRL, X0, **RUN)  # numba's loop: no extension exists yet
+    assert kernel_cache.load_loop(*_pieces()) is None
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
+    loop = kernel_cache.load_loop(*_pieces())
+    assert loop is not None, "numba.pycc could not build the extension"
+    aot = simulate(PEND, CTRL, X0, **RUN)
+    assert aot.status == jit.status and aot.reason == jit.reason
+    for name in ("t", "x", "u", "y", "u_command", "s", "S", "actuator", "metrics_vector"):
+        np.testing.assert_array_equal(getattr(aot, name), getattr(jit, name), err_msg=name)
+    assert aot.summary() == jit.summary()
+    # a process that only simulates never imports numba once the extension exists
+    code = (
+        "import sys; from hsmc import control, sim, systems;"
+        "p = systems.get('pendubot'); c = control.get('pfl-smc', p, switch='sat:0.05');"
+        f"sim.simulate(p, c, {X0}, t_final=0.2, dt=1e-3, disturbance='paper-sin');"
+        "print('numba' in sys.modules)"
+    )
+    env = {**__import__("os").environ, "HSMC_CACHE_DIR": str(cache.parent)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False"]
+    # HSMC_AOT=0 turns it off
+    monkeypatch.setenv("HSMC_AOT", "0")
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    assert kernel_cache.load_loop(*_pieces()) is None
+
+
+def test_an_extension_hsmc_did_not_record_is_never_imported(cache, monkeypatch):
+    stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), *_pieces()[1:])[1]
+    name, so, manifest = kernel_cache._aot_paths(stem)
+    cache.mkdir(parents=True)
+    # a planted "extension" that would exit if it were ever loaded, with no manifest ...
+    so.write_bytes(b"\x7fELF not what hsmc built")
+    assert kernel_cache.load_loop(*_pieces()) is None
+    # ... or with a manifest that records other bytes
+    manifest.write_text(json.dumps({so.name: "0" * 64}))
+    assert kernel_cache.load_loop(*_pieces()) is None
+    assert so.read_bytes() == b"\x7fELF not what hsmc built"  # not ours to delete
