@@ -260,9 +260,8 @@ def simulate_cmd(
 def _run(o: dict):
     """``simulate`` with its options in the dict ``o`` (parameter names as keys)."""
     from .. import control
-    from ..sim import check_x0
+    from ..sim import check_x0, kernel_cache
     from ..sim import disturbance as disturbances
-    from ..sim import kernel_cache
     from ..sim import simulate as run_simulation
     from ._app import parse_params
     from .setup import check_plant_params, imperfections, warn_singular_approach

@@ -8,7 +8,6 @@ plain Python on scalars: the plain path calls it as it is, numba compiles the sa
 from __future__ import annotations
 
 from ..jit import register_jitable
-
 from .switching import switch
 
 #: Leading entries of every law's gains vector.

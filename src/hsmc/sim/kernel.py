@@ -36,6 +36,7 @@ from functools import lru_cache
 from types import SimpleNamespace
 
 import numpy as np
+
 from ..jit import register_jitable
 
 #: Run status codes.
@@ -246,6 +247,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     from ..jit import numba as load_numba
 
     numba = load_numba()
+
     # numba resolves a function's globals when it compiles it: bind jitted pieces first
     def njit(fn, **kw):
         return numba.njit(fn, **{**NJIT_OPTIONS, **kw})

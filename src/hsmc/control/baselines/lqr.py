@@ -16,8 +16,8 @@ the LQR weights are ``Q = diag(q1..q4)``, ``R = r``.
 from __future__ import annotations
 
 import numpy as np
-from ...jit import register_jitable
 
+from ...jit import register_jitable
 from ..hierarchical import N_COMMON, OK
 
 #: Law-specific entries of the gains vector (before the extra K, P).

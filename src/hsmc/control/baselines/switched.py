@@ -34,8 +34,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ...jit import register_jitable
 
+from ...jit import register_jitable
 from ..hierarchical import G1_REF, N_COMMON, OK, SINGULAR_G1, SINGULAR_TOL
 from .lqr import PARAMETERS as LQR_PARAMETERS
 from .lqr import lqr_input, lyapunov_redesign, lyapunov_value
