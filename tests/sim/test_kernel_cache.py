@@ -75,3 +75,22 @@ def test_an_extension_hsmc_did_not_record_is_never_imported(cache, monkeypatch):
     manifest.write_text(json.dumps({so.name: "0" * 64}))
     assert kernel_cache.load_loop(*_pieces()) is None
     assert so.read_bytes() == b"\x7fELF not what hsmc built"  # not ours to delete
+
+
+def test_a_failed_build_is_recorded_and_not_retried(cache, monkeypatch):
+    calls = []
+
+    def broken(*args):
+        calls.append(args)
+        raise OSError("no C compiler here")
+
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
+    monkeypatch.setattr(kernel_cache, "_aot_build", broken)
+    assert kernel_cache.load_loop(*_pieces()) is None
+    stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), *_pieces()[1:])[1]
+    manifest = kernel_cache._aot_paths(stem)[2]
+    assert json.loads(manifest.read_text()) == {"failed": "OSError: no C compiler here"}
+    assert kernel_cache.load_loop(*_pieces()) is None
+    assert len(calls) == 1  # the second process (or call) goes straight to numba's loop
+    # and simulate still runs, on numba's loop
+    assert simulate(PEND, CTRL, X0, t_final=0.05, dt=1e-3).status in ("finished", "converged")

@@ -39,6 +39,7 @@ import inspect
 import json
 import os
 import platform
+import shutil
 import sys
 from pathlib import Path
 
@@ -278,6 +279,13 @@ def _flat_args(x0, case, run, par, board, out, rec) -> tuple:
     )  # fmt: skip
 
 
+def _c_compiler() -> str | None:
+    """The C compiler Python's extensions are built with, when it is installed."""
+    import sysconfig
+
+    return shutil.which((sysconfig.get_config_var("CC") or "cc").split()[0])
+
+
 def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     import sysconfig
 
@@ -331,7 +339,9 @@ def load_loop(affine, law, advance, disturbance):
     imported only when its SHA-256 equals the one hsmc recorded after building it. None when
     there is none (the caller compiles ``loop`` with numba instead), so this is only ever a
     faster way to the same numbers: the same text, compiled by the same LLVM, without
-    fast-math (tests/sim/test_kernel_cache.py checks the bits). ``HSMC_AOT=0`` turns it off.
+    fast-math (tests/sim/test_kernel_cache.py checks the bits). ``HSMC_AOT=0`` turns it off;
+    a build that failed is recorded (``"failed"`` and why, in its manifest) and not retried
+    until the key changes or the manifest is removed.
 
     ``affine`` as ``build`` takes it (``MechanicalSystem.affine_kernel``)."""
     from .kernel import kernel_affine
@@ -347,16 +357,23 @@ def load_loop(affine, law, advance, disturbance):
         return _LOADED["aot", stem]
     name, so, manifest = _aot_paths(stem)
     try:
-        fresh = so.is_file() and json.loads(manifest.read_text()).get(so.name) == _digest(so)
-    except (OSError, ValueError, AttributeError):
-        fresh = False
+        recorded = json.loads(manifest.read_text())
+    except (OSError, ValueError):
+        recorded = {}
+    recorded = recorded if isinstance(recorded, dict) else {}
+    fresh = so.is_file() and recorded.get(so.name) == _digest(so)
     if not fresh:
-        if not BUILD_AOT:
+        # a build that failed here (no C compiler, say) is not tried again on every run
+        if not BUILD_AOT or "failed" in recorded or _c_compiler() is None:
             return None
         try:
             so.parent.mkdir(parents=True, exist_ok=True)
             _aot_build(affine, law, advance, disturbance, name, so, manifest)
-        except Exception:  # noqa: BLE001 (no C compiler, no pycc, a read-only cache: use the JIT)
+        except Exception as e:  # noqa: BLE001 (no pycc, a compiler error: numba's loop runs)
+            try:
+                manifest.write_text(json.dumps({"failed": f"{type(e).__name__}: {e}"[:2000]}))
+            except OSError:
+                pass
             return None
     import importlib.machinery
 
