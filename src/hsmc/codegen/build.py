@@ -79,8 +79,8 @@ class CController:
     """
 
     def __init__(self, lib_path, precision: str = "double"):
-        real = ctypes.c_float if precision == "float" else ctypes.c_double
-        self.real, self.dtype = real, (np.float32 if precision == "float" else np.float64)
+        real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self.real, self.dtype = real, (np.float64 if precision == "double" else np.float32)
 
         class State(ctypes.Structure):
             _fields_ = [(n, real) for n in ("x5", "x6", "zeta", "s", "S", "u")]

@@ -40,7 +40,7 @@ from sympy.printing.c import C99CodePrinter
 from ..control.switching import SAT, SGN, TANH
 from . import trace as tr
 
-PRECISIONS = ("double", "float")
+PRECISIONS = ("double", "float", "fixed")
 HEADER, SOURCE = "hsmc_controller.h", "hsmc_controller.c"
 
 #: Return codes of the generated C (0-2 are the law's own codes).
@@ -52,6 +52,7 @@ CODES = {
     "HSMC_BAD_INPUT": 4,
     "HSMC_OUT_OF_RANGE": 5,
     "HSMC_NONFINITE": 6,
+    "HSMC_FIXED_RANGE": 7,
 }
 #: Accepted step ``h`` as multiples of the generated period: a late sample (an overrun)
 #: still integrates x1d over real time; a step beyond this means the loop is broken.
@@ -88,6 +89,8 @@ class GeneratedC:
     counts: dict = field(default_factory=dict)
     u_max: float = math.inf
     y_max: tuple = Y_MAX_DEFAULT
+    #: with ``--fixed``: the derived error bounds (:class:`hsmc.codegen.fixed.FixedBounds`)
+    fixed_bounds: object = None
 
 
 def _fewer_products(expr):
@@ -430,6 +433,7 @@ def generate(
     *,
     u_max: float | None = None,
     y_max=None,
+    zeta_max: float | None = None,
 ) -> GeneratedC:
     """C99 header and source of ``controller`` (its model's nominal parameters, its gains).
 
@@ -447,6 +451,9 @@ def generate(
         where it has one, applies too: the smaller wins).
     y_max : sequence of 4 floats, optional
         Accepted ``|y[i]|`` (default ``Y_MAX_DEFAULT``); beyond it ``HSMC_OUT_OF_RANGE``.
+    zeta_max : float, optional
+        ``"fixed"`` only: the range of zeta [x1's unit/s^2] (default
+        ``hsmc.codegen.fixed.ZETA_MAX``); a larger ``|zeta|`` returns ``HSMC_FIXED_RANGE``.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; accepted: {PRECISIONS}")
@@ -454,10 +461,21 @@ def generate(
         raise ValueError(f"rate must be a positive finite number of Hz, got {rate_hz}")
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
         raise ValueError(f"u_max must be a positive finite number, got {u_max}")
+    if zeta_max is not None and precision != "fixed":
+        raise ValueError(f"zeta_max is a --fixed option; precision is {precision!r}")
+    if precision == "fixed":
+        from .fixed import ZETA_MAX
+
+        zeta_max = ZETA_MAX if zeta_max is None else float(zeta_max)
+        if not (math.isfinite(zeta_max) and zeta_max > 0):
+            raise ValueError(f"zeta_max must be a positive finite number, got {zeta_max}")
     y_max = Y_MAX_DEFAULT if y_max is None else tuple(float(v) for v in y_max)
     if len(y_max) != 4 or not all(math.isfinite(v) and v > 0 for v in y_max):
         raise ValueError(f"y_max must be 4 positive finite numbers, got {y_max}")
     model, spec = controller.model, controller.spec
+    # --fixed: float interface (hsmc_real), the law in 32-bit fixed point (codegen/fixed.py)
+    fixed = precision == "fixed"
+    precision = "float" if fixed else precision
     angle_limit = SINCOS_OFFSET * 2 * math.pi / SINCOS_TABLE
     if max(y_max[0], y_max[2]) > angle_limit:
         raise ValueError(f"y_max of x1, x3 must be at most {angle_limit:.0f}, got {y_max}")
@@ -483,7 +501,12 @@ def generate(
     nums = trig[:4]
     det = trig[4] if det is not None else None
     D = sp.Symbol("det", real=True)
-    dead_band = kind == SGN and precision == "float"
+    dead_band = kind == SGN and precision == "float" and not fixed
+    if fixed and (kind != SGN or not law.den_check or law.anti_windup):
+        raise ValueError(
+            "--fixed supports the sgn switch with the stop singular policy and no "
+            f"anti-windup (got switch {controller.switch}); use --float"
+        )
     g1, g2, alpha = law.guards[0]
     lim = law.limits[0] if law.limits else (law.u, law.zeta, tr.G1)
     Z = sp.Symbol("zeta_law", real=True)  # u uses zeta by name: one division, not two
@@ -639,12 +662,35 @@ def generate(
     counts["sincos"] = len(pairs)
     counts["switch"] = len(sw_args)
     body_text = "\n".join(lines)
+    fx_prog = fx_bounds = None
+    if fixed:
+        from . import fixed as fxp
+
+        defs = dict(printed) | dict(subs) | {Z: out["zeta"]}
+        args = dict(
+            box=dict(zip(tr.XS, [*y_max, y_max[0], y_max[1]], strict=True)),
+            pairs=pairs,
+            sums=sums,
+            defs=defs,
+            switches=list(zip(sw_syms, sw_red, strict=True)),
+            out=out,
+            zeta_sym=Z,
+            g1_guard=(D, det_max) if guard_e is None else (out["guard_g1"], None),
+            den_guard=consts[tr.TOL],
+            advance=[_fold(e, precision) for e in advanced],
+            h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
+            q_max=zeta_max,
+        )
+        fx_prog = fxp.program(**args)
+        fx_bounds = fxp.bounds(fx_prog, [fxp.program(**args, **k) for k in fxp.BOUND_RUNS])
+        counts = fx_prog["counts"]
 
     ctype = "float" if precision == "float" else "double"
     title = f"{spec.title} for {model.name}"
     stamp = (
         f"/* Generated by hsmc codegen: {title}, switch {controller.switch}, "
-        f"{precision} precision.\n * Do not edit: regenerate with `hsmc codegen`. */"
+        + ("fixed-point law (32-bit), float interface" if fixed else f"{precision} precision")
+        + ".\n * Do not edit: regenerate with `hsmc codegen`. */"
     )
     period = 1.0 / rate_hz
     mant = "DBL_MANT_DIG" if precision == "double" else "FLT_MANT_DIG"
@@ -661,6 +707,7 @@ def generate(
                 "an entry of y, x5 or x6 is not finite",
                 "|y[i]| > HSMC_Y_MAX_i",
                 "u, zeta or the advanced internal state is not finite",
+                "--fixed: |zeta| > HSMC_ZETA_MAX, beyond its fixed-point range",
             ],
             strict=True,
         )
@@ -732,7 +779,10 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         f"{lit(float(gv[tr.SINGULAR_TOL]))}, g1(0) = {lit(float(gv[tr.G1_REF]))}"
     ]
     zero = lit(0.0)
-    sincos = _sincos(precision) if pairs else []
+    if fixed:
+        sincos = fxp.helpers(max(y_max[0], y_max[2]) if pairs else None)
+    else:
+        sincos = _sincos(precision) if pairs else []
     den_fn = []
     if not law.den_check:
         band = lit(law.singular_band)
@@ -799,7 +849,7 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             "",
         ]
         bits = lit
-    if not law.den_check:  # bound:DELTA: no divisor test, no hsmc_lt (unused-function)
+    if not law.den_check or fixed:  # no float divisor test, no hsmc_lt (unused-function)
         i = next(k for k, ln in enumerate(le) if ln.startswith("/* |x| < bound"))
         j = next(k for k in range(i, len(le)) if le[k] == "}")
         le = le[:i] + le[j + 1 :]
@@ -830,6 +880,52 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             "        u = us;",
             "    }",
         ]
+    law_float = [
+        "static int hsmc_law(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4])",
+        "{",
+        *[f"    const hsmc_real x{i + 1} = y[{i}];" for i in range(4)],
+        body_text,
+        f"    out[2] = {p.doprint(out['s'])};",
+        f"    out[3] = {p.doprint(out['S'])};",
+        *guard,
+        "    {",
+        *["    " + ln for ln in u_lines],
+        "        out[0] = u;",
+        "        out[1] = zeta;",
+        "    }",
+        "    (void)x1; (void)x2; (void)x3; (void)x4; (void)x5; (void)x6;",
+    ]
+    law_fixed, update = [], []
+    if fixed:
+        clamp = []
+        if math.isfinite(limit):
+            clamp = [
+                "    if (fabsf(out[0]) > HSMC_U_MAX) out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;"
+            ]
+        law_fixed = [
+            "/* fx: zeta, x5, x6 in fixed point, for the update */",
+            "static int hsmc_law(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4],",
+            "                    int32_t fx[3])",
+            "{",
+            *["    " + ln for ln in fx_prog["law"]],
+            *clamp,
+        ]
+        update = [
+            "    {",
+            *["        " + ln for ln in fx_prog["update"]],
+            "    }",
+        ]
+    else:
+        update = [
+            "    {",
+            "        const hsmc_real x5 = st->x5, x6 = st->x6, zeta = out[1];",
+            f"        const hsmc_real n5 = {p.doprint(_fold(sp.horner(advanced[0], h), precision))};",
+            f"        const hsmc_real n6 = {p.doprint(_fold(sp.horner(advanced[1], h), precision))};",
+            f"        if (!(hsmc_le(n5, {fin}) && hsmc_le(n6, {fin}))) return HSMC_NONFINITE;",
+            "        st->x5 = n5; st->x6 = n6;",
+            "    }",
+        ]
+    fx_arg = ", fx" if fixed else ""
     source_lines = [
         stamp,
         "#include <math.h>",
@@ -846,25 +942,12 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             if kind != SGN
             else []
         ),
-        *_switch_body(kind, precision),
-        "",
+        *([] if fixed else [*_switch_body(kind, precision), ""]),
         *den_fn,
         *le,
         *sincos,
         "/* the law at (y, x5, x6): out = (u, zeta, s, S); the caller has checked the inputs */",
-        "static int hsmc_law(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4])",
-        "{",
-        *[f"    const hsmc_real x{i + 1} = y[{i}];" for i in range(4)],
-        body_text,
-        f"    out[2] = {p.doprint(out['s'])};",
-        f"    out[3] = {p.doprint(out['S'])};",
-        *guard,
-        "    {",
-        *["    " + ln for ln in u_lines],
-        "        out[0] = u;",
-        "        out[1] = zeta;",
-        "    }",
-        "    (void)x1; (void)x2; (void)x3; (void)x4; (void)x5; (void)x6;",
+        *(law_fixed if fixed else law_float),
         f"    if (!(hsmc_le(out[0], {fin}) && hsmc_le(out[1], {fin}))) return HSMC_NONFINITE;",
         "    return HSMC_OK;",
         "}",
@@ -885,8 +968,9 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         "",
         "int hsmc_eval(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4])",
         "{",
+        *(["    int32_t fx[3];"] if fixed else []),
         "    int code = hsmc_check(y, x5, x6);",
-        "    if (code == HSMC_OK) code = hsmc_law(y, x5, x6, out);",
+        f"    if (code == HSMC_OK) code = hsmc_law(y, x5, x6, out{fx_arg});",
         f"    if (code != HSMC_OK) {{ out[0] = {zero}; out[1] = {zero}; }}",
         "    if (code == HSMC_BAD_INPUT || code == HSMC_OUT_OF_RANGE) {",
         f"        out[2] = {zero}; out[3] = {zero};",
@@ -904,20 +988,15 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         "int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u)",
         "{",
         "    hsmc_real out[4];",
+        *(["    int32_t fx[3];"] if fixed else []),
         "    int code;",
         f"    *u = {zero};",
         f"    if (!hsmc_in(h, {bits(H_RANGE[0] * period)}, {bits(H_RANGE[1] * period)})) "
         "return HSMC_BAD_STEP;",
         "    code = hsmc_check(y, st->x5, st->x6);",
-        "    if (code == HSMC_OK) code = hsmc_law(y, st->x5, st->x6, out);",
+        f"    if (code == HSMC_OK) code = hsmc_law(y, st->x5, st->x6, out{fx_arg});",
         "    if (code != HSMC_OK) return code;",
-        "    {",
-        "        const hsmc_real x5 = st->x5, x6 = st->x6, zeta = out[1];",
-        f"        const hsmc_real n5 = {p.doprint(_fold(sp.horner(advanced[0], h), precision))};",
-        f"        const hsmc_real n6 = {p.doprint(_fold(sp.horner(advanced[1], h), precision))};",
-        f"        if (!(hsmc_le(n5, {fin}) && hsmc_le(n6, {fin}))) return HSMC_NONFINITE;",
-        "        st->x5 = n5; st->x6 = n6;",
-        "    }",
+        *update,
         "    st->u = out[0]; st->zeta = out[1]; st->s = out[2]; st->S = out[3];",
         "    *u = out[0];",
         "    return HSMC_OK;",
@@ -927,7 +1006,7 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
     source = "\n".join(source_lines)
     return GeneratedC(
         {HEADER: header, SOURCE: source},
-        precision,
+        "fixed" if fixed else precision,
         float(rate_hz),
         model.name,
         spec.name,
@@ -937,4 +1016,5 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         counts=counts,
         u_max=limit,
         y_max=y_max,
+        fixed_bounds=fx_bounds,
     )

@@ -1,0 +1,791 @@
+"""Fixed-point C for a chip without a floating-point unit, printed from the same expressions.
+
+``hsmc codegen --fixed`` prints the straight-line program :func:`hsmc.codegen.c99.generate`
+builds (the folded affine form over one determinant, the traced law, one ``sympy.cse``) in
+32-bit integer arithmetic instead of soft float. Every value ``v`` of that program is an
+``int32_t`` ``V`` with ``v ~ V 2^-f`` (``f`` fractional bits, its Q format), chosen here from
+an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= HSMC_Y_MAX_i``,
+``|x5| <= HSMC_Y_MAX_1``, ``|x6| <= HSMC_Y_MAX_2``) so that no value can overflow:
+
+- a product is ``hsmc_mulhi(A, B) = floor(A B / 2^32)`` (format ``fa + fb - 32``; 16 ``MUL``
+  instructions in AVR assembly, the same integer as the portable C on any other compiler);
+  a number times a value takes the number's format that lands the product in the format the
+  sum it belongs to needs (no shift), a power of two only relabels the format;
+- a sum aligns its terms to the finest format that holds every partial sum (arithmetic
+  right shifts);
+- the one division (zeta's divisor, bounded away from 0 by the singular guard, tested on
+  the fixed-point value before dividing) is one float division;
+- sin and cos of an angle come from a 1,024-entry Q30 table with integer range reduction;
+- ``sgn`` has a dead band of the computed error bound of its argument: outside it the sign
+  is the exact one.
+
+Alongside each value the generator carries a bound on ``|computed - exact|`` (the exact
+value of the expression at the same float inputs, in real arithmetic): input truncation,
+each rounded constant, each floor of a product or shift, the division's three float
+roundings, the table's rounding and the sin/cos remainder series' truncation. The bounds
+of u, zeta, s, S (:attr:`FixedBounds`) are what the generated header states and
+tests/codegen/test_fixed.py asserts against the Python law.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import sympy as sp
+
+#: The sine and cosine tables' step is 2^-STEP_BITS rad (a binary step: the table index and
+#: the remainder are a shift and a mask of the angle); 4 bytes an entry each, in flash on AVR.
+STEP_BITS = 8
+#: Largest magnitude of a stored value: one unit below INT32_MAX, so a value plus its
+#: rounding never wraps.
+LIMIT = 2**31 - 2
+#: Default range of zeta (the desired acceleration of x1 [rad/s^2]) in ``--fixed``: far
+#: beyond what the paper's runs need (about 30 at most), so that its format keeps 18
+#: fractional bits; a larger value returns HSMC_FIXED_RANGE.
+ZETA_MAX = 4096.0
+#: The extra runs of :func:`program` that give the parts of :class:`FixedBounds`.
+BOUND_RUNS = ({"div_err": 0.0}, {"div_err": 1.0}, {"sign_err": 1.0})
+#: Relative rounding of one float operation (round to nearest, 24-bit mantissa).
+FLT_U = 2.0**-24
+
+
+@dataclass(frozen=True)
+class Fx:
+    """A fixed-point value: C expression ``c`` (an ``int32_t``) with ``f`` fractional bits,
+    the interval ``[lo, hi]`` of the exact value and the bound ``err`` on
+    ``|c 2^-f - exact|``. ``sign``: a switching value in {-1, 0, 1} (an ``int8_t``)."""
+
+    c: str
+    f: int
+    lo: float
+    hi: float
+    err: float
+    sign: bool = False
+
+    @property
+    def m(self) -> float:
+        return max(abs(self.lo), abs(self.hi))
+
+
+def q_format(bound: float) -> int:
+    """The most fractional bits ``f`` with ``bound 2^f <= LIMIT``."""
+    if not (math.isfinite(bound) and bound >= 0):
+        raise ValueError(f"fixed point: unbounded value (bound {bound})")
+    if bound == 0:
+        return 30
+    f = math.floor(math.log2(LIMIT / bound))
+    while bound * 2.0**f > LIMIT:
+        f -= 1
+    while bound * 2.0 ** (f + 1) <= LIMIT:
+        f += 1
+    return f
+
+
+def _mul_iv(a, b):
+    p = [a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]]
+    return min(p), max(p)
+
+
+def _int(v: int) -> str:
+    return f"((int32_t){int(v)}L)"
+
+
+def _pow2(c: float):
+    """k when ``|c| = 2^k`` exactly, else None."""
+    m, e = math.frexp(abs(c))
+    return e - 1 if m == 0.5 else None
+
+
+class Emitter:
+    """Prints sympy assignments as fixed-point C statements, carrying intervals and errors.
+
+    Parameters
+    ----------
+    defs : dict
+        Symbol -> expression (or ``("switch", arg)``, ``("clip", expr, lo, hi)``); printed
+        on first use, in dependency order.
+    env : dict
+        Symbol -> :class:`Fx` of the values already in C variables (the inputs).
+    guards : dict
+        Divisor expression -> (minimum accepted ``|d|``, the C return on failure): the
+        check is printed before the division.
+    sign_err : float
+        The error assumed for a switching value (0: outside the dead band; 1: inside it,
+        where the exact sgn may be the other one).
+    q_max : float
+        The largest accepted ``|num / den|``: beyond it ``HSMC_FIXED_RANGE`` (the range the
+        quotient's format is chosen for).
+    div_err : float, optional
+        Replaces a quotient's error bound (0 and 1: the parts of a bound that is linear in
+        it, see :class:`FixedBounds`).
+    """
+
+    def __init__(
+        self,
+        defs,
+        env,
+        guards=None,
+        sign_err: float = 0.0,
+        prefix: str = "v_",
+        q_max: float = math.inf,
+        div_err: float | None = None,
+    ):
+        self.defs, self.env = dict(defs), dict(env)
+        self.q_max, self.div_err = q_max, div_err
+        self.div_parts: list = []
+        self.guards = dict(guards or {})
+        self.sign_err, self.prefix = sign_err, prefix
+        self.lines: list[str] = []
+        self.checked: set = set()
+        self.muls = self.adds = self.shifts = self.divs = 0
+
+    # --- symbols ----------------------------------------------------------------------
+    def sym(self, s) -> Fx:
+        if s in self.env:
+            return self.env[s]
+        if s not in self.defs:
+            raise RuntimeError(f"fixed point: no definition of {s}")
+        d = self.defs[s]
+        name = f"{self.prefix}{s}"
+        if isinstance(d, tuple) and d[0] == "switch":
+            a = self.value(d[1])
+            band = math.ceil(a.err * 2.0**a.f)
+            self.lines.append(
+                f"const int8_t {name} = {a.c} > {_int(band)} ? 1 : ({a.c} < {_int(-band)} ? -1 : 0);"
+                f" /* sgn, dead band {band} units of 2^-{a.f} (its error bound) */"
+            )
+            fx = Fx(name, 0, -1.0, 1.0, self.sign_err, sign=True)
+            self.env[sp.Symbol(f"band_{s}")] = replace(a, c=str(band))
+        else:
+            lo = hi = None
+            if isinstance(d, tuple) and d[0] == "clip":
+                d, lo, hi = d[1], d[2], d[3]
+            v = self.value(d)
+            if lo is not None:  # the exact value is known to lie in [lo, hi] (a sine)
+                v = replace(v, lo=max(v.lo, lo), hi=min(v.hi, hi))
+            self.lines.append(f"const int32_t {name} = {v.c};")
+            fx = replace(v, c=name)
+        self.env[s] = fx
+        return fx
+
+    # --- expressions ------------------------------------------------------------------
+    def value(self, e, want: int | None = None) -> Fx:
+        """``e`` as fixed point (``want``: the format a flexible product should land in)."""
+        e = sp.sympify(e)
+        if e.is_Symbol:
+            return self.sym(e)
+        if e.is_Number:
+            return self.const(float(e), q_format(abs(float(e))) if want is None else want)
+        if e.is_Add:
+            return self.add(list(e.args))
+        if e.is_Mul:
+            return self.mul(list(e.args), want)
+        if e.is_Pow and e.exp == 2:
+            x = self.value(e.base)
+            return self.square(x)
+        if e.is_Pow and e.exp == -1:
+            return self.divide(sp.Integer(1), e.base)
+        if isinstance(e, sp.Abs):
+            x = self.value(e.args[0])
+            lo = 0.0 if x.lo <= 0 <= x.hi else min(abs(x.lo), abs(x.hi))
+            return Fx(f"hsmc_abs({x.c})", x.f, lo, x.m, x.err)
+        raise ValueError(f"fixed point cannot print {e} ({type(e).__name__})")
+
+    def const(self, c: float, f: int) -> Fx:
+        v = round(c * 2.0**f)
+        if abs(v) > LIMIT:
+            raise ValueError(f"fixed point: constant {c} does not fit Q{f}")
+        return Fx(_int(v), f, c, c, abs(v * 2.0**-f - c))
+
+    def mulhi(self, a: Fx, b: Fx) -> Fx:
+        self.muls += 1
+        f = a.f + b.f - 32
+        lo, hi = _mul_iv((a.lo, a.hi), (b.lo, b.hi))
+        if a.c == b.c and a.lo <= 0 <= a.hi:
+            lo = 0.0
+        err = a.m * b.err + b.m * a.err + a.err * b.err + MULHI_ERR * 2.0**-f
+        return Fx(f"hsmc_mulhi({a.c}, {b.c})", f, lo, hi, err)
+
+    def square(self, x: Fx) -> Fx:
+        r = self.mulhi(x, x)
+        lo = 0.0 if x.lo <= 0 <= x.hi else min(x.lo * x.lo, x.hi * x.hi)
+        return replace(r, lo=lo, hi=x.m * x.m)
+
+    def scale(self, c: float, x: Fx, want: int | None) -> Fx:
+        """``c x`` for a number c: a relabelled format for a power of two, else one product
+        with c in the format that lands it in ``want`` (or the finest)."""
+        neg = c < 0
+        lo, hi = (c * x.hi, c * x.lo) if neg else (c * x.lo, c * x.hi)
+        k = _pow2(c)
+        if k is not None:
+            text = f"(-{x.c})" if neg else x.c
+            return Fx(text, x.f - k, lo, hi, abs(c) * x.err)
+        if x.sign:  # c sgn: a selection, exact
+            fc = q_format(abs(c)) if want is None else min(want, q_format(abs(c)))
+            k_ = self.const(abs(c), fc)
+            text = f"({x.c} > 0 ? {k_.c} : ({x.c} < 0 ? -{k_.c} : 0))"
+            return Fx(text, fc, -abs(c), abs(c), k_.err + abs(c) * x.err)
+        fc_max = q_format(abs(c))
+        fc = fc_max if want is None else min(fc_max, want - x.f + 32)
+        k_ = self.const(abs(c), fc)
+        r = self.mulhi(replace(k_, lo=abs(c), hi=abs(c)), x)
+        r = replace(r, err=abs(c) * x.err + k_.err * (x.m + x.err) + MULHI_ERR * 2.0**-r.f)
+        if neg:
+            r = replace(r, c=f"(-{r.c})")
+        return replace(r, lo=lo, hi=hi)
+
+    def mul(self, args, want=None) -> Fx:
+        c = 1.0
+        factors, recip = [], []
+        for a in args:
+            if a.is_Number:
+                c *= float(a)
+            elif a.is_Pow and a.exp == -1:
+                recip.append(a.base)
+            else:
+                factors.append(a)
+        if len(recip) > 1:
+            raise ValueError("fixed point: one division per product")
+        if recip:
+            num = sp.Mul(*factors) if factors else sp.Integer(1)
+            r = self.divide(num, recip[0])
+        else:
+            vals = [self.value(a) for a in factors]
+            signs = [v for v in vals if v.sign]
+            vals = [v for v in vals if not v.sign]
+            if len(signs) > 1:
+                raise ValueError("fixed point: a product of two switching values")
+            if not vals:
+                if not signs:
+                    return self.const(c, q_format(abs(c)) if want is None else want)
+                return self.scale(c, signs[0], want)
+            r = vals[0]
+            for v in vals[1:]:
+                r = self.mulhi(r, v)
+            if signs:
+                s = signs[0]
+                r = Fx(
+                    f"({s.c} > 0 ? {r.c} : ({s.c} < 0 ? -{r.c} : 0))",
+                    r.f,
+                    -r.m,
+                    r.m,
+                    r.err + r.m * s.err,
+                )
+        return r if c == 1.0 else self.scale(c, r, want)
+
+    def _flexible(self, e):
+        """(c, rest) when e is a number (not +-2^k) times an expression, else None."""
+        if not e.is_Mul:
+            return None
+        c, rest = e.as_coeff_Mul()
+        if not c.is_Number or c == 0 or _pow2(float(c)) is not None:
+            return None
+        if any(a.is_Pow and a.exp == -1 for a in sp.Mul.make_args(rest)):
+            return None
+        return float(c), rest
+
+    def add(self, args) -> Fx:
+        self.adds += len(args) - 1
+        consts = sum(float(a) for a in args if a.is_Number)
+        terms = []  # (kind, payload, Fx or interval)
+        for a in args:
+            if a.is_Number:
+                continue
+            flex = self._flexible(a)
+            if flex is not None:
+                c, rest = flex
+                r = self.value(rest)
+                lo, hi = (c * r.hi, c * r.lo) if c < 0 else (c * r.lo, c * r.hi)
+                # c sgn is a selection of c in any format; c x a product landing in f_t
+                f_nat = q_format(abs(c)) if r.sign else r.f + q_format(abs(c)) - 32
+                terms.append(("flex", (c, r), (lo, hi, f_nat, abs(c) * r.err + 2.0**-f_nat)))
+            else:
+                terms.append(("val", self.value(a)))
+        # the finest format holding every partial sum (with its error) and coarser than
+        # each term's own
+        lo = hi = consts
+        bound, f_t = abs(consts), 62
+        for kind, *p in terms:
+            tl, th, tf, te = (
+                (p[0].lo, p[0].hi, p[0].f, p[0].err) if kind == "val" else (*p[1][:3], p[1][3])
+            )
+            lo, hi = lo + tl, hi + th
+            bound = max(bound, abs(lo), abs(hi), abs(tl), abs(th)) + te
+            f_t = min(f_t, tf)
+        f_t = min(f_t, q_format(bound * (1 + 1e-9)))
+        parts, err = [], 0.0
+        for kind, *p in terms:
+            if kind == "flex":
+                c, r = p[0]
+                v = self.scale(c, r, f_t)
+            else:
+                v = p[0]
+            if v.sign:
+                raise ValueError("fixed point: a switching value added to a sum")
+            k = v.f - f_t
+            text = v.c
+            if k > 0:
+                self.shifts += k
+                text, v = f"({v.c} >> {k})", replace(v, err=v.err + 2.0**-f_t)
+            elif k < 0:
+                raise RuntimeError("fixed point: a term coarser than its sum")
+            parts.append(text)
+            err += v.err
+        if consts != 0.0 or not parts:
+            k_ = self.const(consts, f_t)
+            parts.append(k_.c)
+            err += k_.err
+        text = "(" + " + ".join(parts) + ")" if len(parts) > 1 else parts[0]
+        return Fx(text.replace("+ (-", "- ("), f_t, lo, hi, err)
+
+    def divide(self, num, den) -> Fx:
+        """``num / den``: the guard on ``|den|`` first, then one float division."""
+        key = sp.sympify(den)
+        if key not in self.guards and -key in self.guards:  # |-d| is |d|
+            key = -key
+        if key not in self.guards:
+            raise ValueError(f"fixed point: division by {den}, which no guard bounds away from 0")
+        d_min, fail = self.guards[key]
+        d = self.value(den)
+        d_int = math.ceil(d_min * 2.0**d.f)
+        if key not in self.checked:  # once, before the first division by it
+            self.lines.append(f"if (hsmc_abs({d.c}) < {_int(d_int)}) {fail}")
+            self.checked.add(key)
+        n = self.value(num)
+        self.divs += 1
+        dmin_c = d_int * 2.0**-d.f  # the computed divisor is at least this
+        dmin_x = max(dmin_c - d.err, 0.0)  # and the exact one at least this
+        if dmin_x <= 0:
+            raise ValueError("fixed point: the divisor's error exceeds its guard")
+        q_exact = min(n.m / dmin_x, self.q_max)
+        q_comp = min((n.m + n.err) / dmin_c * (1 + 4 * FLT_U), self.q_max * (1 + 1e-6))
+        fq = q_format(q_comp)
+        # |n~/d~ - n/d| <= (e_n + |q| e_d) / |d~|, three float roundings, the final floor
+        err = (n.err + q_exact * d.err) / dmin_c + q_comp * 3.0001 * FLT_U + 2.0**-fq
+        self.div_parts.append({"num_err": n.err, "den_err": d.err, "f": fq})
+        shift = fq - n.f + d.f
+        name = f"q{self.divs}"
+        self.lines.append(f"const int32_t {name} = hsmc_fx_div({n.c}, {d.c}, {shift});")
+        if q_comp < (n.m + n.err) / dmin_c:  # the quotient may leave its format's range
+            cap = math.floor(self.q_max * 2.0**fq)
+            self.lines.append(f"if (hsmc_abs({name}) > {_int(cap)}) return HSMC_FIXED_RANGE;")
+        if self.div_err is not None:
+            err = self.div_err
+        return Fx(name, fq, -q_exact, q_exact, err)
+
+
+def sincos(em: Emitter, angle, x: Fx):
+    """Emit sin and cos of the angle ``x``: ``x = k 2^-STEP_BITS + b`` with the nearest k
+    (a shift and a mask, exact), the tables' Q30 ``sin``, ``cos`` of ``|k| 2^-STEP_BITS``
+    (sin odd, cos even) and ``sin b = b``, ``cos b = 1 - b^2/2``, ``|b| <= 2^-(STEP_BITS+1)``
+    (the remainder series bounded in the error).
+
+    Returns the Fx of sin and cos.
+    """
+    sh = x.f - STEP_BITS  # x >> sh is x in table steps
+    if sh < 1 or x.f + 8 > 31 + STEP_BITS:
+        raise ValueError(f"fixed point: angle format Q{x.f} does not suit the sine table")
+    name = f"{angle}"
+    half, mask = 2 ** (sh - 1), 2**sh - 1
+    fb = x.f + 8  # b shifted up a byte (byte moves on AVR): |b| <= 2^(fb - STEP_BITS - 1)
+    em.lines += [
+        f"const int32_t a_{name} = {x.c} + {_int(half)};",
+        f"const int32_t k_{name} = a_{name} >> {sh}; /* the nearest table step */",
+        f"const int32_t b_{name} = ((a_{name} & {_int(mask)}) - {_int(half)}) * 256L;"
+        f" /* x - k step, Q{fb} */",
+        f"const uint16_t i_{name} = (uint16_t)(k_{name} < 0 ? -k_{name} : k_{name});",
+        f"const int32_t s_{name} = HSMC_TABLE_SIN(i_{name});",
+        f"const int32_t S_{name} = k_{name} < 0 ? -s_{name} : s_{name};",
+        f"const int32_t C_{name} = HSMC_TABLE_COS(i_{name});",
+    ]
+    b_max = 2.0 ** -(STEP_BITS + 1)
+    e_b = x.err  # b itself is exact: only x's own truncation
+    Sk, Ck, B, H = sp.symbols(f"S_{name} C_{name} b_{name} h_{name}", real=True)
+    q30 = 2.0**-31  # table rounding
+    em.env[Sk] = Fx(f"S_{name}", 30, -1.0, 1.0, q30)
+    em.env[Ck] = Fx(f"C_{name}", 30, -1.0, 1.0, q30)
+    em.env[B] = Fx(f"b_{name}", fb, -b_max, b_max, e_b)
+    h = em.square(em.env[B])  # b^2 in Q(2 fb - 32) is b^2/2 with one more fractional bit
+    em.lines.append(f"const int32_t h_{name} = {h.c}; /* b^2/2 */")
+    em.env[H] = replace(h, c=f"h_{name}", f=h.f + 1, lo=0.0, hi=b_max**2 / 2, err=h.err / 2)
+    b_tot = b_max + e_b
+    series = b_tot**3 / 6 + b_tot**4 / 24  # sin b - b, cos b - (1 - b^2/2)
+    s_fx = em.value(Sk - Sk * H + Ck * B)
+    c_fx = em.value(Ck - Ck * H - Sk * B)
+    out = []
+    for v, nm in ((s_fx, f"sin_{name}"), (c_fx, f"cos_{name}")):
+        v = replace(v, err=v.err + series, lo=max(v.lo, -1.0), hi=min(v.hi, 1.0))
+        em.lines.append(f"const int32_t {nm} = {v.c};")
+        out.append(replace(v, c=nm))
+    return out
+
+
+def helpers(angle_max: float | None) -> list[str]:
+    """The C helpers: ``hsmc_mulhi`` (AVR assembly or portable C), float <-> Q conversions,
+    the float division, and (``angle_max``: the largest angle [rad]) the Q30 sin and cos
+    tables up to it."""
+    asm = _mulhi_asm()
+    lines = [
+        *MULHI_DOC,
+        "#ifdef __AVR__",
+        "int32_t hsmc_mulhi(int32_t a, int32_t b);",
+        '__asm__(".section .text\\n.global hsmc_mulhi\\n.type hsmc_mulhi, @function\\n"',
+        '        "hsmc_mulhi:\\n"',
+        *[f'        "{ln}\\n"' for ln in asm],
+        '        ".size hsmc_mulhi, .-hsmc_mulhi\\n");',
+        "#else",
+        *MULHI_C,
+        "#endif",
+        "",
+        "/* hsmc_fx inlined at each call (its format a constant there): 40 cycles less each */",
+        "#ifdef __GNUC__",
+        "#define HSMC_INLINE __attribute__((always_inline)) static inline",
+        "#else",
+        "#define HSMC_INLINE static inline",
+        "#endif",
+        "",
+        "static inline int32_t hsmc_abs(int32_t a)",
+        "{",
+        "    return a < 0 ? -a : a;",
+        "}",
+        "",
+        "/* x 2^f truncated toward zero, saturated at +-(2^31 - 1) (inf, NaN included): from the",
+        " * IEEE bits, the same integer on any compiler */",
+        "HSMC_INLINE int32_t hsmc_fx(float x, int f)",
+        "{",
+        "    union { float f; uint32_t u; } v;",
+        "    uint32_t m;",
+        "    int e;",
+        "    v.f = x;",
+        "    /* the exponent from the top two bytes (a 32-bit shift by 23 is a loop on AVR) */",
+        "    e = (((uint8_t)(v.u >> 24) & 0x7F) << 1) | ((uint8_t)(v.u >> 16) >> 7);",
+        "    if (e == 0) return 0; /* zero (avr-libc has no subnormals; the host flushes them) */",
+        "    m = (v.u & 0x7FFFFFUL) | 0x800000UL;",
+        "    e = e - 150 + f; /* |x| 2^f = m 2^e */",
+        "    if (e >= 8) m = 0x7FFFFFFFUL;",
+        "    else if (e >= 0) m <<= e;",
+        "    else if (e <= -24) m = 0;",
+        "    else { /* whole bytes first: byte moves on AVR, then at most 7 single shifts */",
+        "        if (e <= -16) { m >>= 16; e += 16; }",
+        "        if (e <= -8) { m >>= 8; e += 8; }",
+        "        m >>= -e;",
+        "    }",
+        "    return (v.u & 0x80000000UL) ? -(int32_t)m : (int32_t)m;",
+        "}",
+        "",
+        "/* a 2^-f as a float: the conversion's one rounding, then the exponent moved */",
+        "static inline float hsmc_flt(int32_t a, int f)",
+        "{",
+        "    union { float f; uint32_t u; } v;",
+        "    v.f = (float)a;",
+        "    if (a != 0) v.u -= (uint32_t)(int32_t)f << 23;",
+        "    return v.f;",
+        "}",
+        "",
+        "/* (n / d) 2^shift as Q: one float division (the caller has bounded |d| away from 0) */",
+        "static inline int32_t hsmc_fx_div(int32_t n, int32_t d, int shift)",
+        "{",
+        "    return hsmc_fx((float)n / (float)d, shift);",
+        "}",
+        "",
+    ]
+    if angle_max is not None:
+        n = table_size(angle_max)
+        step = 2.0**-STEP_BITS
+        lines += [
+            f"/* sin and cos of k 2^-{STEP_BITS} rad in Q30, k = 0..{n - 1}: in flash on AVR */",
+            "#ifdef __AVR__",
+            "#include <avr/pgmspace.h>",
+            "#define HSMC_TABLE_SIN(i) ((int32_t)pgm_read_dword(&hsmc_sin_q30[i]))",
+            "#define HSMC_TABLE_COS(i) ((int32_t)pgm_read_dword(&hsmc_cos_q30[i]))",
+            "#define HSMC_FLASH PROGMEM",
+            "#else",
+            "#define HSMC_TABLE_SIN(i) hsmc_sin_q30[i]",
+            "#define HSMC_TABLE_COS(i) hsmc_cos_q30[i]",
+            "#define HSMC_FLASH",
+            "#endif",
+        ]
+        for fn, nm in ((math.sin, "sin"), (math.cos, "cos")):
+            vals = [f"{round(fn(step * k) * 2**30)}L" for k in range(n)]
+            rows = [", ".join(vals[i : i + 8]) for i in range(0, n, 8)]
+            lines += [
+                f"static const int32_t hsmc_{nm}_q30[{n}] HSMC_FLASH = {{",
+                *[f"    {r}," for r in rows],
+                "};",
+            ]
+        lines.append("")
+    return lines
+
+
+MULHI_DOC = [
+    "/* a b / 2^32 from the byte products a_i b_j with i + j >= 3 (the 6 below only carry",
+    " * into bit 32: at most 4 units low, 5 with the floor): 10 MUL instructions in AVR",
+    " * assembly, the same integer in portable C elsewhere */",
+]
+#: The portable definition of ``hsmc_mulhi`` (what the assembly computes, bit for bit).
+MULHI_C = [
+    "static int32_t hsmc_mulhi(int32_t a, int32_t b)",
+    "{",
+    "    const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;",
+    "    uint64_t sum = 0;",
+    "    uint32_t r;",
+    "    int i, j;",
+    "    for (i = 0; i < 4; i++)",
+    "        for (j = 3 - i; j < 4; j++)",
+    "            sum += (uint64_t)(((ua >> (8 * i)) & 0xFFU) * ((ub >> (8 * j)) & 0xFFU))",
+    "                   << (8 * (i + j));",
+    "    r = (uint32_t)(sum >> 32);",
+    "    if (a < 0) r -= ub;",
+    "    if (b < 0) r -= ua;",
+    "    return (int32_t)r;",
+    "}",
+]
+#: Bound of ``|hsmc_mulhi(a, b) - a b / 2^32|`` in units of the result.
+MULHI_ERR = 5
+
+
+def table_size(angle_max: float) -> int:
+    """Entries of each table: every nearest step of an angle up to ``angle_max`` [rad]."""
+    return int(math.floor(angle_max * 2**STEP_BITS + 0.5)) + 2
+
+
+def _mulhi_asm() -> list[str]:
+    """:data:`MULHI_C` in AVR assembly, a function of the avr-gcc ABI (a in r22..r25, b in
+    r18..r21, result in r22..r25; r0, r18-r27, r30, r31 free, r1 zero on return; an inline
+    version measured slower: the register pressure spills the caller). a is copied to r26,
+    r27, r30, r31; byte p of the product accumulates in r22 + p % 4 (a three-byte window:
+    column p adds the low bytes of its products to byte p, their high bytes to p + 1, the
+    carries to p + 2, which never carries further), columns 3 to 6 only, so bytes 4..7 end
+    where the result goes. Then the signed correction: minus b when a < 0, minus a when
+    b < 0 (mod 2^32). 10 MUL instructions."""
+    a = ["r26", "r27", "r30", "r31"]
+    b = ["r18", "r19", "r20", "r21"]
+
+    def w(p):
+        return f"r{22 + p % 4}"
+
+    lines = ["push r16", "clr r16", "movw r26, r22", "movw r30, r24"]
+    lines += ["clr r25", "clr r22"]  # bytes 3, 4 (byte 5 is cleared at column 3)
+    for p in range(3, 7):
+        if p < 6:
+            lines.append(f"clr {w(p + 2)}")
+        for i in range(4):
+            j = p - i
+            if 0 <= j <= 3:
+                lines += [f"mul {a[i]}, {b[j]}", f"add {w(p)}, r0", f"adc {w(p + 1)}, r1"]
+                if p < 6:
+                    lines.append(f"adc {w(p + 2)}, r16")
+    lines += ["sbrs r31, 7", "rjmp 1f", "sub r22, r18", "sbc r23, r19", "sbc r24, r20"]
+    lines += ["sbc r25, r21", "1:", "sbrs r21, 7", "rjmp 2f", "sub r22, r26", "sbc r23, r27"]
+    lines += ["sbc r24, r30", "sbc r25, r31", "2:", "clr r1", "pop r16", "ret"]
+    return lines
+
+
+@dataclass
+class FixedBounds:
+    """Bounds on ``|fixed - exact|`` (exact: real arithmetic on the same float inputs and
+    internal state; the Python law in float64 is within ~1e-12 relative of it).
+
+    Attributes
+    ----------
+    u, zeta, s, S : float
+        Over the whole accepted box (the divisor at its guard), outside the dead band.
+    u_band : float
+        The same for u at a sample where a switching argument is inside its dead band
+        (there the fixed sgn is 0 where the exact one is +-1).
+    dead_band : list of float
+        Each switching argument's band half-width [its unit]: outside it the sign is exact.
+    zeta_num, zeta_den : float
+        The error bounds of zeta's numerator and divisor (0 for a law whose zeta divides by
+        nothing: its error is then ``zeta``): at a state, zeta's error is at most
+        ``(zeta_num + |zeta| zeta_den) / |den| + 3.0001 2^-24 |zeta| + 2^-zeta_f``
+        (:meth:`zeta_at`).
+    zeta_f : int
+        zeta's fractional bits.
+    u0, u_per_zeta : float
+        u's error with an exact zeta, and its growth per unit of zeta's error (for a zeta
+        error of at most 1): ``u0 + u_per_zeta zeta_err`` (:meth:`u_at`).
+    x5, x6 : float
+        One step of the internal-state update, before its float rounding.
+    """
+
+    u: float
+    zeta: float
+    s: float
+    S: float
+    u_band: float
+    dead_band: list
+    zeta_num: float
+    zeta_den: float
+    zeta_f: int
+    u0: float
+    u_per_zeta: float
+    x5: float
+    x6: float
+
+    def zeta_at(self, zeta, den):
+        """zeta's error bound at a state where the law gives ``zeta`` with divisor ``den``
+        (the computed values; arrays broadcast)."""
+        import numpy as np
+
+        zeta, den = np.abs(zeta), np.abs(den)
+        if self.zeta_num == 0.0:  # zeta without a division: its bound over the box
+            return np.full(np.broadcast(zeta, den).shape, self.zeta)
+        return (self.zeta_num + zeta * self.zeta_den) / den + 3.0001 * FLT_U * zeta + (
+            2.0**-self.zeta_f
+        )
+
+    def u_at(self, zeta, den, in_band=False):
+        """u's error bound at such a state (``in_band``: a switching argument inside its
+        dead band, where the switching term adds ``u_band - u``)."""
+        e = self.u0 + self.u_per_zeta * self.zeta_at(zeta, den)
+        return e + (self.u_band - self.u) * in_band
+
+
+def bounds(prog, runs) -> FixedBounds:
+    """:class:`FixedBounds` from :func:`program`'s result and its :data:`BOUND_RUNS`."""
+    exact_q, unit_q, band = runs
+    o = prog["fx"]
+    if len(prog["div"]) > 1:
+        raise ValueError("fixed point: one division per law")
+    (div,) = prog["div"] or [{"num_err": 0.0, "den_err": 0.0, "f": o["zeta"].f}]
+    return FixedBounds(
+        u=o["u"].err,
+        zeta=o["zeta"].err,
+        s=o["s"].err,
+        S=o["S"].err,
+        u_band=band["fx"]["u"].err,
+        dead_band=[b.err for b in prog["bands"]],
+        zeta_num=div["num_err"],
+        zeta_den=div["den_err"],
+        zeta_f=div["f"],
+        u0=exact_q["fx"]["u"].err,
+        u_per_zeta=unit_q["fx"]["u"].err - exact_q["fx"]["u"].err,
+        x5=o["x5"].err,
+        x6=o["x6"].err,
+    )
+
+def program(
+    *,
+    box,
+    pairs,
+    sums,
+    defs,
+    switches,
+    out,
+    zeta_sym,
+    g1_guard,
+    den_guard,
+    advance,
+    h_box,
+    q_max,
+    sign_err=0.0,
+    div_err=None,
+):
+    """The fixed-point law and internal-state update as C lines, with their error bounds.
+
+    Parameters
+    ----------
+    box : dict
+        x1..x6 symbol -> accepted ``|x|`` (what ``hsmc_check`` lets through).
+    pairs, sums : dict
+        Angle -> (sin, cos) symbols; a sum-angle symbol -> its identity (from ``c99``).
+    defs : dict
+        The cse'd statements: symbol -> expression (zeta's symbol included).
+    switches : list of (symbol, argument)
+    out : dict
+        ``s``, ``S``, ``u``, ``den`` expressions in those symbols.
+    g1_guard : (det symbol, det_max) or (expression, None)
+        ``|det| <= det_max``, or ``expression >= 0``, else ``HSMC_SINGULAR_G1``.
+    den_guard : float
+        The singular tolerance: ``|den| < tol`` is ``HSMC_SINGULAR_DEN``, checked before the
+        division by den.
+    advance : (expr, expr)
+        The (x5, x6) update in symbols x5, x6, zeta, h.
+    h_box : (float, float)
+        Accepted step h [s].
+
+    Returns
+    -------
+    dict with ``law`` (lines of ``hsmc_law``'s body), ``update`` (lines of the step's
+    update), ``fx`` (Fx of the outputs), ``counts``.
+    """
+    xs = list(box)
+    env = {}
+    lines = []
+    for i, x in enumerate(xs):
+        f = q_format(box[x])
+        src = f"y[{i}]" if i < 4 else str(x)
+        lines.append(f"const int32_t v_{x} = hsmc_fx({src}, {f});")
+        env[x] = Fx(f"v_{x}", f, -box[x], box[x], 2.0**-f)
+    all_defs = dict(defs)
+    all_defs.update({s: ("clip", e, -1.0, 1.0) for s, e in sums.items()})
+    all_defs.update({s: ("switch", a) for s, a in switches})
+    fail = "return HSMC_SINGULAR_DEN;"
+    guards = {sp.sympify(out["den"]): (den_guard, fail)}
+    em = Emitter(all_defs, env, guards, sign_err, q_max=q_max, div_err=div_err)
+    em.lines = lines
+    for angle, (s_sym, c_sym) in pairs.items():
+        sv, cv = sincos(em, angle, em.env[angle])
+        em.env[s_sym], em.env[c_sym] = sv, cv
+    res = {}
+    for key, slot in (("s", 2), ("S", 3)):
+        v = em.value(out[key])
+        em.lines.append(f"out[{slot}] = hsmc_flt({v.c}, {v.f});")
+        res[key] = v
+    g_expr, det_max = g1_guard
+    g = em.value(g_expr)
+    if det_max is not None:
+        lim = math.floor(det_max * 2.0**g.f)
+        if g.m + g.err > lim * 2.0**-g.f:  # else it cannot fail over the box
+            em.lines.append(f"if (hsmc_abs({g.c}) > {_int(lim)}) return HSMC_SINGULAR_G1;")
+    else:
+        em.lines.append(f"if ({g.c} < 0) return HSMC_SINGULAR_G1;")
+    u = em.value(out["u"])
+    z = em.value(zeta_sym)
+    em.lines += [
+        f"out[0] = hsmc_flt({u.c}, {u.f});",
+        f"out[1] = hsmc_flt({z.c}, {z.f});",
+        f"fx[0] = {z.c};",
+        f"fx[1] = v_{xs[4]};",
+        f"fx[2] = v_{xs[5]};",
+    ]
+    res["u"], res["zeta"] = u, z
+    # the update, from the law's zeta and the inputs' x5, x6
+    x5, x6 = xs[4], xs[5]
+    zs, hs = sp.symbols("zeta h", real=True)
+    fh = q_format(h_box[1])
+    up_env = {
+        x5: replace(env[x5], c="fx[1]"),
+        x6: replace(env[x6], c="fx[2]"),
+        zs: replace(z, c="fx[0]"),
+        hs: Fx("v_h", fh, h_box[0], h_box[1], 2.0**-fh),
+    }
+    up = Emitter({}, up_env, prefix="n_")
+    up.lines = [f"const int32_t v_h = hsmc_fx(h, {fh});"]
+    n5 = up.value(advance[0].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
+    n6 = up.value(advance[1].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
+    up.lines += [
+        f"st->x5 = hsmc_flt({n5.c}, {n5.f});",
+        f"st->x6 = hsmc_flt({n6.c}, {n6.f});",
+    ]
+    res["x5"], res["x6"] = n5, n6
+    bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches]
+    counts = {
+        "mul": em.muls + up.muls,
+        "add": em.adds + up.adds,
+        "div": em.divs,
+        "shift": em.shifts + up.shifts,
+        "sincos": len(pairs),
+        "switch": len(switches),
+        "calls": 0,
+    }
+    return {
+        "law": em.lines,
+        "update": up.lines,
+        "fx": res,
+        "bands": bands,
+        "counts": counts,
+        "div": em.div_parts,
+    }
