@@ -124,12 +124,12 @@ def _run(tmp_path, precision, u_max=None):
     out = subprocess.run(
         [str(exe), repr(x3s), repr(near)], check=True, capture_output=True, text=True
     ).stdout
-    return ctrl, [ln.split() for ln in out.splitlines()], near, x3s
+    return ctrl, [ln.split() for ln in out.splitlines()], near, x3s, gen
 
 
-@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("precision", ["double", "float", "fixed"])
 def test_bad_inputs_give_a_code_u_zero_and_leave_the_state(tmp_path, precision):
-    ctrl, rows, near, x3s = _run(tmp_path, precision, u_max=5.0)
+    ctrl, rows, near, x3s, gen = _run(tmp_path, precision, u_max=5.0)
     bad = [r for r in rows if r[0] == "bad"]
     assert len(bad) == 20
     for _, i, j, code, u, unchanged in bad:
@@ -144,12 +144,22 @@ def test_bad_inputs_give_a_code_u_zero_and_leave_the_state(tmp_path, precision):
     assert int(nan[0]) == CODES["HSMC_BAD_INPUT"] and float(nan[1]) == 0.0
     # the clean samples after it: OK, finite u equal to the Python law's, state advancing
     x5, x6 = 0.4, 0.2  # hsmc_init at the clean state; the NaN sample did not advance it
+    e5 = e6 = 0.0  # fixed: the internal state's error bound, step by step
     for code, u, n5, n6 in by["clean"]:
         assert int(code) == 0
         ref = ctrl(0.0, [0.4, 0.2, -0.55, 0.2, x5, x6])
-        tol = 1e-9 if precision == "double" else 1e-5
+        tol = {"double": 1e-9, "float": 1e-5}.get(precision)
+        if precision == "fixed":  # its derived bound at this state (docs/hardware.md)
+            tol = gen.fixed_bounds.u_at(ref[1], 1.0 / _inv_den(ctrl, -0.55)) + 1e-6
         assert float(u) == pytest.approx(ref[0], rel=tol, abs=tol)
         x5, x6 = x5 + 1e-3 * x6 + 0.5e-6 * ref[1], x6 + 1e-3 * ref[1]
+        if precision == "fixed":
+            ez = gen.fixed_bounds.zeta_at(ref[1], 1.0 / _inv_den(ctrl, -0.55))
+            d5, d6 = gen.fixed_bounds.update_at(ez, 1e-3)
+            # the update's own bound, the earlier errors carried, one float rounding each
+            e5, e6 = e5 + 1e-3 * e6 + d5 + 2**-24 * abs(x5), e6 + d6 + 2**-24 * abs(x6)
+            assert abs(float(n5) - x5) <= e5 and abs(float(n6) - x6) <= e6
+            continue
         assert float(n5) == pytest.approx(x5, rel=1e-6) and float(n6) == pytest.approx(x6, rel=1e-5)
     before = by["clean"][-1][2:]
     for code, u, n5, n6 in by["h"]:
@@ -162,16 +172,26 @@ def test_bad_inputs_give_a_code_u_zero_and_leave_the_state(tmp_path, precision):
     assert int(x5nan[0]) == CODES["HSMC_BAD_INPUT"] and float(x5nan[1]) == 0.0
     # just outside the band the law asks for a large torque; the C clamps it at u_max = 5
     (nr,) = by["near"]
+    raw, zeta = ctrl(0.0, [0.1, 0.0, x3s + near, 0.0, 0.1, 0.0])[:2]
+    if precision == "fixed":  # zeta = 2.4e4 rad/s^2 is beyond the fixed range: a safe stop
+        assert abs(zeta) > codegen.fixed.ZETA_MAX
+        assert int(nr[0]) == CODES["HSMC_FIXED_RANGE"] and float(nr[1]) == 0.0
+        return
     assert int(nr[0]) == 0
-    raw = ctrl(0.0, [0.1, 0.0, x3s + near, 0.0, 0.1, 0.0])[0]
     assert abs(raw) > 50  # what the law alone would send
     assert abs(float(nr[1])) == pytest.approx(5.0) and math.copysign(1, float(nr[1])) == np.sign(
         raw
     )
 
 
+def _inv_den(ctrl, x3):
+    """1 / (alpha g2/g1 + 1) of the pendubot design at (0, 0, x3, 0)."""
+    _, _, g1, g2 = PEND.affine([0.0, 0.0, x3, 0.0])
+    return 1.0 / (ctrl.gains["alpha"] * g2 / g1 + 1.0)
+
+
 def test_without_u_max_the_large_torque_is_finite_and_unclamped(tmp_path):
-    ctrl, rows, near, x3s = _run(tmp_path, "double")
+    ctrl, rows, near, x3s, _ = _run(tmp_path, "double")
     (nr,) = [r[1:] for r in rows if r[0] == "near"]
     raw = ctrl(0.0, [0.1, 0.0, x3s + near, 0.0, 0.1, 0.0])[0]
     assert float(nr[1]) == pytest.approx(raw, rel=1e-9)

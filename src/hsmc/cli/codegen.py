@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
 
@@ -50,6 +51,14 @@ def codegen_cmd(
             "--double/--float", help="hsmc_real is double (default) or float (AVR boards)"
         ),
     ] = True,
+    fixed: Annotated[
+        bool,
+        typer.Option(
+            "--fixed",
+            help="the law in 32-bit fixed point, float interface (for the ATmega2560: "
+            "about half the cycles of --float; overrides --double/--float)",
+        ),
+    ] = False,
     sketch: Annotated[bool, typer.Option(help="also write the Arduino sketch")] = True,
     target: Annotated[
         str, typer.Option(help="atmega2560 (the paper's Arduino Mega, simavr cycles) | host")
@@ -94,17 +103,20 @@ def codegen_cmd(
     )
     if ctrl.name not in ("pfl-smc", "smc-smc"):
         fail(f"codegen supports pfl-smc or smc-smc, the --gains file has {ctrl.name!r}")
-    precision = "double" if double else "float"
-    if target == "atmega2560" and double:
+    precision = "fixed" if fixed else ("double" if double else "float")
+    if target == "atmega2560" and precision == "double":
         console.print(
             "warning: avr-gcc's double is 32-bit; the --double header refuses to compile there "
-            "(#error): use --float",
+            "(#error): use --fixed or --float",
             highlight=False,
         )
-    gen = codegen.generate(ctrl, rate_hz=rate, precision=precision, u_max=u_max)
+    try:
+        gen = codegen.generate(ctrl, rate_hz=rate, precision=precision, u_max=u_max)
+    except ValueError as e:
+        fail(str(e))
     paths = codegen.write(gen, out, sketch_name=None if sketch else "")
     cycles, fraction, why = None, None, None
-    if target == "atmega2560" and not double:
+    if target == "atmega2560" and precision != "double":
         why = codegen.avr.available()
         if why is None:
             from .. import control as _control
@@ -148,6 +160,7 @@ def codegen_cmd(
         "cycles_per_step": cycles,
         "period_fraction": fraction,
         "cycles_skipped": why,
+        "fixed_bounds": None if gen.fixed_bounds is None else asdict(gen.fixed_bounds),
     }
     if json_out:
         print_json(summary)
@@ -167,6 +180,13 @@ def codegen_cmd(
         f"divisions, {ops['sincos']} sin/cos pairs, {ops['calls']} other calls",
         highlight=False,
     )
+    b = gen.fixed_bounds
+    if b is not None:
+        console.print(
+            f"  fixed point: |u - exact| <= {b.u0:.2g} + {b.u_per_zeta:.3g} |zeta error| "
+            f"({b.u:.2g} over the whole box); sgn dead band |S| <= {b.dead_band[0]:.2g}",
+            highlight=False,
+        )
     if cycles:
         console.print(
             f"  ATmega2560 (simavr, 16 MHz): {cycles['min']}-{cycles['max']} cycles per step, "

@@ -224,7 +224,8 @@ class Emitter:
         if x.sign:  # c sgn: a selection, exact
             fc = q_format(abs(c)) if want is None else min(want, q_format(abs(c)))
             k_ = self.const(abs(c), fc)
-            text = f"({x.c} > 0 ? {k_.c} : ({x.c} < 0 ? -{k_.c} : 0))"
+            pos, neg_ = (f"-{k_.c}", k_.c) if neg else (k_.c, f"-{k_.c}")
+            text = f"({x.c} > 0 ? {pos} : ({x.c} < 0 ? {neg_} : 0))"
             return Fx(text, fc, -abs(c), abs(c), k_.err + abs(c) * x.err)
         fc_max = q_format(abs(c))
         fc = fc_max if want is None else min(fc_max, want - x.f + 32)
@@ -607,7 +608,8 @@ class FixedBounds:
         u's error with an exact zeta, and its growth per unit of zeta's error (for a zeta
         error of at most 1): ``u0 + u_per_zeta zeta_err`` (:meth:`u_at`).
     x5, x6 : float
-        One step of the internal-state update, before its float rounding.
+        One step of the internal-state update with an exact zeta, before its float
+        rounding (:meth:`update_at` adds zeta's error).
     """
 
     u: float
@@ -636,6 +638,11 @@ class FixedBounds:
             2.0**-self.zeta_f
         )
 
+    def update_at(self, zeta_err, h):
+        """Error bounds of one step's ``(x5, x6)`` over h [s] when zeta is off by
+        ``zeta_err`` (x5 = x5 + h x6 + h^2/2 zeta, x6 = x6 + h zeta)."""
+        return self.x5 + h * h / 2 * zeta_err, self.x6 + h * zeta_err
+
     def u_at(self, zeta, den, in_band=False):
         """u's error bound at such a state (``in_band``: a switching argument inside its
         dead band, where the switching term adds ``u_band - u``)."""
@@ -662,8 +669,8 @@ def bounds(prog, runs) -> FixedBounds:
         zeta_f=div["f"],
         u0=exact_q["fx"]["u"].err,
         u_per_zeta=unit_q["fx"]["u"].err - exact_q["fx"]["u"].err,
-        x5=o["x5"].err,
-        x6=o["x6"].err,
+        x5=exact_q["fx"]["x5"].err,
+        x6=exact_q["fx"]["x6"].err,
     )
 
 def program(
@@ -740,7 +747,7 @@ def program(
         lim = math.floor(det_max * 2.0**g.f)
         if g.m + g.err > lim * 2.0**-g.f:  # else it cannot fail over the box
             em.lines.append(f"if (hsmc_abs({g.c}) > {_int(lim)}) return HSMC_SINGULAR_G1;")
-    else:
+    elif g.lo - g.err < 0:  # else it cannot fail over the box
         em.lines.append(f"if ({g.c} < 0) return HSMC_SINGULAR_G1;")
     u = em.value(out["u"])
     z = em.value(zeta_sym)

@@ -1,0 +1,206 @@
+"""``--fixed``: the law in 32-bit fixed point (codegen/fixed.py), against the Python law in
+float64, within the error bound the generator derives (not a tolerance picked here), the
+sgn dead band included; and no overflow anywhere in the accepted box (the C compiled with
+the undefined-behaviour sanitizer, which aborts on a signed overflow or a bad shift)."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from hsmc import codegen, control, systems
+from hsmc.codegen import fixed
+from hsmc.codegen.c99 import CODES
+from hsmc.control.hierarchical import advance_desired
+
+PEND = systems.get("pendubot")
+QUAD = systems.get("quadrotor-stand")
+U = 2.0**-24  # the float rounding of each output of the Q value
+
+
+def _build(tmp_path, ctrl, **kw):
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed", **kw)
+    codegen.write(gen, tmp_path, sketch_name="")
+    return gen, codegen.CController(codegen.compile_shared(tmp_path), "fixed")
+
+
+def _den(plant, ctrl, z):
+    """zeta's divisor alpha g2/g1 + 1 of the law at state z (the singular guard's value)."""
+    _, _, g1, g2 = plant.affine(z[:4])
+    return ctrl.gains["alpha"] * g2 / g1 + 1.0
+
+
+def _states(rng, n, scale):
+    """Random (x1..x6) within angles +-scale rad and rates +-5 scale rad/s, as float32."""
+    z = rng.uniform(-1, 1, size=(n, 6)) * scale * np.array([1, 5, 1, 5, 1, 5])
+    return z.astype(np.float32).astype(float)
+
+
+@pytest.mark.parametrize(
+    "plant,name", [(PEND, "pfl-smc"), (PEND, "smc-smc"), (QUAD, "pfl-smc"), (QUAD, "smc-smc")]
+)
+def test_fixed_within_its_derived_bound_of_the_python_law(tmp_path, plant, name):
+    ctrl = control.get(name, plant)
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    rng = np.random.default_rng(3)
+    ratio, n_ok = 0.0, 0
+    for z in np.vstack([_states(rng, 300, s) for s in (0.02, 0.3, 1.5)]):
+        py = ctrl(0.0, z)
+        u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
+        if code == CODES["HSMC_FIXED_RANGE"]:  # only beyond the fixed range of zeta
+            assert py[4] == 0 and abs(py[1]) > fixed.ZETA_MAX * (1 - 1e-3)
+            continue
+        assert code == py[4]
+        if code != 0:
+            continue
+        n_ok += 1
+        den = _den(plant, ctrl, z) if b.zeta_num else 1.0
+        in_band = abs(S) <= max(b.dead_band)
+        assert abs(s - py[2]) <= b.s + U * abs(py[2])
+        assert abs(S - py[3]) <= b.S + U * abs(py[3])
+        assert abs(zeta - py[1]) <= b.zeta_at(py[1], den) + U * abs(py[1])
+        bound = b.u_at(py[1], den, in_band) + U * abs(py[0])
+        assert abs(u - py[0]) <= bound, (z, u, py[0], bound)
+        ratio = max(ratio, abs(u - py[0]) / bound)
+    assert n_ok > 600
+    # the bound is a bound, and not a loose one: the worst sample uses a good part of it
+    assert 0.01 < ratio <= 1.0
+    assert b.u0 <= b.u  # the whole-box bound includes the worst zeta error
+
+
+def test_sgn_dead_band_is_the_error_bound_of_S(tmp_path):
+    """Outside the dead band the fixed sgn is the exact sign (u within the bound); inside it
+    the switching term is 0 and u within the in-band bound. States put S at +-1e-8 .. 1e-3
+    by choosing x6."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    (band,) = b.dead_band
+    assert 1e-8 < band < 1e-5  # a few units of S's format (Q23 for the accepted box)
+    g = ctrl.gains
+    rng = np.random.default_rng(5)
+    seen = {True: 0, False: 0}
+    for delta in [1e-8, -1e-8, 5e-7, -5e-7, 3e-6, -3e-6, 1e-5, -1e-5, 1e-3, -1e-3]:
+        for x in rng.uniform(-0.3, 0.3, size=(20, 5)):
+            x3, x4, x5 = x[2], x[3], x[4]
+            x6 = -(g["alpha"] * (g["c1"] * x3 + x4) + g["c2"] * x5) + delta
+            z = np.array([x[0], x[1], x3, x4, x5, x6], np.float32).astype(float)
+            py = ctrl(0.0, z)
+            u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
+            assert code == py[4] == 0
+            outside = abs(py[3]) > band + b.S  # the exact S is beyond the band plus S's error
+            if outside:
+                assert abs(S) > band
+            in_band = abs(S) <= band
+            seen[in_band] += 1
+            bound = b.u_at(py[1], _den(PEND, ctrl, z), in_band) + U * abs(py[0])
+            assert abs(u - py[0]) <= bound
+            if in_band:  # the switching term is really off: u differs by the jump
+                assert abs(u - py[0]) > b.u_at(py[1], _den(PEND, ctrl, z)) + U * abs(py[0])
+    assert seen[True] > 10 and seen[False] > 10
+
+
+def test_fixed_step_update_within_its_bound(tmp_path):
+    """hsmc_step's (x5, x6) update against the exact double integrator with the same zeta."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    rng = np.random.default_rng(11)
+    for z in _states(rng, 100, 0.3):
+        c.init(z[:4])
+        c.state.x5, c.state.x6 = z[4], z[5]
+        x5, x6 = c.internal
+        u, code = c.step(z[:4], 1e-3)
+        assert code == 0
+        zeta = float(c.state.zeta)
+        e5, e6 = advance_desired(x5, x6, zeta, 1e-3)
+        n5, n6 = c.internal
+        # the bound of the update from the computed zeta, then one float rounding
+        assert abs(n5 - e5) <= b.x5 + U * abs(e5) + 1e-6 * U * abs(zeta)
+        assert abs(n6 - e6) <= b.x6 + U * abs(e6) + 1e-3 * U * abs(zeta)
+
+
+HARNESS = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "hsmc_controller.h"
+/* argv: 6 numbers (x1..x6); prints the code and out[0..3] */
+int main(int argc, char **argv)
+{
+    hsmc_real y[4], out[4];
+    int i, code;
+    if (argc != 7) return 2;
+    for (i = 0; i < 4; i++) y[i] = (hsmc_real)atof(argv[i + 1]);
+    code = hsmc_eval(y, (hsmc_real)atof(argv[5]), (hsmc_real)atof(argv[6]), out);
+    printf("%d %.9g %.9g %.9g %.9g\n", code, out[0], out[1], out[2], out[3]);
+    return 0;
+}
+"""
+
+
+def test_box_corners_never_overflow(tmp_path):
+    """Every corner of the accepted box (each input at +-HSMC_Y_MAX), its faces' centres and
+    just beyond it, through the C built with -fsanitize=undefined (a signed overflow or an
+    out-of-range shift aborts): finite outputs and a code, never a wrapped value."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
+    codegen.write(gen, tmp_path, sketch_name="")
+    (tmp_path / "h.c").write_text(HARNESS)
+    exe = tmp_path / "h"
+    san = ["-fsanitize=undefined", "-fno-sanitize-recover=all"]
+    cmd = [codegen.build.compiler(), "-std=c99", "-O1", *san, "-I", str(tmp_path)]
+    cmd += [str(tmp_path / "h.c"), str(tmp_path / "hsmc_controller.c"), "-o", str(exe), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"no undefined-behaviour sanitizer here: {res.stderr[-300:]}")
+    ym = np.array([*gen.y_max, gen.y_max[0], gen.y_max[1]])
+    corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * 6)).reshape(6, -1).T * ym
+    faces = np.vstack([np.eye(6) * ym, -np.eye(6) * ym])
+    near = corners * np.float32(1 - 2**-23)
+    beyond = faces * 1.001
+    codes = {}
+    for z in np.vstack([corners, near, faces]):
+        args = [repr(float(np.float32(v))) for v in z]
+        run = subprocess.run([str(exe), *args], capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr  # the sanitizer found nothing
+        code, *vals = run.stdout.split()
+        assert all(np.isfinite(float(v)) for v in vals)
+        codes[int(code)] = codes.get(int(code), 0) + 1
+        if int(code) == 0:  # within the bound of the law there too
+            py = ctrl(0.0, z.astype(np.float32).astype(float))
+            assert py[4] == 0
+    for z in beyond:
+        run = subprocess.run([str(exe), *[repr(float(v)) for v in z]], capture_output=True, text=True)
+        assert run.returncode == 0 and int(run.stdout.split()[0]) == CODES["HSMC_OUT_OF_RANGE"]
+    # the corners are far from the paper's states: most are singular or beyond zeta's range
+    assert set(codes) <= {0, 1, 2, CODES["HSMC_FIXED_RANGE"]} and sum(codes.values()) == 140
+
+
+def test_fixed_refuses_what_it_cannot_bound():
+    with pytest.raises(ValueError, match="sgn"):
+        codegen.generate(control.get("pfl-smc", PEND, switch="sat:0.05"), precision="fixed")
+    with pytest.raises(ValueError, match="cos_x1"):  # the Furuta model divides by cos x1
+        codegen.generate(control.get("smc-smc", systems.get("furuta")), precision="fixed")
+    with pytest.raises(ValueError, match="zeta_max"):
+        codegen.generate(control.get("pfl-smc", PEND), precision="float", zeta_max=10.0)
+
+
+def test_sil_fixed_converges_from_the_paper_x0(tmp_path):
+    """The closed loop with the fixed-point C around the Python plant (1 kHz, 2 s): every
+    sample within the bound of the Python law at the same state, converging."""
+    from test_sil import _sil
+
+    ctrl = control.get("pfl-smc", PEND)
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    X, uc, up, gap, x56 = _sil(
+        c, ctrl, PEND, control.paper_x0("pendubot"), t_final=2.0, period=1e-3, internal=True
+    )
+    assert np.max(np.abs(uc - up)) > 0  # fixed, not the Python law
+    for x, (x5, x6), u_c in zip(X, x56, uc, strict=True):
+        z = np.array([*x, x5, x6], np.float32).astype(float)  # what the C was given
+        py = ctrl(0.0, z)
+        in_band = abs(py[3]) <= max(b.dead_band) + b.S
+        assert abs(u_c - py[0]) <= b.u_at(py[1], _den(PEND, ctrl, z), in_band) + U * abs(py[0])
+    assert np.max(np.abs(X[-1, [0, 2]])) < 1e-3
