@@ -129,3 +129,108 @@ def test_sketch_builds_with_the_arduino_avr_core(tmp_path):
     assert "hsmc_pil_y" not in syms  # the hardware build
     # the encoder interrupts INT4, INT5 (pins 2, 3 of the Mega) have handlers linked in
     assert " T __vector_5" in syms and " T __vector_6" in syms
+
+
+MULHI_FIRMWARE = r"""
+#include <avr/io.h>
+#include <stdint.h>
+volatile float hsmc_pil_y[4];
+volatile float hsmc_pil_u;
+volatile int16_t hsmc_pil_code;
+volatile uint16_t hsmc_pil_overruns;
+%(helpers)s
+%(portable)s
+static uint32_t s = 0x9E3779B9UL;
+static uint32_t rnd(void) { s ^= s << 13; s ^= s >> 17; s ^= s << 5; return s; }
+int main(void)
+{
+    uint16_t i, bad = 0;
+    GPIOR0 = 3; /* one sensor read (the driver's protocol); unused */
+    for (i = 0; i < N_OPERANDS; i++) {
+        int32_t a = (int32_t)rnd(), b = (int32_t)rnd();
+        /* small and extreme magnitudes too: shifted, and the int32 limits */
+        if (i & 1) a >>= (uint8_t)(rnd() & 31);
+        if (i & 2) b >>= (uint8_t)(rnd() & 31);
+        if (i %% 17 == 0) a = (int32_t)0x80000001UL;
+        if (i %% 19 == 0) b = 0x7FFFFFFFL;
+        if (i %% 23 == 0) b = -1;
+        if (hsmc_mulhi(a, b) != ref_mulhi(a, b)) bad++;
+    }
+    hsmc_pil_code = (int16_t)bad;
+    GPIOR0 = 4;
+    GPIOR0 = 5;
+    return 0;
+}
+"""
+
+
+@needs_avr
+def test_asm_multiply_equals_the_portable_one_on_the_chip(tmp_path):
+    """hsmc_mulhi in AVR assembly against its portable C definition (what the host .so
+    runs), both on the simulated chip, on 4,000 random operands of every magnitude."""
+    from hsmc.codegen import fixed
+
+    port = "\n".join(fixed.MULHI_C).replace("hsmc_mulhi", "ref_mulhi")
+    src = tmp_path / "mulhi.c"
+    src.write_text(MULHI_FIRMWARE % {"helpers": "\n".join(fixed.helpers(None)), "portable": port})
+    elf = tmp_path / "mulhi.elf"
+    cmd = ["avr-gcc", *avr.AVR_FLAGS, "-DN_OPERANDS=4000", "-o", str(elf), str(src)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    events = avr.run(elf, tmp_path, lambda kind, c, v: [0.0] * 4 if kind == "R" else None)
+    (w,) = [e for e in events if e[0] == "W"]
+    assert w[3] == 0  # mismatches
+
+
+@needs_avr
+def test_fixed_on_the_chip_gives_the_host_bits_within_the_cycle_target(tmp_path):
+    """--fixed pendubot Theorem 1: the chip's u equal the host .so's bit for bit (the same
+    integer arithmetic; one float division and conversions, IEEE on both) at the 1 kHz run's
+    states from the paper's x(0) and at random states of the box; at most 8,000 cycles a
+    step (0.5 ms) on the run's states, never above 12,000 (0.75 ms) anywhere."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
+    x0 = control.paper_x0("pendubot")
+    run = simulate(PEND, ctrl, x0, t_final=2.0, control_period=1e-3)
+    paper = run.x[np.linspace(0, len(run.x) - 1, 30).astype(int), :4]
+    rng = np.random.default_rng(2)
+    box = rng.uniform(-1, 1, size=(30, 4)) * [1.0, 5.0, 1.0, 5.0]
+    for states, limit in ((paper, 8_000), (box, 12_000)):
+        cycles, u, codes = avr.run_steps(gen, states, tmp_path / f"r{limit}")
+        codegen.write(gen, tmp_path / "host", sketch_name="")
+        host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "fixed")
+        fed = avr.as_fed(states)
+        host.init(fed[0])
+        ref = [host.step(y, 1e-3) for y in fed]
+        assert np.array_equal(codes, [c for _, c in ref])
+        assert np.array_equal(u, np.array([v for v, _ in ref], np.float32))
+        assert (codes == 0).sum() >= 0.8 * len(codes)  # mostly defined states
+        assert cycles.max() <= limit, cycles
+        print(
+            f"fixed pendubot T1 cycles ({'paper' if limit == 8_000 else 'box'}):",
+            cycles.min(),
+            int(np.median(cycles)),
+            cycles.max(),
+        )
+
+
+@needs_avr
+def test_processor_in_the_loop_fixed_pendubot_at_1khz(tmp_path):
+    """--fixed at 1 kHz from the paper's x(0), the plant integrated over the chip's own time:
+    no overrun, converging, every u the host .so's bits replaying the chip's inputs (its
+    internal state included), and near the ideal sampled loop."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
+    x0 = control.paper_x0("pendubot")
+    res = avr.processor_in_the_loop(PEND, ctrl, x0, gen=gen, t_final=2.0, work_dir=tmp_path)
+    assert len(res.u) == 2000 and np.all(res.codes == 0) and res.overruns == 0
+    assert 0 < res.delay.min() and res.delay.max() < 1e-3
+    assert np.max(np.abs(res.x_final[[0, 2]])) < 1e-3
+    assert np.max(np.abs(res.x_final[[1, 3]])) < 0.05
+    codegen.write(gen, tmp_path / "host", sketch_name="")
+    host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "fixed")
+    host.init(avr.as_fed(res.y_init)[0])
+    uh = np.array([host.step(y, 1e-3)[0] for y in avr.as_fed(res.y)], np.float32)
+    assert np.array_equal(uh, res.u.astype(np.float32))
+    ref = simulate(PEND, ctrl, x0, t_final=2.0, control_period=1e-3)
+    assert np.max(np.abs(ref.x[-1, [0, 2]] - res.x_final[[0, 2]])) < 1e-3
+    print(f"PIL fixed 1 kHz: delay {res.delay.max() * 1e3:.3f} ms, final {res.x_final}")

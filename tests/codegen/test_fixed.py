@@ -171,7 +171,9 @@ def test_box_corners_never_overflow(tmp_path):
             py = ctrl(0.0, z.astype(np.float32).astype(float))
             assert py[4] == 0
     for z in beyond:
-        run = subprocess.run([str(exe), *[repr(float(v)) for v in z]], capture_output=True, text=True)
+        run = subprocess.run(
+            [str(exe), *[repr(float(v)) for v in z]], capture_output=True, text=True
+        )
         assert run.returncode == 0 and int(run.stdout.split()[0]) == CODES["HSMC_OUT_OF_RANGE"]
     # the corners are far from the paper's states: most are singular or beyond zeta's range
     assert set(codes) <= {0, 1, 2, CODES["HSMC_FIXED_RANGE"]} and sum(codes.values()) == 140

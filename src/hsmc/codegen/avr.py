@@ -218,12 +218,20 @@ def run(elf, work_dir, on_event, *, max_cycles: int = 10**10, until_max: bool = 
     return events
 
 
-def measure_cycles(gen, states, work_dir) -> np.ndarray:
-    """Cycles of one ``hsmc_step`` on the ATmega2560 at each of ``states`` (n, 4).
+def as_fed(states) -> np.ndarray:
+    """The float32 values the firmware receives for ``states`` (through the driver's text)."""
+    return np.array([[float(f"{v:.9g}") for v in y] for y in np.atleast_2d(states)], np.float32)
+
+
+def run_steps(gen, states, work_dir):
+    """One ``hsmc_step`` on the ATmega2560 at each of ``states`` (n, 4).
 
     ``hsmc_init`` takes the first state; each call then gets the next one with
-    ``h = HSMC_PERIOD_S``. Cycles are simavr's, between the two GPIOR0 writes around the
-    call (each write is one ``out`` instruction: the count includes one cycle of it).
+    ``h = HSMC_PERIOD_S``. Returns ``(cycles, u, codes)``, each (n,): the cycles are
+    simavr's, between the two GPIOR0 writes around the call (each write is one ``out``
+    instruction: the count includes one cycle of it); u and the code are what the chip
+    computed (u exactly: a float printed with 9 digits). The chip gets
+    :func:`as_fed` of the states.
     """
     from .build import write
 
@@ -235,7 +243,15 @@ def measure_cycles(gen, states, work_dir) -> np.ndarray:
     events = run(elf, work, lambda kind, c, v: next(feed) if kind == "R" else None)
     begin = [e[1] for e in events if e[0] == "B"]
     end = [e[1] for e in events if e[0] == "E"]
-    return np.array(end) - np.array(begin)
+    writes = [e for e in events if e[0] == "W"]
+    u = np.array([w[2] for w in writes], np.float32)
+    codes = np.array([w[3] for w in writes], int)
+    return np.array(end) - np.array(begin), u, codes
+
+
+def measure_cycles(gen, states, work_dir) -> np.ndarray:
+    """Cycles of one ``hsmc_step`` at each of ``states`` (n, 4): :func:`run_steps`'s."""
+    return run_steps(gen, states, work_dir)[0]
 
 
 @dataclass

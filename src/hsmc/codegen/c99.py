@@ -900,12 +900,13 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         clamp = []
         if math.isfinite(limit):
             clamp = [
-                "    if (fabsf(out[0]) > HSMC_U_MAX) out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;"
+                "    if (fabsf(out[0]) > HSMC_U_MAX)",
+                "        out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;",
             ]
         law_fixed = [
             "/* fx: zeta, x5, x6 in fixed point, for the update */",
-            "static int hsmc_law(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4],",
-            "                    int32_t fx[3])",
+            "static int hsmc_law(const hsmc_real y[4], hsmc_real x5, hsmc_real x6,",
+            "                    hsmc_real out[4], int32_t fx[3])",
             "{",
             *["    " + ln for ln in fx_prog["law"]],
             *clamp,
@@ -916,11 +917,12 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             "    }",
         ]
     else:
+        n5, n6 = (p.doprint(_fold(sp.horner(a, h), precision)) for a in advanced)
         update = [
             "    {",
             "        const hsmc_real x5 = st->x5, x6 = st->x6, zeta = out[1];",
-            f"        const hsmc_real n5 = {p.doprint(_fold(sp.horner(advanced[0], h), precision))};",
-            f"        const hsmc_real n6 = {p.doprint(_fold(sp.horner(advanced[1], h), precision))};",
+            f"        const hsmc_real n5 = {n5};",
+            f"        const hsmc_real n6 = {n6};",
             f"        if (!(hsmc_le(n5, {fin}) && hsmc_le(n6, {fin}))) return HSMC_NONFINITE;",
             "        st->x5 = n5; st->x6 = n6;",
             "    }",

@@ -151,8 +151,9 @@ class Emitter:
         if isinstance(d, tuple) and d[0] == "switch":
             a = self.value(d[1])
             band = math.ceil(a.err * 2.0**a.f)
+            pos, neg = f"{a.c} > {_int(band)}", f"{a.c} < {_int(-band)}"
             self.lines.append(
-                f"const int8_t {name} = {a.c} > {_int(band)} ? 1 : ({a.c} < {_int(-band)} ? -1 : 0);"
+                f"const int8_t {name} = {pos} ? 1 : ({neg} ? -1 : 0);"
                 f" /* sgn, dead band {band} units of 2^-{a.f} (its error bound) */"
             )
             fx = Fx(name, 0, -1.0, 1.0, self.sign_err, sign=True)
@@ -634,8 +635,10 @@ class FixedBounds:
         zeta, den = np.abs(zeta), np.abs(den)
         if self.zeta_num == 0.0:  # zeta without a division: its bound over the box
             return np.full(np.broadcast(zeta, den).shape, self.zeta)
-        return (self.zeta_num + zeta * self.zeta_den) / den + 3.0001 * FLT_U * zeta + (
-            2.0**-self.zeta_f
+        return (
+            (self.zeta_num + zeta * self.zeta_den) / den
+            + 3.0001 * FLT_U * zeta
+            + (2.0**-self.zeta_f)
         )
 
     def update_at(self, zeta_err, h):
@@ -672,6 +675,7 @@ def bounds(prog, runs) -> FixedBounds:
         x5=exact_q["fx"]["x5"].err,
         x6=exact_q["fx"]["x6"].err,
     )
+
 
 def program(
     *,
