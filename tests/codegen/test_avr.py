@@ -100,11 +100,12 @@ def test_processor_in_the_loop_pendubot_converges_and_matches_host_float(tmp_pat
     reason=str(avr.arduino_available() or missing),
 )
 def test_the_sketch_itself_at_1khz_in_the_loop(tmp_path):
-    """The generated sketch, built with arduino-builder and the Arduino AVR core (-DHSMC_PIL:
-    sensors and motor through the simulator), on the simulated Mega at 1 kHz from the
-    paper's x(0): micros() timing, no overrun counted, converging."""
+    """The generated sketch (--fixed, what docs/hardware.md generates for the board), built
+    with arduino-builder and the Arduino AVR core (-DHSMC_PIL: sensors and motor through
+    the simulator), on the simulated Mega at 1 kHz from the paper's x(0): micros() timing,
+    no overrun counted, converging."""
     ctrl = control.get("pfl-smc", PEND)
-    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="float")
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
     codegen.write(gen, tmp_path / "pend")
     elf = avr.build_sketch(tmp_path / "pend" / "pend.ino", tmp_path / "build", pil=True)
     x0 = control.paper_x0("pendubot")

@@ -715,6 +715,24 @@ def generate(
     u_max_text = (
         lit(limit) if math.isfinite(limit) else ("FLT_MAX" if precision == "float" else "DBL_MAX")
     )
+    fixed_text = ""
+    if fixed:
+        b = fx_bounds
+        zeta_text = (
+            f"({b.zeta_num:.3g} + {b.zeta_den:.3g} |zeta|) / |alpha g2/g1 + 1|"
+            f" + 1.8e-7 |zeta| + 2^-{b.zeta_f}"
+            if b.zeta_num
+            else f"{b.zeta:.3g}"
+        )
+        fixed_text = f"""
+/* --fixed: zeta [x1's unit/s^2] beyond +-HSMC_ZETA_MAX returns HSMC_FIXED_RANGE; error
+ * bounds against exact arithmetic on the same inputs (docs/hardware.md, "Fixed point"):
+ * |u - exact| <= {b.u0:.3g} + {b.u_per_zeta:.3g} |zeta error| ({b.u:.3g} over the whole box),
+ * |zeta error| <= {zeta_text},
+ * sgn is 0 for |argument| <= {", ".join(f"{v:.3g}" for v in b.dead_band)} (its error bound);
+ * each output then rounded to float once */
+#define HSMC_ZETA_MAX {lit(zeta_max)}
+"""
     header = f"""{stamp}
 #ifndef HSMC_CONTROLLER_H
 #define HSMC_CONTROLLER_H
@@ -747,7 +765,7 @@ typedef {ctype} hsmc_real;
 #define HSMC_Y_MAX_4 {lit(y_max[3])}
 /* actuator limit |u| <= HSMC_U_MAX [input unit] ({"none" if math.isinf(limit) else "clamped"}) */
 #define HSMC_U_MAX {u_max_text}
-
+{fixed_text}
 /* return codes: on any code but HSMC_OK, u = 0 and the internal state is unchanged */
 {codes}
 
