@@ -184,6 +184,8 @@ def test_fixed_refuses_what_it_cannot_bound():
         codegen.generate(control.get("pfl-smc", PEND, switch="sat:0.05"), precision="fixed")
     with pytest.raises(ValueError, match="cos_x1"):  # the Furuta model divides by cos x1
         codegen.generate(control.get("smc-smc", systems.get("furuta")), precision="fixed")
+    with pytest.raises(ValueError, match="sine tables"):
+        codegen.generate(control.get("pfl-smc", PEND), precision="fixed", y_max=(20, 50, 20, 50))
     with pytest.raises(ValueError, match="zeta_max"):
         codegen.generate(control.get("pfl-smc", PEND), precision="float", zeta_max=10.0)
 

@@ -681,6 +681,8 @@ def generate(
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
         )
+        if pairs:
+            fxp.table_size(max(y_max[0], y_max[2]))  # refused before any work if too large
         fx_prog = fxp.program(**args)
         fx_bounds = fxp.bounds(fx_prog, [fxp.program(**args, **k) for k in fxp.BOUND_RUNS])
         counts = fx_prog["counts"]

@@ -547,9 +547,20 @@ MULHI_C = [
 MULHI_ERR = 5
 
 
+#: Largest table (entries each): two of them, 32 kB of the 64 kB that ``pgm_read_dword``
+#: reaches on AVR; angles up to 16 rad.
+TABLE_MAX = 4096
+
+
 def table_size(angle_max: float) -> int:
     """Entries of each table: every nearest step of an angle up to ``angle_max`` [rad]."""
-    return int(math.floor(angle_max * 2**STEP_BITS + 0.5)) + 2
+    n = int(math.floor(angle_max * 2**STEP_BITS + 0.5)) + 2
+    if n > TABLE_MAX:
+        raise ValueError(
+            f"--fixed: angles up to {angle_max:g} rad need sine tables of {n} entries; "
+            f"at most {TABLE_MAX} (y_max of x1, x3 up to {(TABLE_MAX - 2) / 2**STEP_BITS:g})"
+        )
+    return n
 
 
 def _mulhi_asm() -> list[str]:
