@@ -1,8 +1,9 @@
 """The exact Jacobian of the reduced dynamics (10) against the simulation code itself."""
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
-import sympy as sp
 from design_helpers import closed_loop_field, fd_jacobian, pfl
 
 from hsmc import control, systems
@@ -68,7 +69,7 @@ def test_paper_pendubot_eigenvalues_to_four_decimals(pendubot):
 
 def test_entries_are_exact_rationals_and_match_formula_37(furuta):
     a = entries(furuta, 3.741, 2.6387, 6.7434)
-    assert all(isinstance(v, sp.Rational) for v in a)
+    assert all(isinstance(v, Fraction) for v in a)
     p2, p1, p0 = characteristic_coefficients(a)
     A = reduced_jacobian(furuta, 3.741, 2.6387, 6.7434)
     np.testing.assert_allclose(np.poly(A)[1:], [float(p2), float(p1), float(p0)], rtol=1e-12)

@@ -12,9 +12,9 @@ closed form. All values are computed in exact rational arithmetic and reported a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
-import sympy as sp
 
 from . import reduced
 
@@ -57,14 +57,14 @@ class Condition:
 
 
 def _condition(name, expression, lhs, rhs, relation=">") -> Condition:
-    # strict: numbers only (a string would be evaluated as Python by sympify)
-    lhs, rhs = sp.sympify(lhs, strict=True), sp.sympify(rhs, strict=True)
+    # exact numbers only (Fraction, int or sympy Rational): decided without round-off
+    lhs, rhs = reduced._fraction(lhs), reduced._fraction(rhs)
     ok = bool(lhs > rhs) if relation == ">" else bool(lhs < rhs)
     return Condition(name, expression, float(lhs), ok, float(rhs), relation)
 
 
 def routh_hurwitz(a) -> list[Condition]:
-    """The four inequalities (26) on ``a = (a1, ..., a6)`` (exact sympy numbers)."""
+    """The four inequalities (26) on ``a = (a1, ..., a6)`` (exact rationals)."""
     a1, a2, a3, a4, a5, a6 = a
     return [
         _condition("RH1", "a2 + a6 < 0", a2 + a6, 0, "<"),
@@ -116,7 +116,7 @@ def max_mu2(a) -> float | None:
         a1 * a6 - a3 * a4,
         (a2 + a6) * (-a2 * a6 + a3 * a5 + a1) - a1 * a6 + a3 * a4,
     ]
-    k = [sp.Integer(1), abs(a6), abs(a2)]
+    k = [Fraction(1), abs(a6), abs(a2)]
     return float(min(h / ki for h, ki in zip(H, k, strict=True) if ki > 0))
 
 

@@ -1,7 +1,9 @@
 """Linear analysis at the equilibrium with python-control: (A, B), controllability, LQR.
 
 The linearization is exact: the Jacobian of the symbolic affine form (2), not finite
-differences. The baselines (LQR, the switching controller's local stage) build on it.
+differences (derived by sympy once per system and kept in the design cache of
+:mod:`.derived`, then evaluated without sympy). The baselines (LQR, the switching
+controller's local stage) build on it.
 """
 
 from __future__ import annotations
@@ -9,9 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
-
-from ..systems.mechanical import X
 
 
 def linearization(
@@ -37,15 +36,19 @@ def linearization(
     B : ndarray, shape (4, 1)
         ``(0, g1(x), 0, g2(x))``.
     """
-    f1, f2, g1, g2 = system.affine_exprs
+    from .derived import derived, jacobian_at
+
     x = np.zeros(4) if x is None else np.asarray(x, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)) or not np.isfinite(u):
         raise ValueError(f"x must be 4 finite numbers and u finite, got x={x.tolist()}, u={u}")
-    rhs = sp.Matrix([X[1], f1 + g1 * float(u), X[3], f2 + g2 * float(u)])
-    values = dict(zip(system.param_symbols, system.p if p is None else p, strict=True))
-    at = dict(zip(X, map(float, x), strict=True)) | values
-    A = np.array(rhs.jacobian(X).subs(at).evalf(), dtype=float)
-    B = np.array([[0.0], [float(g1.subs(at))], [0.0], [float(g2.subs(at))]])
+    p = system.p if p is None else np.asarray(p, dtype=float)
+    J = jacobian_at(derived(system), system.params, x, p)  # d(f1, f2, g1, g2)/dx
+    u = float(u)
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1], A[3] = J[0] + u * J[2], J[1] + u * J[3]
+    _, _, g1, g2 = system.affine(x, p)
+    B = np.array([[0.0], [g1], [0.0], [g2]])
     return A, B
 
 

@@ -12,31 +12,50 @@ with ``zeta*`` the equivalent control that keeps ``S' = 0`` (``zeta`` of (6) wit
     A_nominal = [[0, 1, 0], [a1, a2, a3], [a4, a5, a6]],
     a1..a3 = dF/d(x3, x4, x5),  a4 = -alpha c1,  a5 = -alpha,  a6 = -c2.
 
-Everything here is derived by sympy from the system's affine form and evaluated in exact
-rational arithmetic: the parameter values and gains enter as the rationals of their decimal
-representations (``0.619 -> 619/1000``), so ``a1..a6`` carry no finite-difference or
-round-off error. Theorem 2 uses the same matrix (its ``c2, c3`` are ``c1, c2`` here).
+``a1..a3`` are derived by sympy from the system's affine form, once per system and
+parameter values (kept in the design cache, :mod:`.derived`), and evaluated in exact rational
+arithmetic (:class:`fractions.Fraction`, no sympy): the parameter values and gains enter as
+the rationals of their decimal representations (``0.619 -> 619/1000``), so ``a1..a6`` carry
+no finite-difference or round-off error. Theorem 2 uses the same matrix (its ``c2, c3`` are
+``c1, c2`` here).
 """
 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from fractions import Fraction
+from functools import cache, lru_cache
 
 import numpy as np
-import sympy as sp
 
-from ..systems.mechanical import X
-
-#: The design parameters of the inner loop, Theorem 1 names.
-ALPHA, C1, C2 = sp.symbols("alpha c1 c2", real=True)
-#: The desired trajectory ``x5 = x1d``: the third coordinate of the reduced system.
-X5 = sp.Symbol("x5", real=True)
-#: Variable of the characteristic polynomial (37).
-LAMBDA = sp.Symbol("lambda")
+#: Names of the design parameters of the inner loop (Theorem 1 names) in the design cache.
+DESIGN_NAMES = ("alpha", "c1", "c2")
 
 
-def exact(value) -> sp.Rational:
+@cache
+def _symbols() -> dict:
+    import sympy as sp
+
+    alpha, c1, c2 = sp.symbols("alpha c1 c2", real=True)
+    return {
+        "ALPHA": alpha,
+        "C1": c1,
+        "C2": c2,
+        "X5": sp.Symbol("x5", real=True),
+        "LAMBDA": sp.Symbol("lambda"),
+    }
+
+
+def __getattr__(name):
+    # the sympy symbols ALPHA, C1, C2 (design parameters), X5 (the desired trajectory, the
+    # third coordinate of the reduced system) and LAMBDA (variable of (37)): made on first
+    # use, so that evaluating a cached design loads no sympy
+    if name in ("ALPHA", "C1", "C2", "X5", "LAMBDA"):
+        return _symbols()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def exact(value) -> Fraction:
     """The rational number a float's shortest decimal representation denotes.
 
     Raises
@@ -47,7 +66,23 @@ def exact(value) -> sp.Rational:
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"design values must be finite, got {value!r}")
-    return sp.Rational(repr(v))
+    return Fraction(repr(v))
+
+
+def manifold_state(x3, x4, x5, alpha, c1, c2) -> tuple:
+    """``(x1, x2, x3, x4)`` on ``S = 0`` with no tracking error: ``x1 = x5`` and
+    ``x2 = x6 = -alpha c1 x3 - alpha x4 - c2 x5`` (S = 0 solved for x6). Sympy or floats."""
+    return x5, -alpha * c1 * x3 - alpha * x4 - c2 * x5, x3, x4
+
+
+def reduced_rate(f1, f2, g1, g2, x4, x6, alpha, c1, c2):
+    """``x4' = F = w + (g2/g1) zeta*`` on the manifold, ``w = f2 - (g2/g1) f1``, with
+    ``zeta*`` of (6) for ``S' = 0`` (no reaching term). ``f, g`` at the manifold state;
+    sympy expressions (the derivation) or floats (its check) alike."""
+    r = g2 / g1
+    w = f2 - r * f1
+    zeta = (-alpha * c1 * x4 - alpha * w - c2 * x6) / (alpha * r + 1)
+    return w + r * zeta
 
 
 @lru_cache(maxsize=64)
@@ -59,23 +94,31 @@ def _symbolic_entries(affine_exprs: tuple, values: tuple) -> tuple:
     substituted before differentiating: with symbolic parameters the cancellation of a
     system such as the acrobot takes minutes, with rationals a fraction of a second.
     """
-    x1, x2, x3, x4 = X
+    import sympy as sp
+
+    from ..systems.mechanical import state_symbols
+
+    S = _symbols()
+    ALPHA, C1, C2, X5 = S["ALPHA"], S["C1"], S["C2"], S["X5"]
+    x1, x2, x3, x4 = state_symbols()
     f1, f2, g1, g2 = (e.subs(dict(values)) for e in affine_exprs)
-    r = g2 / g1
-    w = f2 - r * f1
-    x6 = -ALPHA * C1 * x3 - ALPHA * x4 - C2 * X5  # S = 0 solved for x6
-    # zeta* of (6) with S = 0 and no reaching term: S' = 0 on the manifold
-    zeta = (-ALPHA * C1 * x4 - ALPHA * w - C2 * x6) / (ALPHA * r + 1)
-    F = (w + r * zeta).subs({x1: X5, x2: x6}, simultaneous=True)
+    _, x6, _, _ = manifold_state(x3, x4, X5, ALPHA, C1, C2)
+    F = reduced_rate(f1, f2, g1, g2, x4, x6, ALPHA, C1, C2)
+    F = F.subs({x1: X5, x2: x6}, simultaneous=True)
     at0 = {x3: 0, x4: 0, X5: 0}
     a = tuple(sp.cancel(sp.diff(F, v).subs(at0)) for v in (x3, x4, X5))
-    den0 = sp.cancel((ALPHA * r + 1).subs({x1: 0, x2: 0, x3: 0, x4: 0}))
+    den0 = sp.cancel((ALPHA * g2 / g1 + 1).subs({x1: 0, x2: 0, x3: 0, x4: 0}))
     return a + (den0,)
 
 
 def parameter_values(system) -> dict:
-    """Parameter symbol -> exact rational value, for substitution."""
-    return {s: exact(v) for s, v in zip(system.param_symbols, system.p, strict=True)}
+    """Parameter symbol -> exact rational value (sympy), for substitution."""
+    import sympy as sp
+
+    return {
+        s: sp.Rational(exact(v).numerator, exact(v).denominator)
+        for s, v in zip(system.param_symbols, system.p, strict=True)
+    }
 
 
 def _entries_for(system) -> tuple:
@@ -83,23 +126,26 @@ def _entries_for(system) -> tuple:
 
 
 def entries_symbolic(system) -> tuple:
-    """``(a1, ..., a6)`` as sympy rational functions of alpha, c1, c2 (parameters substituted).
+    """``(a1, ..., a6)`` as sympy rational functions of alpha, c1, c2 (parameters
+    substituted), derived by sympy (what the design cache keeps).
 
     Returns
     -------
     tuple of 6 sympy.Expr
         In the order of (10): ``a1..a3`` the second row, ``a4..a6`` the third.
     """
-    return _entries_for(system)[:3] + (-ALPHA * C1, -ALPHA, -C2)
+    S = _symbols()
+    return _entries_for(system)[:3] + (-S["ALPHA"] * S["C1"], -S["ALPHA"], -S["C2"])
 
 
-def zeta_divisor_at_origin(system) -> sp.Expr:
+def zeta_divisor_at_origin(system):
     """``alpha g2(0)/g1(0) + 1`` as a sympy expression in alpha (parameters substituted)."""
     return _entries_for(system)[3]
 
 
 def entries(system, alpha, c1, c2) -> tuple:
-    """``(a1, ..., a6)`` of (10), exact sympy rationals for the given design.
+    """``(a1, ..., a6)`` of (10), exact rationals (:class:`fractions.Fraction`) for the given
+    design, from the design cache (:mod:`.derived`: no sympy once derived).
 
     Raises
     ------
@@ -107,18 +153,23 @@ def entries(system, alpha, c1, c2) -> tuple:
         If ``alpha g2/g1 + 1`` vanishes at the origin (``zeta`` is undefined there), or a
         value is not finite.
     """
-    design = {ALPHA: exact(alpha), C1: exact(c1), C2: exact(c2)}
-    den0 = zeta_divisor_at_origin(system).subs(design)
+    from .derived import derived
+
+    design = dict(zip(DESIGN_NAMES, (exact(alpha), exact(c1), exact(c2)), strict=True))
+    a1, a2, a3, den0 = derived(system).entry_values(design)
     if den0 == 0:
         raise ValueError(
             f"alpha = {alpha} puts the origin on the singular set of {system.name}: "
             "alpha g2/g1 + 1 = 0 there, zeta (6) is undefined"
         )
-    return tuple(sp.Rational(e.subs(design)) for e in entries_symbolic(system))
+    al, k1, k2 = design["alpha"], design["c1"], design["c2"]
+    return (a1, a2, a3, -al * k1, -al, -k2)
 
 
-def matrix(a) -> sp.Matrix:
-    """``A_nominal`` of (10) from ``(a1, ..., a6)`` (sympy or float entries)."""
+def matrix(a):
+    """``A_nominal`` of (10) from ``(a1, ..., a6)`` (sympy or float entries), a sympy Matrix."""
+    import sympy as sp
+
     a1, a2, a3, a4, a5, a6 = a
     return sp.Matrix([[0, 1, 0], [a1, a2, a3], [a4, a5, a6]])
 
@@ -147,22 +198,73 @@ def reduced_jacobian(system, alpha: float, c1: float, c2: float) -> np.ndarray:
     ndarray, shape (3, 3)
         Jacobian of the reduced dynamics in the coordinates ``(x3, x4, x5)``.
     """
-    return np.array(matrix(entries(system, alpha, c1, c2)).evalf(30), dtype=float)
+    a1, a2, a3, a4, a5, a6 = (float(v) for v in entries(system, alpha, c1, c2))
+    return np.array([[0.0, 1.0, 0.0], [a1, a2, a3], [a4, a5, a6]])
 
 
 def eigenvalues(a) -> np.ndarray:
     """Eigenvalues of ``A_nominal``: roots of the exact polynomial (37), sorted by real part.
 
+    Repeated roots (such as the quadrotor stand's double 0, which defeats an iterative root
+    finder) are found exactly: the cubic's discriminant vanishes, and its double or triple
+    root is a rational function of the coefficients. Simple roots come from ``numpy.roots``
+    polished by Newton's method on the exact coefficients, or, when two of them nearly
+    coincide (ill-conditioned in double precision), from ``mpmath.polyroots`` to 30 digits.
+
+    Parameters
+    ----------
+    a : 6 exact rationals (``Fraction``, int or sympy Rational)
+
     Returns
     -------
     ndarray of complex, shape (3,)
     """
-    p2, p1, p0 = characteristic_coefficients(a)
-    poly = sp.Poly(LAMBDA**3 + p2 * LAMBDA**2 + p1 * LAMBDA + p0, LAMBDA)
-    # exact square-free factors first: repeated roots such as the quadrotor stand's double 0
-    # defeat an iterative root finder; each factor's simple roots then to 30 digits
-    roots = []
-    for factor, multiplicity in poly.sqf_list()[1]:
-        roots += [complex(r) for r in factor.nroots(n=30)] * multiplicity
-    roots = np.array(roots)
+    b, c, d = (_fraction(v) for v in characteristic_coefficients(a))
+    disc = 18 * b * c * d - 4 * b**3 * d + b**2 * c**2 - 4 * c**3 - 27 * d**2
+    if disc != 0:
+        roots = _simple_roots(b, c, d)
+    elif b * b == 3 * c:  # a triple root
+        roots = np.full(3, complex(-b / 3))
+    else:  # a double root and a simple one, both real
+        double = (9 * d - b * c) / (2 * (b * b - 3 * c))
+        simple = (4 * b * c - 9 * d - b**3) / (b * b - 3 * c)
+        roots = np.array([complex(double), complex(double), complex(simple)])
     return roots[np.lexsort((roots.imag, roots.real))]
+
+
+def _simple_roots(b: Fraction, c: Fraction, d: Fraction) -> np.ndarray:
+    """The three distinct roots of ``l^3 + b l^2 + c l + d`` (exact coefficients)."""
+    coeffs = [1.0, float(b), float(c), float(d)]
+    roots = np.roots(coeffs).astype(complex)
+    gaps = np.abs(roots[:, None] - roots[None, :])
+    np.fill_diagonal(gaps, np.inf)
+    if gaps.min() <= 1e-6 * (1 + np.abs(roots).max()):
+        # mpmath (sympy's own root finder, installed with it): only for this rare case
+        import mpmath
+
+        with mpmath.workdps(30):
+            exact = [mpmath.mpf(1)] + [mpmath.mpf(v.numerator) / v.denominator for v in (b, c, d)]
+            found = mpmath.polyroots(exact, maxsteps=200, extraprec=60)
+            return np.array([complex(r) for r in found])
+    dp = np.polyder(coeffs)
+    for _ in range(2):  # Newton: numpy.roots' companion eigenvalues to full precision
+        step = np.polyval(coeffs, roots) / np.polyval(dp, roots)
+        better = np.abs(np.polyval(coeffs, roots - step)) < np.abs(np.polyval(coeffs, roots))
+        roots = np.where(better & np.isfinite(step), roots - step, roots)
+    real = np.abs(roots.imag) <= 4 * np.finfo(float).eps * np.abs(roots)
+    return np.where(real, roots.real + 0j, roots)
+
+
+def _fraction(v) -> Fraction:
+    """An exact rational (Fraction, int or sympy Rational) as a Fraction.
+
+    Raises
+    ------
+    TypeError
+        For anything else (a float, a string: nothing is parsed).
+    """
+    if isinstance(v, Fraction | int) and not isinstance(v, bool):
+        return Fraction(v)
+    if getattr(v, "is_Rational", False):
+        return Fraction(int(v.p), int(v.q))
+    raise TypeError(f"an exact rational is needed, got {type(v).__name__} {v!r}")

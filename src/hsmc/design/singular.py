@@ -9,9 +9,12 @@ The distance to them is **the Euclidean distance in the (x1, x3) plane [rad]** f
 state's ``(x1, x3)`` to the nearest point of either set, searched within ``window`` rad of
 the state: the sets are located as sign changes of ``alpha g2 + g1`` (zero exactly where
 ``alpha g2/g1 + 1`` is, and continuous across ``g1 = 0``, where the quotient changes sign
-through a pole) and of ``g1`` on a grid, then each candidate is refined to the foot point of
-the curve by Newton's method. A set that only touches zero without a sign change is not
-seen. Everything is evaluated with the system's own ``affine`` (nominal parameters).
+through a pole) and of ``g1`` on a grid, then the nearest candidates are refined together to
+the foot points of the curve by Newton's method on ``f(q) = 0``, ``(q - p) x grad f(q) = 0``
+(vectorized in NumPy, derivatives by central differences). A set that only touches zero
+without a sign change is not seen. Everything is evaluated with the system's own ``affine``
+(nominal parameters); which variables a set depends on comes from the symbolic numerators
+kept in the design cache (:mod:`.derived`).
 """
 
 from __future__ import annotations
@@ -21,9 +24,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
-
-from ..systems.mechanical import X
 
 #: Names of the two sets, as reported.
 DEN, G1 = "alpha g2/g1 + 1 = 0", "g1 = 0"
@@ -103,29 +103,61 @@ def _crossings(F, u, v):
     return np.concatenate(pts) if pts else np.zeros((0, 2))
 
 
-def _foot_point(f, p, q0, scale, step):
-    """Newton on ``f(q) = 0``, ``(q - p) x grad f(q) = 0``: the nearest point of the curve
-    ``f = 0`` to ``p``, from ``q0``. Returns ``q0`` when Newton does not settle on the curve
-    within ``step`` (a few grid spacings) of it."""
-    from scipy.optimize import fsolve
+def _foot_points(field, p, q0, scale, step, h=1e-6, iterations=60):
+    """Newton on ``f(q) = 0``, ``(q - p) x grad f(q) = 0`` from each row of ``q0`` at once:
+    the nearest points of the curve ``f = 0`` to ``p``. ``field(u, v)`` evaluates ``f`` on
+    arrays. A row whose Newton does not settle on the curve within ``step`` (a few grid
+    spacings) of its start keeps its start.
 
-    h = 1e-6
+    ``grad f`` is a central difference with step ``h``; Newton's Jacobian uses second
+    differences with step ``sqrt(h)`` (it only steers the iteration: the point solved for is
+    the zero of the equations with the first differences).
 
-    def grad(q):
-        return np.array(
-            [(f(q + [h, 0]) - f(q - [h, 0])) / (2 * h), (f(q + [0, h]) - f(q - [0, h])) / (2 * h)]
-        )
+    Returns
+    -------
+    ndarray, shape (M, 2)
+    """
+    q0 = np.asarray(q0, float).reshape(-1, 2)
+    q = q0.copy()
+    k = math.sqrt(h)
 
-    def eqs(q):
-        gx, gy = grad(q)
+    def equations(q):
+        u, v = q[:, 0], q[:, 1]
+        f = field(u, v)
+        fx = (field(u + h, v) - field(u - h, v)) / (2 * h)
+        fy = (field(u, v + h) - field(u, v - h)) / (2 * h)
         d = q - p
-        return [f(q) / scale, d[0] * gy - d[1] * gx]
+        return f, fx, fy, d
 
-    q, *_ = fsolve(eqs, q0, xtol=1e-13, full_output=True)
-    # judged by the residual: fsolve may flag slow progress once already converged
-    if abs(f(q)) <= 1e-12 * scale and np.linalg.norm(q - q0) <= step:
-        return q
-    return np.asarray(q0, float)
+    with np.errstate(all="ignore"):
+        for _ in range(iterations):
+            f, fx, fy, d = equations(q)
+            u, v = q[:, 0], q[:, 1]
+            fxx = (field(u + k, v) - 2 * f + field(u - k, v)) / k**2
+            fyy = (field(u, v + k) - 2 * f + field(u, v - k)) / k**2
+            fxy = (
+                field(u + k, v + k) - field(u + k, v - k) - field(u - k, v + k)
+                + field(u - k, v - k)
+            ) / (4 * k**2)  # fmt: skip
+            G = np.stack([f / scale, d[:, 0] * fy - d[:, 1] * fx], -1)
+            J = np.empty((len(q), 2, 2))
+            J[:, 0, 0], J[:, 0, 1] = fx / scale, fy / scale
+            J[:, 1, 0] = fy + d[:, 0] * fxy - d[:, 1] * fxx
+            J[:, 1, 1] = -fx + d[:, 0] * fyy - d[:, 1] * fxy
+            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+            ok = np.isfinite(det) & (det != 0)
+            dq = np.zeros_like(q)
+            dq[ok, 0] = (J[ok, 1, 1] * G[ok, 0] - J[ok, 0, 1] * G[ok, 1]) / det[ok]
+            dq[ok, 1] = (J[ok, 0, 0] * G[ok, 1] - J[ok, 1, 0] * G[ok, 0]) / det[ok]
+            dq[~np.isfinite(dq)] = 0.0
+            q = q - dq
+            if np.all(np.abs(dq) <= 1e-15 * (1 + np.abs(q))):
+                break
+        f = field(q[:, 0], q[:, 1])
+    # judged by the residual and the distance travelled
+    good = (np.abs(f) <= 1e-12 * scale) & (np.linalg.norm(q - q0, axis=1) <= step)
+    good &= np.all(np.isfinite(q), axis=1)
+    return np.where(good[:, None], q, q0)
 
 
 @dataclass(frozen=True)
@@ -192,19 +224,19 @@ def nearest_singular(
         if len(pts) == 0:
             out.append(SingularPoint(math.inf, None, name))
             continue
-        scale = float(np.max(np.abs(F))) or 1.0
+        scale = float(np.max(np.abs(F[np.isfinite(F)]), initial=0.0)) or 1.0
 
-        def f(q, k=k):
-            return float(_fields(system, alpha, q[0], q[1], x[1], x[3])[k])
+        def field(a, b, k=k):
+            return _fields(system, alpha, a, b, x[1], x[3])[k]
 
         d = np.linalg.norm(pts - p, axis=1)
-        best = None
-        for i in np.argsort(d)[:4]:  # a few nearest candidates, each refined
-            q = _foot_point(f, p, pts[i], scale, 4 * (u[1] - u[0]))
-            dq = float(np.linalg.norm(q - p))
-            if best is None or dq < best[0]:
-                best = (dq, q)
-        out.append(SingularPoint(best[0], (float(best[1][0]), float(best[1][1])), name))
+        near = pts[np.argsort(d)[:4]]  # a few nearest candidates, refined together
+        q = _foot_points(field, p, near, scale, 4 * (u[1] - u[0]))
+        dq = np.linalg.norm(q - p, axis=1)
+        # the nearest; of points equally near (a symmetric set), the one of least (x1, x3)
+        tied = np.flatnonzero(dq <= dq.min() * (1 + 1e-9))
+        i = int(tied[np.lexsort((q[tied, 1], q[tied, 0]))[0]])
+        out.append(SingularPoint(float(dq[i]), (float(q[i, 0]), float(q[i, 1])), name))
     return out
 
 
@@ -236,28 +268,59 @@ def warn_near_singular(system, alpha: float, x0, margin: float = 0.2) -> float:
 
 def _depends_on(system, alpha, which, whole: bool = False) -> list[str]:
     """The state variables the set's defining function depends on (symbolically): its
-    numerator (where it vanishes), or with ``whole`` the function itself."""
-    f1, f2, g1, g2 = system.affine_exprs
-    expr = g1 if which == G1 else sp.Rational(repr(alpha)) * g2 + g1
-    num, _ = sp.fraction(sp.together(expr))
-    return [str(s) for s in X if s in (expr if whole else num).free_symbols]
+    numerator (where it vanishes), or with ``whole`` the function itself.
+
+    The numerator of ``alpha g2 + g1`` (or ``g1``) over a common denominator is kept in the
+    design cache as monomials with coefficients ``c0 + alpha c1``: at this ``alpha`` it
+    depends on the variables of the monomials whose coefficient does not vanish.
+    """
+    from ..systems.exprjson import free_names
+    from ..systems.mechanical import STATE_NAMES
+    from .derived import derived
+    from .reduced import exact
+
+    if whole:
+        trees = system.__dict__.get("_affine_trees")
+        if trees is None:
+            from ..systems.exprjson import to_tree
+
+            trees = [to_tree(e) for e in system.affine_exprs]
+        used = free_names(trees[2])
+        if which == DEN and exact(alpha) != 0:
+            used |= free_names(trees[3])
+    else:
+        a = exact(alpha)
+        monomials = derived(system).singular["den" if which == DEN else "g1"]["monomials"]
+        used = set().union(
+            *(free_names(t) for t, c0, c1 in monomials if c0 + (a * c1 if which == DEN else 0))
+        )
+    return [n for n in STATE_NAMES if n in used]
 
 
 def _roots_1d(system, alpha, k, var, span=math.pi, n=4001) -> list[float]:
-    """Zeros of field ``k`` along one coordinate in ``[-span, span]`` (the other at 0)."""
-    from scipy.optimize import brentq
-
+    """Zeros of field ``k`` along one coordinate in ``[-span, span]`` (the other at 0): the
+    grid's sign changes, each bisected (all at once) down to adjacent floats."""
     t = np.linspace(-span, span, n)
 
     def f(s):
-        x1, x3 = (s, 0.0) if var == "x1" else (0.0, s)
-        return float(_fields(system, alpha, x1, x3)[k])
+        zero = np.zeros_like(s)
+        return _fields(system, alpha, *((s, zero) if var == "x1" else (zero, s)))[k]
 
-    zero = np.zeros_like(t)
-    vals = _fields(system, alpha, *((t, zero) if var == "x1" else (zero, t)))[k]
-    roots = [float(t[i]) for i in np.flatnonzero(vals == 0)]
-    for i in np.flatnonzero(vals[:-1] * vals[1:] < 0):
-        roots.append(brentq(f, t[i], t[i + 1], xtol=1e-14))
+    vals = f(t)
+    roots = [float(v) for v in t[vals == 0]]
+    i = np.flatnonzero(vals[:-1] * vals[1:] < 0)
+    lo, hi, flo = t[i], t[i + 1], vals[i]
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if not np.any((mid > lo) & (mid < hi)):
+            break  # every bracket is two adjacent floats
+        fm = f(mid)
+        left = np.sign(fm) == np.sign(flo)
+        lo, flo = np.where(left, mid, lo), np.where(left, fm, flo)
+        hi = np.where(left, hi, mid)
+        hit = fm == 0
+        lo, hi = np.where(hit, mid, lo), np.where(hit, mid, hi)
+    roots += [float(r) for r in 0.5 * (lo + hi)]
     return sorted(roots)
 
 

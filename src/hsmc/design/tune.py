@@ -234,12 +234,15 @@ def converged_fractions(system, controllers, x0, batch_kw) -> np.ndarray:
     return (res.status == CONVERGED).reshape(m, n).mean(axis=1)
 
 
-def _fractions_task(system_name, system_params, law, options, gains_list, x0, batch_kw):
-    """A Dask task: rebuild the system and controllers by name, run their states."""
+def _fractions_task(system_name, system_params, law, candidates, x0, batch_kw):
+    """A Dask task: rebuild the system and controllers by name, run their states.
+
+    ``candidates`` are ``(options, gains)`` pairs, one per controller: each keeps its own
+    options (its switch's boundary layer is searched too)."""
     from .. import control, systems
 
     system = systems.get(system_name, **system_params)
-    ctrls = [control.get(law, system, **options, **g) for g in gains_list]
+    ctrls = [control.get(law, system, **options, **g) for options, g in candidates]
     return converged_fractions(system, ctrls, x0, batch_kw)
 
 
@@ -312,8 +315,7 @@ class _Evaluator:
                 self.system.name,
                 dict(self.system.params),
                 c0.name,
-                {k: v for k, v in c0.options.items()},
-                [ctrls[i].gains for i in idx],
+                [(dict(ctrls[i].options), ctrls[i].gains) for i in idx],
                 self.x0,
                 self.batch_kw,
                 pure=False,

@@ -1,0 +1,326 @@
+"""The symbolic results of a design, derived by sympy once per system and parameter values and
+kept on disk: a later ``hsmc design`` evaluates them without sympy.
+
+What is kept (``$HSMC_CACHE_DIR/design-KEY.json``, default ``~/.cache/hsmc``), as JSON
+expression trees of :mod:`hsmc.systems.exprjson`:
+
+- ``entries``: ``a1, a2, a3`` of (10) and ``den0 = alpha g2(0)/g1(0) + 1``, rational
+  functions of ``alpha, c1, c2`` with exact rational coefficients (:mod:`.reduced`), evaluated
+  exactly with :class:`fractions.Fraction`;
+- ``basis``: the lex Groebner basis of the placement equations (:mod:`.placement`) with the
+  desired coefficients ``P2, P1, P0`` of (37) left as parameters (computed over the field of
+  rational functions in them), each coefficient a quotient of trees in ``P2, P1, P0``;
+- ``jacobian``: ``d(f1, f2, g1, g2)/d(x1..x4)``, trees in the state and the parameters
+  (:mod:`.linear`);
+- ``singular``: the numerators of ``alpha g2 + g1`` and ``g1`` over a common denominator,
+  expanded into monomials with their rational coefficients (``[c0, c1]``: ``c0 + alpha c1``),
+  and that denominator: which state variables each singular set depends on
+  (:mod:`.singular`).
+
+The key is the SHA-256 of the system's model key, its parameter values and the source of the
+modules that derive these. A file is used only when it is this format, for this key, parses
+over the allow-list, and agrees numerically with the system's own affine form: ``a1..a3``
+with central differences of the reduced dynamics at seeded random designs, the Jacobian with
+central differences of ``affine``, the monomials with ``alpha g2 + g1`` times the
+denominator. Otherwise everything is derived again (with sympy) and the file rewritten;
+nothing read is evaluated as code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from ..systems.exprjson import evaluate, evaluate_exact, validate
+from ..systems.mechanical import STATE_NAMES, _cache_dir
+from .reduced import DESIGN_NAMES, manifold_state, reduced_rate
+
+#: Format tag of the design cache files.
+DESIGN_FORMAT = "hsmc-design-v1"
+#: Names of the desired coefficients of (37) in the placement basis.
+DESIRED_NAMES = ("P2", "P1", "P0")
+#: Generators of the placement basis, in lex order (``t`` the Rabinowitsch variable).
+GENERATORS = ("t", *DESIGN_NAMES)
+#: The modules whose source determines the derived results.
+_SOURCES = ("derived.py", "reduced.py", "placement.py")
+
+
+@dataclass(frozen=True)
+class Derived:
+    """The derived results of one system with its parameter values (see the module
+    docstring), as validated JSON trees."""
+
+    entries: tuple
+    basis: dict
+    jacobian: tuple
+    singular: dict
+
+    def entry_values(self, design: dict) -> tuple:
+        """``(a1, a2, a3, den0)`` exactly for ``design`` (``alpha, c1, c2`` as Fractions);
+        ``a_i`` None where ``den0 == 0``."""
+        den0 = evaluate_exact(self.entries[3], design)
+        if den0 == 0:
+            return (None, None, None, den0)
+        return tuple(evaluate_exact(t, design) for t in self.entries[:3]) + (den0,)
+
+
+def key_of(system) -> str:
+    """SHA-256 of the model, its parameter values and the deriving code."""
+    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode())
+    for k, v in system.params.items():
+        h.update(f"{k}={float(v)!r}\0".encode())
+    here = Path(__file__).resolve().parent
+    for file in _SOURCES:
+        h.update(file.encode() + b"\0" + (here / file).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+_MEMORY: dict = {}
+
+
+def derived(system) -> Derived:
+    """The derived results of ``system`` (its parameter values): from memory, from the
+    design cache when it checks out, or derived with sympy (and cached)."""
+    key = key_of(system)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = _cache_dir() / f"design-{key[:24]}.json"
+    result = _read(path, key, system)
+    if result is None:
+        doc = _derive(system)
+        result = _from_doc(doc, system)
+        if result is None:  # the derivation disagrees with its own check: a bug
+            raise RuntimeError(f"derived design results of {system.name} fail their check")
+        _write(path, {"format": DESIGN_FORMAT, "key": key, **doc})
+    _MEMORY[key] = result
+    return result
+
+
+# -- reading: validated trees, checked numerically ----------------------------------------
+def _read(path: Path, key: str, system) -> Derived | None:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != DESIGN_FORMAT or doc.get("key") != key:
+        return None
+    return _from_doc(doc, system)
+
+
+def _from_doc(doc: dict, system) -> Derived | None:
+    try:
+        return _checked(doc, system)
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, RecursionError):
+        return None
+    except (ZeroDivisionError, OverflowError):
+        return None
+
+
+def _checked(doc: dict, system) -> Derived | None:
+    design_names = set(DESIGN_NAMES)
+    state_names = {*STATE_NAMES, *system.params}
+    entries = tuple(doc["entries"])
+    if len(entries) != 4:
+        return None
+    for t in entries:
+        validate(t, design_names)
+    jacobian = tuple(doc["jacobian"])
+    if len(jacobian) != 16:
+        return None
+    for t in jacobian:
+        validate(t, state_names)
+    basis = _basis(doc["basis"])
+    singular = _singular(doc["singular"], state_names)
+    result = Derived(entries, basis, jacobian, singular)
+    if not (_entries_match(result, system) and _jacobian_matches(result, system)):
+        return None
+    if not _singular_matches(result, system):
+        return None
+    return result
+
+
+def _basis(doc) -> dict:
+    """``{"status": "ok", "polys": [[(exponents, num_tree, den_tree), ...], ...]}`` or a
+    status ``"inconsistent"`` / ``"positive-dimensional"`` with no polynomials."""
+    status = doc["status"]
+    if status in ("inconsistent", "positive-dimensional"):
+        return {"status": status, "polys": []}
+    if status != "ok":
+        raise ValueError(f"unknown basis status {status!r}")
+    names = set(DESIRED_NAMES)
+    polys = []
+    for poly in doc["polys"]:
+        terms = []
+        for exps, num, den in poly:
+            exps = tuple(int(e) for e in exps)
+            if len(exps) != 4 or min(exps) < 0 or max(exps) > 64:
+                raise ValueError("bad monomial")
+            validate(num, names)
+            validate(den, names)
+            terms.append((exps, num, den))
+        if not terms:
+            raise ValueError("empty polynomial")
+        polys.append(terms)
+    return {"status": "ok", "polys": polys}
+
+
+def _singular(doc, state_names) -> dict:
+    out = {}
+    for field in ("den", "g1"):
+        d = doc[field]
+        validate(d["denominator"], state_names)
+        monomials = []
+        for tree, c0, c1 in d["monomials"]:
+            validate(tree, state_names)
+            monomials.append((tree, Fraction(str(c0)), Fraction(str(c1))))
+        out[field] = {"denominator": d["denominator"], "monomials": monomials}
+    return out
+
+
+def _rng_design(rng) -> dict:
+    return dict(zip(DESIGN_NAMES, rng.uniform(0.3, 3.0, 3), strict=True))
+
+
+def _entries_match(result: Derived, system, n: int = 3, h: float = 1e-6) -> bool:
+    """``a1..a3`` and ``den0`` against central differences of the reduced dynamics, evaluated
+    with the system's own ``affine``, at seeded random designs."""
+    rng = np.random.default_rng(2)
+    for _ in range(n):
+        d = _rng_design(rng)
+        al, k1, k2 = d["alpha"], d["c1"], d["c2"]
+        exact = {k: Fraction(v) for k, v in d.items()}
+        got = result.entry_values(exact)
+        if got[3] == 0:
+            continue
+
+        want = [
+            (_reduced_at(system, h * e, al, k1, k2) - _reduced_at(system, -h * e, al, k1, k2))
+            / (2 * h)
+            for e in np.eye(3)
+        ]
+        _, _, g1, g2 = system.affine(np.zeros(4))
+        den0 = al * g2 / g1 + 1
+        scale = 1 + max(abs(v) for v in want)
+        if not np.allclose([float(v) for v in got[:3]], want, rtol=1e-5, atol=1e-5 * scale):
+            return False
+        if not np.isclose(float(got[3]), den0, rtol=1e-9, atol=1e-12):
+            return False
+    return True
+
+
+def _reduced_at(system, y, alpha, c1, c2) -> float:
+    """``F`` of (10) at ``(x3, x4, x5) = y`` on the manifold, with the system's ``affine``."""
+    x1, x2, x3, x4 = manifold_state(*y, alpha, c1, c2)
+    f1, f2, g1, g2 = system.affine([x1, x2, x3, x4])
+    return reduced_rate(f1, f2, g1, g2, x4, x2, alpha, c1, c2)
+
+
+def _jacobian_matches(result: Derived, system, n: int = 2, h: float = 1e-6) -> bool:
+    rng = np.random.default_rng(4)
+    p = system.p
+    for _ in range(n):
+        x = rng.uniform(-1.0, 1.0, 4)
+        J = jacobian_at(result, system.params, x, p)
+        fd = np.array(
+            [
+                (np.array(system.affine(x + h * e)) - np.array(system.affine(x - h * e))) / (2 * h)
+                for e in np.eye(4)
+            ]
+        ).T
+        if not np.allclose(J, fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(fd).max())):
+            return False
+    return True
+
+
+def _singular_matches(result: Derived, system, n: int = 3) -> bool:
+    rng = np.random.default_rng(5)
+    for _ in range(n):
+        x = rng.uniform(-1.0, 1.0, 4)
+        alpha = float(rng.uniform(0.3, 3.0))
+        _, _, g1, g2 = system.affine(x)
+        values = dict(zip(STATE_NAMES, x, strict=True)) | dict(
+            zip(system.params, system.p, strict=True)
+        )
+        for field, want in (("den", alpha * g2 + g1), ("g1", g1)):
+            s = result.singular[field]
+            num = sum(
+                (float(c0) + alpha * float(c1)) * evaluate(t, values)
+                for t, c0, c1 in s["monomials"]
+            )
+            den = evaluate(s["denominator"], values)
+            if not np.isclose(num, want * den, rtol=1e-8, atol=1e-10 * (1 + abs(want * den))):
+                return False
+    return True
+
+
+def jacobian_at(result: Derived, params, x, p) -> np.ndarray:
+    """``d(f1, f2, g1, g2)/d(x1..x4)`` at state ``x`` and parameter vector ``p``, shape
+    (4, 4) (row: function, column: state)."""
+    values = dict(zip(STATE_NAMES, map(float, x), strict=True))
+    values.update(zip(params, map(float, p), strict=True))
+    return np.array([evaluate(t, values) for t in result.jacobian]).reshape(4, 4)
+
+
+def _write(path: Path, doc: dict) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(doc), encoding="utf-8")
+        tmp.replace(path)  # atomic: a concurrent reader never sees half a file
+    except OSError:
+        pass  # a read-only cache folder only costs the derivation next time
+
+
+# -- deriving (sympy) ----------------------------------------------------------------------
+def _derive(system) -> dict:
+    """Everything of the module docstring, derived by sympy, as JSON-ready trees."""
+    import sympy as sp
+
+    from ..systems.exprjson import to_tree
+    from ..systems.mechanical import state_symbols
+    from . import placement, reduced
+
+    a1, a2, a3, den0 = reduced._entries_for(system)
+    X = state_symbols()
+    f = sp.Matrix(system.affine_exprs)
+    jac = [to_tree(e) for e in f.jacobian(X)]
+    return {
+        "entries": [to_tree(sp.sympify(e)) for e in (a1, a2, a3, den0)],
+        "basis": placement.parametric_basis(system),
+        "jacobian": jac,
+        "singular": _derive_singular(system),
+    }
+
+
+def _derive_singular(system) -> dict:
+    import sympy as sp
+
+    from ..systems.exprjson import to_tree
+
+    f1, f2, g1, g2 = system.affine_exprs
+    A = sp.Dummy("alpha")
+    out = {}
+    for field, expr in (("den", A * g2 + g1), ("g1", g1)):
+        num, den = sp.fraction(sp.together(expr))
+        poly = sp.Poly(sp.expand(num), A)
+        terms: dict = {}
+        for (k,), coeff in poly.terms():
+            for term in sp.Add.make_args(sp.expand(coeff)):
+                c, rest = term.as_coeff_Mul()
+                pair = terms.setdefault(rest, [sp.Integer(0), sp.Integer(0)])
+                pair[k] += c
+        monomials = []
+        for rest, (c0, c1) in terms.items():
+            if c0 == 0 and c1 == 0:
+                continue
+            if not (c0.is_Rational and c1.is_Rational):
+                raise ValueError("a monomial coefficient that is not rational")
+            monomials.append([to_tree(rest), str(c0), str(c1)])
+        out[field] = {"denominator": to_tree(den), "monomials": monomials}
+    return out
