@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -38,8 +37,8 @@ from pathlib import Path
 import numpy as np
 
 from ..systems.exprjson import evaluate, evaluate_exact, validate
-from ..systems.mechanical import STATE_NAMES, _cache_dir
-from .reduced import DESIGN_NAMES, manifold_state, reduced_rate
+from ..systems.mechanical import STATE_NAMES, _cache_dir, write_cache_file
+from .reduced import DESIGN_NAMES, characteristic_coefficients, manifold_state, reduced_rate
 
 #: Format tag of the design cache files.
 DESIGN_FORMAT = "hsmc-design-v1"
@@ -97,7 +96,7 @@ def derived(system) -> Derived:
         result = _from_doc(doc, system)
         if result is None:  # the derivation disagrees with its own check: a bug
             raise RuntimeError(f"derived design results of {system.name} fail their check")
-        _write(path, {"format": DESIGN_FORMAT, "key": key, **doc})
+        write_cache_file(path, {"format": DESIGN_FORMAT, "key": key, **doc})
     _MEMORY[key] = result
     return result
 
@@ -140,7 +139,7 @@ def _checked(doc: dict, system) -> Derived | None:
     result = Derived(entries, basis, jacobian, singular)
     if not (_entries_match(result, system) and _jacobian_matches(result, system)):
         return None
-    if not _singular_matches(result, system):
+    if not (_singular_matches(result, system) and _basis_matches(result)):
         return None
     return result
 
@@ -259,22 +258,38 @@ def _singular_matches(result: Derived, system, n: int = 3) -> bool:
     return True
 
 
+def _basis_matches(result: Derived, n: int = 2) -> bool:
+    """At seeded random real poles, every point the basis gives places them: the exact
+    coefficients of (37) at the point (from the checked ``entries``) are the poles'."""
+    from .placement import _solve_specialized, _specialize, desired_coefficients
+
+    if result.basis["status"] != "ok":
+        return True  # nothing specialized from it: such poles go to sympy
+    rng = np.random.default_rng(6)
+    for _ in range(n):
+        poles = [-round(float(v), 3) for v in rng.uniform(1.0, 12.0, 3)]
+        want = desired_coefficients(poles)
+        polys = _specialize(result.basis, want)
+        points = None if polys is None else _solve_specialized(polys)
+        for point in points or []:
+            design = {k: Fraction(v) for k, v in zip(DESIGN_NAMES, point, strict=True)}
+            a1, a2, a3, den0 = result.entry_values(design)
+            if den0 == 0:
+                return False
+            al, k1, k2 = design["alpha"], design["c1"], design["c2"]
+            got = characteristic_coefficients((a1, a2, a3, -al * k1, -al, -k2))
+            scale = 1 + max(abs(w) for w in want)
+            if any(abs(g - w) > 1e-8 * scale for g, w in zip(got, want, strict=True)):
+                return False
+    return True
+
+
 def jacobian_at(result: Derived, params, x, p) -> np.ndarray:
     """``d(f1, f2, g1, g2)/d(x1..x4)`` at state ``x`` and parameter vector ``p``, shape
     (4, 4) (row: function, column: state)."""
     values = dict(zip(STATE_NAMES, map(float, x), strict=True))
     values.update(zip(params, map(float, p), strict=True))
     return np.array([evaluate(t, values) for t in result.jacobian]).reshape(4, 4)
-
-
-def _write(path: Path, doc: dict) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(doc), encoding="utf-8")
-        tmp.replace(path)  # atomic: a concurrent reader never sees half a file
-    except OSError:
-        pass  # a read-only cache folder only costs the derivation next time
 
 
 # -- deriving (sympy) ----------------------------------------------------------------------

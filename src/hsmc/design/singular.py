@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -289,11 +290,10 @@ def _depends_on(system, alpha, which, whole: bool = False) -> list[str]:
         if which == DEN and exact(alpha) != 0:
             used |= free_names(trees[3])
     else:
-        a = exact(alpha)
-        monomials = derived(system).singular["den" if which == DEN else "g1"]["monomials"]
-        used = set().union(
-            *(free_names(t) for t, c0, c1 in monomials if c0 + (a * c1 if which == DEN else 0))
-        )
+        # alpha = 0: the function is g1 itself (over its own denominator)
+        a = exact(alpha) if which == DEN else Fraction(0)
+        monomials = derived(system).singular["den" if a else "g1"]["monomials"]
+        used = set().union(*(free_names(t) for t, c0, c1 in monomials if c0 + a * c1))
     return [n for n in STATE_NAMES if n in used]
 
 

@@ -27,13 +27,19 @@ from __future__ import annotations
 import ast
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from .exprjson import FUNCTIONS, evaluate, to_tree, validate
-from .mechanical import STATE_NAMES, MechanicalSystem, _cache_dir, affine_matches, compile_source
+from .mechanical import (
+    STATE_NAMES,
+    MechanicalSystem,
+    _cache_dir,
+    affine_matches,
+    compile_source,
+    write_cache_file,
+)
 
 #: Format tag of the card files.
 CARD_FORMAT = "hsmc-card-v1"
@@ -121,15 +127,7 @@ def write_card(system: MechanicalSystem, key: str) -> bool:
         }
     except (TypeError, ValueError):
         return False  # B not constant, or a node outside the allow-list: no card
-    path = card_path(system.name, key)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(doc), encoding="utf-8")
-        tmp.replace(path)  # atomic: a concurrent reader never sees half a file
-    except OSError:
-        return False
-    return True
+    return write_cache_file(card_path(system.name, key), doc)
 
 
 # -- reading -------------------------------------------------------------------------------

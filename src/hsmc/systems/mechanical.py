@@ -47,6 +47,21 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("HSMC_CACHE_DIR", Path.home() / ".cache" / "hsmc"))
 
 
+def write_cache_file(path: Path, doc: dict) -> bool:
+    """Write a cache file's JSON atomically (a concurrent reader never sees half a file);
+    False when the folder is not writable (that only costs the derivation next time)."""
+    import json
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(doc), encoding="utf-8")
+        tmp.replace(path)
+    except OSError:
+        return False
+    return True
+
+
 def _no_strings(value, what):
     """Refuse text among matrix entries: sympy would evaluate it as Python."""
     if isinstance(value, str | bytes):
@@ -454,21 +469,13 @@ class MechanicalSystem:
         return exprs
 
     def _write_affine_cache(self, path: Path, key: str, exprs) -> None:
-        import json
-
         from .exprjson import to_tree
 
         try:
             doc = {"format": CACHE_FORMAT, "key": key, "exprs": [to_tree(e) for e in exprs]}
         except ValueError:
             return  # a node outside the allow-list: not cached, derived each time
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(doc), encoding="utf-8")
-            tmp.replace(path)  # atomic: concurrent processes never read half a file
-        except OSError:
-            pass  # a read-only home only costs the derivation time
+        write_cache_file(path, doc)
 
     def _affine_matches_model(self, trees, n: int = 4, rtol: float = 1e-8) -> bool:
         """The cached trees equal ``D^-1 (-C q' - G)`` and ``D^-1 B``, solved numerically
