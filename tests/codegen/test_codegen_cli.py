@@ -76,6 +76,25 @@ def test_codegen_reports_operations_and_warns_or_refuses_over_half_the_period(tm
     assert result.exit_code == 1 and "more than half" in result.output
 
 
+def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_path):
+    """--target atmega2560 without a precision flag writes the fixed-point law, the --json
+    summary carries its derived bounds; what --fixed cannot bound exits 2 saying why."""
+    out = tmp_path / "a"
+    result, info = run_json("codegen", "pendubot", "--target", "atmega2560", "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert info["precision"] == "fixed" and "hsmc_mulhi" in (out / "hsmc_controller.c").read_text()
+    b = info["fixed_bounds"]
+    assert 0 < b["u0"] < b["u"] and b["zeta_num"] > 0 and len(b["dead_band"]) == 1
+    if info["cycles_per_step"] is not None:  # simavr present: the issue's target
+        assert info["cycles_per_step"]["max"] <= 8_000
+    result, info = run_json("codegen", "pendubot", "--float", "--out", str(tmp_path / "b"))
+    assert info["precision"] == "float" and info["fixed_bounds"] is None
+    result = runner.invoke(
+        app, ["codegen", "furuta", "--controller", "smc-smc", "--fixed", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 2 and "cos_x1" in result.output
+
+
 def test_codegen_rejects_bad_input(tmp_path):
     for args, word in [
         (["--controller", "lqr"], "pfl-smc or smc-smc"),

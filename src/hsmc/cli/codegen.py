@@ -46,11 +46,12 @@ def codegen_cmd(
     ] = None,
     rate: Annotated[float, typer.Option(help="controller rate [Hz]")] = 1000.0,
     double: Annotated[
-        bool,
+        bool | None,
         typer.Option(
-            "--double/--float", help="hsmc_real is double (default) or float (AVR boards)"
+            "--double/--float",
+            help="hsmc_real is double or float (default: double, --fixed for atmega2560)",
         ),
-    ] = True,
+    ] = None,
     fixed: Annotated[
         bool,
         typer.Option(
@@ -103,7 +104,10 @@ def codegen_cmd(
     )
     if ctrl.name not in ("pfl-smc", "smc-smc"):
         fail(f"codegen supports pfl-smc or smc-smc, the --gains file has {ctrl.name!r}")
-    precision = "fixed" if fixed else ("double" if double else "float")
+    if fixed or (double is None and target == "atmega2560"):
+        precision = "fixed"  # the paper's board: the fixed-point law (docs/hardware.md)
+    else:
+        precision = "double" if double in (None, True) else "float"
     if target == "atmega2560" and precision == "double":
         console.print(
             "warning: avr-gcc's double is 32-bit; the --double header refuses to compile there "

@@ -347,7 +347,10 @@ class Emitter:
         if key not in self.guards and -key in self.guards:  # |-d| is |d|
             key = -key
         if key not in self.guards:
-            raise ValueError(f"fixed point: division by {den}, which no guard bounds away from 0")
+            raise ValueError(
+                f"--fixed cannot bound this law: it divides by {den}, which no guard of the law "
+                "bounds away from 0 before the division; use --float"
+            )
         d_min, fail = self.guards[key]
         d = self.value(den)
         d_int = math.ceil(d_min * 2.0**d.f)
@@ -432,7 +435,7 @@ def helpers(angle_max: float | None) -> list[str]:
         *MULHI_DOC,
         "#ifdef __AVR__",
         "int32_t hsmc_mulhi(int32_t a, int32_t b);",
-        '__asm__(".section .text\\n.global hsmc_mulhi\\n.type hsmc_mulhi, @function\\n"',
+        '__asm__(".section .text\\n.weak hsmc_mulhi\\n.type hsmc_mulhi, @function\\n"',
         '        "hsmc_mulhi:\\n"',
         *[f'        "{ln}\\n"' for ln in asm],
         '        ".size hsmc_mulhi, .-hsmc_mulhi\\n");',
