@@ -179,6 +179,26 @@ def test_box_corners_never_overflow(tmp_path):
     assert set(codes) <= {0, 1, 2, CODES["HSMC_FIXED_RANGE"]} and sum(codes.values()) == 140
 
 
+def test_fixed_clamps_at_u_max(tmp_path):
+    """--u-max with --fixed: at the paper's x(0) the law asks for about 3 N m; the C gives
+    exactly +-u_max with the law's sign, and the unclamped value elsewhere."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen, c = _build(tmp_path, ctrl, u_max=1.0)
+    x0 = np.array(control.paper_x0("pendubot"), np.float32).astype(float)
+    z = np.array([*x0, x0[0], x0[1]])
+    py = ctrl(0.0, z)
+    u, zeta, _, _, code = c.eval(x0, x0[0], x0[1])
+    assert code == 0 and abs(py[0]) > 1.0 and u == np.float32(np.sign(py[0]) * 1.0)
+    b = gen.fixed_bounds
+    assert abs(zeta - py[1]) <= b.zeta_at(py[1], _den(PEND, ctrl, z)) + U * abs(py[1])
+    small = np.array([0.01, 0.0, -0.01, 0.0, 0.01, 0.0], np.float32).astype(float)
+    py = ctrl(0.0, small)
+    u, *_ = c.eval(small[:4], small[4], small[5])
+    in_band = abs(py[3]) <= max(b.dead_band) + b.S
+    bound = b.u_at(py[1], _den(PEND, ctrl, small), in_band) + U * abs(py[0])
+    assert abs(py[0]) < 1.0 and abs(u - py[0]) <= bound
+
+
 def test_fixed_refuses_what_it_cannot_bound():
     with pytest.raises(ValueError, match="sgn"):
         codegen.generate(control.get("pfl-smc", PEND, switch="sat:0.05"), precision="fixed")

@@ -181,7 +181,8 @@ def codegen_cmd(
     ops = gen.counts
     console.print(
         f"  one step: {ops['mul']} multiplications, {ops['add']} additions, {ops['div']} "
-        f"divisions, {ops['sincos']} sin/cos pairs, {ops['calls']} other calls",
+        f"divisions, {ops['sincos']} sin/cos pairs, {ops['calls']} other calls"
+        + (f", {ops['shift']} bits of shifts" if "shift" in ops else ""),
         highlight=False,
     )
     b = gen.fixed_bounds
