@@ -329,7 +329,9 @@ class Emitter:
             text = v.c
             if k > 0:
                 self.shifts += k
-                text, v = f"({v.c} >> {k})", replace(v, err=v.err + 2.0**-f_t)
+                # floor(v / 2^k): for k >= 31 (a term far below its sum's unit) 0 or -1
+                text = f"hsmc_sr({v.c}, {k})" if k < 31 else f"({v.c} < 0 ? -1L : 0L)"
+                v = replace(v, err=v.err + 2.0**-f_t)
             elif k < 0:
                 raise RuntimeError("fixed point: a term coarser than its sum")
             parts.append(text)
@@ -389,14 +391,16 @@ def sincos(em: Emitter, angle, x: Fx):
     Returns the Fx of sin and cos.
     """
     sh = x.f - STEP_BITS  # x >> sh is x in table steps
-    if sh < 1 or x.f + 8 > 31 + STEP_BITS:
+    if not 16 <= sh < 32 or x.f + 8 > 31 + STEP_BITS:
         raise ValueError(f"fixed point: angle format Q{x.f} does not suit the sine table")
     name = f"{angle}"
     half, mask = 2 ** (sh - 1), 2**sh - 1
     fb = x.f + 8  # b shifted up a byte (byte moves on AVR): |b| <= 2^(fb - STEP_BITS - 1)
     em.lines += [
         f"const int32_t a_{name} = {x.c} + {_int(half)};",
-        f"const int32_t k_{name} = a_{name} >> {sh}; /* the nearest table step */",
+        # the top 16 bits, then the rest of the shift in 16 bits (cheap on an 8-bit core)
+        f"const int16_t k_{name} = (int16_t)(a_{name} >> 16) >> {sh - 16};"
+        " /* the nearest table step */",
         f"const int32_t b_{name} = ((a_{name} & {_int(mask)}) - {_int(half)}) * 256L;"
         f" /* x - k step, Q{fb} */",
         f"const uint16_t i_{name} = (uint16_t)(k_{name} < 0 ? -k_{name} : k_{name});",
@@ -449,6 +453,25 @@ def helpers(angle_max: float | None) -> list[str]:
         "#else",
         "#define HSMC_INLINE static inline",
         "#endif",
+        "",
+        "/* x >> k (arithmetic, k < 32 a constant): whole bytes, then single bits. avr-gcc -Os",
+        " * makes any other constant shift of a 32-bit value a loop (7 cycles a bit, 140 for",
+        " * x >> 20); the empty asm keeps it from merging the steps back into one shift */",
+        "#ifdef __AVR__",
+        '#define HSMC_KEEP(x) __asm__("" : "+r"(x))',
+        "#else",
+        "#define HSMC_KEEP(x) (void)0",
+        "#endif",
+        "HSMC_INLINE int32_t hsmc_sr(int32_t x, const int k)",
+        "{",
+        "    if (k & 16) { x >>= 16; HSMC_KEEP(x); }",
+        "    if (k & 8) { x >>= 8; HSMC_KEEP(x); }",
+        "    if (k & 4) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
+        "    if (k & 4) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
+        "    if (k & 2) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
+        "    if (k & 1) { x >>= 1; HSMC_KEEP(x); }",
+        "    return x;",
+        "}",
         "",
         "static inline int32_t hsmc_abs(int32_t a)",
         "{",
