@@ -138,6 +138,7 @@ class Emitter:
         self.sign_err, self.prefix = sign_err, prefix
         self.lines: list[str] = []
         self.checked: set = set()
+        self.normal: dict = {}
         self.muls = self.adds = self.shifts = self.divs = 0
 
     # --- symbols ----------------------------------------------------------------------
@@ -199,8 +200,24 @@ class Emitter:
             raise ValueError(f"fixed point: constant {c} does not fit Q{f}")
         return Fx(_int(v), f, c, c, abs(v * 2.0**-f - c))
 
+    def normalized(self, a: Fx) -> Fx:
+        """``a`` doubled while it has a spare bit: a product's rounding is 5 units of its
+        format, and each bit its factors use more halves that unit."""
+        k = min(q_format(a.m + a.err) - a.f, 7)
+        if k <= 0 or a.c.startswith("((int32_t)"):  # constants are already normalized
+            return a
+        if a.c in self.normal:  # a variable doubled once, for all its products
+            return self.normal[a.c]
+        self.shifts += k
+        v = replace(a, c=f"hsmc_sl({a.c}, {k})", f=a.f + k)
+        if a.c.isidentifier():
+            self.lines.append(f"const int32_t {a.c}_n = {v.c};")
+            v = self.normal[a.c] = replace(v, c=f"{a.c}_n")
+        return v
+
     def mulhi(self, a: Fx, b: Fx) -> Fx:
         self.muls += 1
+        a, b = self.normalized(a), self.normalized(b)
         f = a.f + b.f - 32
         lo, hi = _mul_iv((a.lo, a.hi), (b.lo, b.hi))
         if a.c == b.c and a.lo <= 0 <= a.hi:
@@ -466,10 +483,24 @@ def helpers(angle_max: float | None) -> list[str]:
         "{",
         "    if (k & 16) { x >>= 16; HSMC_KEEP(x); }",
         "    if (k & 8) { x >>= 8; HSMC_KEEP(x); }",
-        "    if (k & 4) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
-        "    if (k & 4) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
+        "    if (k & 4) {",
+        "        x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x);",
+        "        x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x);",
+        "    }",
         "    if (k & 2) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
         "    if (k & 1) { x >>= 1; HSMC_KEEP(x); }",
+        "    return x;",
+        "}",
+        "",
+        "/* x 2^k (k < 8 a constant, no overflow by the formats): single doublings */",
+        "HSMC_INLINE int32_t hsmc_sl(int32_t x, const int k)",
+        "{",
+        "    if (k & 4) {",
+        "        x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x);",
+        "        x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x);",
+        "    }",
+        "    if (k & 2) { x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x); }",
+        "    if (k & 1) { x += x; HSMC_KEEP(x); }",
         "    return x;",
         "}",
         "",
