@@ -7,15 +7,19 @@ builds (the folded affine form over one determinant, the traced law, one ``sympy
 an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= HSMC_Y_MAX_i``,
 ``|x5| <= HSMC_Y_MAX_1``, ``|x6| <= HSMC_Y_MAX_2``) so that no value can overflow:
 
-- a product is ``hsmc_mulhi(A, B) = floor(A B / 2^32)`` (format ``fa + fb - 32``; 16 ``MUL``
-  instructions in AVR assembly, the same integer as the portable C on any other compiler);
-  a number times a value takes the number's format that lands the product in the format the
-  sum it belongs to needs (no shift), a power of two only relabels the format;
+- a product is ``hsmc_mulhi(A, B)``, about ``A B / 2^32`` (format ``fa + fb - 32``; within
+  5 units: the byte products that only carry into bit 32 are left out), 10 ``MUL``
+  instructions in AVR assembly, the same integer as the portable C on any other compiler;
+  each factor first doubled into its spare bits; a number times a value takes the
+  number's format that lands the product in the format the sum it belongs to needs (no
+  shift), a power of two only relabels the format;
 - a sum aligns its terms to the finest format that holds every partial sum (arithmetic
-  right shifts);
+  right shifts, ``hsmc_sr``: bytes, then single bits);
 - the one division (zeta's divisor, bounded away from 0 by the singular guard, tested on
-  the fixed-point value before dividing) is one float division;
-- sin and cos of an angle come from a 1,024-entry Q30 table with integer range reduction;
+  the fixed-point value before dividing) is one float division, its quotient limited to
+  ``ZETA_MAX`` (else ``HSMC_FIXED_RANGE``);
+- sin and cos of an angle come from Q30 tables at steps of ``2^-STEP_BITS`` rad: the index
+  and the remainder are a shift and a mask of the angle (exact);
 - ``sgn`` has a dead band of the computed error bound of its argument: outside it the sign
   is the exact one.
 
@@ -40,9 +44,9 @@ STEP_BITS = 8
 #: Largest magnitude of a stored value: one unit below INT32_MAX, so a value plus its
 #: rounding never wraps.
 LIMIT = 2**31 - 2
-#: Default range of zeta (the desired acceleration of x1 [rad/s^2]) in ``--fixed``: far
-#: beyond what the paper's runs need (about 30 at most), so that its format keeps 18
-#: fractional bits; a larger value returns HSMC_FIXED_RANGE.
+#: Default range of zeta (the desired acceleration of x1 [rad/s^2]) in ``--fixed``: beyond
+#: what the paper's runs need (about 75 with Theorem 1, 510 with Theorem 2), so that its
+#: format keeps 18 fractional bits; a larger value returns HSMC_FIXED_RANGE.
 ZETA_MAX = 4096.0
 #: The extra runs of :func:`program` that give the parts of :class:`FixedBounds`.
 BOUND_RUNS = ({"div_err": 0.0}, {"div_err": 1.0}, {"sign_err": 1.0})
