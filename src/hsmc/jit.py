@@ -16,39 +16,46 @@ from __future__ import annotations
 
 import sys
 
-_PENDING: list = []  # ("jitable", fn, None) or ("overload", target, impl), in marking order
+# ("jitable", fn, None, options) or ("overload", target, impl, options), in marking order
+_PENDING: list = []
 _REGISTERED = False
 
 
-def _register(kind, target, impl) -> None:
+def _register(kind, target, impl, options) -> None:
     from numba.extending import overload as nb_overload
     from numba.extending import register_jitable as nb_register_jitable
 
     if kind == "jitable":
-        nb_register_jitable(target)
+        (nb_register_jitable(**options) if options else nb_register_jitable)(target)
     else:
-        nb_overload(target)(impl)
+        nb_overload(target, **options)(impl)
 
 
-def register_jitable(fn):
+def register_jitable(fn=None, **options):
     """Mark ``fn`` as compilable inside numba kernels (``numba.extending.register_jitable``
-    once numba is loaded through :func:`numba`); returns ``fn`` itself."""
+    once numba is loaded through :func:`numba`); returns ``fn`` itself.
+    ``@register_jitable(inline="always")`` passes numba's options: that one has numba inline
+    the function into its callers (LLVM's inliner leaves a large function a call, and a
+    loop with a call in it does not vectorize)."""
+    if fn is None:
+        return lambda f: register_jitable(f, **options)
     if _REGISTERED:
-        _register("jitable", fn, None)
+        _register("jitable", fn, None, options)
     else:
-        _PENDING.append(("jitable", fn, None))
+        _PENDING.append(("jitable", fn, None, options))
     return fn
 
 
-def overload(target):
+def overload(target, **options):
     """Decorator: ``impl`` is numba's implementation of the plain function ``target``
-    (``numba.extending.overload``, registered once numba is loaded through :func:`numba`)."""
+    (``numba.extending.overload``, with its ``options``, registered once numba is loaded
+    through :func:`numba`)."""
 
     def mark(impl):
         if _REGISTERED:
-            _register("overload", target, impl)
+            _register("overload", target, impl, options)
         else:
-            _PENDING.append(("overload", target, impl))
+            _PENDING.append(("overload", target, impl, options))
         return impl
 
     return mark

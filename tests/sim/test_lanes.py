@@ -97,7 +97,7 @@ def test_a_piece_that_needs_arrays_runs_one_case_at_a_time():
 
 def test_the_small_angle_shortcut_gives_the_full_paths_bits():
     # |x| < 0.78: one case at a time (a float, p an array) skips the reduction and the
-    # quadrant blend; the lanes (p a tuple) and arrays take the full path: the same bits
+    # quadrant selection; the lanes (p a tuple) and arrays take the full path: the same bits
     from hsmc.jit import numba as load_numba
 
     numba = load_numba()  # with hsmc's helpers registered

@@ -23,6 +23,7 @@ import numpy as np
 
 from . import disturbance as disturbances
 from . import kernel_cache
+from .closed_loop import LANES
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -44,9 +45,6 @@ from .trajectory import metric_values
 
 #: Cases per compiled call: progress is reported between calls, memory stays bounded.
 DEFAULT_BLOCK = 8192
-#: Cases a thread runs at once in the lanes of ``closed_loop.run_lanes`` (their state fits
-#: the first-level cache).
-LANES = 128
 #: Lanes run when the cases form groups of at least this many on average.
 MIN_GROUP = 16
 #: ``Board`` fields (quantum, differenced, delay, tau, torque_std) of the ideal pipeline.
@@ -464,8 +462,8 @@ def _run_lanes(runner, X0, run, par, u_max, M, rows, threads):
 
     def work(a):
         b = min(m, a + LANES)
-        runner(X0[a:b], run, par, u_max, LANES, st[a:b], cd[a:b], nr[a:b], fin[a:b],
-               Mb[a:b], Hb[a:b])  # fmt: skip
+        runner(X0[a:b], run, par, u_max, st[a:b], cd[a:b], nr[a:b], fin[a:b], Mb[a:b],
+               Hb[a:b])  # fmt: skip
 
     starts = range(0, m, LANES)
     if threads > 1 and m > LANES:

@@ -39,6 +39,8 @@ from hsmc.sim.kernel import (
     M_U_HI,
     M_U_LO,
     M_U_PREV,
+    N_HW,
+    N_METRICS,
     SINGULAR,
     Outcome,
     Params,
@@ -46,10 +48,20 @@ from hsmc.sim.kernel import (
     normal,
     offset,
 )
+from hsmc.sim.kmath import wide_vectors
 
 # bound by hsmc.sim.kernel.build (plain functions, or numba dispatchers when compiled)
 affine = law = advance = disturbance = None
 prange = range
+
+#: Cases a block of lanes runs at once (``run_lanes``): a constant, so the block has a
+#: constant shape; its working rows stay in the first-level cache.
+LANES = 128
+#: Rows of a block of lanes (one column a lane): the state x1..x6, the held input, whether
+#: the lane runs, its outcome (status, law code, samples), metrics and actuator counts.
+R_X, R_U, R_LIVE, R_ST, R_CD, R_N, R_M = 0, 6, 7, 8, 9, 10, 11
+R_H = R_M + N_METRICS
+N_ROWS = R_H + N_HW
 
 
 def plant_rhs(t, x1, x2, x3, x4, u, p, dp):
@@ -287,120 +299,127 @@ def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_re
             status[i], code[i], n_rec[i] = st, cd, nr
 
 
-def run_lanes(X, run, par, u_max, status, code, n_rec, M, H):
-    """The ideal loop for ``nb`` cases at once, cases innermost (structure of arrays).
+def run_lanes(O, nb, run, par, u_max):
+    """The ideal loop for ``nb <= LANES`` cases at once, cases innermost (one lane a case).
 
-    ``X`` (6, nb): initial states in, final states out; ``M`` (N_METRICS, nb) and ``H``
-    (N_HW, nb) the metrics (initialized) and actuator counts; ``status``, ``code``, ``n_rec``
-    (nb,) written. ``par`` holds tuples (no reference counting in the lane loops). Each
-    lane does what ``loop`` does with the neutral board but for the limit ``u_max``.
+    ``O`` (N_ROWS, LANES): column ``i < nb`` holds case ``i`` in the ``R_*`` row layout,
+    the state (rows ``R_X..R_X+5``) and metrics (``R_M``..) initialized, the actuator
+    counts (``R_H``..) zeros; on return, the final state, outcome (``R_ST, R_CD, R_N``),
+    metrics and counts. ``par`` holds tuples (no reference counting in the lane loops).
+    Each lane does what ``loop`` does with the neutral board but for the limit ``u_max``.
 
-    Finished cases are masked; when a quarter of the active lanes has finished, the running
-    ones are compacted to the front (their state, metrics and counts move with them), so a
+    The lanes live in one block ``L`` of constant shape, so every row lies at a fixed
+    distance from the others and the loops over lanes vectorize without pointer checks.
+    Per sample: one loop over the lanes for the law, the outcome, the metrics and the
+    internal state, then one per RK4 step. Finished lanes are masked; when a quarter of
+    the running ones has finished, the running ones move to the front (``_compact``), so a
     block costs what its running cases cost.
     """
-    nb = X.shape[1]
+    wide_vectors()
     dt, n_sub, n_samples = run.dt, run.n_sub, run.n_samples
+    stop_on_converge = run.stop_on_converge
     tc = n_sub * dt
     p_plant, p_model, gains, dp = par.plant, par.model, par.gains, par.dp
-    W, Mw, Hw = X.copy(), M.copy(), H.copy()  # per lane; lane i runs case lane_case[i]
-    lane_case = np.arange(nb)
-    live = np.ones(nb)  # 1: running, 0: stopped (masked)
-    U, Z = np.zeros(nb), np.zeros(nb)
+    L = np.zeros((N_ROWS, LANES))
+    lane_case = np.arange(LANES)  # lane i runs case lane_case[i]
     for i in range(nb):
-        status[i], code[i], n_rec[i] = FINISHED, 0, n_samples + 1
+        for r in range(N_ROWS):
+            L[r, i] = O[r, i]
+        L[R_LIVE, i] = 1.0
+        L[R_ST, i], L[R_CD, i], L[R_N, i] = FINISHED, 0.0, n_samples + 1
+    m = L[R_M:R_H]  # the metrics rows, as accumulate indexes them
     na = nb
     for k in range(n_samples + 1):
         t = k * tc
-        running = 0.0
+        final = k == n_samples
+        running = 0
         for i in range(na):
-            on = live[i] > 0.0
-            x1, x2, x3, x4, x5, x6 = W[0, i], W[1, i], W[2, i], W[3, i], W[4, i], W[5, i]
+            on = L[R_LIVE, i] > 0.0
+            x1, x2, x3 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i]
+            x4, x5, x6 = L[R_X + 3, i], L[R_X + 4, i], L[R_X + 5, i]
             uc, zeta, s, S, cd = control(t, x1, x2, x3, x4, x5, x6, p_model, gains)
             saturated = not abs(uc) <= u_max
             u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
             if cd != 0:
-                u, uc, saturated = U[i], U[i], False
+                u, uc, saturated = L[R_U, i], L[R_U, i], False
             st = SINGULAR if cd != 0 else classify(x1, x2, x3, x4, x5, x6, run)
-            last = (
-                cd != 0
-                or k == n_samples
-                or st == DIVERGED
-                or (run.stop_on_converge and st == CONVERGED)
-            )
+            last = cd != 0 or final or st == DIVERGED or (stop_on_converge and st == CONVERGED)
             if on:
-                accumulate(Mw, i, k, t, x1, x2, x3, x4, u, not last, tc, run)
+                accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run)
                 if last:
-                    c = lane_case[i]
-                    status[c], code[c], n_rec[c] = st, cd, k + 1
+                    L[R_ST, i], L[R_CD, i], L[R_N, i] = st, cd, k + 1
                 else:
-                    Hw[H_APPLIED, i] += 1.0
-                    Hw[H_SATURATED, i] += 1.0 if saturated else 0.0
-                    Hw[H_PEAK_COMMAND, i] = max(Hw[H_PEAK_COMMAND, i], abs(uc))
-            live[i] = 1.0 if on and not last else 0.0
-            running += live[i]
-            U[i], Z[i] = u, zeta
-        if running == 0.0:
+                    L[R_H + H_APPLIED, i] += 1.0
+                    L[R_H + H_SATURATED, i] += 1.0 if saturated else 0.0
+                    L[R_H + H_PEAK_COMMAND, i] = max(L[R_H + H_PEAK_COMMAND, i], abs(uc))
+            going = on and not last
+            running += 1 if going else 0
+            L[R_LIVE, i] = 1.0 if going else 0.0
+            L[R_U, i] = u
+            # the internal state over the hold (RK4 does not read it): where loop moves it
+            y5, y6 = advance(x5, x6, zeta, tc)
+            L[R_X + 4, i] = y5 if going else x5
+            L[R_X + 5, i] = y6 if going else x6
+        if running == 0:
             break
         for q in range(n_sub):
             tq = t + q * dt
             for i in range(na):
-                x1, x2, x3, x4, u = W[0, i], W[1, i], W[2, i], W[3, i], U[i]
+                x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
+                u = L[R_U, i]
                 y1, y2, y3, y4 = rk4(tq, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
-                on = live[i] > 0.0
-                W[0, i] = y1 if on else x1
-                W[1, i] = y2 if on else x2
-                W[2, i] = y3 if on else x3
-                W[3, i] = y4 if on else x4
-        for i in range(na):
-            x5, x6 = advance(W[4, i], W[5, i], Z[i], tc)
-            on = live[i] > 0.0
-            W[4, i] = x5 if on else W[4, i]
-            W[5, i] = x6 if on else W[5, i]
+                on = L[R_LIVE, i] > 0.0
+                L[R_X, i] = y1 if on else x1
+                L[R_X + 1, i] = y2 if on else x2
+                L[R_X + 2, i] = y3 if on else x3
+                L[R_X + 3, i] = y4 if on else x4
         if running <= 0.75 * na:
-            na = _compact(na, live, lane_case, W, Mw, Hw, U, Z, X, M, H)
-    _compact(na, np.zeros(na), lane_case, W, Mw, Hw, U, Z, X, M, H)
+            na = _compact(L, na, lane_case, O, True)
+    _compact(L, na, lane_case, O, False)
 
 
-def _compact(na, live, lane_case, W, Mw, Hw, U, Z, X, M, H):
-    """Write the stopped lanes among the first ``na`` to their cases' columns of ``X, M,
-    H``, move the running ones to the front; returns how many run."""
+def _compact(L, na, lane_case, O, keep):
+    """Write the stopped lanes among the first ``na`` of ``L`` (all of them unless
+    ``keep``) to their cases' columns of ``O``, move the running ones to the front;
+    returns how many run."""
     j = 0
     for i in range(na):
         c = lane_case[i]
-        if live[i] > 0.0:
+        if keep and L[R_LIVE, i] > 0.0:
             if j != i:
-                W[:, j], Mw[:, j], Hw[:, j] = W[:, i], Mw[:, i], Hw[:, i]
-                U[j], Z[j], lane_case[j], live[j] = U[i], Z[i], c, 1.0
+                for r in range(N_ROWS):
+                    L[r, j] = L[r, i]
+                lane_case[j] = c
             j += 1
         else:
-            X[:, c], M[:, c], H[:, c] = W[:, i], Mw[:, i], Hw[:, i]
+            for r in range(N_ROWS):
+                O[r, c] = L[r, i]
     return j
 
 
-def run_batch_lanes(X0, run, par, u_max, lanes, status, code, n_rec, final, M, H):
-    """``run_lanes`` over blocks of ``lanes`` cases; arrays as ``run_batch``'s (rows are
+def run_batch_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):
+    """``run_lanes`` over blocks of ``LANES`` cases; arrays as ``run_batch``'s (rows are
     cases; ``M`` initialized, ``H`` zeros). Threads call it on disjoint rows (it holds no
     GIL): numba's parallel loops do not take the tuples of ``par``."""
+    wide_vectors()  # run_lanes may be inlined here
     n = X0.shape[0]
-    n_blocks = (n + lanes - 1) // lanes
-    for blk in range(n_blocks):
-        a = blk * lanes
-        b = min(n, a + lanes)
-        nb = b - a
-        X = np.empty((6, nb))
-        Mb = np.empty((M.shape[1], nb))
-        Hb = np.zeros((H.shape[1], nb))
+    O = np.empty((N_ROWS, LANES))
+    for a in range(0, n, LANES):
+        nb = min(n - a, LANES)
         for i in range(nb):
             for j in range(6):
-                X[j, i] = X0[a + i, j]
-            for j in range(M.shape[1]):
-                Mb[j, i] = M[a + i, j]
-        run_lanes(X, run, par, u_max, status[a:b], code[a:b], n_rec[a:b], Mb, Hb)
+                O[R_X + j, i] = X0[a + i, j]
+            for j in range(N_METRICS):
+                O[R_M + j, i] = M[a + i, j]
+            for j in range(N_HW):
+                O[R_H + j, i] = H[a + i, j]
+        run_lanes(O, nb, run, par, u_max)
         for i in range(nb):
+            status[a + i], code[a + i] = int(O[R_ST, i]), int(O[R_CD, i])
+            n_rec[a + i] = int(O[R_N, i])
             for j in range(6):
-                final[a + i, j] = X[j, i]
-            for j in range(M.shape[1]):
-                M[a + i, j] = Mb[j, i]
-            for j in range(H.shape[1]):
-                H[a + i, j] = Hb[j, i]
+                final[a + i, j] = O[R_X + j, i]
+            for j in range(N_METRICS):
+                M[a + i, j] = O[R_M + j, i]
+            for j in range(N_HW):
+                H[a + i, j] = O[R_H + j, i]

@@ -4,9 +4,9 @@ libm's ``sin`` is a call the loop vectorizer cannot widen (without a vector math
 is called once per lane), so the kernels evaluate the system's affine form with these
 instead: Cody-Waite reduction by pi/2 in three parts (exact products for ``|x| < 1.6e6``),
 then fdlibm's minimax polynomials of ``sin`` and ``cos`` on ``[-pi/4, pi/4]`` and a
-selection by quadrant, all branch-free. Within 1e-15 of libm for ``|x| <= 1e6``
-(tests/sim/test_kmath.py); beyond that the reduction loses accuracy (kernels see such
-arguments only from states already past ``diverge_bound``). Plain Python on floats and on
+selection by quadrant, all branch-free (selects, which keep every value exact). Within
+1e-15 of libm for ``|x| <= 1e6`` (tests/sim/test_lanes.py); beyond that the reduction loses
+accuracy (kernels see such arguments only from states already past ``diverge_bound``). Plain Python on floats and on
 NumPy arrays, compiled by numba in the kernels: the plain and compiled paths, the scalar
 loop and the vector kernel all use these same functions.
 """
@@ -32,7 +32,7 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 
 def _shortcut(x, p):
     """Whether ``|x| < 0.78``, where the reduction is exact (``n = 0``, ``r = x``, quadrant 0)
-    and ``ksin``/``kcos`` may skip it and the quadrant blend: the same bits, fewer operations
+    and ``ksin``/``kcos`` may skip it and the quadrant selection: the same bits, fewer operations
     on a one-case loop's critical path. Only for a float ``x`` with ``p`` an array (one case
     at a time); in the lanes kernel (``p`` a tuple) it is False, as a branch there would keep
     the loops from staying branch-free and vectorizing."""
@@ -79,12 +79,11 @@ def ksin(x, p=None):
     z = r * r
     s = _sin_poly(r, z)
     if small:
-        return s + 0.0  # the blend's s * 1 + c * 0 with c > 0.69: s, and -0 made +0
+        return s  # quadrant 0
     c = _cos_poly(z)
-    # quadrant q: s, c, -s, -c; the blend by exact 0/1 factors keeps each value exact
-    odd = q - 2.0 * np.floor(0.5 * q)
-    hi = np.floor(0.5 * q)
-    return (s * (1.0 - odd) + c * odd) * (1.0 - 2.0 * hi)
+    # quadrant q: s, c, -s, -c
+    v = _pick(_odd(q), c, s)
+    return _pick(q >= 2.0, -v, v)
 
 
 @register_jitable
@@ -99,9 +98,56 @@ def kcos(x, p=None):
     z = r * r
     c = _cos_poly(z)
     if small:
-        return c  # the blend's (c * 1 + s * 0) * 1 with c > 0.69: c
+        return c  # quadrant 0
     s = _sin_poly(r, z)
     # quadrant q: c, -s, -c, s
-    odd = q - 2.0 * np.floor(0.5 * q)
-    hi = np.floor(0.5 * q)
-    return (c * (1.0 - odd) + s * odd) * (1.0 - 2.0 * (hi + odd - 2.0 * hi * odd))
+    odd = _odd(q)
+    v = _pick(odd, s, c)
+    return _pick(odd != (q >= 2.0), -v, v)
+
+
+@register_jitable
+def _odd(q):
+    return (q == 1.0) | (q == 3.0)
+
+
+def _pick(cond, a, b):
+    """``a`` where ``cond`` holds, else ``b``: a selection, so every value is exact and the
+    sign of a zero kept (on floats and on arrays; compiled, a branch-free select)."""
+    if np.ndim(cond) == 0:
+        return a if cond else b
+    return np.where(cond, a, b)
+
+
+@overload(_pick)
+def _pick_jit(cond, a, b):
+    return lambda cond, a, b: a if cond else b
+
+
+#: The vector width [bits] the lanes kernel asks the compiler for (``wide_vectors``).
+VECTOR_BITS = 512
+
+
+def wide_vectors():
+    """Inside a compiled function: let the loop vectorizer use ``VECTOR_BITS``-wide vectors
+    there (8 doubles in a zmm register on AVX-512). LLVM prefers 256-bit vectors on Intel's
+    AVX-512 processors unless a function asks otherwise (its ``prefer-vector-width``); on a
+    processor with narrower registers the widest it has are used. Does nothing in plain
+    Python."""
+
+
+@overload(wide_vectors, inline="always")
+def _wide_vectors_jit():
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def prefer_width(typingctx):
+        def codegen(context, builder, signature, args):
+            # llvmlite knows no string attributes: add it to the set it prints as it is
+            set.add(builder.function.attributes, f'"prefer-vector-width"="{VECTOR_BITS}"')
+            return context.get_dummy_value()
+
+        return types.none(), codegen
+
+    return lambda: prefer_width()
