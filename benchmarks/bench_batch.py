@@ -29,7 +29,12 @@ zmm: 8).
 
 Run::
 
-    python benchmarks/bench_batch.py [--quick]
+    python benchmarks/bench_batch.py [--quick] [--before SRC]
+
+``--before SRC`` measures the lanes of another tree too (``SRC`` its ``src`` folder, e.g.
+``git worktree add /tmp/before <commit>`` then ``--before /tmp/before/src``), in a
+subprocess of the same run, and prints a before/after table: the same flop count, DGEMM
+rate and SciPy time divide both.
 """
 
 from __future__ import annotations
@@ -127,15 +132,17 @@ def flops_per_step(plant, ctrl) -> tuple[int, int]:
     """``(per RK4 plant step, per controller sample)`` operation counts.
 
     RK4 step: 4 affine evaluations + 4 right-hand sides (6 ops: ``f + g u + d`` twice) + the
-    stage arithmetic of ``closed_loop.rk4`` (counted in its source; a sin or cos counts as
-    one operation, as it did before the kernels evaluated them as polynomials). Sample: one
-    affine + the law and its helpers + ``advance`` + ``classify`` and ``accumulate`` (about 40).
+    stage arithmetic of ``closed_loop.rk4`` (counted in its source, ``rk4_after`` since the
+    lanes reuse the first stage; a sin or cos counts as one operation, as it did before the
+    kernels evaluated them as polynomials, and so does tanh). Sample: one affine + the law
+    and its helpers + ``advance`` + ``classify`` and ``accumulate`` (about 40). The same count
+    for every tree a run compares, so a fraction of DGEMM is a speed.
     """
     from hsmc.control import hierarchical, switching
     from hsmc.sim import closed_loop
 
     affine = count_ops(plant.affine_source)
-    rk4_stages = count_ops(closed_loop.rk4)
+    rk4_stages = count_ops(getattr(closed_loop, "rk4_after", closed_loop.rk4))
     step = 4 * (affine + 6) + rk4_stages
     law = (
         count_ops(ctrl.spec.law)
@@ -233,31 +240,84 @@ def vector_width(plant, ctrl) -> str:
     return "scalar: no packed-double instructions on ymm or zmm"
 
 
+def lanes_measure(plant, ctrl, x0) -> dict:
+    """The lanes' own numbers (what ``--before`` measures on another tree too): the batch
+    stopping once converged and over the full horizon (best of 3), the 201 x 201 ROA map
+    (best of 2) and the vector width; samples visited, for the flop count."""
+    from hsmc.analysis.roa import roa_grid
+
+    run_batch(plant, ctrl, x0[:8], **KW)  # compile (or load from the kernel cache)
+    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 3)
+    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 3)
+    grid = {"x1": (-1, 1, 201), "x3": (-1, 1, 201)}
+    roa_grid(plant, ctrl, {"x1": (-1, 1, 5), "x3": (-1, 1, 5)})
+    t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, grid), 2)
+    return {
+        "stop": t_stop / len(x0),
+        "full": t_full / len(x0),
+        "steps_stop": float(np.sum(res.n_samples - 1)),
+        "steps_full": float(np.sum(full.n_samples - 1)),
+        "converged": res.counts()["converged"],
+        "roa": t_roa,
+        "roa_converged": int((ds["status"] == 1).sum()),
+        "width": vector_width(plant, ctrl),
+        "final": full.final.tolist(),
+    }
+
+
+def before_measure(src: str, n_batch: int) -> dict:
+    """:func:`lanes_measure` with the hsmc of another source tree (``src``, the folder that
+    holds its ``hsmc`` package), in a subprocess, in this run."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": src}
+    cmd = [sys.executable, __file__, "--lanes-json", str(n_batch)]
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _cases(n_batch: int) -> np.ndarray:
+    return X0 + np.random.default_rng(0).uniform(-0.05, 0.05, (n_batch, 4))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=1_000_000, help="size of the streamed sweep")
     ap.add_argument("--quick", action="store_true", help="1,000 batch cases, 10^5 sweep")
+    ap.add_argument(
+        "--before",
+        metavar="SRC",
+        help="also measure the lanes of another tree (its src folder, e.g. a git worktree of "
+        "an older commit) in this run, for a before/after table",
+    )
+    ap.add_argument("--lanes-json", type=int, metavar="N", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    n_batch = 1_000 if args.quick else 10_000
-    n_sweep = 100_000 if args.quick else args.cases
-
     plant = systems.get("pendubot")
     ctrl = control.get("pfl-smc", plant, switch="sat:0.05")
-    rng = np.random.default_rng(0)
-    x0 = X0 + rng.uniform(-0.05, 0.05, (n_batch, 4))
+    if args.lanes_json:  # the subprocess of --before
+        import json
+
+        print(json.dumps(lanes_measure(plant, ctrl, _cases(args.lanes_json))))
+        return
+    n_batch = 1_000 if args.quick else 10_000
+    n_sweep = 100_000 if args.quick else args.cases
+    x0 = _cases(n_batch)
     t0 = time.perf_counter()
     run_batch(plant, ctrl, x0[:8], **KW)  # compile (or load from the kernel cache)
     run_batch(plant, ctrl, x0[:8], vector=False, **KW)
     simulate(plant, ctrl, X0, **KW)
     t_compile = time.perf_counter() - t0
 
-    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 3)
-    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 3)
+    lanes = lanes_measure(plant, ctrl, x0)
+    before = before_measure(args.before, n_batch) if args.before else None
     n_one = n_batch // 4
     t_one, one = best_of(
         lambda: run_batch(plant, ctrl, x0[:n_one], stop_on_converge=False, vector=False, **KW), 2
     )
-    gap = float(np.max(np.abs(one.final - full.final[:n_one])))
+    gap = float(np.max(np.abs(one.final - np.asarray(lanes["final"])[:n_one])))
     n_single = 300
     t_single, _ = best_of(lambda: [simulate(plant, ctrl, x, **KW) for x in x0[:n_single]], 2)
     t_single_stop, _ = best_of(
@@ -270,8 +330,8 @@ def main():
     t_pyctl, _ = best_of(lambda: [python_control_run(rhs, z) for z in z0s[:1]], 1)
 
     per = {
-        "batch (lanes), stop once converged": t_stop / n_batch,
-        "batch (lanes), full 10 s": t_full / n_batch,
+        "batch (lanes), stop once converged": lanes["stop"],
+        "batch (lanes), full 10 s": lanes["full"],
         "batch one case at a time, full 10 s": t_one / n_one,
         "single path simulate(), full 10 s": t_single / n_single,
         "single path, stop once converged": t_single_stop / n_single,
@@ -279,10 +339,10 @@ def main():
         "scipy solve_ivp RK45, rtol 1e-8": t_scipy8 / len(z0s),
         "python-control input_output_response": t_pyctl,
     }
-    full_ms = per["batch (lanes), full 10 s"]
+    full_ms = lanes["full"]
     print(
         f"10-s pendubot PFL-SMC, sat:0.05, dt = 1e-3; {n_batch:,} cases near the paper's x0 "
-        f"({res.counts()['converged']:,} converged); {_threads()} numba threads; first calls "
+        f"({lanes['converged']:,} converged); {_threads()} numba threads; first calls "
         f"(compilation or the kernel cache) {t_compile:.1f} s"
     )
     print(f"  {'path':40s} {'ms / trajectory':>16s} {'x batch(full)':>14s}")
@@ -291,13 +351,14 @@ def main():
     print(f"  lanes vs one case at a time: max |final state difference| = {gap:.1e}")
 
     step, sample = flops_per_step(plant, ctrl)
-    steps_stop = float(np.sum(res.n_samples - 1))
-    steps_full = float(np.sum(full.n_samples - 1))
-    flops_stop = steps_stop * (step + sample)
-    flops_full = steps_full * (step + sample)
-    rate_full = flops_full / t_full
-    rate_stop = flops_stop / t_stop
     peak = dgemm_rate()
+
+    def rates(m):
+        # flop/s over the full horizon and with early stop, by this tree's operation count
+        return (m["steps_full"] * (step + sample) / (m["full"] * n_batch),
+                m["steps_stop"] * (step + sample) / (m["stop"] * n_batch))  # fmt: skip
+
+    rate_full, rate_stop = rates(lanes)
     print(
         f"  operations: {step} per RK4 step + {sample} per sample "
         f"-> {(step + sample) * 1e4:.3g} per full trajectory"
@@ -307,24 +368,38 @@ def main():
         f"{rate_full / 1e9:.2f} GFlop/s full ({rate_full / peak:.1%} of DGEMM), "
         f"{rate_stop / 1e9:.2f} GFlop/s with early stop ({rate_stop / peak:.1%})"
     )
-    print(f"  vector width of the lanes kernel: {vector_width(plant, ctrl)}")
-
-    from hsmc.analysis.roa import roa_grid
-
-    roa_grid(plant, ctrl, {"x1": (-1, 1, 5), "x3": (-1, 1, 5)})
-    t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, {"x1": (-1, 1, 201), "x3": (-1, 1, 201)}), 1)
+    print(f"  vector width of the lanes kernel: {lanes['width']}")
     print(
-        f"  201 x 201 ROA map (t_final 5 s): {t_roa:.2f} s "
-        f"({int((ds['status'] == 1).sum()):,} converged cells)"
+        f"  201 x 201 ROA map (t_final 5 s): {lanes['roa']:.2f} s "
+        f"({lanes['roa_converged']:,} converged cells)"
     )
+    if before is not None:
+        bgap = float(np.max(np.abs(np.asarray(before["final"]) - np.asarray(lanes["final"]))))
+        rows = [("", "before", "after")]
+        for name, key in (("batch, full 10 s [ms / case]", "full"),
+                          ("batch, stop once converged [ms / case]", "stop")):  # fmt: skip
+            rows.append((name, f"{1e3 * before[key]:.4f}", f"{1e3 * lanes[key]:.4f}"))
+        rows.append(("SciPy RK45 rtol 1e-6 / batch (full)",
+                     *(f"{per['scipy solve_ivp RK45, rtol 1e-6'] / m['full']:.1f}x"
+                       for m in (before, lanes))))  # fmt: skip
+        rows.append(("fraction of DGEMM (full horizon)",
+                     *(f"{rates(m)[0] / peak:.1%}" for m in (before, lanes))))  # fmt: skip
+        rows.append(("201 x 201 ROA map [s]", f"{before['roa']:.3f}", f"{lanes['roa']:.3f}"))
+        rows.append(("vector width", before["width"].split(":")[0], lanes["width"].split(":")[0]))
+        print(f"  before ({args.before}) and after (this tree), measured in this run:")
+        for a, b, c in rows:
+            print(f"    {a:40s} {b:>24s} {c:>24s}")
+        print(f"    max |final state difference| before vs after: {bgap:.1e}")
 
     targets = [
         ("full 10-s trajectory [ms/case]", 1e3 * full_ms, "<=", 0.15),
         ("fraction of DGEMM", rate_full / peak, ">=", 0.25),
         ("x SciPy RK45 rtol 1e-6", per["scipy solve_ivp RK45, rtol 1e-6"] / full_ms, ">=", 80.0),
-        ("201 x 201 ROA map [s]", t_roa, "<=", 0.5),
+        ("201 x 201 ROA map [s]", lanes["roa"], "<=", 0.5),
     ]
-    print("  issue 12 targets (measured in this run; printed, never failed on):")
+    print(
+        f"  issue 12 targets ({n_batch:,} cases; measured in this run; printed, never failed on):"
+    )
     for name, value, op, goal in targets:
         met = value <= goal if op == "<=" else value >= goal
         print(f"    {name:32s} {value:10.4g}  target {op} {goal:g}  {'met' if met else 'NOT met'}")

@@ -58,14 +58,21 @@ prange = range
 #: constant shape; its working rows stay in the first-level cache.
 LANES = 128
 #: Rows of a block of lanes (one column a lane): the state x1..x6, the held input, whether
-#: the lane runs, its outcome (status, law code, samples), metrics and actuator counts.
-R_X, R_U, R_LIVE, R_ST, R_CD, R_N, R_M = 0, 6, 7, 8, 9, 10, 11
+#: the lane runs, its outcome (status, law code, samples), the affine form the law saw
+#: (f1, f2, g1, g2), metrics and actuator counts.
+R_X, R_U, R_LIVE, R_ST, R_CD, R_N, R_F, R_M = 0, 6, 7, 8, 9, 10, 11, 15
 R_H = R_M + N_METRICS
 N_ROWS = R_H + N_HW
 
 
 def plant_rhs(t, x1, x2, x3, x4, u, p, dp):
     f1, f2, g1, g2 = affine(x1, x2, x3, x4, p)
+    return forced(t, x1, x2, x3, x4, u, f1, f2, g1, g2, dp)
+
+
+def forced(t, x1, x2, x3, x4, u, f1, f2, g1, g2, dp):
+    """The plant's ``x'`` at ``x`` from its affine form there (``f1, f2, g1, g2``): the
+    input ``u`` and the disturbance added."""
     d1, d2 = disturbance(t, x1, x2, x3, x4, dp)
     return x2, f1 + g1 * u + d1, x4, f2 + g2 * u + d2
 
@@ -75,6 +82,12 @@ def rk4(t, x1, x2, x3, x4, u0, uh, u1, h, p, dp):
     ``u0, uh, u1`` (all equal for a held input; an actuator lag's exact values keep the
     step fourth order)."""
     a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
+    return rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp)
+
+
+def rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp):
+    """``rk4`` given its first stage ``a = x'(t)`` (the lanes take it from the affine form
+    the law was evaluated on, when the model is the plant)."""
     hh = 0.5 * h
     b1, b2, b3, b4 = plant_rhs(
         t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, uh, p, dp
@@ -320,6 +333,7 @@ def run_lanes(O, nb, run, par, u_max):
     stop_on_converge = run.stop_on_converge
     tc = n_sub * dt
     p_plant, p_model, gains, dp = par.plant, par.model, par.gains, par.dp
+    same_model = p_plant == p_model
     L = np.zeros((N_ROWS, LANES))
     lane_case = np.arange(LANES)  # lane i runs case lane_case[i]
     for i in range(nb):
@@ -337,7 +351,10 @@ def run_lanes(O, nb, run, par, u_max):
             on = L[R_LIVE, i] > 0.0
             x1, x2, x3 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i]
             x4, x5, x6 = L[R_X + 3, i], L[R_X + 4, i], L[R_X + 5, i]
-            uc, zeta, s, S, cd = control(t, x1, x2, x3, x4, x5, x6, p_model, gains)
+            # control(), keeping the affine form for the first RK4 stage
+            f1, f2, g1, g2 = affine(x1, x2, x3, x4, p_model)
+            uc, zeta, s, S, cd = law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
+            L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i] = f1, f2, g1, g2
             saturated = not abs(uc) <= u_max
             u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
             if cd != 0:
@@ -364,15 +381,32 @@ def run_lanes(O, nb, run, par, u_max):
             break
         for q in range(n_sub):
             tq = t + q * dt
-            for i in range(na):
-                x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
-                u = L[R_U, i]
-                y1, y2, y3, y4 = rk4(tq, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
-                on = L[R_LIVE, i] > 0.0
-                L[R_X, i] = y1 if on else x1
-                L[R_X + 1, i] = y2 if on else x2
-                L[R_X + 2, i] = y3 if on else x3
-                L[R_X + 3, i] = y4 if on else x4
+            if q == 0 and same_model:
+                # the first stage at the sample: the plant's affine form is the model's the
+                # law just evaluated (the same function of the same numbers)
+                for i in range(na):
+                    x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
+                    u = L[R_U, i]
+                    f1, f2, g1, g2 = L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i]
+                    a1, a2, a3, a4 = forced(tq, x1, x2, x3, x4, u, f1, f2, g1, g2, dp)
+                    y1, y2, y3, y4 = rk4_after(
+                        tq, x1, x2, x3, x4, a1, a2, a3, a4, u, u, dt, p_plant, dp
+                    )
+                    on = L[R_LIVE, i] > 0.0
+                    L[R_X, i] = y1 if on else x1
+                    L[R_X + 1, i] = y2 if on else x2
+                    L[R_X + 2, i] = y3 if on else x3
+                    L[R_X + 3, i] = y4 if on else x4
+            else:
+                for i in range(na):
+                    x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
+                    u = L[R_U, i]
+                    y1, y2, y3, y4 = rk4(tq, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
+                    on = L[R_LIVE, i] > 0.0
+                    L[R_X, i] = y1 if on else x1
+                    L[R_X + 1, i] = y2 if on else x2
+                    L[R_X + 2, i] = y3 if on else x3
+                    L[R_X + 3, i] = y4 if on else x4
         if running <= 0.75 * na:
             na = _compact(L, na, lane_case, O, True)
     _compact(L, na, lane_case, O, False)

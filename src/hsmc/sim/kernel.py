@@ -181,8 +181,8 @@ def offset(x, wrap):
 #: The functions of the closed-loop template (:mod:`hsmc.sim.closed_loop`): one step's
 #: pieces, then the entry points.
 PIECES = (
-    "plant_rhs", "rk4", "control", "accumulate", "classify", "quantize", "no_record",
-    "_compact",
+    "plant_rhs", "forced", "rk4", "rk4_after", "control", "accumulate", "classify", "quantize",
+    "no_record", "_compact",
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
