@@ -15,7 +15,9 @@ FUR = systems.get("furuta")
 
 def _compiled(fn):
     """``fn(x, p)`` over an array, compiled as the lanes compile it (``p`` a tuple)."""
-    import numba
+    from hsmc.jit import numba as load_numba
+
+    numba = load_numba()  # with hsmc's helpers registered
 
     @numba.njit(error_model="numpy")
     def run(x):
@@ -54,9 +56,9 @@ def test_fma_is_rounded_once_on_every_path():
     whose product and sum round differently, signed zeros, overflow and non-finite ones."""
     import math
 
-    import numba
+    from hsmc.jit import numba as load_numba
 
-    jitted = numba.njit(lambda a, b, c: fma(a, b, c))
+    jitted = load_numba().njit(lambda a, b, c: fma(a, b, c))
     rng = np.random.default_rng(7)
     a = 1.0 + rng.integers(1, 2**26, 2000) * 2.0**-26
     b = 1.0 + rng.integers(1, 2**26, 2000) * 2.0**-26

@@ -80,6 +80,7 @@ def _fma_float(a: float, b: float, c: float) -> float:
 
 @overload(fma)
 def _fma_jit(a, b, c):
+    from numba import types
     from numba.extending import intrinsic
 
     @intrinsic
