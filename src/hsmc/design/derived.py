@@ -55,10 +55,19 @@ class Derived:
     """The derived results of one system with its parameter values (see the module
     docstring), as validated JSON trees."""
 
-    entries: tuple
+    entries: tuple | None
     basis: dict
-    jacobian: tuple
-    singular: dict
+    jacobian: tuple | None
+    singular: dict | None
+    #: Part name -> why sympy could not derive it (e.g. ``g1`` vanishing at the origin).
+    missing: dict
+
+    def need(self, part: str, what: str, name: str):
+        """The part, or a ValueError naming what cannot be computed for system ``name``."""
+        value = getattr(self, part)
+        if value is None:
+            raise ValueError(f"{what} of {name} cannot be derived: {self.missing[part]}")
+        return value
 
     def entry_values(self, design: dict) -> tuple:
         """``(a1, a2, a3, den0)`` exactly for ``design`` (``alpha, c1, c2`` as Fractions);
@@ -124,22 +133,32 @@ def _from_doc(doc: dict, system) -> Derived | None:
 def _checked(doc: dict, system) -> Derived | None:
     design_names = set(DESIGN_NAMES)
     state_names = {*STATE_NAMES, *system.params}
-    entries = tuple(doc["entries"])
-    if len(entries) != 4:
+    missing = {k: str(v) for k, v in dict(doc["missing"]).items()}
+    if not set(missing) <= {"entries", "jacobian", "singular"}:
         return None
-    for t in entries:
-        validate(t, design_names)
-    jacobian = tuple(doc["jacobian"])
-    if len(jacobian) != 16:
-        return None
-    for t in jacobian:
-        validate(t, state_names)
-    basis = _basis(doc["basis"])
-    singular = _singular(doc["singular"], state_names)
-    result = Derived(entries, basis, jacobian, singular)
-    if not (_entries_match(result, system) and _jacobian_matches(result, system)):
-        return None
-    if not (_singular_matches(result, system) and _basis_matches(result)):
+    entries = jacobian = singular = None
+    if "entries" not in missing:
+        entries = tuple(doc["entries"])
+        if len(entries) != 4:
+            return None
+        for t in entries:
+            validate(t, design_names)
+    if "jacobian" not in missing:
+        jacobian = tuple(doc["jacobian"])
+        if len(jacobian) != 16:
+            return None
+        for t in jacobian:
+            validate(t, state_names)
+    if "singular" not in missing:
+        singular = _singular(doc["singular"], state_names)
+    basis = _basis(doc["basis"]) if entries is not None else {"status": "unavailable"}
+    result = Derived(entries, basis, jacobian, singular, missing)
+    checks = (
+        (entries, lambda: _entries_match(result, system) and _basis_matches(result)),
+        (jacobian, lambda: _jacobian_matches(result, system)),
+        (singular, lambda: _singular_matches(result, system)),
+    )
+    if not all(part is None or check() for part, check in checks):
         return None
     return result
 
@@ -148,7 +167,7 @@ def _basis(doc) -> dict:
     """``{"status": "ok", "polys": [[(exponents, num_tree, den_tree), ...], ...]}`` or a
     status ``"inconsistent"`` / ``"positive-dimensional"`` with no polynomials."""
     status = doc["status"]
-    if status in ("inconsistent", "positive-dimensional"):
+    if status in ("inconsistent", "positive-dimensional", "unavailable"):
         return {"status": status, "polys": []}
     if status != "ok":
         raise ValueError(f"unknown basis status {status!r}")
@@ -198,13 +217,18 @@ def _entries_match(result: Derived, system, n: int = 3, h: float = 1e-6) -> bool
         if got[3] == 0:
             continue
 
-        want = [
-            (_reduced_at(system, h * e, al, k1, k2) - _reduced_at(system, -h * e, al, k1, k2))
-            / (2 * h)
-            for e in np.eye(3)
-        ]
-        _, _, g1, g2 = system.affine(np.zeros(4))
-        den0 = al * g2 / g1 + 1
+        try:
+            want = [
+                (_reduced_at(system, h * e, al, k1, k2) - _reduced_at(system, -h * e, al, k1, k2))
+                / (2 * h)
+                for e in np.eye(3)
+            ]
+            _, _, g1, g2 = system.affine(np.zeros(4))
+            den0 = al * g2 / g1 + 1
+        except ZeroDivisionError:
+            continue  # the reduced dynamics are not defined here: nothing to compare
+        if not np.all(np.isfinite([*want, den0])):
+            continue  # the reduced dynamics are not defined here: nothing to compare
         scale = 1 + max(abs(v) for v in want)
         if not np.allclose([float(v) for v in got[:3]], want, rtol=1e-5, atol=1e-5 * scale):
             return False
@@ -301,16 +325,31 @@ def _derive(system) -> dict:
     from ..systems.mechanical import state_symbols
     from . import placement, reduced
 
-    a1, a2, a3, den0 = reduced._entries_for(system)
-    X = state_symbols()
-    f = sp.Matrix(system.affine_exprs)
-    jac = [to_tree(e) for e in f.jacobian(X)]
-    return {
-        "entries": [to_tree(sp.sympify(e)) for e in (a1, a2, a3, den0)],
-        "basis": placement.parametric_basis(system),
-        "jacobian": jac,
-        "singular": _derive_singular(system),
-    }
+    def entries():
+        return [to_tree(sp.sympify(e)) for e in reduced._entries_for(system)]
+
+    def jacobian():
+        return [to_tree(e) for e in sp.Matrix(system.affine_exprs).jacobian(state_symbols())]
+
+    doc: dict = {"missing": {}}
+    # each part on its own: a system whose g1 vanishes at the origin has no A_nominal but
+    # still a linearization
+    for part, derive in (
+        ("entries", entries),
+        ("jacobian", jacobian),
+        ("singular", lambda: _derive_singular(system)),
+    ):
+        try:
+            doc[part] = derive()
+        except (ValueError, TypeError, ZeroDivisionError, NotImplementedError) as e:
+            doc["missing"][part] = f"{type(e).__name__}: {e}"
+    doc["basis"] = {"status": "unavailable"}
+    if "entries" not in doc["missing"]:
+        try:
+            doc["basis"] = placement.parametric_basis(system)
+        except (ValueError, TypeError, NotImplementedError, sp.PolynomialError):
+            pass  # every placement then goes to sympy directly (place_exact)
+    return doc
 
 
 def _derive_singular(system) -> dict:

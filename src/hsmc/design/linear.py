@@ -42,7 +42,9 @@ def linearization(
     if x.shape != (4,) or not np.all(np.isfinite(x)) or not np.isfinite(u):
         raise ValueError(f"x must be 4 finite numbers and u finite, got x={x.tolist()}, u={u}")
     p = system.p if p is None else np.asarray(p, dtype=float)
-    J = jacobian_at(derived(system), system.params, x, p)  # d(f1, f2, g1, g2)/dx
+    result = derived(system)
+    result.need("jacobian", "the linearization", system.name)
+    J = jacobian_at(result, system.params, x, p)  # d(f1, f2, g1, g2)/dx
     u = float(u)
     A = np.zeros((4, 4))
     A[0, 1] = A[2, 3] = 1.0

@@ -101,7 +101,11 @@ def _symbolic_entries(affine_exprs: tuple, values: tuple) -> tuple:
     S = _symbols()
     ALPHA, C1, C2, X5 = S["ALPHA"], S["C1"], S["C2"], S["X5"]
     x1, x2, x3, x4 = state_symbols()
-    f1, f2, g1, g2 = (e.subs(dict(values)) for e in affine_exprs)
+    # the parameters, and any float literal of the model, as exact rationals
+    f1, f2, g1, g2 = (
+        e.subs(dict(values)).xreplace({v: sp.Rational(v) for v in e.atoms(sp.Float)})
+        for e in affine_exprs
+    )
     _, x6, _, _ = manifold_state(x3, x4, X5, ALPHA, C1, C2)
     F = reduced_rate(f1, f2, g1, g2, x4, x6, ALPHA, C1, C2)
     F = F.subs({x1: X5, x2: x6}, simultaneous=True)
@@ -156,7 +160,9 @@ def entries(system, alpha, c1, c2) -> tuple:
     from .derived import derived
 
     design = dict(zip(DESIGN_NAMES, (exact(alpha), exact(c1), exact(c2)), strict=True))
-    a1, a2, a3, den0 = derived(system).entry_values(design)
+    result = derived(system)
+    result.need("entries", "A_nominal (10)", system.name)
+    a1, a2, a3, den0 = result.entry_values(design)
     if den0 == 0:
         raise ValueError(
             f"alpha = {alpha} puts the origin on the singular set of {system.name}: "

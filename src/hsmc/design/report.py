@@ -106,7 +106,7 @@ def applicability(system) -> dict:
     """
     from ..control.defaults import DEFAULTS, is_paper_plant, placed_inner
 
-    B = list(system.B)
+    B = list(system.input_entries)
     i = system.outer
     out = {
         "system": system.name,

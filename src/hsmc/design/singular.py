@@ -292,7 +292,8 @@ def _depends_on(system, alpha, which, whole: bool = False) -> list[str]:
     else:
         # alpha = 0: the function is g1 itself (over its own denominator)
         a = exact(alpha) if which == DEN else Fraction(0)
-        monomials = derived(system).singular["den" if a else "g1"]["monomials"]
+        singular = derived(system).need("singular", "the singular sets", system.name)
+        monomials = singular["den" if a else "g1"]["monomials"]
         used = set().union(*(free_names(t) for t, c0, c1 in monomials if c0 + a * c1))
     return [n for n in STATE_NAMES if n in used]
 
