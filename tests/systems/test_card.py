@@ -55,7 +55,8 @@ def _card_file(name):
 def test_get_reads_the_card_without_sympy(cache_dir):
     _fresh("pendubot")
     code = (
-        "import sys; from hsmc import systems; s = systems.get('pendubot'); "
+        "import sys; from hsmc import systems; from hsmc.systems.checks import check_physical; "
+        "s = systems.get('pendubot'); check_physical(s.with_params(theta1=0.04)); "
         "print(s.affine([0.1, 0, -0.2, 0])[2], s.with_params(theta1=0.04).p[0]); "
         "print(sorted(m for m in ('sympy', 'scipy', 'control', 'numba') if m in sys.modules))"
     )
@@ -150,3 +151,14 @@ def test_card_source_allow_list():
         ok + "print(1)\n",
     ):
         assert not card._is_affine_source(bad, params), bad
+
+
+@pytest.mark.parametrize("name", ["pendubot", "acrobot"])
+def test_inertia_from_the_card_is_sympys(cache_dir, name):
+    from hsmc.systems.checks import inertia_on_grid
+
+    _fresh(name)
+    light = _fresh(name).with_params(**{next(iter(BUILTIN[name]().params)): 0.7})
+    assert "_D_trees" in light.__dict__
+    built = BUILTIN[name]().with_params(**{next(iter(light.params)): 0.7})  # lambdified D
+    np.testing.assert_allclose(inertia_on_grid(light), inertia_on_grid(built), rtol=1e-14)

@@ -187,6 +187,7 @@ def _from_doc(doc, name, key, build) -> MechanicalSystem | None:
         _build=build,
         _model_key=key,
         _affine_trees=trees["affine"],
+        _D_trees=trees["D"],
         _B_values=B_values,
         _B_text=B_text,
         affine_source=source,

@@ -22,19 +22,31 @@ def _positive_by_unit(unit: str) -> bool:
 
 def inertia_on_grid(system, span: float = GRID_SPAN, n: int = GRID_POINTS) -> np.ndarray:
     """``D`` on an ``n`` x ``n`` grid of ``(x1, x3)`` in ``[-span, span]`` around the
-    equilibrium, shape (n * n, 2, 2) (``D`` depends on the positions only)."""
-    import sympy as sp
+    equilibrium, shape (n * n, 2, 2) (``D`` depends on the positions only).
 
-    from .mechanical import X
-
-    sub, _ = system._to_state()
-    D = system.D.subs(sub)
+    A system read from its model card evaluates the card's checked trees of ``D`` (no
+    sympy); any other lambdifies its sympy ``D``."""
     t = np.linspace(-span, span, n)
     a, b = (v.ravel() for v in np.meshgrid(t, t, indexing="ij"))
     # the equilibrium itself first (a grid of odd n holds it too)
     a, b = np.concatenate([[0.0], a]), np.concatenate([[0.0], b])
     zero = np.zeros_like(a)
     out = np.empty((a.size, 2, 2))
+    trees = system.__dict__.get("_D_trees")
+    if trees is not None:
+        from .exprjson import evaluate
+
+        params = dict(zip(system.params, system.p, strict=True))
+        for k, (u, v) in enumerate(zip(a, b, strict=True)):
+            values = {"x1": u, "x2": 0.0, "x3": v, "x4": 0.0, **params}
+            out[k] = np.reshape([evaluate(tree, values) for tree in trees], (2, 2))
+        return out
+    import sympy as sp
+
+    from .mechanical import X
+
+    sub, _ = system._to_state()
+    D = system.D.subs(sub)
     for i in range(2):
         for j in range(2):
             entry = sp.lambdify([X, system.param_symbols], D[i, j], "numpy")
