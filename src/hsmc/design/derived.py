@@ -17,12 +17,12 @@ expression trees of :mod:`hsmc.systems.exprjson`:
   and that denominator: which state variables each singular set depends on
   (:mod:`.singular`).
 
-The key is the SHA-256 of the system's model key, its parameter values and the source of the
-modules that derive these. A file is used only when it is this format, for this key, parses
+The key is the SHA-256 of the system's model key, its parameter values, sympy's release and
+the source of the modules that derive these. A file is used only when it is this format, for this key, parses
 over the allow-list, and agrees numerically with the system's own affine form: ``a1..a3``
 with central differences of the reduced dynamics at seeded random designs, the Jacobian with
 central differences of ``affine``, the monomials with ``alpha g2 + g1`` times the
-denominator. Otherwise everything is derived again (with sympy) and the file rewritten;
+denominator, and the basis's placements at seeded poles with ``a1..a3``. Otherwise everything is derived again (with sympy) and the file rewritten;
 nothing read is evaluated as code.
 """
 
@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..systems.exprjson import evaluate, evaluate_exact, validate
-from ..systems.mechanical import STATE_NAMES, _cache_dir, write_cache_file
+from ..systems.mechanical import STATE_NAMES, _cache_dir, sympy_release, write_cache_file
 from .reduced import DESIGN_NAMES, characteristic_coefficients, manifold_state, reduced_rate
 
 #: Format tag of the design cache files.
@@ -79,8 +79,8 @@ class Derived:
 
 
 def key_of(system) -> str:
-    """SHA-256 of the model, its parameter values and the deriving code."""
-    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode())
+    """SHA-256 of the model, its parameter values, sympy's release and the deriving code."""
+    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode() + sympy_release())
     for k, v in system.params.items():
         h.update(f"{k}={float(v)!r}\0".encode())
     here = Path(__file__).resolve().parent

@@ -5,8 +5,8 @@ A card (``$HSMC_CACHE_DIR/card-NAME-KEY.json``, default ``~/.cache/hsmc``) holds
 system's description (parameters, units, coordinates, conventions), its affine form (2) as
 JSON expression trees (:mod:`.exprjson`), the trees of ``D``, ``C q' + G`` and ``B`` it was
 solved from, and the Python source of ``affine`` that sympy printed from it. It is keyed by
-the SHA-256 of the source of the modules that build the system (a change to a model makes a
-new card) and is read only when
+the SHA-256 of sympy's release and the source of the modules that build the system (a change
+to a model makes a new card) and is read only when
 
 - it is valid JSON of this format, for this system and key;
 - every tree parses over the allow-list of :mod:`.exprjson`;
@@ -38,6 +38,7 @@ from .mechanical import (
     _cache_dir,
     affine_matches,
     compile_source,
+    sympy_release,
     write_cache_file,
 )
 
@@ -87,9 +88,9 @@ assert len(FUNCTIONS) <= len(_NUMPY)
 
 
 def card_key(name: str) -> str:
-    """SHA-256 of the card format, the system's name and the source of the modules that
-    build it."""
-    h = hashlib.sha256(f"{CARD_FORMAT}\0{name}\0".encode())
+    """SHA-256 of the card format, the system's name, sympy's release and the source of the
+    modules that build it."""
+    h = hashlib.sha256(f"{CARD_FORMAT}\0{name}\0".encode() + sympy_release() + b"\0")
     here = Path(__file__).resolve().parent
     for file in _SOURCES:
         h.update(file.encode() + b"\0" + (here / file).read_bytes() + b"\0")

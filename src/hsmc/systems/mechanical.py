@@ -12,6 +12,7 @@ import copy
 import hashlib
 import math
 import os
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
@@ -45,6 +46,19 @@ CACHE_FORMAT = "hsmc-affine-v1"
 
 def _cache_dir() -> Path:
     return Path(os.environ.get("HSMC_CACHE_DIR", Path.home() / ".cache" / "hsmc"))
+
+
+@cache
+def sympy_release() -> bytes:
+    """sympy's release file, read without importing sympy: part of the key of what sympy
+    derived and printed (another sympy may print another source)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("sympy")
+    try:
+        return (Path(spec.origin).parent / "release.py").read_bytes()
+    except (AttributeError, TypeError, OSError):
+        return b"unknown"
 
 
 def write_cache_file(path: Path, doc: dict) -> bool:
@@ -159,6 +173,7 @@ def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8
 
 #: The fields a system read from its card builds on first use (they need sympy).
 _SYMBOLIC = ("q", "dq", "D", "C", "G", "B", "potential")
+_MATERIALIZING = threading.RLock()
 
 
 @dataclass(eq=False)
@@ -291,11 +306,14 @@ class MechanicalSystem:
 
     def _materialize(self) -> None:
         """Build the symbolic fields of a system read from its card (no-op otherwise)."""
-        build = self.__dict__.pop("_build", None)
-        if build is not None:
+        with _MATERIALIZING:  # threads of one process may ask at once
+            build = self.__dict__.get("_build")
+            if build is None:
+                return
             full = build()
             for name in _SYMBOLIC:
                 self.__dict__[name] = getattr(full, name)
+            del self.__dict__["_build"]
 
     @property
     def model_key(self) -> str:
