@@ -18,11 +18,12 @@ expression trees of :mod:`hsmc.systems.exprjson`:
   (:mod:`.singular`).
 
 The key is the SHA-256 of the system's model key, its parameter values, sympy's release and
-the source of the modules that derive these. A file is used only when it is this format, for this key, parses
-over the allow-list, and agrees numerically with the system's own affine form: ``a1..a3``
-with central differences of the reduced dynamics at seeded random designs, the Jacobian with
-central differences of ``affine``, the monomials with ``alpha g2 + g1`` times the
-denominator, and the basis's placements at seeded poles with ``a1..a3``. Otherwise everything is derived again (with sympy) and the file rewritten;
+the source of the modules that derive these. A file is used only when it is this format,
+for this key, parses over the allow-list, and agrees numerically with the system's own
+affine form: ``a1..a3`` with central differences of the reduced dynamics at seeded random
+designs, the Jacobian with central differences of ``affine``, the monomials with
+``alpha g2 + g1`` times the denominator, and the basis's placements at seeded poles with
+``a1..a3``. Otherwise everything is derived again (with sympy) and the file rewritten;
 nothing read is evaluated as code.
 """
 
@@ -32,6 +33,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -78,14 +80,21 @@ class Derived:
         return tuple(evaluate_exact(t, design) for t in self.entries[:3]) + (den0,)
 
 
-def key_of(system) -> str:
-    """SHA-256 of the model, its parameter values, sympy's release and the deriving code."""
-    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode() + sympy_release())
-    for k, v in system.params.items():
-        h.update(f"{k}={float(v)!r}\0".encode())
+@cache
+def _code_digest() -> bytes:
+    """SHA-256 of the deriving code and sympy's release (read once per process)."""
+    h = hashlib.sha256(sympy_release())
     here = Path(__file__).resolve().parent
     for file in _SOURCES:
         h.update(file.encode() + b"\0" + (here / file).read_bytes() + b"\0")
+    return h.digest()
+
+
+def key_of(system) -> str:
+    """SHA-256 of the model, its parameter values, sympy's release and the deriving code."""
+    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode() + _code_digest())
+    for k, v in system.params.items():
+        h.update(f"{k}={float(v)!r}\0".encode())
     return h.hexdigest()
 
 

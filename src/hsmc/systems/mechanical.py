@@ -320,7 +320,9 @@ class MechanicalSystem:
         """SHA-256 naming this model's derivation in the caches: the model card's key for a
         built-in system (its builder's source), else :meth:`_cache_key` (its matrices)."""
         key = self.__dict__.get("_model_key")
-        return key if key is not None else self._cache_key()
+        if key is None:  # the matrices do not change: their digest is kept
+            key = self.__dict__["_model_key"] = self._cache_key()
+        return key
 
     @property
     def input_entries(self) -> tuple:
