@@ -178,13 +178,16 @@ def _from_doc(doc, name, key, build) -> MechanicalSystem | None:
     if not _source_matches(kernel, trees["affine"], params, p0):
         return None
     system = MechanicalSystem.__new__(MechanicalSystem)
-    plain = {f: doc[f] for f in _PLAIN}
-    for f in ("revolute", "coordinate_names", "coordinate_units"):
-        plain[f] = tuple(plain[f])
+    plain = _description(doc)
+    if plain is None or not all(np.isfinite(list(params.values()))):
+        return None
+    equilibrium = tuple(float(v) for v in doc["equilibrium"])
+    if len(equilibrium) != 2 or not all(np.isfinite(equilibrium)):
+        return None
     system.__dict__.update(
         plain,
         params=params,
-        equilibrium=tuple(float(v) for v in doc["equilibrium"]),
+        equilibrium=equilibrium,
         _build=build,
         _model_key=key,
         _affine_trees=trees["affine"],
@@ -197,6 +200,30 @@ def _from_doc(doc, name, key, build) -> MechanicalSystem | None:
     if system.x1 not in ("q1", "q2") or system.outer != i:
         return None
     return system
+
+
+def _description(doc) -> dict | None:
+    """The description fields of a card, of the types ``MechanicalSystem`` checks; None for
+    anything else."""
+    plain = {f: doc[f] for f in _PLAIN}
+    texts = ("name", "x1", "description", "conventions", "source")
+    if not all(isinstance(plain[f], str) for f in texts) or plain["x1"] not in ("q1", "q2"):
+        return None
+    for f in ("revolute", "coordinate_names", "coordinate_units"):
+        if not (isinstance(plain[f], list) and len(plain[f]) == 2):
+            return None
+        plain[f] = tuple(plain[f])
+    if not all(isinstance(v, bool) for v in plain["revolute"]):
+        return None
+    names, units = plain["coordinate_names"], plain["coordinate_units"]
+    if not all(isinstance(v, str) for v in names) or names[0] == names[1]:
+        return None
+    if not all(u in ("rad", "m") for u in units):
+        return None
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in plain["units"].items()):
+        return None
+    plain["physical"] = {str(k): float(v) for k, v in plain["physical"].items()}
+    return plain
 
 
 def _is_affine_source(source: str, params) -> bool:
