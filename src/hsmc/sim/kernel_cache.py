@@ -286,10 +286,25 @@ def _c_compiler() -> str | None:
     return shutil.which((sysconfig.get_config_var("CC") or "cc").split()[0])
 
 
+def _cpu_id() -> str:
+    """A digest of this CPU's model and instruction-set flags: the extension is compiled for
+    the host CPU (FMA, AVX-512 ...), so a cache shared by other machines keeps one per CPU."""
+    text = platform.machine() + platform.processor()
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = [ln for ln in f.read(1 << 16).splitlines() if ":" in ln]
+        text += "".join(ln for ln in lines if ln.split(":")[0].strip() in ("model name", "flags"))[
+            :8192
+        ]
+    except OSError:
+        pass
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     import sysconfig
 
-    name = stem.replace("hsmc_loop_", "hsmc_aot_", 1)
+    name = stem.replace("hsmc_loop_", "hsmc_aot_", 1) + "_" + _cpu_id()
     directory = cache_dir()
     return (
         name,
@@ -319,6 +334,7 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
         cc = CC(name)
         cc.output_dir = tmp
         cc.verbose = False
+        cc.target_cpu = "host"  # numba's own JIT does the same; _cpu_id is in the name
         cc.export(_AOT_EXPORT, _AOT_SIGNATURE)(scope[_AOT_EXPORT])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
