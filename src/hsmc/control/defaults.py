@@ -107,7 +107,8 @@ def is_paper_plant(system) -> bool:
     return system is nominal or (
         dict(system.params) == dict(nominal.params)
         and system.x1 == nominal.x1
-        and system.affine_exprs == nominal.affine_exprs
+        # the same model card (no sympy), or else the same derived expressions
+        and (system.model_key == nominal.model_key or system.affine_exprs == nominal.affine_exprs)
     )
 
 
