@@ -7,7 +7,7 @@ import pytest
 from hsmc import control, systems
 from hsmc.sim.batch import run_batch
 from hsmc.sim.imperfections import Imperfections
-from hsmc.sim.kmath import fma, kcos, ksin
+from hsmc.sim.kmath import kcos, ksin
 
 PEND = systems.get("pendubot")
 FUR = systems.get("furuta")
@@ -32,7 +32,7 @@ def _compiled(fn):
 def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
     """Every argument the kernels see before a run is declared diverged (|x| <= 100 with the
     default bound, sums of two angles, 2 pi f t over long horizons) lies in |x| <= 1e6.
-    Compiled (fused multiply-adds) over the whole range; plain Python gives the same bits."""
+    Compiled, as the lanes run them, over the whole range; plain Python gives the same bits."""
     rng = np.random.default_rng(0)
     x = np.concatenate(
         [
@@ -49,31 +49,6 @@ def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
         some = x[::1999]
         assert np.array_equal(fn(some).view(np.int64), got[::1999].view(np.int64))
     assert ksin(0.3) == pytest.approx(np.sin(0.3), abs=1e-16)  # floats as well as arrays
-
-
-def test_fma_is_rounded_once_on_every_path():
-    """The plain fused multiply-add (exact integers) gives the processor's bits, on values
-    whose product and sum round differently, signed zeros, overflow and non-finite ones."""
-    import math
-
-    from hsmc.jit import numba as load_numba
-
-    jitted = load_numba().njit(lambda a, b, c: fma(a, b, c))
-    rng = np.random.default_rng(7)
-    a = 1.0 + rng.integers(1, 2**26, 2000) * 2.0**-26
-    b = 1.0 + rng.integers(1, 2**26, 2000) * 2.0**-26
-    cases = [(x, y, -(x * y)) for x, y in zip(a, b, strict=True)]  # the product's rounding error
-    cases += [tuple(rng.standard_normal(3) * 10.0 ** rng.integers(-30, 30, 3)) for _ in range(2000)]
-    edge = [0.0, -0.0, 1.0, -1.0, 5e-324, 1e-310, 1e308, -1e308, math.inf, -math.inf, math.nan]
-    cases += [(x, y, z) for x in edge for y in edge for z in edge]
-    # the double nearest 0.1 is 0.1 + 2^-54 / 10: times 10, minus 1, exactly 2^-54
-    assert fma(0.1, 10.0, -1.0) == 2.0**-54 and 0.1 * 10.0 - 1.0 == 0.0
-    for x, y, z in cases:
-        want, got = jitted(x, y, z), fma(x, y, z)
-        assert (want == got and math.copysign(1, want) == math.copysign(1, got)) or (
-            want != want and got != got
-        ), (x, y, z, want, got)
-    assert any(fma(x, y, z) != x * y + z for x, y, z in cases[:2000])  # not a * b + c
 
 
 @pytest.mark.parametrize(

@@ -13,8 +13,6 @@ compiled paths, the scalar loop and the vector kernel all use these same functio
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..jit import overload, register_jitable
@@ -50,67 +48,22 @@ def _shortcut_jit(x, p):
     return lambda x, p: False
 
 
-def fma(a, b, c):
-    """``a b + c`` rounded once: compiled, the processor's fused multiply-add (one instruction
-    where a multiply and an add were, and one rounding); in plain Python the same correctly
-    rounded value from exact integer arithmetic, so the plain path gives the compiled bits.
-    Floats or arrays (element by element, slow: for tests)."""
-    if np.ndim(a) or np.ndim(b) or np.ndim(c):
-        return np.vectorize(_fma_float, otypes=[np.float64])(a, b, c)
-    return _fma_float(float(a), float(b), float(c))
-
-
-def _fma_float(a: float, b: float, c: float) -> float:
-    try:
-        (pa, qa), (pb, qb), (pc, qc) = (
-            a.as_integer_ratio(),
-            b.as_integer_ratio(),
-            c.as_integer_ratio(),
-        )
-    except (OverflowError, ValueError):  # inf or NaN: what the instruction gives
-        return c if math.isfinite(a) and math.isfinite(b) else a * b + c
-    num = pa * pb * qc + pc * qa * qb  # (a b + c) qa qb qc, exactly (the q are powers of 2)
-    if num == 0:
-        return a * b + c if c == 0.0 else 0.0  # the signed zero of IEEE 754
-    try:
-        return num / (qa * qb * qc)  # int / int: correctly rounded
-    except OverflowError:
-        return math.inf if num > 0 else -math.inf
-
-
-@overload(fma)
-def _fma_jit(a, b, c):
-    from numba import types
-    from numba.extending import intrinsic
-
-    @intrinsic
-    def fused(typingctx, a, b, c):
-        def codegen(context, builder, signature, args):
-            return builder.fma(*args)
-
-        return types.float64(types.float64, types.float64, types.float64), codegen
-
-    return lambda a, b, c: fused(float(a), float(b), float(c))
-
-
 @register_jitable
 def _reduce(x):
     """``(r, q)``: ``x = n pi/2 + r`` with ``|r| <= pi/4`` and ``q = n mod 4`` (a float)."""
-    n = np.floor(fma(x, _TWO_OVER_PI, 0.5))
-    r = fma(-n, _PIO2_3, fma(-n, _PIO2_2, fma(-n, _PIO2_1, x)))
-    return r, fma(-4.0, np.floor(0.25 * n), n)
+    n = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
+    return r, n - 4.0 * np.floor(0.25 * n)
 
 
 @register_jitable
 def _sin_poly(r, z):
-    p = fma(z, fma(z, fma(z, fma(z, _S6, _S5), _S4), _S3), _S2)
-    return fma(r * z, fma(z, p, _S1), r)
+    return r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
 
 
 @register_jitable
 def _cos_poly(z):
-    p = fma(z, fma(z, fma(z, fma(z, fma(z, _C6, _C5), _C4), _C3), _C2), _C1)
-    return fma(z * z, p, fma(-0.5, z, 1.0))
+    return 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
 
 
 @register_jitable
