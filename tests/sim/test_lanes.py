@@ -51,6 +51,33 @@ def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
     assert ksin(0.3) == pytest.approx(np.sin(0.3), abs=1e-16)  # floats as well as arrays
 
 
+def test_arithmetic_tanh_is_libm_to_3_ulp_and_the_same_compiled():
+    """The tanh switch's tanh (vectorizable arithmetic, control.switching.tanh) against
+    libm over the arguments S / eps reaches, tiny to saturated, signed zero and NaN."""
+    import math
+
+    from hsmc.control.switching import tanh
+    from hsmc.jit import numba as load_numba
+
+    rng = np.random.default_rng(1)
+    x = np.concatenate(
+        [
+            np.linspace(-25, 25, 100_001),
+            rng.uniform(-1, 1, 50_000),
+            10.0 ** np.arange(-300, 2, 0.25),
+            -(10.0 ** np.arange(-300, 2, 0.25)),
+            [0.0, -0.0, 19.99, 20.0, 20.01, np.inf, -np.inf],
+        ]
+    )
+    got = _compiled(load_numba().njit(lambda v, p: tanh(v)))(x)
+    ref = np.tanh(x)
+    assert np.max(np.abs(got - ref)) <= 2.3e-16
+    assert np.max(np.abs(got - ref) / np.spacing(np.maximum(np.abs(ref), 1e-300))) <= 3.0
+    plain = np.array([tanh(float(v)) for v in x[::97]])
+    assert np.array_equal(plain.view(np.int64), got[::97].view(np.int64))
+    assert math.isnan(tanh(math.nan)) and math.copysign(1.0, tanh(-0.0)) == -1.0
+
+
 @pytest.mark.parametrize(
     "system, name, switch, dist, kw",
     [
