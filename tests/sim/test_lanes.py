@@ -32,7 +32,8 @@ def _compiled(fn):
 def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
     """Every argument the kernels see before a run is declared diverged (|x| <= 100 with the
     default bound, sums of two angles, 2 pi f t over long horizons) lies in |x| <= 1e6.
-    Compiled, as the lanes run them, over the whole range; plain Python gives the same bits."""
+    Compiled, as the lanes run them, over the whole range; plain calls (which run the
+    compiled functions) give the same bits."""
     rng = np.random.default_rng(0)
     x = np.concatenate(
         [
@@ -49,6 +50,16 @@ def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
         some = x[::1999]
         assert np.array_equal(fn(some).view(np.int64), got[::1999].view(np.int64))
     assert ksin(0.3) == pytest.approx(np.sin(0.3), abs=1e-16)  # floats as well as arrays
+
+
+def test_the_kernels_fma_rounds_once():
+    """The double nearest 0.1 is 0.1 + 2^-54 / 10: times 10, minus 1, is exactly 2^-54 fused
+    and 0 as a multiply then an add."""
+    from hsmc.jit import numba as load_numba
+    from hsmc.sim.kmath import fma
+
+    fused = load_numba().njit(lambda a, b, c: fma(a, b, c))
+    assert fused(0.1, 10.0, -1.0) == 2.0**-54 and 0.1 * 10.0 - 1.0 == 0.0
 
 
 def test_arithmetic_tanh_is_libm_to_3_ulp_and_the_same_compiled():

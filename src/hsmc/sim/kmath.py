@@ -48,29 +48,116 @@ def _shortcut_jit(x, p):
     return lambda x, p: False
 
 
+def fma(a, b, c):
+    """``a b + c`` rounded once: in the kernels, the processor's fused multiply-add (one
+    instruction where a multiply and an add were). Only compiled code calls it: plain
+    Python has no exact fused multiply-add below 3.13, so the plain ``ksin``/``kcos`` run
+    the compiled functions (:func:`_plain`)."""
+    return a * b + c
+
+
+@overload(fma)
+def _fma_jit(a, b, c):
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def fused(typingctx, a, b, c):
+        def codegen(context, builder, signature, args):
+            return builder.fma(*args)
+
+        return types.float64(types.float64, types.float64, types.float64), codegen
+
+    return lambda a, b, c: fused(float(a), float(b), float(c))
+
+
 @register_jitable
 def _reduce(x):
     """``(r, q)``: ``x = n pi/2 + r`` with ``|r| <= pi/4`` and ``q = n mod 4`` (a float)."""
-    n = np.floor(x * _TWO_OVER_PI + 0.5)
-    r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
-    return r, n - 4.0 * np.floor(0.25 * n)
+    n = np.floor(fma(x, _TWO_OVER_PI, 0.5))
+    r = fma(-n, _PIO2_3, fma(-n, _PIO2_2, fma(-n, _PIO2_1, x)))
+    return r, fma(-4.0, np.floor(0.25 * n), n)
 
 
 @register_jitable
 def _sin_poly(r, z):
-    return r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    p = fma(z, fma(z, fma(z, fma(z, _S6, _S5), _S4), _S3), _S2)
+    return fma(r * z, fma(z, p, _S1), r)
 
 
 @register_jitable
 def _cos_poly(z):
-    return 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    p = fma(z, fma(z, fma(z, fma(z, fma(z, _C6, _C5), _C4), _C3), _C2), _C1)
+    return fma(z * z, p, fma(-0.5, z, 1.0))
 
 
-@register_jitable
 def ksin(x, p=None):
     """``sin(x)`` (see the module docstring), on a float or an array; ``p``: the affine
     form's parameters, which only choose whether the exact shortcut may be taken
-    (:func:`_shortcut`)."""
+    (:func:`_shortcut`). Plain Python runs the compiled function (:func:`_plain`)."""
+    return _plain(_sin_1, _sin_n, x, p)
+
+
+def kcos(x, p=None):
+    """``cos(x)`` (see the module docstring), on a float or an array; ``p`` as in
+    :func:`ksin`."""
+    return _plain(_cos_1, _cos_n, x, p)
+
+
+@overload(ksin)
+def _ksin_jit(x, p=None):
+    return lambda x, p=None: _sin(x, p)
+
+
+@overload(kcos)
+def _kcos_jit(x, p=None):
+    return lambda x, p=None: _cos(x, p)
+
+
+_COMPILED: dict = {}
+
+
+def _plain(one, many, x, p):
+    """The compiled ``one(x, p)`` on a float, ``many(x)`` over an array: plain callers get
+    the kernels' bits (fused multiply-adds included), compiled once per process (and cached
+    on disk by numba)."""
+    fn = one if np.ndim(x) == 0 else many
+    jitted = _COMPILED.get(fn)
+    if jitted is None:
+        from ..jit import numba
+
+        jitted = _COMPILED[fn] = numba().njit(cache=True, error_model="numpy")(fn)
+    if fn is one:
+        return float(jitted(float(x), p if isinstance(p, np.ndarray) else None))
+    return jitted(np.asarray(x, dtype=np.float64))
+
+
+def _sin_1(x, p):
+    return _sin(x, p)
+
+
+def _cos_1(x, p):
+    return _cos(x, p)
+
+
+def _sin_n(x):
+    out = np.empty(x.size)
+    flat = x.ravel()
+    for i in range(x.size):
+        out[i] = _sin(flat[i], None)
+    return out.reshape(x.shape)
+
+
+def _cos_n(x):
+    out = np.empty(x.size)
+    flat = x.ravel()
+    for i in range(x.size):
+        out[i] = _cos(flat[i], None)
+    return out.reshape(x.shape)
+
+
+@register_jitable
+def _sin(x, p):
     small = _shortcut(x, p)
     if small:
         r, q = x, 0.0
@@ -87,9 +174,7 @@ def ksin(x, p=None):
 
 
 @register_jitable
-def kcos(x, p=None):
-    """``cos(x)`` (see the module docstring), on a float or an array; ``p`` as in
-    :func:`ksin`."""
+def _cos(x, p):
     small = _shortcut(x, p)
     if small:
         r, q = x, 0.0
