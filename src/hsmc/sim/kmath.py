@@ -95,13 +95,13 @@ def ksin(x, p=None):
     """``sin(x)`` (see the module docstring), on a float or an array; ``p``: the affine
     form's parameters, which only choose whether the exact shortcut may be taken
     (:func:`_shortcut`). Plain Python runs the compiled function (:func:`_plain`)."""
-    return _plain(_sin_1, _sin_n, x, p)
+    return _plain(False, x, p)
 
 
 def kcos(x, p=None):
     """``cos(x)`` (see the module docstring), on a float or an array; ``p`` as in
     :func:`ksin`."""
-    return _plain(_cos_1, _cos_n, x, p)
+    return _plain(True, x, p)
 
 
 @overload(ksin)
@@ -117,42 +117,30 @@ def _kcos_jit(x, p=None):
 _COMPILED: dict = {}
 
 
-def _plain(one, many, x, p):
-    """The compiled ``one(x, p)`` on a float, ``many(x)`` over an array: plain callers get
-    the kernels' bits (fused multiply-adds included), compiled once per process (and cached
-    on disk by numba)."""
-    fn = one if np.ndim(x) == 0 else many
+def _plain(cosine, x, p):
+    """``cos`` (``cosine``) or ``sin`` of a float or an array by the compiled functions:
+    plain callers get the kernels' bits (fused multiply-adds included), compiled once per
+    process (and cached on disk by numba)."""
+    fn = _one if np.ndim(x) == 0 else _many
     jitted = _COMPILED.get(fn)
     if jitted is None:
         from ..jit import numba
 
         jitted = _COMPILED[fn] = numba().njit(cache=True, error_model="numpy")(fn)
-    if fn is one:
-        return float(jitted(float(x), p if isinstance(p, np.ndarray) else None))
-    return jitted(np.asarray(x, dtype=np.float64))
+    if fn is _one:
+        return float(jitted(cosine, float(x), p if isinstance(p, np.ndarray) else None))
+    return jitted(cosine, np.asarray(x, dtype=np.float64))
 
 
-def _sin_1(x, p):
-    return _sin(x, p)
+def _one(cosine, x, p):
+    return _cos(x, p) if cosine else _sin(x, p)
 
 
-def _cos_1(x, p):
-    return _cos(x, p)
-
-
-def _sin_n(x):
+def _many(cosine, x):
     out = np.empty(x.size)
     flat = x.ravel()
     for i in range(x.size):
-        out[i] = _sin(flat[i], None)
-    return out.reshape(x.shape)
-
-
-def _cos_n(x):
-    out = np.empty(x.size)
-    flat = x.ravel()
-    for i in range(x.size):
-        out[i] = _cos(flat[i], None)
+        out[i] = _cos(flat[i], None) if cosine else _sin(flat[i], None)
     return out.reshape(x.shape)
 
 
