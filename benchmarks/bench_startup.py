@@ -99,11 +99,14 @@ def main(argv=None):
     if args.first_runs < 0:
         ap.error(f"--first-runs must be >= 0, got {args.first_runs}")
     env = dict(os.environ)
+    # Python's default: modules' bytecode cached in __pycache__ (a sandbox that sets
+    # PYTHONDONTWRITEBYTECODE would otherwise compile hsmc's sources in every process)
+    no_pyc = env.pop("PYTHONDONTWRITEBYTECODE", None) is not None
     if args.src is not None:
         if not (args.src / "hsmc" / "__init__.py").is_file():
             ap.error(f"--src {args.src} holds no hsmc package (expected {args.src}/hsmc)")
         env["PYTHONPATH"] = os.pathsep.join([str(args.src.resolve()), env.get("PYTHONPATH", "")])
-    base = measure([sys.executable, "-c", "import numpy"], args.runs)
+    base = measure([sys.executable, "-c", "import numpy"], args.runs, env)
     rows = [("python -c 'import numpy'", base, None)]
     hsmc = hsmc_argv()
     for label, cmd, target in COMMANDS:
@@ -125,6 +128,7 @@ def main(argv=None):
             (label, f"{med:.3f}", f"{min(times):.3f}", f"{max(times):.3f}", f"{ratio:.2f}", verdict)
         )
     src = f", hsmc from {args.src}" if args.src else ""
+    src += ", PYTHONDONTWRITEBYTECODE unset for them (Python's default)" if no_pyc else ""
     print(f"start-up, {args.runs} runs each after one warm-up (whole processes){src}")
     if args.markdown:
         print("| " + " | ".join(header) + " |")
