@@ -93,6 +93,11 @@ def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_pa
         app, ["codegen", "furuta", "--controller", "smc-smc", "--fixed", "--out", str(tmp_path)]
     )
     assert result.exit_code == 2 and "cos_x1" in result.output
+    # without --fixed, the board's default falls back to soft float for it, and says so
+    args = ["codegen", "furuta", "--controller", "smc-smc", "--target", "atmega2560"]
+    result, info = run_json(*args, "--out", str(tmp_path / "c"))
+    assert result.exit_code == 0 and info["precision"] == "float" and info["fixed_bounds"] is None
+    assert "generating --float instead" in result.output
 
 
 def test_codegen_rejects_bad_input(tmp_path):

@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, console, fail, parse_params, print_json
+from ._app import app, console, fail, parse_params, print_json, warn
 
 # the options codegen shares with simulate and rate-sweep live in .options (re-exported here
 # for code that imported them from this module)
@@ -104,20 +104,29 @@ def codegen_cmd(
     )
     if ctrl.name not in ("pfl-smc", "smc-smc"):
         fail(f"codegen supports pfl-smc or smc-smc, the --gains file has {ctrl.name!r}")
-    if fixed or (double is None and target == "atmega2560"):
-        precision = "fixed"  # the paper's board: the fixed-point law (docs/hardware.md)
+    # the paper's board: the fixed-point law (docs/hardware.md) unless a precision was asked
+    by_default = not fixed and double is None and target == "atmega2560"
+    if fixed or by_default:
+        precision = "fixed"
     else:
         precision = "double" if double in (None, True) else "float"
     if target == "atmega2560" and precision == "double":
-        console.print(
-            "warning: avr-gcc's double is 32-bit; the --double header refuses to compile there "
-            "(#error): use --fixed or --float",
-            highlight=False,
+        warn(
+            "avr-gcc's double is 32-bit; the --double header refuses to compile there "
+            "(#error): use --fixed or --float"
         )
     try:
         gen = codegen.generate(ctrl, rate_hz=rate, precision=precision, u_max=u_max)
     except ValueError as e:
-        fail(str(e))
+        if not by_default:
+            fail(str(e))
+        # a law --fixed cannot bound (the Furuta pendulum's): the chip's soft float, said so
+        warn(f"{e}; generating --float instead")
+        precision = "float"
+        try:
+            gen = codegen.generate(ctrl, rate_hz=rate, precision=precision, u_max=u_max)
+        except ValueError as e2:
+            fail(str(e2))
     paths = codegen.write(gen, out, sketch_name=None if sketch else "")
     cycles, fraction, why = None, None, None
     if target == "atmega2560" and precision != "double":
@@ -141,7 +150,7 @@ def codegen_cmd(
         )
         if strict:
             fail(msg + "; lower --rate or drop --strict", 1)
-        console.print("warning: " + msg, highlight=False)
+        warn(msg)
     compiled = None
     if check:
         try:
