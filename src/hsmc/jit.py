@@ -14,8 +14,6 @@ every compiling path gets numba from :func:`numba`, which registers what was mar
 
 from __future__ import annotations
 
-import sys
-
 # ("jitable", fn, None, options) or ("overload", target, impl, options), in marking order
 _PENDING: list = []
 _REGISTERED = False
@@ -73,8 +71,3 @@ def numba():
             _register(*entry)
         _PENDING.clear()
     return nb
-
-
-def loaded() -> bool:
-    """Whether numba has been imported in this process (by hsmc or anything else)."""
-    return "numba" in sys.modules

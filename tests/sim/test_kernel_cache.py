@@ -1,6 +1,7 @@
 """The ahead-of-time compiled loop: the same bits as numba's, and only what hsmc built."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -54,7 +55,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch):
         f"sim.simulate(p, c, {X0}, t_final=0.2, dt=1e-3, disturbance='paper-sin');"
         "print('numba' in sys.modules)"
     )
-    env = {**__import__("os").environ, "HSMC_CACHE_DIR": str(cache.parent)}
+    env = {**os.environ, "HSMC_CACHE_DIR": str(cache.parent)}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False"]

@@ -45,13 +45,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..systems.mechanical import write_cache_file
 from .kernel import ENTRIES, NJIT_OPTIONS, PIECE_OPTIONS, PIECES
 
 _LOADED: dict = {}
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("HSMC_CACHE_DIR", Path.home() / ".cache" / "hsmc")) / "kernels"
+    from ..systems.mechanical import _cache_dir
+
+    return _cache_dir() / "kernels"
 
 
 def _importable(fn) -> tuple[str, str] | None:
@@ -112,18 +115,10 @@ def generated_text(affine, law, advance, disturbance) -> tuple[str, list[str]] |
     return "\n".join(lines) + "\n", modules
 
 
-def _numba_version() -> bytes:
-    """numba's version file, read without importing numba (a quarter of a second)."""
-    spec = importlib.util.find_spec("numba")
-    root = Path(spec.origin).parent if spec and spec.origin else None
-    try:
-        return (root / "_version.py").read_bytes() if root else b"none"
-    except OSError:
-        return b"unknown"
-
-
 def key_of(text: str, modules) -> str:
     import numpy
+
+    from ..systems.mechanical import release_file
 
     h = hashlib.sha256(text.encode())
     for name in modules:
@@ -132,7 +127,7 @@ def key_of(text: str, modules) -> str:
     control_dir = Path(__file__).resolve().parent.parent / "control"
     for path in sorted(control_dir.rglob("*.py")):
         h.update(str(path.relative_to(control_dir)).encode() + b"\0" + path.read_bytes())
-    h.update(_numba_version() + b"\0")
+    h.update(release_file("numba", "_version.py") + b"\0")  # numba's version, not imported
     for v in (numpy.__version__, sys.version, platform.machine()):
         h.update(v.encode() + b"\0")
     return h.hexdigest()[:32]
@@ -173,13 +168,8 @@ def seal(module) -> None:
     directory, stem = info["dir"], info["stem"]
     files = {p.name: _digest(p) for p in _numba_files(directory, stem)}
     manifest = directory / f"{stem}.manifest.json"
-    try:
-        tmp = manifest.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(files, indent=1, sort_keys=True))
-        tmp.replace(manifest)
+    if write_cache_file(manifest, files):
         info["sealed_misses"] = misses
-    except OSError:
-        pass
 
 
 def _named(affine, law, advance, disturbance) -> tuple[str, str] | None:
@@ -209,9 +199,9 @@ def load(affine, law, advance, disturbance):
     try:
         directory.mkdir(parents=True, exist_ok=True)
         if not path.is_file() or path.read_bytes() != text.encode():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(text)
-            tmp.replace(path)  # atomic: a concurrent process never imports half a file
+            # atomic: a concurrent process never imports half a file
+            if not write_cache_file(path, text):
+                return None
             for stale in _numba_files(directory, stem):
                 stale.unlink(missing_ok=True)
         _verify(directory, stem)
@@ -342,9 +332,8 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
         built = Path(tmp) / so.name
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
-    tmp_manifest = manifest.with_suffix(f".{os.getpid()}.tmp")
-    tmp_manifest.write_text(json.dumps({so.name: digest}))
-    tmp_manifest.replace(manifest)
+    if not write_cache_file(manifest, {so.name: digest}):
+        raise OSError(f"cannot write {manifest}")
 
 
 def load_loop(affine, law, advance, disturbance):
@@ -386,10 +375,7 @@ def load_loop(affine, law, advance, disturbance):
             so.parent.mkdir(parents=True, exist_ok=True)
             _aot_build(affine, law, advance, disturbance, name, so, manifest)
         except Exception as e:  # noqa: BLE001 (no pycc, a compiler error: numba's loop runs)
-            try:
-                manifest.write_text(json.dumps({"failed": f"{type(e).__name__}: {e}"[:2000]}))
-            except OSError:
-                pass
+            write_cache_file(manifest, {"failed": f"{type(e).__name__}: {e}"[:2000]})
             return None
     import importlib.machinery
 

@@ -49,27 +49,34 @@ def _cache_dir() -> Path:
 
 
 @cache
-def sympy_release() -> bytes:
-    """sympy's release file, read without importing sympy: part of the key of what sympy
-    derived and printed (another sympy may print another source)."""
+def release_file(package: str, filename: str) -> bytes:
+    """A package's version file (``sympy/release.py``, ``numba/_version.py``), read without
+    importing the package: part of the keys of what that package derived or compiled."""
     import importlib.util
 
-    spec = importlib.util.find_spec("sympy")
+    spec = importlib.util.find_spec(package)
     try:
-        return (Path(spec.origin).parent / "release.py").read_bytes()
+        return (Path(spec.origin).parent / filename).read_bytes()
     except (AttributeError, TypeError, OSError):
         return b"unknown"
 
 
-def write_cache_file(path: Path, doc: dict) -> bool:
-    """Write a cache file's JSON atomically (a concurrent reader never sees half a file);
-    False when the folder is not writable (that only costs the derivation next time)."""
+def sympy_release() -> bytes:
+    """sympy's release file: part of the key of what sympy derived and printed (another
+    sympy may print another source)."""
+    return release_file("sympy", "release.py")
+
+
+def write_cache_file(path: Path, doc: dict | str) -> bool:
+    """Write a cache file atomically, ``doc`` as JSON or a text as it is (a concurrent reader
+    never sees half a file); False when the folder is not writable (that only costs the
+    derivation or compilation next time)."""
     import json
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(doc), encoding="utf-8")
+        tmp.write_text(doc if isinstance(doc, str) else json.dumps(doc), encoding="utf-8")
         tmp.replace(path)
     except OSError:
         return False
