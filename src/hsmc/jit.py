@@ -14,6 +14,11 @@ every compiling path gets numba from :func:`numba`, which registers what was mar
 
 from __future__ import annotations
 
+#: numba's options for every helper: a division is IEEE's (a zero divisor gives inf or NaN,
+#: as in the kernels that call it) instead of raising ZeroDivisionError, whose check and
+#: exit in the middle of a loop over lanes would keep that loop from vectorizing.
+JITABLE_OPTIONS = {"error_model": "numpy", "forceinline": True}
+
 # ("jitable", fn, None, options) or ("overload", target, impl, options), in marking order
 _PENDING: list = []
 _REGISTERED = False
@@ -24,7 +29,7 @@ def _register(kind, target, impl, options) -> None:
     from numba.extending import register_jitable as nb_register_jitable
 
     if kind == "jitable":
-        (nb_register_jitable(**options) if options else nb_register_jitable)(target)
+        nb_register_jitable(**{**JITABLE_OPTIONS, **options})(target)
     else:
         nb_overload(target, **options)(impl)
 

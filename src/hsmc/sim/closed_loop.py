@@ -48,7 +48,7 @@ from hsmc.sim.kernel import (
     normal,
     offset,
 )
-from hsmc.sim.kmath import wide_vectors
+from hsmc.sim.kmath import max2, min2, wide_vectors
 
 # bound by hsmc.sim.kernel.build (plain functions, or numba dispatchers when compiled)
 affine = law = advance = disturbance = None
@@ -110,42 +110,46 @@ def control(t, x1, x2, x3, x4, x5, x6, p_model, gains):
     return law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
 
 
-def accumulate(m, i, k, t, x1, x2, x3, x4, u, applied, tc, run):
+def accumulate(m, i, k, t, x1, x2, x3, x4, u, applied, tc, run, on=True):
     """Add sample ``k`` at time ``t`` to column ``i`` of the metrics ``m`` (shape
     (N_METRICS, n): one column per case); ``applied``: u was held
-    over the next ``tc`` seconds (False for the final state). The settling band is on
-    the coordinates x1, x3 (their distance to the nearest equivalent equilibrium), so
-    chattering velocities do not delay it; the velocities' peak and the range of u
-    after the band was last left are the chattering amplitudes."""
-    band = max(abs(offset(x1, run.wrap1)), abs(offset(x3, run.wrap3)))
+    over the next ``tc`` seconds (False for the final state); ``on``: the case runs (a
+    stopped lane of ``run_lanes`` passes False and its column is left as it is). The
+    settling band is on the coordinates x1, x3 (their distance to the nearest equivalent
+    equilibrium), so chattering velocities do not delay it; the velocities' peak and the
+    range of u after the band was last left are the chattering amplitudes.
+
+    Every entry is written whatever the branch, its old value where nothing changes: the
+    loop over lanes then has no conditional stores and vectorizes in one pass of the
+    compiler (the values are those of the plain ``if`` form, selected, not recomputed)."""
+    band = max2(abs(offset(x1, run.wrap1)), abs(offset(x3, run.wrap3)))
     inside = band <= run.settle_tol
-    if not inside:
-        m[M_LAST_ABOVE, i] = t
-        m[M_CHATTER, i] = 0.0
-        m[M_U_LO, i], m[M_U_HI, i] = np.inf, -np.inf
-    else:
-        v = max(abs(x2), abs(x4))
-        if not v <= m[M_CHATTER, i]:
-            m[M_CHATTER, i] = v
-    if applied:
-        au = abs(u)
-        if au > m[M_PEAK_U, i]:
-            m[M_PEAK_U, i] = au
-        if inside:
-            m[M_U_LO, i] = min(m[M_U_LO, i], u)
-            m[M_U_HI, i] = max(m[M_U_HI, i], u)
-        m[M_IAE, i] += abs(x1) * tc
-        m[M_IAE + 1, i] += abs(x2) * tc
-        m[M_IAE + 2, i] += abs(x3) * tc
-        m[M_IAE + 3, i] += abs(x4) * tc
-        m[M_ISE, i] += x1 * x1 * tc
-        m[M_ISE + 1, i] += x2 * x2 * tc
-        m[M_ISE + 2, i] += x3 * x3 * tc
-        m[M_ISE + 3, i] += x4 * x4 * tc
-        m[M_ENERGY, i] += u * u * tc
-        if k > 0:
-            m[M_TV_U, i] += abs(u - m[M_U_PREV, i])
-        m[M_U_PREV, i] = u
+    left = on and not inside  # outside the band: the chattering amplitudes restart
+    app = on and applied
+    app_in = app and inside
+    v = max2(abs(x2), abs(x4))
+    chatter = m[M_CHATTER, i]
+    m[M_LAST_ABOVE, i] = t if left else m[M_LAST_ABOVE, i]
+    m[M_CHATTER, i] = 0.0 if left else (v if on and not v <= chatter else chatter)
+    lo, hi = m[M_U_LO, i], m[M_U_HI, i]
+    m[M_U_LO, i] = np.inf if left else (min2(lo, u) if app_in else lo)
+    m[M_U_HI, i] = -np.inf if left else (max2(hi, u) if app_in else hi)
+    au, peak = abs(u), m[M_PEAK_U, i]
+    m[M_PEAK_U, i] = au if app and au > peak else peak
+    iae1, iae2, iae3, iae4 = m[M_IAE, i], m[M_IAE + 1, i], m[M_IAE + 2, i], m[M_IAE + 3, i]
+    m[M_IAE, i] = iae1 + abs(x1) * tc if app else iae1
+    m[M_IAE + 1, i] = iae2 + abs(x2) * tc if app else iae2
+    m[M_IAE + 2, i] = iae3 + abs(x3) * tc if app else iae3
+    m[M_IAE + 3, i] = iae4 + abs(x4) * tc if app else iae4
+    ise1, ise2, ise3, ise4 = m[M_ISE, i], m[M_ISE + 1, i], m[M_ISE + 2, i], m[M_ISE + 3, i]
+    m[M_ISE, i] = ise1 + x1 * x1 * tc if app else ise1
+    m[M_ISE + 1, i] = ise2 + x2 * x2 * tc if app else ise2
+    m[M_ISE + 2, i] = ise3 + x3 * x3 * tc if app else ise3
+    m[M_ISE + 3, i] = ise4 + x4 * x4 * tc if app else ise4
+    energy, tv, u_prev = m[M_ENERGY, i], m[M_TV_U, i], m[M_U_PREV, i]
+    m[M_ENERGY, i] = energy + u * u * tc if app else energy
+    m[M_TV_U, i] = tv + abs(u - u_prev) if app and k > 0 else tv
+    m[M_U_PREV, i] = u if app else u_prev
 
 
 def classify(x1, x2, x3, x4, x5, x6, run):
@@ -361,15 +365,18 @@ def run_lanes(O, nb, run, par, u_max):
                 u, uc, saturated = L[R_U, i], L[R_U, i], False
             st = SINGULAR if cd != 0 else classify(x1, x2, x3, x4, x5, x6, run)
             last = cd != 0 or final or st == DIVERGED or (stop_on_converge and st == CONVERGED)
-            if on:
-                accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run)
-                if last:
-                    L[R_ST, i], L[R_CD, i], L[R_N, i] = st, cd, k + 1
-                else:
-                    L[R_H + H_APPLIED, i] += 1.0
-                    L[R_H + H_SATURATED, i] += 1.0 if saturated else 0.0
-                    L[R_H + H_PEAK_COMMAND, i] = max(L[R_H + H_PEAK_COMMAND, i], abs(uc))
+            accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run, on)
+            # every row written, its old value where nothing changes (no conditional
+            # stores: see accumulate)
+            ends = on and last
+            L[R_ST, i] = st if ends else L[R_ST, i]
+            L[R_CD, i] = cd if ends else L[R_CD, i]
+            L[R_N, i] = k + 1 if ends else L[R_N, i]
             going = on and not last
+            peak = L[R_H + H_PEAK_COMMAND, i]
+            L[R_H + H_APPLIED, i] += 1.0 if going else 0.0
+            L[R_H + H_SATURATED, i] += 1.0 if going and saturated else 0.0
+            L[R_H + H_PEAK_COMMAND, i] = max2(peak, abs(uc)) if going else peak
             running += 1 if going else 0
             L[R_LIVE, i] = 1.0 if going else 0.0
             L[R_U, i] = u

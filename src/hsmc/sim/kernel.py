@@ -173,9 +173,11 @@ def normal(seed_lo, seed_hi, case, k, channel):
 def offset(x, wrap):
     """``x`` minus the nearest multiple of ``wrap`` (a revolute coordinate's distance to the
     nearest equivalent equilibrium); ``x`` itself when ``wrap`` is 0."""
-    if wrap > 0.0:
-        return x - wrap * math.floor(x / wrap + 0.5)
-    return x
+    # in floats and selected: no branch, no float-int round trip, so a loop over lanes
+    # that stores the result vectorizes (the same bits as the integer form for |x| < 2^53)
+    w = wrap if wrap > 0.0 else 1.0
+    r = x - w * np.floor(x / w + 0.5)
+    return r if wrap > 0.0 else x
 
 
 #: The functions of the closed-loop template (:mod:`hsmc.sim.closed_loop`): one step's

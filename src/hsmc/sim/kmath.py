@@ -197,6 +197,20 @@ def _pick_jit(cond, a, b):
     return lambda cond, a, b: a if cond else b
 
 
+@register_jitable
+def max2(a, b):
+    """Python's ``max(a, b)``: ``b`` if ``b > a``, else ``a`` (so a NaN in ``b`` never wins),
+    as a selection. numba lowers the builtin to a form that keeps a loop over lanes that
+    stores its result from vectorizing."""
+    return b if b > a else a
+
+
+@register_jitable
+def min2(a, b):
+    """Python's ``min(a, b)`` (``b`` if ``b < a``, else ``a``), as :func:`max2`."""
+    return b if b < a else a
+
+
 #: The vector width [bits] the lanes kernel asks the compiler for (``wide_vectors``).
 VECTOR_BITS = 512
 
