@@ -21,6 +21,8 @@ gives ``loop``'s numbers.
 
 import numpy as np
 
+from hsmc.control.hierarchical import SWITCH_KIND
+from hsmc.control.switching import TANH
 from hsmc.sim.kernel import (
     CH_TORQUE,
     CONVERGED,
@@ -328,16 +330,17 @@ def run_lanes(O, nb, run, par, u_max):
     The lanes live in one block ``L`` of constant shape, so every row lies at a fixed
     distance from the others and the loops over lanes vectorize without pointer checks.
     Per sample: one loop over the lanes for the law, the outcome, the metrics and the
-    internal state, then one per RK4 step. Finished lanes are masked; when a quarter of
+    internal state (:func:`_sample_lanes`, one copy per switching function so that each
+    copy computes only its own), then one per RK4 step. Finished lanes are masked; when a quarter of
     the running ones has finished, the running ones move to the front (``_compact``), so a
     block costs what its running cases cost.
     """
     wide_vectors()
     dt, n_sub, n_samples = run.dt, run.n_sub, run.n_samples
-    stop_on_converge = run.stop_on_converge
     tc = n_sub * dt
-    p_plant, p_model, gains, dp = par.plant, par.model, par.gains, par.dp
-    same_model = p_plant == p_model
+    p_plant, dp = par.plant, par.dp
+    same_model = p_plant == par.model
+    kind = int(par.gains[SWITCH_KIND])
     L = np.zeros((N_ROWS, LANES))
     lane_case = np.arange(LANES)  # lane i runs case lane_case[i]
     for i in range(nb):
@@ -345,45 +348,16 @@ def run_lanes(O, nb, run, par, u_max):
             L[r, i] = O[r, i]
         L[R_LIVE, i] = 1.0
         L[R_ST, i], L[R_CD, i], L[R_N, i] = FINISHED, 0.0, n_samples + 1
-    m = L[R_M:R_H]  # the metrics rows, as accumulate indexes them
     na = nb
     for k in range(n_samples + 1):
         t = k * tc
         final = k == n_samples
-        running = 0
-        for i in range(na):
-            on = L[R_LIVE, i] > 0.0
-            x1, x2, x3 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i]
-            x4, x5, x6 = L[R_X + 3, i], L[R_X + 4, i], L[R_X + 5, i]
-            # control(), keeping the affine form for the first RK4 stage
-            f1, f2, g1, g2 = affine(x1, x2, x3, x4, p_model)
-            uc, zeta, s, S, cd = law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
-            L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i] = f1, f2, g1, g2
-            saturated = not abs(uc) <= u_max
-            u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
-            if cd != 0:
-                u, uc, saturated = L[R_U, i], L[R_U, i], False
-            st = SINGULAR if cd != 0 else classify(x1, x2, x3, x4, x5, x6, run)
-            last = cd != 0 or final or st == DIVERGED or (stop_on_converge and st == CONVERGED)
-            accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run, on)
-            # every row written, its old value where nothing changes (no conditional
-            # stores: see accumulate)
-            ends = on and last
-            L[R_ST, i] = st if ends else L[R_ST, i]
-            L[R_CD, i] = cd if ends else L[R_CD, i]
-            L[R_N, i] = k + 1 if ends else L[R_N, i]
-            going = on and not last
-            peak = L[R_H + H_PEAK_COMMAND, i]
-            L[R_H + H_APPLIED, i] += 1.0 if going else 0.0
-            L[R_H + H_SATURATED, i] += 1.0 if going and saturated else 0.0
-            L[R_H + H_PEAK_COMMAND, i] = max2(peak, abs(uc)) if going else peak
-            running += 1 if going else 0
-            L[R_LIVE, i] = 1.0 if going else 0.0
-            L[R_U, i] = u
-            # the internal state over the hold (RK4 does not read it): where loop moves it
-            y5, y6 = advance(x5, x6, zeta, tc)
-            L[R_X + 4, i] = y5 if going else x5
-            L[R_X + 5, i] = y6 if going else x6
+        # one copy of the sample per switching function (its kind is every lane's): the
+        # compiler then knows the kind in each copy and computes only that function
+        if kind == TANH:
+            running = _sample_lanes(L, na, k, final, run, par, u_max)
+        else:
+            running = _sample_lanes(L, na, k, final, run, par, u_max)
         if running == 0:
             break
         for q in range(n_sub):
@@ -417,6 +391,51 @@ def run_lanes(O, nb, run, par, u_max):
         if running <= 0.75 * na:
             na = _compact(L, na, lane_case, O, True)
     _compact(L, na, lane_case, O, False)
+
+
+def _sample_lanes(L, na, k, final, run, par, u_max):
+    """Sample ``k`` of ``run_lanes`` for its first ``na`` lanes: the law, the outcome, the
+    metrics and the internal state over the hold; returns how many lanes go on."""
+    tc = run.n_sub * run.dt
+    t = k * tc
+    p_model, gains = par.model, par.gains
+    stop_on_converge = run.stop_on_converge
+    m = L[R_M:R_H]  # the metrics rows, as accumulate indexes them
+    running = 0
+    for i in range(na):
+        on = L[R_LIVE, i] > 0.0
+        x1, x2, x3 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i]
+        x4, x5, x6 = L[R_X + 3, i], L[R_X + 4, i], L[R_X + 5, i]
+        # control(), keeping the affine form for the first RK4 stage
+        f1, f2, g1, g2 = affine(x1, x2, x3, x4, p_model)
+        uc, zeta, s, S, cd = law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
+        L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i] = f1, f2, g1, g2
+        saturated = not abs(uc) <= u_max
+        u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
+        if cd != 0:
+            u, uc, saturated = L[R_U, i], L[R_U, i], False
+        st = SINGULAR if cd != 0 else classify(x1, x2, x3, x4, x5, x6, run)
+        last = cd != 0 or final or st == DIVERGED or (stop_on_converge and st == CONVERGED)
+        accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run, on)
+        # every row written, its old value where nothing changes (no conditional
+        # stores: see accumulate)
+        ends = on and last
+        L[R_ST, i] = st if ends else L[R_ST, i]
+        L[R_CD, i] = cd if ends else L[R_CD, i]
+        L[R_N, i] = k + 1 if ends else L[R_N, i]
+        going = on and not last
+        peak = L[R_H + H_PEAK_COMMAND, i]
+        L[R_H + H_APPLIED, i] += 1.0 if going else 0.0
+        L[R_H + H_SATURATED, i] += 1.0 if going and saturated else 0.0
+        L[R_H + H_PEAK_COMMAND, i] = max2(peak, abs(uc)) if going else peak
+        running += 1 if going else 0
+        L[R_LIVE, i] = 1.0 if going else 0.0
+        L[R_U, i] = u
+        # the internal state over the hold (RK4 does not read it): where loop moves it
+        y5, y6 = advance(x5, x6, zeta, tc)
+        L[R_X + 4, i] = y5 if going else x5
+        L[R_X + 5, i] = y6 if going else x6
+    return running
 
 
 def _compact(L, na, lane_case, O, keep):
