@@ -37,6 +37,13 @@ def sliding_surface(x3, x4, x5, x6, alpha, c1, c2):
 
 
 @register_jitable
+def ratio(g1, g2):
+    """``g2 / g1``, as ``g2 (1 / g1)``: the laws divide by ``g1`` once, ``u = (...) (1 / g1)``
+    shares the reciprocal (a division costs a dozen multiplications in the vector kernel)."""
+    return g2 * (1.0 / g1)
+
+
+@register_jitable
 def singular_code(g1, g2, alpha, gains):
     """0 if the law is defined, else which divisor is below tolerance.
 
@@ -48,7 +55,7 @@ def singular_code(g1, g2, alpha, gains):
     tol = gains[SINGULAR_TOL]
     if not abs(g1) >= tol * abs(gains[G1_REF]):
         return SINGULAR_G1
-    if gains[SINGULAR_POLICY] == STOP and not abs(alpha * g2 / g1 + 1.0) >= tol:
+    if gains[SINGULAR_POLICY] == STOP and not abs(alpha * ratio(g1, g2) + 1.0) >= tol:
         return SINGULAR_DEN
     return OK
 
@@ -64,7 +71,7 @@ def denominator(g1, g2, alpha, gains):
     then keeps the sign it has on the equilibrium's side instead of flipping through
     infinity (docs/design.md measures what this buys).
     """
-    d = alpha * g2 / g1 + 1.0
+    d = alpha * ratio(g1, g2) + 1.0
     if gains[SINGULAR_POLICY] == BOUND:
         band = gains[SINGULAR_BAND]
         if not d * band >= band * band:
@@ -76,7 +83,7 @@ def denominator(g1, g2, alpha, gains):
 def inner_zeta(x4, x6, S, f1, f2, g1, g2, alpha, c1, c2, k, eta, gains):
     """``zeta`` of (6) (Theorem 1) and (25) (Theorem 2, with ``eta = eta2 + alpha D2``)."""
     sw = switch(S, int(gains[SWITCH_KIND]), gains[SWITCH_EPS])
-    r = g2 / g1
+    r = ratio(g1, g2)
     return (-k * S - eta * sw - alpha * c1 * x4 - alpha * f2 + alpha * r * f1 - c2 * x6) / (
         denominator(g1, g2, alpha, gains)
     )

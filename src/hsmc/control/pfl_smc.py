@@ -33,6 +33,6 @@ def law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains):
     if code != OK:
         return 0.0, 0.0, x1 - x5, S, code
     zeta = inner_zeta(x4, x6, S, f1, f2, g1, g2, alpha, c1, c2, k, eta, gains)
-    u = (zeta - k1 * (x1 - x5) - k2 * (x2 - x6) - f1) / g1
+    u = (zeta - k1 * (x1 - x5) - k2 * (x2 - x6) - f1) * (1.0 / g1)
     u, zeta = limit_input(u, zeta, g1, gains)
     return u, zeta, x1 - x5, S, OK

@@ -48,6 +48,8 @@ def law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains):
         return 0.0, 0.0, s, S, code
     zeta = inner_zeta(x4, x6, S, f1, f2, g1, g2, alpha, c1, c2, k, eta + alpha * D2, gains)
     sw = switch(s, int(gains[SWITCH_KIND]), gains[SWITCH_EPS])
-    u = (-k_outer * s - (eta_outer + D1) * sw - c_outer * x2 - f1 + c_outer * x6 + zeta) / g1
+    u = (-k_outer * s - (eta_outer + D1) * sw - c_outer * x2 - f1 + c_outer * x6 + zeta) * (
+        1.0 / g1
+    )
     u, zeta = limit_input(u, zeta, g1, gains)
     return u, zeta, s, S, OK

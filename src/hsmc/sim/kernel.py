@@ -31,6 +31,7 @@ and compiled paths, any thread order and any block size give the same numbers, a
 from __future__ import annotations
 
 import math
+import re
 from collections import namedtuple
 from functools import lru_cache
 from types import SimpleNamespace
@@ -278,8 +279,30 @@ def kernel_affine(affine):
         return affine
     from ..systems.mechanical import compile_source
 
-    kernel_source = "from hsmc.sim.kmath import kcos, ksin\n\n\n" + _trig_calls(source)
+    kernel_source = "from hsmc.sim.kmath import kcos, ksin\n\n\n" + _angle_sums(_trig_calls(source))
     return compile_source(kernel_source, "affine")
+
+
+#: ``ksin(a + b, p)``, ``kcos(a - b, p)`` ... of two names (``sin(x1 + x3)`` of a double
+#: pendulum)
+_ANGLE_SUM = re.compile(r"\b(ksin|kcos)\(([A-Za-z_]\w*) ([+-]) ([A-Za-z_]\w*), p\)")
+
+
+def _angle_sums(source: str) -> str:
+    """The sine and cosine of a sum or difference of two names by the angle-sum identities,
+    from the sines and cosines of the two: the compiler computes ``ksin(a)`` and ``kcos(a)``
+    from one reduction and the same two polynomials, so ``sin(x1 + x3)`` costs three
+    operations instead of a reduction, two polynomials and a selection (the identity's
+    rounding is within 1e-15 of libm's ``sin(x1 + x3)``, tests/sim/test_lanes.py)."""
+
+    def expand(m):
+        fn, a, op, b = m.groups()
+        sa, ca, sb, cb = f"ksin({a}, p)", f"kcos({a}, p)", f"ksin({b}, p)", f"kcos({b}, p)"
+        if fn == "ksin":
+            return f"({sa} * {cb} {op} {ca} * {sb})"
+        return f"({ca} * {cb} {'-' if op == '+' else '+'} {sa} * {sb})"
+
+    return _ANGLE_SUM.sub(expand, source)
 
 
 def _trig_calls(source: str) -> str:
