@@ -151,6 +151,8 @@ def flops_per_step(plant, ctrl) -> tuple[int, int]:
         + count_ops(hierarchical.singular_code)
         + count_ops(switching.switch)
         + count_ops(hierarchical.advance_desired)
+        # g2 / g1, a helper of its own since the laws share one division by g1
+        + (count_ops(hierarchical.ratio) if hasattr(hierarchical, "ratio") else 0)
     )
     return step, affine + law + 40
 

@@ -14,9 +14,10 @@ every compiling path gets numba from :func:`numba`, which registers what was mar
 
 from __future__ import annotations
 
-#: numba's options for every helper: a division is IEEE's (a zero divisor gives inf or NaN,
-#: as in the kernels that call it) instead of raising ZeroDivisionError, whose check and
-#: exit in the middle of a loop over lanes would keep that loop from vectorizing.
+#: numba's options for every helper and overload: a division is IEEE's (a zero divisor
+#: gives inf or NaN, as in the kernels that call it) instead of raising ZeroDivisionError,
+#: and the function is always inlined (numba's LLVM inliner leaves many small helpers
+#: calls): a call, or a check and exit, in a loop over lanes keeps it from vectorizing.
 JITABLE_OPTIONS = {"error_model": "numpy", "forceinline": True}
 
 # ("jitable", fn, None, options) or ("overload", target, impl, options), in marking order
@@ -31,7 +32,7 @@ def _register(kind, target, impl, options) -> None:
     if kind == "jitable":
         nb_register_jitable(**{**JITABLE_OPTIONS, **options})(target)
     else:
-        nb_overload(target, **options)(impl)
+        nb_overload(target, **{"jit_options": JITABLE_OPTIONS, **options})(impl)
 
 
 def register_jitable(fn=None, **options):
