@@ -37,10 +37,9 @@ def _register(kind, target, impl, options) -> None:
 
 def register_jitable(fn=None, **options):
     """Mark ``fn`` as compilable inside numba kernels (``numba.extending.register_jitable``
-    once numba is loaded through :func:`numba`); returns ``fn`` itself.
-    ``@register_jitable(forceinline=True)`` passes numba's options: that one has LLVM always
-    inline the function into its callers (its inliner leaves a large function a call, and a
-    loop with a call in it does not vectorize)."""
+    once numba is loaded through :func:`numba`); returns ``fn`` itself. Compiled with
+    :data:`JITABLE_OPTIONS`; ``@register_jitable(**options)`` adds or overrides numba's
+    options."""
     if fn is None:
         return lambda f: register_jitable(f, **options)
     if _REGISTERED:

@@ -79,7 +79,7 @@ def denominator(g1, g2, alpha, gains):
     return d
 
 
-@register_jitable(forceinline=True)
+@register_jitable
 def inner_zeta(x4, x6, S, f1, f2, g1, g2, alpha, c1, c2, k, eta, gains):
     """``zeta`` of (6) (Theorem 1) and (25) (Theorem 2, with ``eta = eta2 + alpha D2``)."""
     sw = switch(S, int(gains[SWITCH_KIND]), gains[SWITCH_EPS])

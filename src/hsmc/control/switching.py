@@ -34,7 +34,7 @@ _E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (
 )
 
 
-@register_jitable(forceinline=True)
+@register_jitable
 def tanh(x):
     """``tanh(x)`` as arithmetic a compiler vectorizes across cases (libm's is a call, which
     a loop over cases would make for every case whichever switch the law uses), within
@@ -58,7 +58,7 @@ def tanh(x):
     return math.copysign(m / (m + 2.0), x)
 
 
-@register_jitable(forceinline=True)
+@register_jitable
 def switch(S, kind, eps):
     """The switching function applied to a sliding variable ``S``.
 

@@ -189,9 +189,10 @@ PIECES = (
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
-#: The pieces are inlined into the entry points (numba's IR inlining), so the lane loops of
-#: ``run_lanes`` hold no calls and vectorize.
-PIECE_OPTIONS = {**NJIT_OPTIONS, "inline": "always"}
+#: The pieces are always inlined into the entry points by LLVM, so the lane loops of
+#: ``run_lanes`` hold no calls and vectorize (numba's own IR inlining, ``inline="always"``,
+#: compiled the lanes kernel in 20 s against 8 s).
+PIECE_OPTIONS = {**NJIT_OPTIONS, "forceinline": True}
 
 
 def template_instance():
