@@ -52,6 +52,46 @@ def test_kernel_sin_cos_are_libm_to_1e_15_over_the_range_states_reach():
     assert ksin(0.3) == pytest.approx(np.sin(0.3), abs=1e-16)  # floats as well as arrays
 
 
+def test_kernel_affine_forms_take_the_sine_of_a_sum_by_the_identities_within_1e_15():
+    """``sin(x1 + x3)`` and ``cos(x1 - x3)`` of two names become the angle-sum identities over
+    ``ksin``/``kcos`` of each (nothing else is rewritten), within 1e-15 of the exact value
+    (extended precision, where ``x1 + x3`` is exact) over the angles states reach."""
+    from hsmc.sim.kernel import _angle_sums, kernel_affine
+
+    src = "a = ksin(x1 + x3, p) * kcos(x1 - x3, p) + ksin(2*x1, p) + kcos(x1 + x3 + x4, p)"
+    assert _angle_sums(src) == (
+        "a = (ksin(x1, p) * kcos(x3, p) + kcos(x1, p) * ksin(x3, p)) * "
+        "(kcos(x1, p) * kcos(x3, p) + ksin(x1, p) * ksin(x3, p)) + ksin(2*x1, p) + "
+        "kcos(x1 + x3 + x4, p)"
+    )
+    assert "ksin(x1 + x3" not in kernel_affine(PEND.affine_kernel).__hsmc_source__
+
+    from hsmc.jit import numba as load_numba
+
+    numba = load_numba()
+
+    @numba.njit(error_model="numpy")
+    def both(a, b):
+        out = np.empty((a.size, 2))
+        for i in range(a.size):
+            sa, ca, sb, cb = (
+                ksin(a[i], (0.0,)),
+                kcos(a[i], (0.0,)),
+                ksin(b[i], (0.0,)),
+                kcos(b[i], (0.0,)),
+            )
+            out[i, 0], out[i, 1] = sa * cb + ca * sb, ca * cb - sa * sb
+        return out
+
+    rng = np.random.default_rng(5)
+    for box in (4.0, 100.0):
+        a, b = rng.uniform(-box, box, (2, 200_000))
+        got = both(a, b)
+        exact = np.longdouble(a) + np.longdouble(b)
+        assert np.max(np.abs(got[:, 0] - np.sin(exact))) <= 1e-15
+        assert np.max(np.abs(got[:, 1] - np.cos(exact))) <= 1e-15
+
+
 def test_the_kernels_fma_rounds_once():
     """The double nearest 0.1 is 0.1 + 2^-54 / 10: times 10, minus 1, is exactly 2^-54 fused
     and 0 as a multiply then an add."""

@@ -273,8 +273,9 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
 def kernel_affine(affine):
     """The kernels' flavour of a generated affine form: the same printed expressions with
     ``sin``/``cos`` as the vectorizable polynomials of :mod:`hsmc.sim.kmath` (within 1e-15
-    of libm), so the scalar loop, the vector kernel and the plain path compute alike.
-    A function without generated source is returned as it is."""
+    of libm) and sums of two angles by the identities (:func:`_angle_sums`), so the scalar
+    loop, the vector kernel and the plain path compute alike. A function without generated
+    source is returned as it is."""
     source = getattr(affine, "__hsmc_source__", None)
     if source is None or "ksin" in source:
         return affine
@@ -293,8 +294,9 @@ def _angle_sums(source: str) -> str:
     """The sine and cosine of a sum or difference of two names by the angle-sum identities,
     from the sines and cosines of the two: the compiler computes ``ksin(a)`` and ``kcos(a)``
     from one reduction and the same two polynomials, so ``sin(x1 + x3)`` costs three
-    operations instead of a reduction, two polynomials and a selection (the identity's
-    rounding is within 1e-15 of libm's ``sin(x1 + x3)``, tests/sim/test_lanes.py)."""
+    operations instead of a reduction, two polynomials and a selection. Within 1e-15 of
+    the exact value (at most 3.2e-16 in tests/sim/test_lanes.py, where ``sin`` of the
+    rounded sum ``x1 + x3`` is 1.4e-14 off at angles near 100 rad)."""
 
     def expand(m):
         fn, a, op, b = m.groups()
