@@ -330,10 +330,11 @@ def run_lanes(O, nb, run, par, u_max):
     The lanes live in one block ``L`` of constant shape, so every row lies at a fixed
     distance from the others and the loops over lanes vectorize without pointer checks.
     Per sample: one loop over the lanes for the law, the outcome, the metrics and the
-    internal state (:func:`_sample_lanes`, one copy per switching function so that each
-    copy computes only its own), then one per RK4 step. Finished lanes are masked; when a quarter of
-    the running ones has finished, the running ones move to the front (``_compact``), so a
-    block costs what its running cases cost.
+    internal state (:func:`_sample_lanes`: a copy for ``tanh`` and one for the other
+    switching functions, so that only the first computes ``tanh``), then one per RK4
+    step. Finished lanes are masked; when a quarter of the running ones has finished, the
+    running ones move to the front (``_compact``), so a block costs what its running cases
+    cost.
     """
     wide_vectors()
     dt, n_sub, n_samples = run.dt, run.n_sub, run.n_samples
@@ -352,8 +353,8 @@ def run_lanes(O, nb, run, par, u_max):
     for k in range(n_samples + 1):
         t = k * tc
         final = k == n_samples
-        # one copy of the sample per switching function (its kind is every lane's): the
-        # compiler then knows the kind in each copy and computes only that function
+        # two copies of the sample: the switch's kind is every lane's, so the compiler
+        # knows in each whether the law's tanh is needed (a vector loop runs every branch)
         if kind == TANH:
             running = _sample_lanes(L, na, k, final, run, par, u_max)
         else:
