@@ -157,6 +157,31 @@ def test_lanes_equal_the_scalar_loop_per_case(system, name, switch, dist, kw):
     np.testing.assert_array_equal(vec.actuator, one.actuator)
 
 
+def test_lanes_that_take_the_next_case_give_each_case_its_own_numbers():
+    """1,024 cases of the ROA box (converging, diverging and hitting the singular set at
+    different times) in one thread: chunks of more cases than lanes, so finished lanes
+    take the next case mid-run, each lane at its own sample. Every case equals the
+    one-case-at-a-time loop bit for bit, and so do two threads."""
+    from hsmc.sim.batch import lane_chunk
+    from hsmc.sim.closed_loop import LANES
+
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    rng = np.random.default_rng(11)
+    x0 = np.column_stack([rng.uniform(-1, 1, 1024), np.zeros(1024), rng.uniform(-1, 1, 1024),
+                          np.zeros(1024)])  # fmt: skip
+    assert lane_chunk(len(x0), 1) == 2 * LANES
+    kw = dict(t_final=3.0, dt=1e-3)
+    one = run_batch(PEND, ctrl, x0, vector=False, **kw)
+    counts = one.counts()
+    assert counts["converged"] > 100 and counts["diverged"] + counts["singular"] > 100
+    assert np.ptp(one.n_samples) > 1000  # the cases stop at very different samples
+    for parallel in (False, True):
+        lanes = run_batch(PEND, ctrl, x0, vector=True, parallel=parallel, **kw)
+        for name in ("status", "code", "n_samples", "final", "metrics_vector", "actuator"):
+            got, want = getattr(lanes, name), getattr(one, name)
+            assert np.array_equal(got.view(np.int64), want.view(np.int64)), name
+
+
 def test_lanes_group_cases_by_parameters_and_keep_the_actuator_limit():
     """Per-case plant parameters in three groups and a torque limit: the lanes run each
     group at once and give the scalar loop's numbers."""

@@ -451,22 +451,31 @@ def _threads() -> int:
     return int(numba().get_num_threads())
 
 
+def lane_chunk(n_cases: int, threads: int) -> int:
+    """Cases a call of the lanes kernel runs: a multiple of ``LANES``, about a quarter of a
+    thread's share. A chunk's lanes take its next case as one finishes, so a larger chunk
+    keeps them full longer; four a thread even out the threads' shares."""
+    return LANES * max(1, n_cases // (LANES * 4 * max(threads, 1)))
+
+
 def _run_lanes(runner, X0, run, par, u_max, M, rows, threads):
     """``runner`` (``closed_loop.run_batch_lanes``, compiled without the GIL) on the cases
-    ``rows``, in chunks of ``LANES`` spread over ``threads`` Python threads; ``M[rows]`` is
-    updated. Returns final states, status, code, samples and actuator counts."""
+    ``rows``, in chunks of :func:`lane_chunk` cases spread over ``threads`` Python threads;
+    ``M[rows]`` is updated. Returns final states, status, code, samples and actuator
+    counts."""
     m = X0.shape[0]
+    chunk = lane_chunk(m, threads)
     X0 = np.ascontiguousarray(X0)
     fin, Mb, Hb = np.empty((m, 6)), np.ascontiguousarray(M[rows]), np.zeros((m, N_HW))
     st, cd, nr = (np.empty(m, dtype=np.int64) for _ in range(3))
 
     def work(a):
-        b = min(m, a + LANES)
+        b = min(m, a + chunk)
         runner(X0[a:b], run, par, u_max, st[a:b], cd[a:b], nr[a:b], fin[a:b], Mb[a:b],
                Hb[a:b])  # fmt: skip
 
-    starts = range(0, m, LANES)
-    if threads > 1 and m > LANES:
+    starts = range(0, m, chunk)
+    if threads > 1 and m > chunk:
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(threads) as pool:

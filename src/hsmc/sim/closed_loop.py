@@ -61,10 +61,13 @@ prange = range
 LANES = 128
 #: Rows of a block of lanes (one column a lane): the state x1..x6, the held input, whether
 #: the lane runs, its outcome (status, law code, samples), the affine form the law saw
-#: (f1, f2, g1, g2), metrics and actuator counts.
+#: (f1, f2, g1, g2), metrics, actuator counts, and the lane's sample index and time (each
+#: lane is at its own sample: a finished lane takes the next case from the start).
 R_X, R_U, R_LIVE, R_ST, R_CD, R_N, R_F, R_M = 0, 6, 7, 8, 9, 10, 11, 15
 R_H = R_M + N_METRICS
-N_ROWS = R_H + N_HW
+R_K = R_H + N_HW
+R_T = R_K + 1
+N_ROWS = R_T + 1
 
 
 def plant_rhs(t, x1, x2, x3, x4, u, p, dp):
@@ -318,55 +321,45 @@ def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_re
             status[i], code[i], n_rec[i] = st, cd, nr
 
 
-def run_lanes(O, nb, run, par, u_max):
-    """The ideal loop for ``nb <= LANES`` cases at once, cases innermost (one lane a case).
+def run_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):
+    """The ideal loop for the cases of ``X0`` (rows), ``LANES`` at a time, cases innermost
+    (one lane a case); arrays as ``run_batch_lanes``'s.
 
-    ``O`` (N_ROWS, LANES): column ``i < nb`` holds case ``i`` in the ``R_*`` row layout,
-    the state (rows ``R_X..R_X+5``) and metrics (``R_M``..) initialized, the actuator
-    counts (``R_H``..) zeros; on return, the final state, outcome (``R_ST, R_CD, R_N``),
-    metrics and counts. ``par`` holds tuples (no reference counting in the lane loops).
-    Each lane does what ``loop`` does with the neutral board but for the limit ``u_max``.
+    The lanes live in one block ``L`` (``R_*`` rows, one column a lane) of constant shape,
+    so every row lies at a fixed distance from the others and the loops over lanes
+    vectorize without pointer checks. ``par`` holds tuples (no reference counting in the
+    lane loops). Each lane does what ``loop`` does with the neutral board but for the
+    limit ``u_max``, at its own sample index.
 
-    The lanes live in one block ``L`` of constant shape, so every row lies at a fixed
-    distance from the others and the loops over lanes vectorize without pointer checks.
     Per sample: one loop over the lanes for the law, the outcome, the metrics and the
     internal state (:func:`_sample_lanes`: a copy for ``tanh`` and one for the other
     switching functions, so that only the first computes ``tanh``), then one per RK4
-    step. Finished lanes are masked; when a quarter of the running ones has finished, the
-    running ones move to the front (``_compact``), so a block costs what its running cases
-    cost.
+    step. Finished lanes are masked; when a quarter of the running ones has finished,
+    the finished ones are written to their cases, the running ones move to the front and
+    the freed lanes take the next cases (``_retire``, ``_refill``), so the lanes stay full
+    until the last cases.
     """
     wide_vectors()
-    dt, n_sub, n_samples = run.dt, run.n_sub, run.n_samples
-    tc = n_sub * dt
+    dt, n_sub = run.dt, run.n_sub
     p_plant, dp = par.plant, par.dp
     same_model = p_plant == par.model
     kind = int(par.gains[SWITCH_KIND])
     L = np.zeros((N_ROWS, LANES))
     lane_case = np.arange(LANES)  # lane i runs case lane_case[i]
-    for i in range(nb):
-        for r in range(N_ROWS):
-            L[r, i] = O[r, i]
-        L[R_LIVE, i] = 1.0
-        L[R_ST, i], L[R_CD, i], L[R_N, i] = FINISHED, 0.0, n_samples + 1
-    na = nb
-    for k in range(n_samples + 1):
-        t = k * tc
-        final = k == n_samples
+    na, nxt = _refill(L, 0, lane_case, 0, X0, M, H, run.n_samples)
+    while na > 0:
         # two copies of the sample: the switch's kind is every lane's, so the compiler
         # knows in each whether the law's tanh is needed (a vector loop runs every branch)
         if kind == TANH:
-            running = _sample_lanes(L, na, k, final, run, par, u_max)
+            running = _sample_lanes(L, na, run, par, u_max)
         else:
-            running = _sample_lanes(L, na, k, final, run, par, u_max)
-        if running == 0:
-            break
-        for q in range(n_sub):
-            tq = t + q * dt
+            running = _sample_lanes(L, na, run, par, u_max)
+        for q in range(n_sub if running > 0 else 0):
             if q == 0 and same_model:
                 # the first stage at the sample: the plant's affine form is the model's the
                 # law just evaluated (the same function of the same numbers)
                 for i in range(na):
+                    tq = L[R_T, i]
                     x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
                     u = L[R_U, i]
                     f1, f2, g1, g2 = L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i]
@@ -381,6 +374,7 @@ def run_lanes(O, nb, run, par, u_max):
                     L[R_X + 3, i] = y4 if on else x4
             else:
                 for i in range(na):
+                    tq = L[R_T, i] + q * dt
                     x1, x2, x3, x4 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i], L[R_X + 3, i]
                     u = L[R_U, i]
                     y1, y2, y3, y4 = rk4(tq, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
@@ -390,20 +384,25 @@ def run_lanes(O, nb, run, par, u_max):
                     L[R_X + 2, i] = y3 if on else x3
                     L[R_X + 3, i] = y4 if on else x4
         if running <= 0.75 * na:
-            na = _compact(L, na, lane_case, O, True)
-    _compact(L, na, lane_case, O, False)
+            na = _retire(L, na, lane_case, status, code, n_rec, final, M, H)
+            na, nxt = _refill(L, na, lane_case, nxt, X0, M, H, run.n_samples)
 
 
-def _sample_lanes(L, na, k, final, run, par, u_max):
-    """Sample ``k`` of ``run_lanes`` for its first ``na`` lanes: the law, the outcome, the
+def _sample_lanes(L, na, run, par, u_max):
+    """A sample of ``run_lanes``'s first ``na`` lanes, each at its own sample index
+    (row ``R_K``; its time goes to ``R_T`` for the RK4 step): the law, the outcome, the
     metrics and the internal state over the hold; returns how many lanes go on."""
     tc = run.n_sub * run.dt
-    t = k * tc
+    n_samples = run.n_samples
     p_model, gains = par.model, par.gains
     stop_on_converge = run.stop_on_converge
     m = L[R_M:R_H]  # the metrics rows, as accumulate indexes them
     running = 0
     for i in range(na):
+        k = L[R_K, i]
+        t = k * tc
+        final = k == n_samples
+        L[R_T, i] = t
         on = L[R_LIVE, i] > 0.0
         x1, x2, x3 = L[R_X, i], L[R_X + 1, i], L[R_X + 2, i]
         x4, x5, x6 = L[R_X + 3, i], L[R_X + 4, i], L[R_X + 5, i]
@@ -431,6 +430,7 @@ def _sample_lanes(L, na, k, final, run, par, u_max):
         L[R_H + H_PEAK_COMMAND, i] = max2(peak, abs(uc)) if going else peak
         running += 1 if going else 0
         L[R_LIVE, i] = 1.0 if going else 0.0
+        L[R_K, i] = k + 1.0 if going else k
         L[R_U, i] = u
         # the internal state over the hold (RK4 does not read it): where loop moves it
         y5, y6 = advance(x5, x6, zeta, tc)
@@ -439,48 +439,52 @@ def _sample_lanes(L, na, k, final, run, par, u_max):
     return running
 
 
-def _compact(L, na, lane_case, O, keep):
-    """Write the stopped lanes among the first ``na`` of ``L`` (all of them unless
-    ``keep``) to their cases' columns of ``O``, move the running ones to the front;
-    returns how many run."""
+def _retire(L, na, lane_case, status, code, n_rec, final, M, H):
+    """Write the stopped lanes among the first ``na`` of ``L`` to their cases' rows, move
+    the running ones to the front; returns how many run."""
     j = 0
     for i in range(na):
         c = lane_case[i]
-        if keep and L[R_LIVE, i] > 0.0:
+        if L[R_LIVE, i] > 0.0:
             if j != i:
                 for r in range(N_ROWS):
                     L[r, j] = L[r, i]
                 lane_case[j] = c
             j += 1
         else:
-            for r in range(N_ROWS):
-                O[r, c] = L[r, i]
+            status[c], code[c], n_rec[c] = int(L[R_ST, i]), int(L[R_CD, i]), int(L[R_N, i])
+            for r in range(6):
+                final[c, r] = L[R_X + r, i]
+            for r in range(N_METRICS):
+                M[c, r] = L[R_M + r, i]
+            for r in range(N_HW):
+                H[c, r] = L[R_H + r, i]
     return j
 
 
+def _refill(L, na, lane_case, nxt, X0, M, H, n_samples):
+    """Start the cases ``nxt, nxt + 1, ...`` of ``X0`` in the lanes after the first ``na``
+    (as many as are free and left); returns the lanes in use and the next case."""
+    while na < LANES and nxt < X0.shape[0]:
+        for r in range(6):
+            L[R_X + r, na] = X0[nxt, r]
+        for r in range(N_METRICS):
+            L[R_M + r, na] = M[nxt, r]
+        for r in range(N_HW):
+            L[R_H + r, na] = H[nxt, r]
+        L[R_U, na] = 0.0  # loop's u_prev before the first sample
+        L[R_LIVE, na] = 1.0
+        L[R_ST, na], L[R_CD, na], L[R_N, na] = FINISHED, 0.0, n_samples + 1
+        L[R_K, na] = 0.0
+        lane_case[na] = nxt
+        na += 1
+        nxt += 1
+    return na, nxt
+
+
 def run_batch_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):
-    """``run_lanes`` over blocks of ``LANES`` cases; arrays as ``run_batch``'s (rows are
-    cases; ``M`` initialized, ``H`` zeros). Threads call it on disjoint rows (it holds no
-    GIL): numba's parallel loops do not take the tuples of ``par``."""
+    """``run_lanes`` on the cases of ``X0``; arrays as ``run_batch``'s (rows are cases;
+    ``M`` initialized, ``H`` zeros). Threads call it on disjoint rows (it holds no GIL):
+    numba's parallel loops do not take the tuples of ``par``."""
     wide_vectors()  # run_lanes may be inlined here
-    n = X0.shape[0]
-    O = np.empty((N_ROWS, LANES))
-    for a in range(0, n, LANES):
-        nb = min(n - a, LANES)
-        for i in range(nb):
-            for j in range(6):
-                O[R_X + j, i] = X0[a + i, j]
-            for j in range(N_METRICS):
-                O[R_M + j, i] = M[a + i, j]
-            for j in range(N_HW):
-                O[R_H + j, i] = H[a + i, j]
-        run_lanes(O, nb, run, par, u_max)
-        for i in range(nb):
-            status[a + i], code[a + i] = int(O[R_ST, i]), int(O[R_CD, i])
-            n_rec[a + i] = int(O[R_N, i])
-            for j in range(6):
-                final[a + i, j] = O[R_X + j, i]
-            for j in range(N_METRICS):
-                M[a + i, j] = O[R_M + j, i]
-            for j in range(N_HW):
-                H[a + i, j] = O[R_H + j, i]
+    run_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H)

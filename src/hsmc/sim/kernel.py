@@ -185,7 +185,7 @@ def offset(x, wrap):
 #: pieces, then the entry points.
 PIECES = (
     "plant_rhs", "forced", "rk4", "rk4_after", "control", "accumulate", "classify", "quantize",
-    "no_record", "_compact", "_sample_lanes",
+    "no_record", "_retire", "_refill", "_sample_lanes",
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
