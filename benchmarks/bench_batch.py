@@ -7,7 +7,8 @@ x(0) = (0.4, 0.2, -0.55, 0.2). Measured in one run, on this machine:
 
 - hsmc batch in lanes (cases innermost, the law and RK4 vectorized across cases; what
   ``run_batch`` runs by default), stopping each case once converged (what ROA and sweeps
-  do) and integrating the full 10 s; and the same batch one case at a time
+  do) and integrating the full 10 s, each the best of 5 runs; and the same batch one case
+  at a time
   (``vector=False``, numba prange over cases: the engine before the lanes);
 - hsmc single-trajectory path (``simulate``), the same cases one by one;
 - SciPy ``solve_ivp`` (RK45; rtol 1e-6, atol 1e-9 and rtol 1e-8, atol 1e-10 as in
@@ -244,13 +245,14 @@ def vector_width(plant, ctrl) -> str:
 
 def lanes_measure(plant, ctrl, x0) -> dict:
     """The lanes' own numbers (what ``--before`` measures on another tree too): the batch
-    stopping once converged and over the full horizon (best of 3), the 201 x 201 ROA map
+    stopping once converged and over the full horizon (best of 5, as the DGEMM rate: on a
+    shared machine a 1,000-case run of 0.1 s swings by 20%), the 201 x 201 ROA map
     (best of 2) and the vector width; samples visited, for the flop count."""
     from hsmc.analysis.roa import roa_grid
 
     run_batch(plant, ctrl, x0[:8], **KW)  # compile (or load from the kernel cache)
-    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 3)
-    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 3)
+    t_stop, res = best_of(lambda: run_batch(plant, ctrl, x0, **KW), 5)
+    t_full, full = best_of(lambda: run_batch(plant, ctrl, x0, stop_on_converge=False, **KW), 5)
     grid = {"x1": (-1, 1, 201), "x3": (-1, 1, 201)}
     roa_grid(plant, ctrl, {"x1": (-1, 1, 5), "x3": (-1, 1, 5)})
     t_roa, ds = best_of(lambda: roa_grid(plant, ctrl, grid), 2)
