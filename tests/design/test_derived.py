@@ -222,7 +222,9 @@ def _bump(tree):
     return None
 
 
-@pytest.mark.parametrize("part", ["entries", "jacobian", "singular", "basis", "payload"])
+@pytest.mark.parametrize(
+    "part", ["entries", "jacobian", "singular", "basis", "truncated", "payload"]
+)
 def test_tampered_design_cache_is_detected_and_derived_again(fresh_cache, tmp_path, part):
     system = systems.get("pendubot")
     want_a = design.entries(system, 0.619, 7.5676, 5.6899)
@@ -240,6 +242,8 @@ def test_tampered_design_cache_is_detected_and_derived_again(fresh_cache, tmp_pa
     elif part == "basis":
         term = doc["basis"]["polys"][-1][0]
         term[1] = _bump(term[1])
+    elif part == "truncated":  # 15 of the Jacobian's 16 entries
+        doc["jacobian"] = doc["jacobian"][:15]
     else:
         doc["entries"][0] = ["__import__", f"os.system('touch {sentinel}')"]
     path.write_text(json.dumps(doc))

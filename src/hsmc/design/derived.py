@@ -133,10 +133,19 @@ def _read(path: Path, key: str, system) -> Derived | None:
 def _from_doc(doc: dict, system) -> Derived | None:
     try:
         return _checked(doc, system)
-    except (ValueError, TypeError, KeyError, IndexError, AttributeError, RecursionError):
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, RecursionError,
+            ArithmeticError):  # fmt: skip
         return None
-    except (ZeroDivisionError, OverflowError):
-        return None
+
+
+def _trees(trees, n: int, names) -> tuple:
+    """``n`` expression trees, each validated over ``names`` (ValueError otherwise)."""
+    trees = tuple(trees)
+    if len(trees) != n:
+        raise ValueError(f"{len(trees)} expression trees, expected {n}")
+    for t in trees:
+        validate(t, names)
+    return trees
 
 
 def _checked(doc: dict, system) -> Derived | None:
@@ -145,21 +154,9 @@ def _checked(doc: dict, system) -> Derived | None:
     missing = {k: str(v) for k, v in dict(doc["missing"]).items()}
     if not set(missing) <= {"entries", "jacobian", "singular"}:
         return None
-    entries = jacobian = singular = None
-    if "entries" not in missing:
-        entries = tuple(doc["entries"])
-        if len(entries) != 4:
-            return None
-        for t in entries:
-            validate(t, design_names)
-    if "jacobian" not in missing:
-        jacobian = tuple(doc["jacobian"])
-        if len(jacobian) != 16:
-            return None
-        for t in jacobian:
-            validate(t, state_names)
-    if "singular" not in missing:
-        singular = _singular(doc["singular"], state_names)
+    entries = None if "entries" in missing else _trees(doc["entries"], 4, design_names)
+    jacobian = None if "jacobian" in missing else _trees(doc["jacobian"], 16, state_names)
+    singular = None if "singular" in missing else _singular(doc["singular"], state_names)
     basis = _basis(doc["basis"]) if entries is not None else {"status": "unavailable"}
     result = Derived(entries, basis, jacobian, singular, missing)
     checks = (

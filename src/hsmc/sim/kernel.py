@@ -38,7 +38,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..jit import register_jitable
+from ..jit import JITABLE_OPTIONS, register_jitable
 
 #: Run status codes.
 FINISHED, CONVERGED, DIVERGED, SINGULAR = 0, 1, 2, 3
@@ -189,10 +189,11 @@ PIECES = (
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
-#: The pieces are always inlined into the entry points by LLVM, so the lane loops of
+#: The pieces are compiled as the helpers are (``JITABLE_OPTIONS``): always inlined into
+#: the entry points by LLVM, so the lane loops of
 #: ``run_lanes`` hold no calls and vectorize (numba's own IR inlining, ``inline="always"``,
 #: compiled the lanes kernel in 20 s against 8 s).
-PIECE_OPTIONS = {**NJIT_OPTIONS, "forceinline": True}
+PIECE_OPTIONS = {**NJIT_OPTIONS, **JITABLE_OPTIONS}
 
 
 def template_instance():
