@@ -145,12 +145,19 @@ def _many(cosine, x):
 
 
 @register_jitable
-def _sin(x, p):
+def _reduced(x, p):
+    """``(small, r, q)``: the reduction of :func:`_reduce`, or ``x`` itself in quadrant 0
+    where the shortcut applies (``small``, :func:`_shortcut`)."""
     small = _shortcut(x, p)
     if small:
-        r, q = x, 0.0
-    else:
-        r, q = _reduce(x)
+        return small, x, 0.0
+    r, q = _reduce(x)
+    return small, r, q
+
+
+@register_jitable
+def _sin(x, p):
+    small, r, q = _reduced(x, p)
     z = r * r
     s = _sin_poly(r, z)
     if small:
@@ -163,11 +170,7 @@ def _sin(x, p):
 
 @register_jitable
 def _cos(x, p):
-    small = _shortcut(x, p)
-    if small:
-        r, q = x, 0.0
-    else:
-        r, q = _reduce(x)
+    small, r, q = _reduced(x, p)
     z = r * r
     c = _cos_poly(z)
     if small:
