@@ -6,7 +6,7 @@
 
 Per system: collocated or not, controllability, placement at {-7, -8, -9} and at
 {-7, -8 +- 2j} (positive alpha, c1, c2), the singular sets of both divisors for the default
-design, the default design and where it comes from (``hsmc.control.defaults``), and the
+design, the default design and where it comes from (``hsmc.design.defaults``), and the
 converged fraction of the same seeded sample of initial states (``analysis.roa.roa_sample``)
 for Theorem 1 (``pfl-smc``, sat:0.05) at its default design and for LQR at its default
 weights. The box, the sample and the horizon are stated in the output.

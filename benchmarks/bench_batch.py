@@ -220,9 +220,14 @@ def vector_width(plant, ctrl) -> str:
     from hsmc.sim import disturbance, kernel
     from hsmc.sim.batch import LANES, _run_lanes
 
+    try:  # hsmc 0.3: build composes in hsmc.sim.compose (an older tree: in kernel)
+        from hsmc.sim.compose import build
+    except ImportError:
+        build = kernel.build
+
     os.environ["HSMC_KERNEL_CACHE"] = "0"
     try:
-        k = kernel.build.__wrapped__(plant.affine_kernel, ctrl.spec.law, ctrl.spec.advance,
+        k = build.__wrapped__(plant.affine_kernel, ctrl.spec.law, ctrl.spec.advance,
                                      disturbance.make(None).kernel, True)  # fmt: skip
     finally:
         os.environ.pop("HSMC_KERNEL_CACHE")

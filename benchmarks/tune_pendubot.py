@@ -30,7 +30,7 @@ from pathlib import Path
 from hsmc import control, systems
 from hsmc.analysis.roa import roa_sample
 from hsmc.control.gains_file import load_gains, save_gains
-from hsmc.design.tune import DEFAULT_BOX, tune
+from hsmc.tune.search import DEFAULT_BOX, tune
 
 
 def main():

@@ -12,8 +12,8 @@ import sympy as sp
 
 from hsmc import codegen, control, systems
 from hsmc.control.hierarchical import advance_desired
+from hsmc.sim import compose
 from hsmc.sim import disturbance as disturbances
-from hsmc.sim import kernel
 from hsmc.sim.simulate import simulate
 
 PEND = systems.get("pendubot")
@@ -36,7 +36,9 @@ def _sil(c_ctrl, py_ctrl, plant, x0, t_final, period, dt=1e-4, dist=None, intern
     """The closed loop with the C controller; returns the trajectory, C's u, Python's u at
     the same states and the gap between the C and the Python internal state."""
     dist = disturbances.make(dist)
-    k = kernel.build(plant.affine_kernel, py_ctrl.spec.law, py_ctrl.spec.advance, dist.kernel, True)
+    k = compose.build(
+        plant.affine_kernel, py_ctrl.spec.law, py_ctrl.spec.advance, dist.kernel, True
+    )
     n_sub, n = int(round(period / dt)), int(round(t_final / period))
     x = np.array(x0, float)
     c_ctrl.init(x)

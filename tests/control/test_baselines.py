@@ -82,7 +82,7 @@ def test_switching_first_phase_is_collocated_pfl(pendubot):
 def test_first_phase_placement_against_the_numerical_jacobian(name):
     """The PFL-linearized plant by central differences of the true dynamics under
     u = (v - f1)/g1, and the placed eigenvalues by numpy."""
-    from hsmc.control.baselines import switched
+    from hsmc.tune import baselines as switched
 
     plant = systems.get(name)
     A, b = switched.pfl_linearization(plant)
@@ -158,7 +158,7 @@ def test_classic_hsmc_singular_where_alpha_g1_plus_g2_vanishes(pendubot):
 def test_tuned_baselines_converge_from_the_papers_initial_states(name, system):
     """The tuning procedure demands it (on the batch engine at 1 ms); rechecked here with
     simulate at a 10x finer step."""
-    from hsmc.control.baselines import tuning
+    from hsmc.tune import baselines as tuning
 
     plant = systems.get(system)
     switch = "sat:0.05" if control.REGISTRY[name].uses_switch else "sgn"
@@ -200,8 +200,8 @@ def test_classic_hsmc_singular_reason_names_its_divisor():
 def test_roa_level_bounds_the_failures_of_the_lqr_stage(pendubot):
     """Below the estimated level the LQR stage balances (rechecked with simulate on fresh
     states of that level set); the experiments' switch level is that estimate, rounded."""
-    from hsmc.control.baselines import switched
     from hsmc.paper import experiments
+    from hsmc.tune import baselines as switched
 
     ctrl = control.get("switching", pendubot)
     level = switched.roa_level(pendubot, ctrl, n=60, seed=2)

@@ -4,8 +4,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from hsmc import control, sim, systems
-from hsmc.control import interop
+from hsmc import control, interop, sim, systems
 from hsmc.control.baselines import lqr as lqr_mod
 
 PEND = systems.get("pendubot")

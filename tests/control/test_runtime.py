@@ -6,9 +6,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from hsmc import control, sim, systems
-from hsmc.control import interop
-from hsmc.control.runtime import RuntimeController, wrap_angle
+from hsmc import control, interop, sim, systems
+from hsmc.runtime import RuntimeController, wrap_angle
 
 PEND = systems.get("pendubot")
 X0 = [0.4, 0.2, -0.55, 0.2]

@@ -4,7 +4,7 @@ import numpy as np
 
 from hsmc import control
 from hsmc.sim import disturbance
-from hsmc.sim.kernel import build
+from hsmc.sim.compose import build
 
 
 def closed_loop_field(system, controller):

@@ -227,28 +227,32 @@ def _bump(tree):
 )
 def test_tampered_design_cache_is_detected_and_derived_again(fresh_cache, tmp_path, part):
     system = systems.get("pendubot")
+    system.__dict__.pop("jacobian_trees", None)  # derived into this fresh cache
     want_a = design.entries(system, 0.619, 7.5676, 5.6899)
     want_place = design.place(system, [-7, -8, -9])
     want_lin = design.linearization(system)
-    (path,) = fresh_cache.glob("design-*.json")
+    # the Jacobian lives in the system's own cache file (hsmc.systems), the rest in the design's
+    pattern = "jacobian-*.json" if part in ("jacobian", "truncated") else "design-*.json"
+    (path,) = fresh_cache.glob(pattern)
     doc = json.loads(path.read_text())
     sentinel = tmp_path / "pwned"
     if part == "entries":
         doc["entries"][0] = _bump(doc["entries"][0])
     elif part == "jacobian":
-        doc["jacobian"][4] = _bump(doc["jacobian"][4]) or ["int", "3"]
+        doc["trees"][4] = _bump(doc["trees"][4]) or ["int", "3"]
     elif part == "singular":
         doc["singular"]["den"]["monomials"][0][1] = "12345"
     elif part == "basis":
         term = doc["basis"]["polys"][-1][0]
         term[1] = _bump(term[1])
     elif part == "truncated":  # 15 of the Jacobian's 16 entries
-        doc["jacobian"] = doc["jacobian"][:15]
+        doc["trees"] = doc["trees"][:15]
     else:
         doc["entries"][0] = ["__import__", f"os.system('touch {sentinel}')"]
     path.write_text(json.dumps(doc))
     tampered = path.read_text()
     D._MEMORY.clear()
+    system.__dict__.pop("jacobian_trees", None)  # read the file again
     assert design.entries(system, 0.619, 7.5676, 5.6899) == want_a
     np.testing.assert_array_equal(design.linearization(system)[0], want_lin[0])
     got = design.place(system, [-7, -8, -9])

@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 from hsmc import control, design, sim, systems
 from hsmc.analysis.roa import roa_sample
 from hsmc.cli import app
-from hsmc.design.remark4 import measure, plot_remark4
-from hsmc.design.tune import DEFAULT_BOX
+from hsmc.tune.remark4 import measure, plot_remark4
+from hsmc.tune.search import DEFAULT_BOX
 
 PENDUBOT = systems.get("pendubot")
 

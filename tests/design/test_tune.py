@@ -10,7 +10,7 @@ from hsmc import control, design, systems
 from hsmc.analysis.roa import roa_sample
 from hsmc.cli import app
 from hsmc.control.gains_file import load_gains
-from hsmc.design.tune import DEFAULT_BOX, tune
+from hsmc.tune.search import DEFAULT_BOX, tune
 
 PENDUBOT = systems.get("pendubot")
 SMALL = dict(budget=8, n_samples=30, fresh_samples=40, popsize=4, t_final=2.0)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from hsmc import control, systems
-from hsmc.sim import disturbance, kernel
+from hsmc.sim import compose, disturbance
 
 
 def pendubot_energy(x, t1, t2, t3, t4, t5, g):
@@ -18,7 +18,7 @@ def pendubot_energy(x, t1, t2, t3, t4, t5, g):
 
 def open_loop(system, x0, dt, n):
     ctrl = control.get("pfl-smc", system)
-    k = kernel.build(
+    k = compose.build(
         system.affine_kernel, ctrl.spec.law, ctrl.spec.advance, disturbance.make().kernel, True
     )
     x = tuple(x0)

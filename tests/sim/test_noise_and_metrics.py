@@ -198,7 +198,7 @@ def test_a_second_process_loads_the_compiled_loop_from_the_cache():
 
     simulate(PEND, CTRL, X0, t_final=0.01, dt=1e-3)  # compiled (and cached) in this process
     code = (
-        "from hsmc import control, sim, systems; from hsmc.sim.kernel import build;"
+        "from hsmc import control, sim, systems; from hsmc.sim.compose import build;"
         "p = systems.get('pendubot'); c = control.get('pfl-smc', p, switch='sat:0.05');"
         "sim.simulate(p, c, [0.4, 0.2, -0.55, 0.2], t_final=0.01, dt=1e-3);"
         "k = build(p.affine_kernel, c.spec.law, c.spec.advance,"

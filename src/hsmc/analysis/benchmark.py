@@ -330,7 +330,7 @@ def resolve(system, controllers) -> list:
 
 def default_controllers(system) -> list[str]:
     """Every registered controller that has defaults for ``system``: its own, or the defaults
-    that belong to any plant (``hsmc.control.defaults``: both theorems placed for the plant,
+    that belong to any plant (``hsmc.design.defaults``: both theorems placed for the plant,
     LQR's weights), where they can be built for it."""
     from .. import control
 

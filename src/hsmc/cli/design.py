@@ -51,7 +51,7 @@ def _paper_outer(system_name: str) -> dict:
 
     out = {}
     for ctrl, keys in (("pfl-smc", ("k1", "k2")), ("smc-smc", ("c_outer", "k_outer"))):
-        from ..control.defaults import OUTER
+        from ..design.defaults import OUTER
 
         entry = control.DEFAULTS.get((ctrl, system_name))
         g = entry[0] if entry is not None else OUTER[ctrl]
@@ -187,7 +187,7 @@ def design_cmd(
         a_, c1_, c2_ = alpha, c1, c2
         source = "given"
     else:
-        from ..control.defaults import is_paper_plant, placed_inner
+        from ..design.defaults import is_paper_plant, placed_inner
 
         entry = control.DEFAULTS.get(("pfl-smc", system))
         if entry is not None and is_paper_plant(sysm):
@@ -384,7 +384,7 @@ def remark4_cmd(
 
     from .. import design
     from ..analysis.progress import progress_bar
-    from ..design.remark4 import measure, plot_remark4
+    from ..tune.remark4 import measure, plot_remark4
 
     sysm = _system(system, param)
     base = [_parse_pole(p) for p in poles]

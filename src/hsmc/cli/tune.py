@@ -149,7 +149,7 @@ def _register():
         the best is re-measured on a fresh sample. docs/tuning.md."""
         from ..analysis.progress import progress_bar
         from ..analysis.roa import parse_range
-        from ..design.tune import tune
+        from ..tune import tune
         from .paths import results_dir
         from .roa import _split
         from .setup import build_setup

@@ -315,7 +315,7 @@ def processor_in_the_loop(
     The plant is integrated with the last written u over the simulated time up to each
     sensor read and each actuator write: the delay between them is the chip's.
     """
-    from ..sim import disturbance, kernel
+    from ..sim import compose, disturbance
     from .build import write
 
     n = int(round(t_final * gen.rate_hz))
@@ -329,7 +329,7 @@ def processor_in_the_loop(
     sketch = elf is not None
     dist = disturbance.make(None)
     spec = controller.spec
-    k = kernel.build(system.affine_kernel, spec.law, spec.advance, dist.kernel, True)
+    k = compose.build(system.affine_kernel, spec.law, spec.advance, dist.kernel, True)
     st = {"x": np.array(x0, float), "t": 0.0, "u": 0.0}
     p = system.p
     t_r, t_w, ys, us, codes, over = [], [], [], [], [], [0]

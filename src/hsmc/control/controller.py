@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .defaults import plant_defaults
+from ..design.defaults import plant_defaults
 from .hierarchical import BOUND, N_TAIL, SINGULAR_POLICIES, STOP, advance_desired
 from .switching import Switch
 

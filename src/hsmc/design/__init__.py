@@ -11,6 +11,7 @@ See ``docs/design.md``.
 """
 
 from .conditions import Condition, DesignCheck, check, max_mu2, robust, routh_hurwitz
+from .derived import entries, reduced_jacobian
 from .linear import (
     Controllability,
     controllability,
@@ -20,7 +21,7 @@ from .linear import (
     uncontrollable_modes,
 )
 from .placement import Placement, check_poles, outer_pfl_gains, outer_smc_gains, place
-from .reduced import characteristic_coefficients, eigenvalues, entries, reduced_jacobian
+from .reduced import characteristic_coefficients, eigenvalues
 from .remark4 import remark4, scaled_poles
 from .report import applicability, design_report
 from .singular import (

@@ -17,6 +17,7 @@ from fractions import Fraction
 import numpy as np
 
 from . import reduced
+from .derived import entries
 
 
 @dataclass(frozen=True)
@@ -224,7 +225,7 @@ def check(system, alpha: float, c1: float, c2: float, mu2: float = 0.0) -> Desig
     """
     if not (np.isfinite(mu2) and mu2 >= 0):
         raise ValueError(f"mu2 must be a finite number >= 0, got {mu2!r}")
-    a = reduced.entries(system, alpha, c1, c2)
+    a = entries(system, alpha, c1, c2)
     rh = routh_hurwitz(a)
     return DesignCheck(
         system=system.name,

@@ -10,8 +10,6 @@ expression trees of :mod:`hsmc.systems.exprjson`:
 - ``basis``: the lex Groebner basis of the placement equations (:mod:`.placement`) with the
   desired coefficients ``P2, P1, P0`` of (37) left as parameters (computed over the field of
   rational functions in them), each coefficient a quotient of trees in ``P2, P1, P0``;
-- ``jacobian``: ``d(f1, f2, g1, g2)/d(x1..x4)``, trees in the state and the parameters
-  (:mod:`.linear`);
 - ``singular``: the numerators of ``alpha g2 + g1`` and ``g1`` over a common denominator,
   expanded into monomials with their rational coefficients (``[c0, c1]``: ``c0 + alpha c1``),
   and that denominator: which state variables each singular set depends on
@@ -21,7 +19,7 @@ The key is the SHA-256 of the system's model key, its parameter values, sympy's 
 the source of the modules that derive these. A file is used only when it is this format,
 for this key, parses over the allow-list, and agrees numerically with the system's own
 affine form: ``a1..a3`` with central differences of the reduced dynamics at seeded random
-designs, the Jacobian with central differences of ``affine``, the monomials with
+designs, the monomials with
 ``alpha g2 + g1`` times the denominator, and the basis's placements at seeded poles with
 ``a1..a3``. Otherwise everything is derived again (with sympy) and the file rewritten;
 nothing read is evaluated as code.
@@ -40,16 +38,16 @@ import numpy as np
 
 from ..systems.exprjson import evaluate, evaluate_exact, validate
 from ..systems.mechanical import STATE_NAMES, _cache_dir, sympy_release, write_cache_file
+from . import basis, reduced
+from .basis import DESIRED_NAMES, _solve_specialized, _specialize, desired_coefficients
 from .reduced import DESIGN_NAMES, characteristic_coefficients, manifold_state, reduced_rate
 
 #: Format tag of the design cache files.
 DESIGN_FORMAT = "hsmc-design-v1"
-#: Names of the desired coefficients of (37) in the placement basis.
-DESIRED_NAMES = ("P2", "P1", "P0")
 #: Generators of the placement basis, in lex order (``t`` the Rabinowitsch variable).
 GENERATORS = ("t", *DESIGN_NAMES)
 #: The modules whose source determines the derived results.
-_SOURCES = ("derived.py", "reduced.py", "placement.py")
+_SOURCES = ("derived.py", "reduced.py", "basis.py")
 
 
 @dataclass(frozen=True)
@@ -59,7 +57,6 @@ class Derived:
 
     entries: tuple | None
     basis: dict
-    jacobian: tuple | None
     singular: dict | None
     #: Part name -> why sympy could not derive it (e.g. ``g1`` vanishing at the origin).
     missing: dict
@@ -119,6 +116,51 @@ def derived(system) -> Derived:
     return result
 
 
+# -- evaluating: the exact entries of (10) -----------------------------------------------
+def entries(system, alpha, c1, c2) -> tuple:
+    """``(a1, ..., a6)`` of (10), exact rationals (:class:`fractions.Fraction`) for the given
+    design, from the design cache (:mod:`.derived`: no sympy once derived).
+
+    Raises
+    ------
+    ValueError
+        If ``alpha g2/g1 + 1`` vanishes at the origin (``zeta`` is undefined there), or a
+        value is not finite.
+    """
+    design = dict(
+        zip(DESIGN_NAMES, (reduced.exact(alpha), reduced.exact(c1), reduced.exact(c2)), strict=True)
+    )
+    result = derived(system)
+    result.need("entries", "A_nominal (10)", system.name)
+    a1, a2, a3, den0 = result.entry_values(design)
+    if den0 == 0:
+        raise ValueError(
+            f"alpha = {alpha} puts the origin on the singular set of {system.name}: "
+            "alpha g2/g1 + 1 = 0 there, zeta (6) is undefined"
+        )
+    al, k1, k2 = design["alpha"], design["c1"], design["c2"]
+    return (a1, a2, a3, -al * k1, -al, -k2)
+
+
+def reduced_jacobian(system, alpha: float, c1: float, c2: float) -> np.ndarray:
+    """``A_nominal`` of (10) for a design, evaluated exactly then rounded to floats.
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+        Evaluated on its nominal parameter values.
+    alpha, c1, c2 : float
+        Inner-loop constants (Theorem 1 names; Theorem 2's ``alpha, c2, c3``).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Jacobian of the reduced dynamics in the coordinates ``(x3, x4, x5)``.
+    """
+    a1, a2, a3, a4, a5, a6 = (float(v) for v in entries(system, alpha, c1, c2))
+    return np.array([[0.0, 1.0, 0.0], [a1, a2, a3], [a4, a5, a6]])
+
+
 # -- reading: validated trees, checked numerically ----------------------------------------
 def _read(path: Path, key: str, system) -> Derived | None:
     try:
@@ -152,16 +194,14 @@ def _checked(doc: dict, system) -> Derived | None:
     design_names = set(DESIGN_NAMES)
     state_names = {*STATE_NAMES, *system.params}
     missing = {k: str(v) for k, v in dict(doc["missing"]).items()}
-    if not set(missing) <= {"entries", "jacobian", "singular"}:
+    if not set(missing) <= {"entries", "singular"}:
         return None
     entries = None if "entries" in missing else _trees(doc["entries"], 4, design_names)
-    jacobian = None if "jacobian" in missing else _trees(doc["jacobian"], 16, state_names)
     singular = None if "singular" in missing else _singular(doc["singular"], state_names)
     basis = _basis(doc["basis"]) if entries is not None else {"status": "unavailable"}
-    result = Derived(entries, basis, jacobian, singular, missing)
+    result = Derived(entries, basis, singular, missing)
     checks = (
         (entries, lambda: _entries_match(result, system) and _basis_matches(result)),
-        (jacobian, lambda: _jacobian_matches(result, system)),
         (singular, lambda: _singular_matches(result, system)),
     )
     if not all(part is None or check() for part, check in checks):
@@ -250,23 +290,6 @@ def _reduced_at(system, y, alpha, c1, c2) -> float:
     return reduced_rate(f1, f2, g1, g2, x4, x2, alpha, c1, c2)
 
 
-def _jacobian_matches(result: Derived, system, n: int = 2, h: float = 1e-6) -> bool:
-    rng = np.random.default_rng(4)
-    p = system.p
-    for _ in range(n):
-        x = rng.uniform(-1.0, 1.0, 4)
-        J = jacobian_at(result, system.params, x, p)
-        fd = np.array(
-            [
-                (np.array(system.affine(x + h * e)) - np.array(system.affine(x - h * e))) / (2 * h)
-                for e in np.eye(4)
-            ]
-        ).T
-        if not np.allclose(J, fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(fd).max())):
-            return False
-    return True
-
-
 def _singular_matches(result: Derived, system, n: int = 3) -> bool:
     rng = np.random.default_rng(5)
     for _ in range(n):
@@ -291,7 +314,6 @@ def _singular_matches(result: Derived, system, n: int = 3) -> bool:
 def _basis_matches(result: Derived, n: int = 2) -> bool:
     """At seeded random real poles, every point the basis gives places them: the exact
     coefficients of (37) at the point (from the checked ``entries``) are the poles'."""
-    from .placement import _solve_specialized, _specialize, desired_coefficients
 
     if result.basis["status"] != "ok":
         return True  # nothing specialized from it: such poles go to sympy
@@ -314,35 +336,21 @@ def _basis_matches(result: Derived, n: int = 2) -> bool:
     return True
 
 
-def jacobian_at(result: Derived, params, x, p) -> np.ndarray:
-    """``d(f1, f2, g1, g2)/d(x1..x4)`` at state ``x`` and parameter vector ``p``, shape
-    (4, 4) (row: function, column: state)."""
-    values = dict(zip(STATE_NAMES, map(float, x), strict=True))
-    values.update(zip(params, map(float, p), strict=True))
-    return np.array([evaluate(t, values) for t in result.jacobian]).reshape(4, 4)
-
-
 # -- deriving (sympy) ----------------------------------------------------------------------
 def _derive(system) -> dict:
     """Everything of the module docstring, derived by sympy, as JSON-ready trees."""
     import sympy as sp
 
     from ..systems.exprjson import to_tree
-    from ..systems.mechanical import state_symbols
-    from . import placement, reduced
 
     def entries():
         return [to_tree(sp.sympify(e)) for e in reduced._entries_for(system)]
-
-    def jacobian():
-        return [to_tree(e) for e in sp.Matrix(system.affine_exprs).jacobian(state_symbols())]
 
     doc: dict = {"missing": {}}
     # each part on its own: a system whose g1 vanishes at the origin has no A_nominal but
     # still a linearization
     for part, derive in (
         ("entries", entries),
-        ("jacobian", jacobian),
         ("singular", lambda: _derive_singular(system)),
     ):
         try:
@@ -352,7 +360,7 @@ def _derive(system) -> dict:
     doc["basis"] = {"status": "unavailable"}
     if "entries" not in doc["missing"]:
         try:
-            doc["basis"] = placement.parametric_basis(system)
+            doc["basis"] = basis.parametric_basis(system)
         except (ValueError, TypeError, NotImplementedError, sp.PolynomialError):
             pass  # every placement then goes to sympy directly (place_exact)
     return doc

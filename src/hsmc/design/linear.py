@@ -1,8 +1,8 @@
 """Linear analysis at the equilibrium with python-control: (A, B), controllability, LQR.
 
 The linearization is exact: the Jacobian of the symbolic affine form (2), not finite
-differences (derived by sympy once per system and kept in the design cache of
-:mod:`.derived`, then evaluated without sympy). The baselines (LQR, the switching
+differences (:meth:`hsmc.systems.MechanicalSystem.linearization`: derived by sympy once
+per model and kept on disk, then evaluated without sympy). The baselines (LQR, the switching
 controller's local stage) build on it.
 """
 
@@ -36,22 +36,7 @@ def linearization(
     B : ndarray, shape (4, 1)
         ``(0, g1(x), 0, g2(x))``.
     """
-    from .derived import derived, jacobian_at
-
-    x = np.zeros(4) if x is None else np.asarray(x, dtype=float)
-    if x.shape != (4,) or not np.all(np.isfinite(x)) or not np.isfinite(u):
-        raise ValueError(f"x must be 4 finite numbers and u finite, got x={x.tolist()}, u={u}")
-    p = system.p if p is None else np.asarray(p, dtype=float)
-    result = derived(system)
-    result.need("jacobian", "the linearization", system.name)
-    J = jacobian_at(result, system.params, x, p)  # d(f1, f2, g1, g2)/dx
-    u = float(u)
-    A = np.zeros((4, 4))
-    A[0, 1] = A[2, 3] = 1.0
-    A[1], A[3] = J[0] + u * J[2], J[1] + u * J[3]
-    _, _, g1, g2 = system.affine(x, p)
-    B = np.array([[0.0], [g1], [0.0], [g2]])
-    return A, B
+    return system.linearization(x, u, p=p)
 
 
 @dataclass(frozen=True)

@@ -147,31 +147,6 @@ def zeta_divisor_at_origin(system):
     return _entries_for(system)[3]
 
 
-def entries(system, alpha, c1, c2) -> tuple:
-    """``(a1, ..., a6)`` of (10), exact rationals (:class:`fractions.Fraction`) for the given
-    design, from the design cache (:mod:`.derived`: no sympy once derived).
-
-    Raises
-    ------
-    ValueError
-        If ``alpha g2/g1 + 1`` vanishes at the origin (``zeta`` is undefined there), or a
-        value is not finite.
-    """
-    from .derived import derived
-
-    design = dict(zip(DESIGN_NAMES, (exact(alpha), exact(c1), exact(c2)), strict=True))
-    result = derived(system)
-    result.need("entries", "A_nominal (10)", system.name)
-    a1, a2, a3, den0 = result.entry_values(design)
-    if den0 == 0:
-        raise ValueError(
-            f"alpha = {alpha} puts the origin on the singular set of {system.name}: "
-            "alpha g2/g1 + 1 = 0 there, zeta (6) is undefined"
-        )
-    al, k1, k2 = design["alpha"], design["c1"], design["c2"]
-    return (a1, a2, a3, -al * k1, -al, -k2)
-
-
 def matrix(a):
     """``A_nominal`` of (10) from ``(a1, ..., a6)`` (sympy or float entries), a sympy Matrix."""
     import sympy as sp
@@ -187,25 +162,6 @@ def characteristic_coefficients(a) -> tuple:
     """
     a1, a2, a3, a4, a5, a6 = a
     return -(a2 + a6), a2 * a6 - a3 * a5 - a1, a1 * a6 - a3 * a4
-
-
-def reduced_jacobian(system, alpha: float, c1: float, c2: float) -> np.ndarray:
-    """``A_nominal`` of (10) for a design, evaluated exactly then rounded to floats.
-
-    Parameters
-    ----------
-    system : MechanicalSystem
-        Evaluated on its nominal parameter values.
-    alpha, c1, c2 : float
-        Inner-loop constants (Theorem 1 names; Theorem 2's ``alpha, c2, c3``).
-
-    Returns
-    -------
-    ndarray, shape (3, 3)
-        Jacobian of the reduced dynamics in the coordinates ``(x3, x4, x5)``.
-    """
-    a1, a2, a3, a4, a5, a6 = (float(v) for v in entries(system, alpha, c1, c2))
-    return np.array([[0.0, 1.0, 0.0], [a1, a2, a3], [a4, a5, a6]])
 
 
 def eigenvalues(a) -> np.ndarray:

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .conditions import check
+from .defaults import DEFAULTS, is_paper_plant, placed_inner
 from .linear import controllability, uncontrollable_modes
 from .singular import describe_singular, nearest_singular
 
@@ -104,8 +105,6 @@ def applicability(system) -> dict:
         the origin: near 0, zeta's gain is huge there); ``singular`` (:func:`describe_singular`
         of the default design); ``applies`` and ``reasons`` (why not, in sentences).
     """
-    from ..control.defaults import DEFAULTS, is_paper_plant, placed_inner
-
     B = list(system.input_entries)
     i = system.outer
     out = {

@@ -1,7 +1,7 @@
 """One Gymnasium environment per hsmc system: the compiled plant, a disturbance, the board.
 
 The plant is stepped by the simulation kernel's own RK4 step (``rk4`` of
-:func:`hsmc.sim.kernel.build`, compiled by numba), the input held over each step, so an
+:func:`hsmc.sim.compose.build`, compiled by numba), the input held over each step, so an
 hsmc controller driven through this environment reproduces ``hsmc simulate`` exactly
 (:class:`hsmc.envs.ControllerPolicy`).
 
@@ -39,7 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 from .. import systems as _systems
-from ..control.interop import plant_kernels
+from ..interop import plant_kernels
 from ..sim.kernel import CH_TORQUE, normal
 from ..sim.simulate import check_x0, steps
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..control.runtime import RuntimeController
+from ..runtime import RuntimeController
 
 
 class ControllerPolicy:
@@ -25,7 +25,7 @@ class ControllerPolicy:
     u_max : float, optional
         Input limit; default the environment's (none without one).
     on_singular, wrap :
-        As :class:`hsmc.control.runtime.RuntimeController`.
+        As :class:`hsmc.runtime.RuntimeController`.
 
     Attributes
     ----------

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .experiments import REF28, T1, T2
-from .runner import ExperimentResult
+from .runner import ExperimentResult, turns_away
 
 #: "A very huge jump": the jump of ref. [28]'s input at its switching time is at least this
 #: multiple of the compared controller's (Theorem 2's) own peak |u| over the same run.
@@ -160,8 +160,6 @@ def switching_jump(result: ExperimentResult) -> Claim:
 def baseline_balances(result: ExperimentResult) -> Claim:
     """Figs. 5-8: ref. [28] ends balanced at the upright (the paper's figures show its states
     settling, not a link turned over or a divergence)."""
-    from .report import turns_away
-
     traj = result.by_label(REF28).traj
     x = traj.x[-1, :4]
     away = turns_away(traj)

@@ -11,7 +11,7 @@ Choices the paper leaves open, made here and stated:
   (docs/method.md section 5);
 - ref. [28] is :mod:`hsmc.control.baselines.switched` (a PFL first phase that holds the
   passive link, then LQR, both with the gains of the baselines' tuning procedure,
-  :mod:`hsmc.control.baselines.tuning`), its Lyapunov-redesign bound ``eta_lyap`` is the
+  :mod:`hsmc.tune.baselines`), its Lyapunov-redesign bound ``eta_lyap`` is the
   disturbance bound in input units, ``D / |g1(0)|``;
 - Figs. 7-8's disturbance is ``paper-varying``: ``5 sin(2 pi 0.5 t) sin(x3)``;
 - the quadrotor stand runs as a sampled-data loop at :data:`QUADROTOR_RATE_HZ` (zero-order
@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from ..control.defaults import DEFAULTS
+from ..design.defaults import DEFAULTS
 
 #: Rate of the quadrotor stand's sampled-data loop [Hz] (the Arduino Mega's fixed rate is not
 #: given in the paper; 200 Hz is a usual rate for such a board).
@@ -33,7 +33,7 @@ QUADROTOR_RATE_HZ = 200.0
 D_SIN, D_VARYING = 0.5, 5.0
 
 #: The switching baseline's state-based switch in the ``baselines`` experiment: the level of
-#: its LQR stage's V estimated by :func:`hsmc.control.baselines.switched.roa_level` (pendubot,
+#: its LQR stage's V estimated by :func:`hsmc.tune.baselines.roa_level` (pendubot,
 #: defaults, 400 states, seed 0: 3.01), rounded down.
 V_SWITCH = 3.0
 #: Classic HSMC's switching function, the one its defaults were tuned with.
@@ -271,7 +271,7 @@ def build() -> tuple[Experiment, ...]:
             t_final=8.0,
             note="d1 = d2 = 0.5 sin(x3), x(0) of Fig. 5; the switching baseline with the "
             "state-based switch at the LQR stage's estimated region of attraction "
-            "(switched.roa_level; V(x(0)) = 0.57 is inside it, so it starts in its LQR "
+            "(tune.baselines.roa_level; V(x(0)) = 0.57 is inside it, so it starts in its LQR "
             "phase); classic HSMC with sat:0.05, as tuned; every baseline with the "
             "defaults of the one tuning procedure (docs/benchmark.md)",
         ),

@@ -6,11 +6,9 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
-
 from .. import control
 from .claims import Claim
-from .runner import ExperimentResult
+from .runner import ExperimentResult, turns_away
 
 
 def _f(v, fmt=".4g") -> str:
@@ -26,17 +24,6 @@ def _f(v, fmt=".4g") -> str:
 def _cell(text: str) -> str:
     """Text for a Markdown table cell (``|`` escaped)."""
     return str(text).replace("|", "\\|")
-
-
-def turns_away(traj, tol: float = 1e-2) -> tuple[int, int] | None:
-    """``(turns of x1, turns of x3)`` when the run ends at the upright a whole number of
-    turns away from x = 0 (a link turned over and was caught there), else None."""
-    x = traj.x[-1, :4]
-    turns = np.round(x[[0, 2]] / (2 * np.pi))
-    rest = x - np.array([turns[0], 0.0, turns[1], 0.0]) * 2 * np.pi
-    if not np.any(turns) or np.max(np.abs(rest)) >= tol:
-        return None
-    return int(turns[0]), int(turns[1])
 
 
 def _gains(d: dict) -> str:

@@ -91,3 +91,14 @@ def run_experiment(experiment: Experiment, on_run=None) -> ExperimentResult:
         if on_run is not None:
             on_run(run)
     return ExperimentResult(experiment, results)
+
+
+def turns_away(traj, tol: float = 1e-2) -> tuple[int, int] | None:
+    """``(turns of x1, turns of x3)`` when the run ends at the upright a whole number of
+    turns away from x = 0 (a link turned over and was caught there), else None."""
+    x = traj.x[-1, :4]
+    turns = np.round(x[[0, 2]] / (2 * np.pi))
+    rest = x - np.array([turns[0], 0.0, turns[1], 0.0]) * 2 * np.pi
+    if not np.any(turns) or np.max(np.abs(rest)) >= tol:
+        return None
+    return int(turns[0]), int(turns[1])

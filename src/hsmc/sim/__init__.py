@@ -7,8 +7,9 @@
 """
 
 from . import disturbance
+from .compose import build
 from .disturbance import Disturbance
-from .kernel import STATUS_NAMES, build
+from .kernel import STATUS_NAMES
 from .simulate import SingularLaw, augmented_x0, check_x0, closed_loop_rhs, simulate
 from .trajectory import Trajectory
 

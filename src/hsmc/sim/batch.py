@@ -1,6 +1,6 @@
 """The batch engine: many closed-loop runs in one compiled, parallel call.
 
-Each case runs the very closed loop of :func:`hsmc.sim.kernel.build` (``loop``, with
+Each case runs the very closed loop of :func:`hsmc.sim.compose.build` (``loop``, with
 recording off) that :func:`hsmc.sim.simulate` runs: the same floating-point operations, so a
 case's final state, status and metrics equal ``simulate(..., stop_on_converge=True)`` from the
 same inputs (tests check 1e-12; in practice they agree bit for bit). Only the time series are
@@ -24,6 +24,7 @@ import numpy as np
 from . import disturbance as disturbances
 from . import kernel_cache
 from .closed_loop import LANES
+from .compose import build
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -35,7 +36,6 @@ from .kernel import (
     STATUS_NAMES,
     TWO_PI,
     Params,
-    build,
     neutral_board,
     new_metrics,
     settings,
@@ -82,13 +82,13 @@ def check_batch_size(n_cases, max_bytes=MAX_BATCH_BYTES, row_widths=()) -> int:
 
 @lru_cache(maxsize=64)
 def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: bool = True):
-    """A batch runner over the pieces of ``kernel.build(affine, law, advance, disturbance,
+    """A batch runner over the pieces of ``compose.build(affine, law, advance, disturbance,
     jit)`` (compiled once per combination, cached for the process).
 
     Parameters
     ----------
     affine, law, advance, disturbance, jit
-        As :func:`hsmc.sim.kernel.build`.
+        As :func:`hsmc.sim.compose.build`.
     parallel : bool
         Spread cases over numba's threads (compiled only).
 

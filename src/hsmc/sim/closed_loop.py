@@ -2,7 +2,7 @@
 
 This module is a template: its functions call ``affine``, ``law``, ``advance`` and
 ``disturbance`` (and the batch runner ``prange``) as globals, which
-:func:`hsmc.sim.kernel.build` binds to a system's affine form, a control law, its internal
+:func:`hsmc.sim.compose.build` binds to a system's affine form, a control law, its internal
 state update and a disturbance kernel. The plain path runs a fresh instance of this module
 with the plain pieces bound; the compiled path runs the same text, followed by the pieces
 and their compilation, as one generated module that numba caches on disk
@@ -52,7 +52,7 @@ from hsmc.sim.kernel import (
 )
 from hsmc.sim.kmath import max2, min2, wide_vectors
 
-# bound by hsmc.sim.kernel.build (plain functions, or numba dispatchers when compiled)
+# bound by hsmc.sim.compose.build (plain functions, or numba dispatchers when compiled)
 affine = law = advance = disturbance = None
 prange = range
 

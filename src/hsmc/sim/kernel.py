@@ -1,6 +1,6 @@
 """The closed-loop kernels: one source, run plain or compiled by numba.
 
-:func:`build` composes a system's affine form, a control law and a disturbance into
+:func:`hsmc.sim.compose.build` composes a system's affine form, a control law and a disturbance into
 
 - ``control``: the law evaluated on the controller's model parameters,
 - ``plant_rhs``: the plant's ``x'`` with input and disturbance,
@@ -34,7 +34,6 @@ import math
 import re
 from collections import namedtuple
 from functools import lru_cache
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -194,80 +193,6 @@ NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
 #: ``run_lanes`` hold no calls and vectorize (numba's own IR inlining, ``inline="always"``,
 #: compiled the lanes kernel in 20 s against 8 s).
 PIECE_OPTIONS = {**NJIT_OPTIONS, **JITABLE_OPTIONS}
-
-
-def template_instance():
-    """A fresh instance of :mod:`hsmc.sim.closed_loop` (not the one in ``sys.modules``), its
-    four pieces still unbound."""
-    import importlib.util
-
-    spec = importlib.util.find_spec("hsmc.sim.closed_loop")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def _namespace(mod, jit) -> SimpleNamespace:
-    names = (*PIECES, *ENTRIES, "run_batch_serial")
-    return SimpleNamespace(**{n: getattr(mod, n) for n in names}, jit=jit, module=mod)
-
-
-@lru_cache(maxsize=64)
-def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespace:
-    """Compose the closed-loop kernels of :mod:`hsmc.sim.closed_loop` over four pieces.
-
-    Parameters
-    ----------
-    affine : callable
-        ``affine(x1, x2, x3, x4, p) -> (f1, f2, g1, g2)`` (``MechanicalSystem.affine_kernel``).
-    law : callable
-        ``law(t, x1..x6, f1, f2, g1, g2, gains) -> (u, zeta, s, S, code)``.
-    advance : callable
-        ``advance(x5, x6, zeta, h) -> (x5, x6)``.
-    disturbance : callable
-        ``disturbance(t, x1, x2, x3, x4, dp) -> (d1, d2)``.
-    jit : bool
-        Compile with numba (True) or return the plain functions (False).
-
-    Returns
-    -------
-    SimpleNamespace
-        The template's functions (``loop``, ``run_batch``, ``run_batch_serial``, ``rk4``,
-        ``control``...), ``jit`` and ``module``. Compiled, they come from the on-disk
-        cache of :mod:`hsmc.sim.kernel_cache` when the four pieces are importable functions
-        (every built-in law and disturbance), else they are compiled for this process.
-    """
-    affine = kernel_affine(affine)
-    if jit:
-        from . import kernel_cache
-
-        mod = kernel_cache.load(affine, law, advance, disturbance)
-        if mod is not None:
-            return _namespace(mod, True)
-    mod = template_instance()
-    if not jit:
-        mod.affine, mod.law, mod.advance, mod.disturbance = affine, law, advance, disturbance
-        mod.run_batch_serial = mod.run_batch
-        return _namespace(mod, False)
-    from ..jit import numba as load_numba
-
-    numba = load_numba()
-
-    # numba resolves a function's globals when it compiles it: bind jitted pieces first
-    def njit(fn, **kw):
-        return numba.njit(fn, **{**NJIT_OPTIONS, **kw})
-
-    mod.affine, mod.law, mod.advance, mod.disturbance = (
-        numba.njit(f, **PIECE_OPTIONS) for f in (affine, law, advance, disturbance)
-    )
-    mod.prange = numba.prange
-    for name in PIECES:
-        setattr(mod, name, numba.njit(getattr(mod, name), **PIECE_OPTIONS))
-    for name in ("loop", "run_case", "run_lanes", "run_batch_lanes"):
-        setattr(mod, name, njit(getattr(mod, name)))
-    mod.run_batch_serial = njit(mod.run_batch)
-    mod.run_batch = njit(mod.run_batch, parallel=True)
-    return _namespace(mod, True)
 
 
 @lru_cache(maxsize=64)

@@ -10,6 +10,7 @@ import numpy as np
 from ..control.hierarchical import SINGULAR_DEN, SINGULAR_G1, SINGULAR_TOL, advance_desired
 from . import disturbance as disturbances
 from . import kernel_cache
+from .compose import build
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -21,7 +22,6 @@ from .kernel import (
     Outcome,
     Params,
     Record,
-    build,
     equilibrium_name,
     equilibrium_reached,
     neutral_board,

@@ -42,6 +42,8 @@ def __getattr__(name):
 
 #: Format tag of the model cache files (JSON expression trees, :mod:`.exprjson`).
 CACHE_FORMAT = "hsmc-affine-v1"
+#: Format tag of the Jacobian cache files.
+JACOBIAN_FORMAT = "hsmc-jacobian-v1"
 
 
 def _cache_dir() -> Path:
@@ -620,13 +622,129 @@ class MechanicalSystem:
         x = np.asarray(x, dtype=float)
         return np.stack([x[..., 1], f1 + g1 * u, x[..., 3], f2 + g2 * u], axis=-1)
 
-    def linearize(self, x=None, u: float = 0.0, *, p: np.ndarray | None = None):
-        """The exact linearization at state ``x`` (default the equilibrium) and input ``u``
-        as a ``control.StateSpace`` (states, outputs ``x1..x4``, input ``u``): see
-        :func:`hsmc.control.interop.linearize`."""
-        from ..control.interop import linearize
+    # -- the linearization: the exact Jacobian of the affine form, kept on disk ----------
+    @cached_property
+    def jacobian_trees(self) -> tuple:
+        """``d(f1, f2, g1, g2)/d(x1..x4)`` as 16 JSON expression trees (:mod:`.exprjson`) in
+        the state and the parameter names, row by row (function, then state).
 
-        return linearize(self, x, u, p=p)
+        Derived by sympy from :attr:`affine_exprs` once and kept in
+        ``$HSMC_CACHE_DIR/jacobian-KEY.json`` (the key: the model's definition); a file is
+        used only when it is this format, for this key, parses over the allow-list and agrees
+        with central differences of :meth:`affine` at seeded states.
+        """
+        import json
+
+        key = self.model_key
+        path = _cache_dir() / f"jacobian-{key[:24]}.json"
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if isinstance(doc, dict) and doc.get("format") == JACOBIAN_FORMAT:
+                trees = doc.get("trees") if doc.get("key") == key else None
+                if self._jacobian_matches(trees):
+                    return tuple(trees)
+        except (OSError, ValueError, UnicodeDecodeError, TypeError, KeyError, RecursionError):
+            pass
+        import sympy as sp
+
+        from .exprjson import to_tree
+
+        J = sp.Matrix(self.affine_exprs).jacobian(state_symbols())
+        trees = tuple(to_tree(e) for e in J)
+        write_cache_file(path, {"format": JACOBIAN_FORMAT, "key": key, "trees": list(trees)})
+        return trees
+
+    def jacobian(self, x, p: np.ndarray | None = None) -> np.ndarray:
+        """``d(f1, f2, g1, g2)/d(x1..x4)`` at state ``x`` (4,), shape (4, 4) (row: function,
+        column: state), from :attr:`jacobian_trees` (no sympy once cached)."""
+        return self._jacobian_at(self.jacobian_trees, x, p)
+
+    def _jacobian_at(self, trees, x, p=None) -> np.ndarray:
+        from .exprjson import evaluate
+
+        values = dict(zip(STATE_NAMES, map(float, x), strict=True))
+        values.update(zip(self.params, map(float, self.p if p is None else p), strict=True))
+        return np.array([evaluate(t, values) for t in trees]).reshape(4, 4)
+
+    def _jacobian_matches(self, trees, n: int = 2, h: float = 1e-6) -> bool:
+        from .exprjson import validate
+
+        if not isinstance(trees, list) or len(trees) != 16:
+            return False
+        names = {*STATE_NAMES, *self.params}
+        for t in trees:
+            validate(t, names)
+        rng = np.random.default_rng(4)
+        for _ in range(n):
+            x = rng.uniform(-1.0, 1.0, 4)
+            J = self._jacobian_at(trees, x)
+            fd = np.array(
+                [
+                    (np.array(self.affine(x + h * e)) - np.array(self.affine(x - h * e))) / (2 * h)
+                    for e in np.eye(4)
+                ]
+            ).T
+            if not np.allclose(J, fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(fd).max())):
+                return False
+        return True
+
+    def linearization(
+        self, x=None, u: float = 0.0, *, p: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` of ``dx' = A dx + B du`` at the state ``x`` and input ``u`` (default the
+        equilibrium ``x = 0``, ``u = 0``), state order ``[x1, x2, x3, x4]``.
+
+        Parameters
+        ----------
+        x : array_like, shape (4,), optional
+            Operating state [rad, rad/s, rad, rad/s]; default 0.
+        u : float
+            Operating input [input unit].
+        p : ndarray, optional
+            Parameter vector (default the system's).
+
+        Returns
+        -------
+        A : ndarray, shape (4, 4)
+            Jacobian of ``(x2, f1 + g1 u, x4, f2 + g2 u)`` with respect to ``x``.
+        B : ndarray, shape (4, 1)
+            ``(0, g1(x), 0, g2(x))``.
+        """
+        x = np.zeros(4) if x is None else np.asarray(x, dtype=float)
+        if x.shape != (4,) or not np.all(np.isfinite(x)) or not np.isfinite(u):
+            raise ValueError(f"x must be 4 finite numbers and u finite, got x={x.tolist()}, u={u}")
+        p = self.p if p is None else np.asarray(p, dtype=float)
+        try:
+            J = self.jacobian(x, p)
+        except (ValueError, TypeError, ZeroDivisionError, NotImplementedError) as e:
+            raise ValueError(f"the linearization of {self.name} cannot be derived: {e}") from e
+        u = float(u)
+        A = np.zeros((4, 4))
+        A[0, 1] = A[2, 3] = 1.0
+        A[1], A[3] = J[0] + u * J[2], J[1] + u * J[3]
+        _, _, g1, g2 = self.affine(x, p)
+        return A, np.array([[0.0], [g1], [0.0], [g2]])
+
+    def linearize(
+        self, x=None, u: float = 0.0, *, p: np.ndarray | None = None, name: str | None = None
+    ):
+        """The exact linearization (:meth:`linearization`) at state ``x`` (default the
+        equilibrium) and input ``u`` as a ``control.StateSpace``: ``y = x`` (C = I, D = 0),
+        states and outputs ``x1..x4``, input ``u``; named ``name`` (default the system's)."""
+        import control as ct
+
+        A, B = self.linearization(x, u, p=p)
+        names = list(STATE_NAMES)
+        return ct.ss(
+            A,
+            B,
+            np.eye(4),
+            np.zeros((4, 1)),
+            states=names,
+            inputs=["u"],
+            outputs=names,
+            name=name or self.name,
+        )
 
     def inertia(self, x, p: np.ndarray | None = None) -> np.ndarray:
         """``D(q)`` at state ``x`` of shape (4,), as a (2, 2) array."""

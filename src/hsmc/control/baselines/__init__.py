@@ -9,8 +9,8 @@ Importing :mod:`hsmc.control` registers them (``control.get("switching", plant)`
 
 from __future__ import annotations
 
-from .. import register
 from ..controller import LawSpec
+from ..registry import register
 from . import classic, lqr, switched
 
 #: LQR weights Q = diag(q1..q4), R = r, and no redesign (eta_lyap = 0): plain LQR.
@@ -21,7 +21,7 @@ _NO_REDESIGN = dict(eta_lyap=0.0, eps_lyap=0.01)
 _FIRST = dict(kp=190.0, kd=19.0, kq=0.0, kw=0.0, t_switch=3.2, v_switch=0.0)
 
 # Pendubot and Furuta defaults: the best of each baseline's grid by one nominal metric
-# (:mod:`.tuning`, ``python -m hsmc.control.baselines.tuning SYSTEM``), rounded; the
+# (:mod:`hsmc.tune.baselines`, ``python -m hsmc.tune.baselines SYSTEM``), rounded; the
 # quadrotor stand keeps the untuned values (its linearization is not stabilizable).
 LQR_DEFAULTS = {
     "pendubot": dict(q1=10.0, q2=10.0, q3=100.0, q4=10.0, r=1.0, **_NO_REDESIGN),

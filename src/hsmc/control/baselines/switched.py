@@ -131,35 +131,3 @@ def law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains):
     if not abs(g1) >= gains[SINGULAR_TOL] * abs(gains[G1_REF]):
         return 0.0, 0.0, V, 0.0, SINGULAR_G1
     return first_phase(y1, x2, y3, x4, f1, g1, kp, kd, kq, kw), 0.0, V, 0.0, OK
-
-
-def roa_level(system, controller, n: int = 400, seed: int = 0, box=(0.6, 0.5, 0.6, 0.5)):
-    """An estimate of the LQR stage's region of attraction as a level of its ``V = x^T P x``:
-    the largest ``c`` such that every one of ``n`` seeded states (uniform in the box
-    ``|x_i| <= box_i`` [rad, rad/s], ``default_rng(seed)``) with ``V <= c`` is balanced by
-    the stage alone (5 s at 1 ms on the batch engine, success as in the benchmark).
-
-    Parameters
-    ----------
-    system : MechanicalSystem
-    controller : Controller
-        A ``switching`` controller (its LQR stage's weights are used).
-    n, seed, box
-        The sample.
-
-    Returns
-    -------
-    float
-        The level for ``v_switch`` (the largest sampled ``V`` if no state failed).
-    """
-    from ...analysis.benchmark import batch, success
-    from .. import get
-
-    weights = {k: controller.gains[k] for k in LQR_PARAMETERS}
-    stage = get("lqr", system, **weights)
-    x = np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 4)) * np.asarray(box, float)
-    ok = success(system, batch(system, stage, x, t_final=5.0, dt=1e-3))
-    p_off = N_COMMON + len(LQR_PARAMETERS) + 4
-    P = stage.gains_vector[p_off : p_off + 16].reshape(4, 4)
-    V = np.einsum("ni,ij,nj->n", x, P, x)
-    return float(np.min(V[~ok])) if np.any(~ok) else float(np.max(V))

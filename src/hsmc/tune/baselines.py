@@ -15,7 +15,7 @@ The switching controller is tuned with the paper's switching time of Fig. 5
 (``t_switch = 3.2 s``). No candidate borrows another controller's gains: the switching
 controller's LQR stage has its own weights in its grid.
 
-``python -m hsmc.control.baselines.tuning pendubot`` reruns the procedure and prints the
+``python -m hsmc.tune.baselines pendubot`` reruns the procedure and prints the
 ranking; the defaults in :mod:`hsmc.control.baselines` are its output, rounded.
 """
 
@@ -24,6 +24,13 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+
+from .. import control, systems
+from ..analysis.benchmark import batch, success
+from ..control.baselines.lqr import PARAMETERS as LQR_PARAMETERS
+from ..control.baselines.switched import first_phase_gains
+from ..control.hierarchical import N_COMMON
+from ..design.defaults import DEFAULTS
 
 #: Seeded states of the metric: uniform in |x1|, |x3| <= 0.3 rad, |x2|, |x4| <= 0.3 rad/s.
 BOX = (0.3, 0.3, 0.3, 0.3)
@@ -62,7 +69,6 @@ SWITCH = "sat:0.05"
 def states(system_name: str) -> tuple[np.ndarray, np.ndarray]:
     """``(paper, box)``: the paper's initial states for the system, shape (k, 4), and the
     :data:`N_STATES` seeded states of the box, shape (N_STATES, 4)."""
-    from ..defaults import DEFAULTS
 
     paper = sorted(
         {x0 for (_, s), (_, x0, src) in DEFAULTS.items() if s == system_name and "paper" in src}
@@ -76,8 +82,6 @@ def candidate_gains(system, name: str, cand: dict) -> dict:
     its first-phase gains by :func:`.switched.first_phase_gains`)."""
     cand = dict(cand)
     if name == "switching":
-        from .switched import first_phase_gains
-
         lam = cand.pop("lam")
         cand.update(first_phase_gains(system, -lam * np.array(FIRST_PHASE_SHAPE)))
     return cand
@@ -85,7 +89,6 @@ def candidate_gains(system, name: str, cand: dict) -> dict:
 
 def evaluate(system, controller, x0: np.ndarray):
     """``(success (n,) bool, total IAE (n,))`` of a controller from ``x0`` (n, 4), nominal."""
-    from ...analysis.benchmark import batch, success
 
     res = batch(system, controller, x0, t_final=T_FINAL, dt=DT)
     return success(system, res), res.metrics()["iae"].sum(axis=1)
@@ -101,7 +104,6 @@ def tune(system, name: str, progress=None) -> list[dict]:
         from every paper state), ``fraction`` (success over the box states), ``iae`` (mean
         over the successful box states; inf if none).
     """
-    from .. import get
 
     if name not in GRIDS:
         raise ValueError(f"no tuning grid for {name!r}; accepted: {list(GRIDS)}")
@@ -111,7 +113,7 @@ def tune(system, name: str, progress=None) -> list[dict]:
     for i, cand in enumerate(GRIDS[name]):
         gains = candidate_gains(system, name, cand)
         try:
-            ctrl = get(name, system, switch=switch, **gains)
+            ctrl = control.get(name, system, switch=switch, **gains)
         except ValueError as e:  # e.g. a sign the law does not accept
             rows.append(
                 dict(
@@ -144,8 +146,6 @@ def tune(system, name: str, progress=None) -> list[dict]:
 def main(argv=None) -> None:  # pragma: no cover - a documented script
     import sys
 
-    from ... import systems
-
     args = sys.argv[1:] if argv is None else argv
     system = systems.get(args[0] if args else "pendubot")
     for name in args[1:] or list(GRIDS):
@@ -154,6 +154,35 @@ def main(argv=None) -> None:  # pragma: no cover - a documented script
         for r in rows[:3]:
             g = ", ".join(f"{k}={v:.4g}" for k, v in r["gains"].items())
             print(f"paper_ok={r['paper_ok']} fraction={r['fraction']:.3f} iae={r['iae']:.4g}: {g}")
+
+
+def roa_level(system, controller, n: int = 400, seed: int = 0, box=(0.6, 0.5, 0.6, 0.5)):
+    """An estimate of the LQR stage's region of attraction as a level of its ``V = x^T P x``:
+    the largest ``c`` such that every one of ``n`` seeded states (uniform in the box
+    ``|x_i| <= box_i`` [rad, rad/s], ``default_rng(seed)``) with ``V <= c`` is balanced by
+    the stage alone (5 s at 1 ms on the batch engine, success as in the benchmark).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+    controller : Controller
+        A ``switching`` controller (its LQR stage's weights are used).
+    n, seed, box
+        The sample.
+
+    Returns
+    -------
+    float
+        The level for ``v_switch`` (the largest sampled ``V`` if no state failed).
+    """
+    weights = {k: controller.gains[k] for k in LQR_PARAMETERS}
+    stage = control.get("lqr", system, **weights)
+    x = np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 4)) * np.asarray(box, float)
+    ok = success(system, batch(system, stage, x, t_final=5.0, dt=1e-3))
+    p_off = N_COMMON + len(LQR_PARAMETERS) + 4
+    P = stage.gains_vector[p_off : p_off + 16].reshape(4, 4)
+    V = np.einsum("ni,ij,nj->n", x, P, x)
+    return float(np.min(V[~ok])) if np.any(~ok) else float(np.max(V))
 
 
 if __name__ == "__main__":  # pragma: no cover

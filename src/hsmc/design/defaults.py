@@ -1,4 +1,4 @@
-"""Default gains and initial states that belong to the plant.
+"""Default designs, gains and initial states that belong to the plant.
 
 - The paper's numbers (:data:`DEFAULTS`) are used only on the plant the paper designed them
   for: its system with Table I-III's parameter values. Each entry says where it comes from.
@@ -18,6 +18,9 @@ constants are translated here once).
 from __future__ import annotations
 
 import math
+
+from ..systems import BUILTIN, get
+from .placement import place
 
 _PENDUBOT_INNER = dict(alpha=0.619, c1=7.5676, c2=5.6899)  # (50), eigenvalues {-7, -8, -9}
 _FURUTA_INNER = dict(alpha=3.741, c1=2.6387, c2=6.7434)  # (54), eigenvalues {-7, -8, -9}
@@ -99,8 +102,6 @@ def paper_x0(system: str, controller: str = "pfl-smc") -> tuple:
 def is_paper_plant(system) -> bool:
     """Whether ``system`` is the paper's plant: a built-in paper system with the values of
     its table (the paper's gains were designed for exactly that plant)."""
-    from ..systems import BUILTIN, get
-
     if system.name not in BUILTIN or ("pfl-smc", system.name) not in DEFAULTS:
         return False
     nominal = get(system.name)
@@ -126,8 +127,6 @@ def _placed(key, system) -> tuple:
 
 
 def _place_ladder(system) -> tuple:
-    from ..design import place
-
     tried = []
     for scale in POLE_SCALES:
         poles = [scale * p for p in PAPER_POLES]

@@ -27,6 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import control, systems
+from ..analysis.benchmark import run_benchmark
+from ..analysis.roa import ROA_DEFAULTS, STATE, roa_sample
+from ..control import Controller
+from ..design import check, place
+from ..sim.batch import run_batch
+from ..sim.kernel import CONVERGED
+
 #: The ROA box of issue 10: |x1|, |x3| <= 0.6 rad, |x2|, |x4| <= 0.5 rad/s.
 DEFAULT_BOX = {"x1": (-0.6, 0.6), "x2": (-0.5, 0.5), "x3": (-0.6, 0.6), "x4": (-0.5, 0.5)}
 
@@ -174,7 +182,6 @@ class TuneResult:
 
 
 def _box_check(box):
-    from ..analysis.roa import STATE
 
     bad = [k for k in box if k not in STATE]
     if bad:
@@ -188,7 +195,6 @@ def constraint_violation(controller, mu2: float | None) -> float:
     """0 for a design satisfying (10)/(26) (and (45) for ``mu2``), else a positive measure
     of how far it is: the largest eigenvalue real part of ``A_nominal`` (+1) and the missing
     margin ``mu2 - max_mu2``."""
-    from . import check
 
     if controller.name not in HIERARCHICAL:
         return 0.0  # e.g. LQR: its closed loop is stable by construction (prepare checks)
@@ -222,8 +228,6 @@ def converged_fractions(system, controllers, x0, batch_kw) -> np.ndarray:
     -------
     ndarray, shape (len(controllers),)
     """
-    from ..sim.batch import run_batch
-    from ..sim.kernel import CONVERGED
 
     if not controllers:
         return np.zeros(0)
@@ -239,7 +243,6 @@ def _fractions_task(system_name, system_params, law, candidates, x0, batch_kw):
 
     ``candidates`` are ``(options, gains)`` pairs, one per controller: each keeps its own
     options (its switch's boundary layer is searched too)."""
-    from .. import control, systems
 
     system = systems.get(system_name, **system_params)
     ctrls = [control.get(law, system, **options, **g) for options, g in candidates]
@@ -247,7 +250,6 @@ def _fractions_task(system_name, system_params, law, candidates, x0, batch_kw):
 
 
 def _robustness(system, controllers, seed):
-    from ..analysis.benchmark import run_benchmark
 
     res = run_benchmark(system, list(controllers), quick=True, seed=seed)
     rob = res.robustness
@@ -269,8 +271,6 @@ class _Evaluator:
 
     def _connect(self, scheduler, n_workers):
         import os
-
-        from .. import systems
 
         if self.objective != "roa":
             raise ValueError("--scheduler runs the roa objective only (the benchmark is serial)")
@@ -340,8 +340,6 @@ def _candidate(base, names, values):
     """A controller with the searched gains set (``eps``: the switch's boundary layer;
     ``p1..p3``: the inner loop placed at ``-p1, -p2, -p3``). ValueError if there is no such
     controller (no positive placement, a singular band too wide for the design)."""
-    from ..control import Controller
-    from . import place
 
     gains = {n: v for n, v in zip(names, values, strict=True) if n not in ("eps", *POLES)}
     if "p1" in names:
@@ -429,8 +427,6 @@ def tune(
     """
     import cma
 
-    from ..analysis.roa import ROA_DEFAULTS, roa_sample
-
     start = time.perf_counter()
     if inner not in INNER:
         raise ValueError(f"unknown inner search {inner!r}; accepted: {list(INNER)}")
@@ -473,8 +469,6 @@ def tune(
         raise ValueError(f"no search bounds for {missing}; searchable: {sorted(BOUNDS)}")
 
     if inner == "poles" and "p1" in names:
-        from . import check
-
         g = controller.gains
         eig = check(controller.model, g["alpha"], g["c1"], g["c2"]).eigenvalues
         if np.any(np.abs(eig.imag) > 1e-9) or np.any(eig.real >= 0):

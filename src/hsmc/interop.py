@@ -1,7 +1,7 @@
 """hsmc and python-control, both ways.
 
 - :func:`linearize`: a system's exact linearization (the Jacobian of the symbolic affine
-  form, :func:`hsmc.design.linearization`) as a ``control.StateSpace``; also
+  form, :meth:`hsmc.systems.MechanicalSystem.linearization`) as a ``control.StateSpace``; also
   ``MechanicalSystem.linearize``. hsmc's own LQR baseline takes its gain from
   python-control's ``lqr`` on this same linearization.
 - :func:`plant_iosys`, :func:`controller_iosys`, :func:`closed_loop_iosys`: the plant and
@@ -12,7 +12,7 @@
 
 Signal names: the plant's input is ``u``, its outputs (the full state) ``x1..x4``; the
 controller's inputs are ``x1..x4``, its output ``u``, its states ``x5, x6`` (x1d, x1d').
-The pieces are the simulation kernel's (:func:`hsmc.sim.kernel.build`): ``plant_rhs`` and
+The pieces are the simulation kernel's (:func:`hsmc.sim.compose.build`): ``plant_rhs`` and
 ``rk4`` for the plant, ``control`` for the law.
 """
 
@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim import disturbance as disturbances
-from ..sim.kernel import build
-from ..sim.simulate import SingularLaw, steps
-from .hierarchical import advance_desired
+from .control.hierarchical import advance_desired
+from .sim import disturbance as disturbances
+from .sim.compose import build
+from .sim.simulate import SingularLaw, steps
 
 STATE_NAMES = ("x1", "x2", "x3", "x4")
 INTERNAL_NAMES = ("x5", "x6")
@@ -51,21 +51,7 @@ def linearize(system, x=None, u: float = 0.0, *, p=None, name: str | None = None
         ``dx' = A dx + B du``, ``y = x`` (C = I, D = 0); states and outputs ``x1..x4``,
         input ``u``.
     """
-    import control as ct
-
-    from ..design.linear import linearization
-
-    A, B = linearization(system, p, x=x, u=u)
-    return ct.ss(
-        A,
-        B,
-        np.eye(4),
-        np.zeros((4, 1)),
-        states=list(STATE_NAMES),
-        inputs=["u"],
-        outputs=list(STATE_NAMES),
-        name=name or system.name,
-    )
+    return system.linearize(x, u, p=p, name=name)
 
 
 def plant_kernels(system, disturbance=None, jit: bool | None = None):
@@ -192,7 +178,7 @@ def controller_iosys(controller, *, dt: float | None = None, name: str = "contro
     common = dict(inputs=list(STATE_NAMES), outputs=["u"], states=list(INTERNAL_NAMES), name=name)
     output = lambda t, z, y, params: np.array([law(t, z, y)[0]])  # noqa: E731
     if dt is None:
-        from .baselines.lqr import advance_hold
+        from .control.baselines.lqr import advance_hold
 
         if spec.advance not in (advance_desired, advance_hold):
             raise ValueError(

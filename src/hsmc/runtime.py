@@ -8,7 +8,7 @@ A hardware loop, a Gymnasium policy or another project's simulator calls
 
 and never needs to know how the law's internal state ``(x5, x6) = (x1d, x1d')`` moves: the
 object evaluates the law (the same compiled ``control`` piece as the simulation kernel,
-:func:`hsmc.sim.kernel.build`), holds the input, and advances ``(x5, x6)`` over the hold with
+:func:`hsmc.sim.compose.build`), holds the input, and advances ``(x5, x6)`` over the hold with
 the law's own ``controller.spec.advance``. Run in a held-input RK4 loop it reproduces
 ``hsmc.sim.simulate`` sample for sample.
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim import disturbance as disturbances
-from ..sim.kernel import build
-from ..sim.simulate import SingularLaw, augmented_x0, check_x0, singular_reason
+from .sim import disturbance as disturbances
+from .sim.compose import build
+from .sim.simulate import SingularLaw, augmented_x0, check_x0, singular_reason
 
 #: What ``step`` does where the law is undefined.
 ON_SINGULAR = ("hold", "zero", "raise")
