@@ -1,7 +1,7 @@
 """The full gain searches of issue 10 on the pendubot, against the paper's design and LQR.
 
 For Theorem 1 (``pfl-smc``) and Theorem 2 (``smc-smc``), both with ``sat:0.05`` switching,
-and for the LQR baseline (the same effort: its weights q1..q4, r): ``hsmc.design.tune`` with
+and for the LQR baseline (the same effort: its weights q1..q4, r): ``hsmc.tune`` with
 the roa objective (CMA-ES, ``--budget`` evaluations, each over ``--samples`` initial states
 of the box |x1|, |x3| <= 0.6 rad, |x2|, |x4| <= 0.5 rad/s, seed 0; the inner loop searched
 through its poles under (10)). Then every design is measured on the same fresh sample

@@ -333,13 +333,14 @@ def default_controllers(system) -> list[str]:
     that belong to any plant (``hsmc.design.defaults``: both theorems placed for the plant,
     LQR's weights), where they can be built for it."""
     from .. import control
+    from ..design.defaults import OUTER
 
     out = []
     for n, spec in control.REGISTRY.items():
         if system.name in spec.defaults:
             out.append(n)
             continue
-        if "*" not in spec.defaults and n not in control.defaults.OUTER:
+        if "*" not in spec.defaults and n not in OUTER:
             continue
         try:  # e.g. no placement, or a linearization that is not stabilizable: left out
             control.get(n, system)

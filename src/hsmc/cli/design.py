@@ -195,7 +195,7 @@ def design_cmd(
             a_, c1_, c2_ = g["alpha"], g["c1"], g["c2"]
             source = f"paper design; {entry[2]}"
         else:
-            # the default design that belongs to this plant (control/defaults.py)
+            # the default design that belongs to this plant (design/defaults.py)
             try:
                 g, source = placed_inner(sysm)
             except ValueError as e:

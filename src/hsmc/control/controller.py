@@ -159,7 +159,7 @@ class Controller:
                 f"accepted: {list(spec.parameters)}"
             )
         missing_any = any(k not in gains for k in spec.parameters)
-        # defaults that belong to this plant (control/defaults.py), and where they come from
+        # defaults that belong to this plant (design/defaults.py), and where they come from
         defaults, self.design_source = (
             plant_defaults(spec, model, gains) if missing_any else ({}, "given")
         )
