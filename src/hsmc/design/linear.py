@@ -16,26 +16,9 @@ import numpy as np
 def linearization(
     system, p: np.ndarray | None = None, *, x=None, u: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of ``dx' = A dx + B du`` at the state ``x`` and input ``u`` (default the
-    equilibrium ``x = 0``, ``u = 0``), state order ``[x1, x2, x3, x4]``.
-
-    Parameters
-    ----------
-    system : MechanicalSystem
-    p : ndarray, optional
-        Parameter vector (default the system's).
-    x : array_like, shape (4,), optional
-        Operating state [rad, rad/s, rad, rad/s]; default 0.
-    u : float
-        Operating input [input unit].
-
-    Returns
-    -------
-    A : ndarray, shape (4, 4)
-        Jacobian of ``(x2, f1 + g1 u, x4, f2 + g2 u)`` with respect to ``x``.
-    B : ndarray, shape (4, 1)
-        ``(0, g1(x), 0, g2(x))``.
-    """
+    """``(A, B)`` of ``system`` at state ``x`` and input ``u``:
+    :meth:`hsmc.systems.MechanicalSystem.linearization` (shapes (4, 4) and (4, 1)), with the
+    parameter vector ``p`` first as the design functions take it."""
     return system.linearization(x, u, p=p)
 
 
