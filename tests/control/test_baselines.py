@@ -82,7 +82,7 @@ def test_switching_first_phase_is_collocated_pfl(pendubot):
 def test_first_phase_placement_against_the_numerical_jacobian(name):
     """The PFL-linearized plant by central differences of the true dynamics under
     u = (v - f1)/g1, and the placed eigenvalues by numpy."""
-    from hsmc.tune import baselines as switched
+    from hsmc.control.baselines import switched
 
     plant = systems.get(name)
     A, b = switched.pfl_linearization(plant)
@@ -201,10 +201,10 @@ def test_roa_level_bounds_the_failures_of_the_lqr_stage(pendubot):
     """Below the estimated level the LQR stage balances (rechecked with simulate on fresh
     states of that level set); the experiments' switch level is that estimate, rounded."""
     from hsmc.paper import experiments
-    from hsmc.tune import baselines as switched
+    from hsmc.tune import roa_level
 
     ctrl = control.get("switching", pendubot)
-    level = switched.roa_level(pendubot, ctrl, n=60, seed=2)
+    level = roa_level(pendubot, ctrl, n=60, seed=2)
     assert level > 0
     weights = {k: ctrl.gains[k] for k in ("q1", "q2", "q3", "q4", "r", "eta_lyap", "eps_lyap")}
     stage = control.get("lqr", pendubot, **weights)
@@ -214,4 +214,4 @@ def test_roa_level_bounds_the_failures_of_the_lqr_stage(pendubot):
     x *= np.sqrt(0.5 * level / (x @ P @ x))  # on the level set V = level / 2
     traj = sim.simulate(pendubot, stage, x, t_final=6.0, dt=1e-3, stop_on_converge=True)
     assert traj.status == "converged"
-    assert experiments.V_SWITCH <= switched.roa_level(pendubot, ctrl)
+    assert experiments.V_SWITCH <= roa_level(pendubot, ctrl)
