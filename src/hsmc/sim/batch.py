@@ -47,8 +47,9 @@ from .trajectory import metric_values
 DEFAULT_BLOCK = 8192
 #: Lanes run when the cases form groups of at least this many on average.
 MIN_GROUP = 16
-#: ``Board`` fields (quantum, differenced, delay, tau, torque_std) of the ideal pipeline.
-NEUTRAL_PIPELINE = (0.0, False, 0, 0.0, 0.0)
+#: ``Board`` fields (quantum, quantum3, estimator, delay, u_step, tau, torque_std) of the
+#: ideal pipeline (and no noise, no bias).
+NEUTRAL_PIPELINE = (0.0, 0.0, 0, 0, 0.0, 0.0, 0.0)
 #: Bytes a batch holds per case: inputs (x0, its block copy) and outputs (status, code,
 #: samples, final state, metrics, actuator counts), parameter rows excluded.
 CASE_BYTES = 8 * (6 + 6 + 3 + 6 + N_METRICS + N_HW)
@@ -332,7 +333,9 @@ def run_batch(
     run = settings(
         dt, n_sub, n_samples, converge_tol, diverge_bound, settle_tol, stop_on_converge, revolute
     )
-    board = neutral_board() if imperfections is None else imperfections.board()
+    board = (
+        neutral_board() if imperfections is None else imperfections.board(period, controller.model)
+    )
 
     status = np.empty(n, dtype=np.int64)
     code = np.empty(n, dtype=np.int64)
@@ -345,12 +348,13 @@ def run_batch(
     if vector is not False:
         groups = _lane_groups(
             (plant_params, model_params, gains, dp), (P_plant, P_model, G, DP), n, use_jit,
-            imperfections,
+            board,
         )  # fmt: skip
         if vector and groups is None:
             raise ValueError(
                 "vector=True needs the compiled path and a board with no pipeline but u_max "
-                "(no noise, quantization, differencing, delay, lag or torque noise)"
+                "(no noise, bias, quantization, estimator, delay, command steps, lag or "
+                "torque noise)"
             )
     if groups is not None:
         kernels = build(
@@ -487,17 +491,15 @@ def _run_lanes(runner, X0, run, par, u_max, M, rows, threads):
     return fin, st, cd, nr, Hb
 
 
-def _lane_groups(given, rows, n, jit, imperfections):
+def _lane_groups(given, rows, n, jit, b):
     """The cases as groups sharing their parameter rows (arrays of case indices), or None
     when the lanes do not apply: plain path, a board pipeline beyond ``u_max``, or so many
     distinct rows that lanes would run mostly empty."""
     if not jit:
         return None
-    if imperfections is not None:
-        b = imperfections.board()
-        pipeline = (b.quantum, b.differenced, b.delay, b.tau, b.torque_std)
-        if pipeline != NEUTRAL_PIPELINE or np.any(b.noise_std > 0):
-            return None
+    pipeline = (b.quantum, b.quantum3, b.estimator, b.delay, b.u_step, b.tau, b.torque_std)
+    if pipeline != NEUTRAL_PIPELINE or np.any(b.noise_std > 0) or np.any(b.bias != 0):
+        return None
     if all(v is None or np.ndim(v) == 1 or np.shape(v)[0] == 1 for v in given):
         return [np.arange(n)]
     table = np.concatenate([np.asarray(r) for r in rows], axis=1)

@@ -23,6 +23,7 @@ import numpy as np
 
 from hsmc.control.hierarchical import SWITCH_KIND
 from hsmc.control.switching import TANH
+from hsmc.sim.estimators import N_EST_STATE, estimate
 from hsmc.sim.kernel import (
     CH_TORQUE,
     CONVERGED,
@@ -200,25 +201,30 @@ def loop(x0, case, run, par, board, out, rec):
     x1, x2, x3, x4, x5, x6 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
     dt, n_sub, n_samples = run.dt, run.n_sub, run.n_samples
     tc = n_sub * dt
-    quantum, differenced, delay = board.quantum, board.differenced, board.delay
-    u_max, tau = board.u_max, board.tau
+    quantum, quantum3, delay = board.quantum, board.quantum3, board.delay
+    kind, est_par, bias = board.estimator, board.est_par, board.bias
+    u_max, u_step, tau = board.u_max, board.u_step, board.tau
     nstd, tstd = board.noise_std, board.torque_std
     noisy = nstd[0] > 0.0 or nstd[1] > 0.0 or nstd[2] > 0.0 or nstd[3] > 0.0
     s_lo, s_hi = board.seed_lo, board.seed_hi
+    w1, w3 = run.wrap1, run.wrap3
     # the lag with the command held: ua(t + r) = u + (ua(t) - u) exp(-r / tau), exact
     # at the RK4 stage times r = dt/2 and dt
     ah = np.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0
     a = ah * ah
-    # a ring of the last measurements: the delay line and the backward difference
-    ny = delay + 2
+    # a ring of the last estimates: the delay line
+    ny = delay + 1
     Y = np.zeros((ny, 4))
+    E = np.zeros(N_EST_STATE)  # the estimator's state
     m, hw = out.m.reshape((out.m.shape[0], 1)), out.hw
     # the records' arrays as locals: read once, not per sample (no reference counting)
     p_plant, p_model, gains, dp = par.plant, par.model, par.gains, par.dp
     every, on = rec.every, rec.on
     T, XR, YR, UR, UcR, sR, SR = rec.T, rec.X, rec.Y, rec.U, rec.Uc, rec.s, rec.S
     seen = out.seen
-    ua, u_prev = 0.0, 0.0
+    # ua: the actuator's torque (lag); u_sent: what the law's limit and resolution let
+    # through, without the actuator's noise (what the estimator knows was sent)
+    ua, u_prev, u_sent = 0.0, 0.0, 0.0
     status, law_code, n, r = FINISHED, 0, n_samples + 1, 0
     for k in range(n_samples + 1):
         t = k * tc
@@ -228,13 +234,13 @@ def loop(x0, case, run, par, board, out, rec):
             n2 = nstd[1] * normal(s_lo, s_hi, case, k, 1) if nstd[1] > 0.0 else 0.0
             n3 = nstd[2] * normal(s_lo, s_hi, case, k, 2) if nstd[2] > 0.0 else 0.0
             n4 = nstd[3] * normal(s_lo, s_hi, case, k, 3) if nstd[3] > 0.0 else 0.0
-        y1 = quantize(x1 + n1, quantum)
-        y3 = quantize(x3 + n3, quantum)
-        if differenced:
-            y2 = (y1 - Y[(k - 1) % ny, 0]) / tc if k > 0 else 0.0
-            y4 = (y3 - Y[(k - 1) % ny, 2]) / tc if k > 0 else 0.0
-        else:
-            y2, y4 = x2 + n2, x4 + n4
+        # the sensors (noise, offset, the encoder's count), then the estimator
+        y1, y2, y3, y4 = estimate(
+            kind, est_par, E, k,
+            quantize(x1 + n1 + bias[0], quantum), x2 + n2 + bias[1],
+            quantize(x3 + n3 + bias[2], quantum3), x4 + n4 + bias[3],
+            u_sent, tc, w1, w3,
+        )  # fmt: skip
         i = k % ny
         Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3] = y1, y2, y3, y4
         j = (k - delay if k >= delay else 0) % ny
@@ -245,9 +251,11 @@ def loop(x0, case, run, par, board, out, rec):
         # is caught as diverged)
         saturated = not abs(uc) <= u_max
         u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
+        u = quantize(u, u_step)  # the command's resolution (PWM steps)
         if code != 0:
             u, uc, saturated = u_prev, u_prev, False
-        elif tstd > 0.0:
+        u_sent = u
+        if code == 0 and tstd > 0.0:
             # torque noise: what the actuator adds to what it was told
             u = u + tstd * normal(s_lo, s_hi, case, k, CH_TORQUE)
         if code != 0:

@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..jit import register_jitable
-from .kernel import offset
+from .kernel import N_EST_PAR, offset
 
 EST_MEASURED, EST_DIFFERENCE, EST_FILTERED, EST_LEVANT, EST_KALMAN = 0, 1, 2, 3, 4
 #: Estimator names and their kinds (``luenberger`` runs the Kalman filter's equations).
@@ -70,8 +70,8 @@ KINDS = {
     "kalman": EST_KALMAN,
     "luenberger": EST_KALMAN,
 }
+#: Length of an estimator's state (``E``); its parameters: ``N_EST_PAR`` (kernel.Board).
 N_EST_STATE = 8
-N_EST_PAR = 28
 
 #: Homogeneous gains of Levant's differentiator, highest derivative's last.
 LEVANT_GAINS = {1: (1.5, 1.1), 2: (2.0, 1.5, 1.1)}

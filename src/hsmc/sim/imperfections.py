@@ -12,15 +12,22 @@ measurement (plant -> law), in this order
     compiled paths and in any thread order; ``simulate`` draws case 0's stream, so it equals
     case 0 of a batch with the same seed. ``counts_per_rev``: the angles ``x1, x3`` read by
     an encoder of that many counts per revolution (rounded to the nearest count, zero count
-    at the equilibrium); ``velocity="difference"``: ``x2, x4`` estimated as the backward
-    difference of the measured angles over one sample (0 at the first sample) instead of
-    measured; ``delay``: the law sees the measurement of ``delay`` samples ago.
+    at the equilibrium; one number for both angles or one per angle); ``bias``: constant
+    offsets added to the measured ``x1..x4`` (a gyro's bias); ``velocity``: how ``x2, x4``
+    are obtained, ``"measured"`` or an estimator of :mod:`hsmc.sim.estimators` run on the
+    measured angles at the controller rate (``"difference"``: the backward difference
+    over one sample, 0 at the first; ``"filtered"``, ``"levant"``, ``"kalman"``,
+    ``"luenberger"``, or an :class:`~hsmc.sim.estimators.Estimator` with its parameters;
+    the observers estimate the angles too); ``delay``: the law sees the estimate of
+    ``delay`` samples ago.
 actuator (law -> plant)
     ``u_max``: the actuator delivers at most ``|u| <= u_max`` (a physical limit: the
-    fraction of samples saturated is reported); ``torque_noise_std``: Gaussian noise added
-    to the delivered input each sample (after the limit: the motor's own error), from the
-    same generator (channel 4); ``tau``: first-order lag ``tau ua' = u_sat - ua`` integrated
-    with the plant (``ua(0) = 0``; RK4 with the lag's exact values at the stage times).
+    fraction of samples saturated is reported); ``pwm_steps``: the command's resolution,
+    ``u_max / pwm_steps`` (the driver's PWM duty steps; needs ``u_max``);
+    ``torque_noise_std``: Gaussian noise added to the delivered input each sample (after
+    the limit: the motor's own error), from the same generator (channel 4); ``tau``:
+    first-order lag ``tau ua' = u_sat - ua`` integrated with the plant (``ua(0) = 0``;
+    RK4 with the lag's exact values at the stage times).
 """
 
 from __future__ import annotations
@@ -30,9 +37,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .estimators import KINDS, Estimator
 from .kernel import Board, normal
 
-VELOCITY = ("measured", "difference")
+#: The names ``velocity`` accepts (an :class:`Estimator` is accepted too).
+VELOCITY = tuple(KINDS)
 
 
 @dataclass(frozen=True)
@@ -44,10 +53,12 @@ class Imperfections:
     noise_std : float or 4 floats
         Standard deviation of the measurement noise on ``(x1, x2, x3, x4)``
         [rad, rad/s, rad, rad/s]; one number applies to all four. Default 0.
-    counts_per_rev : int, optional
-        Encoder resolution of the angle measurements ``x1, x3`` [counts/rev]; None: exact.
-    velocity : {"measured", "difference"}
-        How ``x2, x4`` are obtained.
+    counts_per_rev : int or (int or None, int or None), optional
+        Encoder resolution of the angle measurements ``x1, x3`` [counts/rev], one for both
+        or one per angle; None: exact.
+    velocity : str or Estimator
+        How ``x2, x4`` are obtained: ``"measured"`` or an estimator (``VELOCITY``; a name
+        takes the estimator's default parameters).
     delay : int
         Measurement delay [controller samples], >= 0.
     u_max : float, optional
@@ -59,17 +70,25 @@ class Imperfections:
     torque_noise_std : float
         Standard deviation of the noise added to the delivered input each sample
         [input unit], >= 0.
+    bias : float or 4 floats
+        Constant offsets of the measured ``x1..x4`` [rad, rad/s, rad, rad/s]. Default 0.
+    pwm_steps : int, optional
+        Command resolution: the delivered input is a multiple of ``u_max / pwm_steps``
+        (needs ``u_max``); None: exact.
     """
 
     noise_std: float | tuple = 0.0
-    counts_per_rev: int | None = None
-    velocity: str = "measured"
+    counts_per_rev: int | tuple | None = None
+    velocity: str | Estimator = "measured"
     delay: int = 0
     u_max: float | None = None
     tau: float = 0.0
     seed: int = 0
     torque_noise_std: float = 0.0
+    bias: float | tuple = 0.0
+    pwm_steps: int | None = None
     _std: tuple = field(init=False, repr=False, compare=False, default=())
+    _bias: tuple = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
         std = (
@@ -82,11 +101,24 @@ class Imperfections:
                 f"noise_std must be one or 4 finite numbers >= 0 (x1..x4), got {self.noise_std!r}"
             )
         object.__setattr__(self, "_std", tuple(float(v) for v in std))
+        bias = np.asarray(self.bias, dtype=float)
+        bias = np.broadcast_to(bias, (4,)) if bias.ndim == 0 else bias
+        if bias.shape != (4,) or not np.all(np.isfinite(bias)):
+            raise ValueError(f"bias must be one or 4 finite numbers (x1..x4), got {self.bias!r}")
+        object.__setattr__(self, "_bias", tuple(float(v) for v in bias))
         cpr = self.counts_per_rev
-        if cpr is not None and not (float(cpr) == int(cpr) and int(cpr) >= 1):
-            raise ValueError(f"counts_per_rev must be a whole number >= 1, got {cpr!r}")
-        if self.velocity not in VELOCITY:
-            raise ValueError(f"velocity must be one of {VELOCITY}, got {self.velocity!r}")
+        pair = cpr if isinstance(cpr, tuple | list) else (cpr, cpr)
+        if len(pair) != 2 or not all(_counts(c) for c in pair):
+            raise ValueError(
+                f"counts_per_rev must be a whole number >= 1, None, or one of these per "
+                f"angle (x1, x3), got {cpr!r}"
+            )
+        if isinstance(cpr, list):
+            object.__setattr__(self, "counts_per_rev", tuple(cpr))
+        if not isinstance(self.velocity, Estimator) and self.velocity not in VELOCITY:
+            raise ValueError(
+                f"velocity must be one of {VELOCITY} or an Estimator, got {self.velocity!r}"
+            )
         if not (float(self.delay) == int(self.delay) and int(self.delay) >= 0):
             raise ValueError(f"delay must be a whole number of samples >= 0, got {self.delay!r}")
         if self.u_max is not None and not (math.isfinite(self.u_max) and self.u_max > 0):
@@ -100,6 +132,20 @@ class Imperfections:
             isinstance(self.seed, int | np.integer) and not isinstance(self.seed, bool)
         ) or not (0 <= int(self.seed) < 2**64):
             raise ValueError(f"seed must be an integer in [0, 2^64), got {self.seed!r}")
+        ps = self.pwm_steps
+        if ps is not None:
+            if not _counts(ps):
+                raise ValueError(f"pwm_steps must be a whole number >= 1, got {ps!r}")
+            if self.u_max is None:
+                raise ValueError(
+                    f"pwm_steps = {ps} needs u_max: the command's step is u_max / pwm_steps"
+                )
+
+    @property
+    def estimator(self) -> Estimator:
+        """The estimator of the rates (``velocity``, with its default parameters for a name)."""
+        v = self.velocity
+        return v if isinstance(v, Estimator) else Estimator(v)
 
     @property
     def std(self) -> np.ndarray:
@@ -107,9 +153,16 @@ class Imperfections:
         return np.array(self._std)
 
     @property
+    def quanta(self) -> tuple[float, float]:
+        """Angle steps of one encoder count of x1, x3 [rad] (0: not quantized)."""
+        cpr = self.counts_per_rev
+        pair = cpr if isinstance(cpr, tuple) else (cpr, cpr)
+        return tuple(0.0 if c is None else 2.0 * math.pi / int(c) for c in pair)
+
+    @property
     def quantum(self) -> float:
-        """Angle step of one encoder count [rad] (0: not quantized)."""
-        return 0.0 if self.counts_per_rev is None else 2.0 * math.pi / int(self.counts_per_rev)
+        """The coarser of the two angle steps [rad] (0: neither quantized)."""
+        return max(self.quanta)
 
     def noise(self, n: int, case: int = 0) -> np.ndarray:
         """The measurement noise of samples ``0..n-1`` of case ``case``, shape (n, 4): what
@@ -127,16 +180,31 @@ class Imperfections:
         s = int(self.seed)
         return s & 0xFFFFFFFF, (s >> 32) & 0xFFFFFFFF
 
-    def board(self) -> Board:
-        """The pipeline record of ``kernel.loop``."""
+    def board(self, period: float | None = None, model=None) -> Board:
+        """The pipeline record of ``kernel.loop`` for the controller's sample time
+        ``period`` [s] and its ``model`` (the filter and the observers are designed for
+        them; the other estimators need neither)."""
         lo, hi = self._seed_words()
+        est = self.estimator
+        if est.kind in ("measured", "difference"):
+            par = est.parameters(1.0)
+        elif period is None:
+            raise ValueError(f"the {est.kind} estimator needs the controller's sample time")
+        else:
+            par = est.parameters(float(period), model, self.quanta)
+        q1, q3 = self.quanta
+        u_max = math.inf if self.u_max is None else float(self.u_max)
         return Board(
-            float(self.quantum),
-            self.velocity == "difference",
+            float(q1),
+            float(q3),
+            est.code,
+            par,
             int(self.delay),
-            math.inf if self.u_max is None else float(self.u_max),
+            u_max,
+            0.0 if self.pwm_steps is None else u_max / int(self.pwm_steps),
             float(self.tau),
             np.array(self._std),
+            np.array(self._bias),
             float(self.torque_noise_std),
             lo,
             hi,
@@ -144,9 +212,20 @@ class Imperfections:
 
     def describe(self) -> dict:
         d = asdict(self)
-        d.pop("_std")
-        d["noise_std"] = list(self._std)
+        d.pop("_std"), d.pop("_bias")
+        d["noise_std"], d["bias"] = list(self._std), list(self._bias)
+        if isinstance(self.velocity, Estimator):
+            d["velocity"] = self.velocity.describe()
         return d
+
+
+def _counts(c) -> bool:
+    """A whole number of counts (steps) >= 1, or None."""
+    if c is None:
+        return True
+    if isinstance(c, bool) or not isinstance(c, int | float | np.integer):
+        return False
+    return math.isfinite(c) and float(c) == int(c) and int(c) >= 1
 
 
 def from_options(

@@ -62,6 +62,8 @@ N_HW = 3
 CH_TORQUE = 4
 
 TWO_PI = 2.0 * math.pi
+#: Length of the estimator's parameter vector (``Board.est_par``; sim.estimators.N_EST_PAR).
+N_EST_PAR = 28
 _M32 = 0xFFFFFFFF
 
 Settings = namedtuple(
@@ -82,12 +84,16 @@ Params = namedtuple("Params", ["plant", "model", "gains", "dp"])
 Board = namedtuple(
     "Board",
     [
-        "quantum",  # encoder step of x1, x3 [rad]; 0: exact
-        "differenced",  # velocities by backward difference of the measured angles
+        "quantum",  # encoder step of x1 [rad]; 0: exact
+        "quantum3",  # encoder step of x3 [rad]; 0: exact
+        "estimator",  # the estimator's kind (sim.estimators.EST_*; 0: rates measured)
+        "est_par",  # ndarray (N_EST_PAR,): its parameters (sim.estimators documents them)
         "delay",  # measurement delay [samples]
         "u_max",  # actuator limit (inf: none)
+        "u_step",  # command resolution [input unit] (0: exact), e.g. u_max / PWM steps
         "tau",  # actuator time constant [s] (0: no lag)
         "noise_std",  # ndarray (4,): measurement noise of x1..x4
+        "bias",  # ndarray (4,): constant measurement offsets of x1..x4 (a gyro's bias)
         "torque_std",  # noise added to the applied input each sample
         "seed_lo",  # the noise seed as two 32-bit words
         "seed_hi",
@@ -117,7 +123,10 @@ def settings(
 
 def neutral_board() -> Board:
     """The ideal sampled-data pipeline: exact measurements, no delay, no actuator limits."""
-    return Board(0.0, False, 0, math.inf, 0.0, np.zeros(4), 0.0, 0, 0)
+    return Board(
+        0.0, 0.0, 0, np.zeros(N_EST_PAR), 0, math.inf, 0.0, 0.0, np.zeros(4), np.zeros(4), 0.0,
+        0, 0,
+    )  # fmt: skip
 
 
 def new_metrics(n: int | None = None) -> np.ndarray:

@@ -111,7 +111,9 @@ def generated_text(affine, law, advance, disturbance) -> tuple[str, list[str]] |
     lines.append("run_batch_serial = _numba.njit(**_OPTIONS)(run_batch)")
     lines += [f"{n} = _numba.njit(cache=True, **_OPTIONS)({n})" for n in ENTRIES[:-1]]
     lines.append("run_batch = _numba.njit(cache=True, parallel=True, **_OPTIONS)(run_batch)")
-    modules = sorted({r[0] for r in refs} | {"hsmc.sim.kernel", "hsmc.sim.kmath"})
+    modules = sorted(
+        {r[0] for r in refs} | {"hsmc.sim.kernel", "hsmc.sim.kmath", "hsmc.sim.estimators"}
+    )
     return "\n".join(lines) + "\n", modules
 
 
@@ -228,16 +230,17 @@ _AOT_EXPORT = "loop_flat"
 # loop(x0, case, run, par, board, out, rec) with its records as flat arrays (see _flat_args)
 _AOT_SIGNATURE = (
     "void(f8[::1], i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], i8[::1],"
-    " f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], i8[::1], f8[::1], f8[:, ::1], f8[:, ::1],"
+    " f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1], f8[::1], f8[::1], i8[::1], f8[::1], f8[:, ::1], f8[:, ::1],"
     " f8[::1], f8[::1], f8[::1], f8[::1], i8[::1])"
 )
 _FLAT_SOURCE = """
 def loop_flat(x0, case, run_f, run_i, plant, model, gains, dp, board_f, board_i, noise_std,
-              final, seen, m, hw, rec_i, T, X, Y, U, Uc, s, S, res):
+              bias, est_par, final, seen, m, hw, rec_i, T, X, Y, U, Uc, s, S, res):
     run = Settings(run_f[0], run_i[0], run_i[1], run_f[1], run_f[2], run_f[3], run_i[2] != 0,
                    run_f[4], run_f[5])
-    board = Board(board_f[0], board_i[0] != 0, board_i[1], board_f[1], board_f[2], noise_std,
-                  board_f[3], board_i[2], board_i[3])
+    board = Board(board_f[0], board_f[1], board_i[0], est_par, board_i[1], board_f[2],
+                  board_f[3], board_f[4], noise_std, bias, board_f[5], board_i[2], board_i[3])
     rec = Record(rec_i[0] != 0, rec_i[1], T, X, Y, U, Uc, s, S)
     status, code, n, r = loop(x0, case, run, Params(plant, model, gains, dp), board,
                               Outcome(final, seen, m, hw), rec)
@@ -261,11 +264,13 @@ def _flat_args(x0, case, run, par, board, out, rec) -> tuple:
             raise ValueError(f"{name} must be a writable C-contiguous float64 array")
     run_f = vec([run.dt, run.conv_tol, run.div_bound, run.settle_tol, run.wrap1, run.wrap3])
     run_i = vec([run.n_sub, run.n_samples, run.stop_on_converge], np.int64)
-    board_f = vec([board.quantum, board.u_max, board.tau, board.torque_std])
-    board_i = vec([board.differenced, board.delay, board.seed_lo, board.seed_hi], np.int64)
+    board_f = vec([board.quantum, board.quantum3, board.u_max, board.u_step, board.tau,
+                   board.torque_std])  # fmt: skip
+    board_i = vec([board.estimator, board.delay, board.seed_lo, board.seed_hi], np.int64)
     return (
         vec(x0), int(case), run_f, run_i, *(vec(v) for v in par), board_f, board_i,
-        vec(board.noise_std), *out, vec([rec.on, rec.every], np.int64), *rec[2:],
+        vec(board.noise_std), vec(board.bias), vec(board.est_par), *out,
+        vec([rec.on, rec.every], np.int64), *rec[2:],
     )  # fmt: skip
 
 

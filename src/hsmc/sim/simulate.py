@@ -10,6 +10,8 @@ import numpy as np
 from ..control.hierarchical import SINGULAR_DEN, SINGULAR_G1, SINGULAR_TOL, advance_desired
 from . import disturbance as disturbances
 from . import kernel_cache
+from .board import BoardRecord
+from .board import load as load_board
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -145,6 +147,8 @@ def simulate(
     imperfections=None,
     record_every: int = 1,
     max_record_bytes: int = MAX_RECORD_BYTES,
+    board=None,
+    band_time: float = 2.0,
 ) -> Trajectory:
     """Simulate the closed loop of ``system`` under ``controller`` from ``x0``.
 
@@ -198,11 +202,34 @@ def simulate(
     max_record_bytes : int
         Refuse (ValueError naming the bytes and ``record_every``) a recording larger than
         this, before allocating it. Default 1 GiB.
+    board : BoardRecord or str, optional
+        Run the board's loop (:mod:`hsmc.sim.board`: a record, a preset name or a file):
+        its pipeline (``imperfections``) at its rate (``control_period``); neither may be
+        given with it. A run that reaches ``t_final`` with both angles within the board's
+        resolution band (``BoardRecord.band``) over its last ``band_time`` seconds is
+        ``converged`` (the band and the limit cycle's amplitude in the reason and in
+        ``info["band"]``), else ``finished``: with an encoder's counts the velocities never
+        fall below ``converge_tol``. The controller is used as given: build it with the
+        board's ``u_max`` to tell the law its limit.
+    band_time : float
+        The final window of the band's test [s]. Default 2.
 
     Returns
     -------
     Trajectory
     """
+    rec_board = None
+    if board is not None:
+        rec_board = load_board(board)
+        if imperfections is not None or control_period is not None:
+            raise ValueError(
+                f"board {rec_board.name!r} sets the pipeline and the controller rate: give "
+                "neither imperfections nor control_period with it (edit the board instead)"
+            )
+        imperfections, control_period = rec_board.imperfections(), rec_board.period
+        band_time = _positive("band_time", band_time)
+        if band_time > t_final:
+            raise ValueError(f"band_time = {band_time} s must not exceed t_final = {t_final} s")
     n_sub, n_samples, period = steps(t_final, dt, control_period)
     stop_on_converge = _flag("stop_on_converge", stop_on_converge)
     dt = float(dt)
@@ -266,7 +293,7 @@ def simulate(
     )
     board = neutral_board()
     if imperfections is not None:
-        board = imperfections.board()
+        board = imperfections.board(period, controller.model)
         info["imperfections"] = imperfections.describe()
     if record_every != 1:
         info["record_every"] = int(record_every)
@@ -284,6 +311,11 @@ def simulate(
     seen = np.concatenate([out.seen, X[-1, 4:]]) if measured else X[-1]
     reason = _reason(status, code, controller, seen, T[-1], converge_tol, diverge_bound, revolute)
     reason += " (measured state)" if measured else ""
+    if rec_board is not None:
+        info["board"] = rec_board.name
+        if status in (FINISHED, CONVERGED) and not stop_on_converge:
+            status, reason, info["band"] = _held(rec_board, T, X, band_time, revolute, status,
+                                                 reason)  # fmt: skip
     if status == CONVERGED:
         info["equilibrium"] = equilibrium_name(*equilibrium_reached(X[-1], revolute))
     args = (T, X, U[:n_rec], s[:n_rec], S[:n_rec], STATUS_NAMES[status], reason, float(T[-1]),
@@ -291,6 +323,29 @@ def simulate(
     if imperfections is None:
         return Trajectory(*args)
     return HardwareTrajectory(*args, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=out.hw)
+
+
+def _held(board: BoardRecord, T, X, band_time, revolute, status, reason):
+    """``(status, reason, band)``: converged when both angles stayed within the board's
+    resolution band over the last ``band_time`` seconds of a run that reached its end."""
+    from .kernel import TWO_PI, offset
+
+    b1, b3 = board.band
+    tail = T >= T[-1] - band_time - 1e-12
+    e1 = np.abs(offset(X[tail, 0], TWO_PI if revolute[0] else 0.0))
+    e3 = np.abs(offset(X[tail, 2], TWO_PI if revolute[1] else 0.0))
+    a1, a3 = float(np.max(e1)), float(np.max(e3))
+    band = {"x1": b1, "x3": b3, "over_s": band_time, "amplitude": [a1, a3],
+            "rule": board.band_rule, "held": bool(a1 <= b1 and a3 <= b3)}  # fmt: skip
+    said = (
+        f"over the last {band_time:g} s max |x1| = {a1:.3g}, |x3| = {a3:.3g} rad against "
+        f"the board's resolution band {b1:.3g}, {b3:.3g} rad ({board.band_rule})"
+    )
+    if band["held"]:
+        return CONVERGED, f"t = {T[-1]:.4g} s: held within the band: {said}", band
+    if status == CONVERGED:
+        return status, reason, band
+    return FINISHED, f"t = {T[-1]:.4g} s: not held within the band: {said}", band
 
 
 def revolute_of(system) -> tuple[bool, bool]:
