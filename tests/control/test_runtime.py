@@ -12,6 +12,7 @@ from hsmc.control.runtime import RuntimeController, wrap_angle
 
 PEND = systems.get("pendubot")
 X0 = [0.4, 0.2, -0.55, 0.2]
+PEND_GAINS = control.get("pfl-smc", PEND).gains
 
 
 def rk4_step(system, x, u, h):
@@ -139,15 +140,53 @@ def test_singular_set_is_never_a_silent_zero():
         rc.step(traj.x[-1, :4], 1e-3)
 
 
-def test_input_limit_is_reported():
+def test_input_limit_is_reported_and_told_to_the_law():
     ctrl = control.get("smc-smc", PEND, switch="sat:0.05")
     u_free = ctrl(0.0, sim.augmented_x0(X0))[0]
-    rc = RuntimeController(ctrl, u_max=0.5 * abs(u_free))
+    limit = 0.5 * abs(u_free)
+    rc = RuntimeController(ctrl, u_max=limit)
+    # the law runs with the limit and its anti-windup; the controller given is unchanged
+    assert rc.controller.u_max == limit and rc.controller.anti_windup
+    assert ctrl.u_max is None and not ctrl.anti_windup
     rc.reset(X0)
     u, status = rc.step(X0, 1e-3)
     assert status.ok and status.saturated
-    assert u == math.copysign(0.5 * abs(u_free), u_free)
-    assert status.u_command == pytest.approx(u_free, rel=1e-12)
+    assert u == math.copysign(limit, u_free)
+    assert abs(status.u_command) <= limit
+
+
+def test_a_limit_never_winds_up_silently():
+    """Issue 21: Fig. 5's law (smc-smc, sat:0.05) limited to 5 N m by the runtime diverged
+    in 0.4 s with the unlimited command reaching 1e9 and status.ok True. Told the limit, it
+    runs what control.get(..., u_max=5, anti_windup=True) runs in simulate."""
+    x0 = [0.4, 0.3, -0.65, 0.31]
+    ctrl = control.get("smc-smc", PEND, switch="sat:0.05")
+    rc = RuntimeController(ctrl, u_max=5.0, jit=False)
+    xs, us, statuses = outside_loop(PEND, rc, x0, 3.0, 1e-3, 1)
+    assert all(s.ok for s in statuses)
+    assert max(abs(s.u_command) for s in statuses) <= 5.0
+    assert np.max(np.abs(xs[-1])) < 1e-2
+    told = control.get("smc-smc", PEND, switch="sat:0.05", u_max=5.0, anti_windup=True)
+    traj = sim.simulate(PEND, told, x0, t_final=3.0, dt=1e-3, jit=False)
+    np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
+
+
+def test_a_limit_on_a_law_without_anti_windup():
+    from hsmc.control import LawSpec
+    from hsmc.control.pfl_smc import PARAMETERS, law
+
+    # a law that integrates its desired trajectory with no limits of its own: refused
+    spec = LawSpec("bare", "bare Theorem 1", law, PARAMETERS)
+    bare = control.Controller(spec, PEND, **PEND_GAINS)
+    with pytest.raises(ValueError, match=r"bare integrates its desired trajectory.*u_max = 2"):
+        RuntimeController(bare, u_max=2.0)
+    # LQR holds no integrator: limited outside, nothing to wind up
+    lqr = control.get("lqr", PEND)
+    rc = RuntimeController(lqr, u_max=0.1)
+    assert rc.controller is lqr
+    rc.reset(X0)
+    u, status = rc.step(X0, 1e-3)
+    assert abs(u) == 0.1 and status.saturated and abs(status.u_command) > 0.1
 
 
 def test_the_controllers_own_limit_is_reported():
@@ -201,3 +240,38 @@ def test_bad_input_is_refused():
         rc.step([0.1, np.nan, 0.0, 0.0], 1e-3)
     with pytest.raises(ValueError, match="dt"):
         rc.step(X0, 0.0)
+
+
+@pytest.mark.parametrize("dt", [1e300, math.inf, math.nan, -1e-3, 11.0, True, "1e-3"])
+def test_a_refused_step_changes_no_state(dt):
+    """Issue 27: step(y, dt=1e300) drove the state to -inf; a refused reset(t0=nan) still
+    changed the desired state."""
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    rc = RuntimeController(ctrl, jit=False)
+    rc.reset(X0)
+    rc.step(X0, 1e-3)
+    before = (rc.state.tolist(), rc.t, rc.u, rc.zeta)
+    with pytest.raises(ValueError, match=r"dt must be a number of seconds in \(0, 10\]"):
+        rc.step(X0, dt)
+    with pytest.raises(ValueError, match="finite"):
+        rc.step([0.1, math.inf, 0.0, 0.0], 1e-3)
+    assert (rc.state.tolist(), rc.t, rc.u, rc.zeta) == before
+    # and the next step is the one it would have been
+    ref = RuntimeController(ctrl, jit=False)
+    ref.reset(X0)
+    ref.step(X0, 1e-3)
+    assert rc.step(X0, 1e-3)[0] == ref.step(X0, 1e-3)[0]
+
+
+@pytest.mark.parametrize("t0", [math.nan, math.inf, "0"])
+def test_a_refused_reset_changes_no_state(t0):
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    rc = RuntimeController(ctrl, jit=False)
+    rc.reset(X0)
+    rc.step(X0, 1e-3)
+    before = (rc.state.tolist(), rc.t, rc.u, rc.zeta)
+    with pytest.raises(ValueError, match="t0 must be a finite number"):
+        rc.reset([0.1, 0.0, 0.2, 0.0], t0=t0)
+    with pytest.raises(ValueError, match="finite"):
+        rc.reset([0.1, 0.0, math.nan, 0.0])
+    assert (rc.state.tolist(), rc.t, rc.u, rc.zeta) == before

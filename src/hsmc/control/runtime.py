@@ -28,11 +28,16 @@ import numpy as np
 from ..sim import disturbance as disturbances
 from ..sim.kernel import build
 from ..sim.simulate import SingularLaw, augmented_x0, check_x0, singular_reason
+from .controller import Controller
+from .hierarchical import advance_desired
 
 #: What ``step`` does where the law is undefined.
 ON_SINGULAR = ("hold", "zero", "raise")
 #: Status code of an output that is not finite (the law's own codes are >= 1).
 NOT_FINITE = -1
+#: The longest hold ``step`` accepts [s]: a sampled loop's period, not an age (a hold of
+#: 1e300 s drove the internal state to -inf).
+MAX_DT = 10.0
 
 
 @dataclass(frozen=True)
@@ -80,9 +85,15 @@ class RuntimeController:
         The law, its gains and the model it evaluates ``f1, f2, g1, g2`` on.
     u_max : float, optional
         Input limit [input unit]: commands beyond ``+-u_max`` are limited to it and
-        ``status.saturated`` says so. Default: no limit beyond the controller's own
-        (``Controller(u_max=...)``: the law limits its input itself, with anti-windup when
-        asked; ``status.saturated`` then says when the law's output is at that limit).
+        ``status.saturated`` says so. The law is told the limit, so it never winds up
+        silently: a law with limits of its own (``spec.limits``: both theorems) runs with
+        ``u_max`` (the lower of it and the controller's) and its anti-windup conditioning
+        on (``self.controller`` is that copy; the one given is not changed); a law without
+        them whose internal state integrates the desired trajectory is refused (the message
+        says how to give it a limit); a law whose internal state does not integrate (LQR's
+        hold, the switching controller's latch) is limited outside. Default: no limit beyond
+        the controller's own (``Controller(u_max=...)``; ``status.saturated`` then says
+        when the law's output is at that limit).
     on_singular : {"hold", "zero", "raise"}
         Input where the law is undefined: the last applied input (and the last ``zeta``, so
         ``(x5, x6)`` keep moving as they did), zero, or raise
@@ -104,6 +115,8 @@ class RuntimeController:
             isinstance(u_max, int | float | np.floating) and math.isfinite(u_max) and u_max > 0
         ):
             raise ValueError(f"u_max must be a positive finite number or None, got {u_max!r}")
+        if u_max is not None:
+            controller = self._told(controller, float(u_max))
         self.controller = controller
         self.u_max = math.inf if u_max is None else float(u_max)
         law_limit = getattr(controller, "u_max", None)
@@ -124,6 +137,29 @@ class RuntimeController:
         self._gains = controller.gains_vector
         self.x5 = self.x6 = math.nan
         self._reset_clock()
+
+    @staticmethod
+    def _told(controller, u_max: float):
+        """``controller`` told the limit ``u_max`` (module docstring of ``u_max``)."""
+        spec = controller.spec
+        if spec.limits:
+            own = getattr(controller, "u_max", None)
+            if own is not None and own <= u_max and controller.anti_windup:
+                return controller
+            options = {**controller.options, "anti_windup": True}
+            options["u_max"] = u_max if own is None else min(own, u_max)
+            told = Controller(spec, controller.model, **options, **controller.gains)
+            told.design_source = controller.design_source
+            return told
+        if spec.advance is advance_desired:
+            raise ValueError(
+                f"controller {spec.name} integrates its desired trajectory and has no "
+                f"anti-windup: limiting its input to u_max = {u_max:g} would wind it up "
+                "silently; give the limit to a law with limits (pfl-smc, smc-smc: "
+                "control.get(..., u_max=U, anti_windup=True)) or limit the actuator outside "
+                "this object (u_max=None) and watch status.u_command"
+            )
+        return controller
 
     @staticmethod
     def _wrap_flags(wrap, model) -> tuple[bool, bool]:
@@ -157,12 +193,16 @@ class RuntimeController:
         ``x5(0) = x1d0``, ``x6(0) = dx1d0``; default ``x1(0)``, ``x2(0)``: no initial tracking
         error (docs/method.md, section 5). ``t0`` [s] is the time of the first sample.
         """
+        # everything checked before anything changes: a refused call changes no state
         z = augmented_x0(x0, x1d0, dx1d0)
-        self.x5, self.x6 = float(z[4]), float(z[5])
+        if isinstance(t0, bool) or not (
+            isinstance(t0, int | float | np.integer | np.floating) and math.isfinite(t0)
+        ):
+            raise ValueError(f"t0 must be a finite number of seconds, got {t0!r}")
+        x5, x6 = float(z[4]), float(z[5])
         if self.wrap[0]:
-            self.x5 += wrap_angle(float(z[0])) - float(z[0])
-        if not math.isfinite(t0):
-            raise ValueError(f"t0 must be finite, got {t0!r}")
+            x5 += wrap_angle(float(z[0])) - float(z[0])
+        self.x5, self.x6 = x5, x6
         self._reset_clock(t0)
 
     def step(self, y, dt) -> tuple[float, Status]:
@@ -173,8 +213,8 @@ class RuntimeController:
         y : array_like, shape (4,)
             Measured ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s] (system units).
         dt : float
-            How long the returned input is held [s] (until the next ``step``); ``(x5, x6)``
-            are advanced over it.
+            How long the returned input is held [s] (until the next ``step``), in
+            ``(0, MAX_DT]``; ``(x5, x6)`` are advanced over it.
 
         Returns
         -------
@@ -185,17 +225,23 @@ class RuntimeController:
         if math.isnan(self.x5):
             raise RuntimeError("call reset(x0) before step()")
         y = check_x0(y, what="y")
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        if isinstance(dt, bool) or not (
+            isinstance(dt, int | float | np.integer | np.floating)
+            and math.isfinite(dt)
+            and 0 < dt <= MAX_DT
+        ):
+            raise ValueError(f"dt must be a number of seconds in (0, {MAX_DT:g}], got {dt!r}")
         y1, y3 = float(y[0]), float(y[2])
         if self.wrap[0]:
             # x1 relative to x1d: the tracking error x1 - x5 never jumps by 2 pi
             y1 = self.x5 + wrap_angle(y1 - self.x5)
         if self.wrap[1]:
             y3 = wrap_angle(y3)
-        if dt != self._dt:
-            self._t_base, self._k, self._dt = self.t, 0, float(dt)
-        t = self.t
+        # the clock as it will be after this sample: written only once nothing can refuse
+        t_base, k, dtc = (
+            (self.t, 0, float(dt)) if dt != self._dt else (self._t_base, self._k, self._dt)
+        )
+        t = t_base + (k * dtc if k else 0.0)
         uc, zeta, _, _, code = self._control(
             t, y1, float(y[1]), y3, float(y[3]), self.x5, self.x6, self._p_model, self._gains
         )
@@ -223,7 +269,7 @@ class RuntimeController:
             limited = abs(uc) > self.u_max
             u = math.copysign(self.u_max, uc) if limited else float(uc)
             saturated = limited or abs(uc) >= self._law_limit
-        self.u, self.zeta = u, float(zeta)
-        self.x5, self.x6 = self._advance(self.x5, self.x6, self.zeta, float(dt))
-        self._k += 1
+        x5, x6 = self._advance(self.x5, self.x6, float(zeta), float(dt))
+        self.u, self.zeta, self.x5, self.x6 = u, float(zeta), x5, x6
+        self._t_base, self._k, self._dt = t_base, k + 1, dtc
         return u, Status(code, reason, saturated, float(uc), t)
