@@ -168,7 +168,44 @@ RERUN_INPUTS = (
     "singular_policy",
     "gains",
     "record_every",
+    "board",
 )
+
+#: The options a board sets (``--board``): given with it they are refused.
+BOARD_SETS = {
+    "control_period": "--control-period",
+    "noise": "--noise",
+    "counts_per_rev": "--counts-per-rev",
+    "delay": "--delay",
+    "u_max": "--u-max",
+    "tau": "--tau",
+}
+
+
+def _board(o: dict):
+    """The ``--board`` record (None without one), or exit 2: a bad board, or options the
+    board sets given beside it."""
+    from ..sim.board import load
+
+    if o.get("board") is None:
+        return None
+    clash = [flag for name, flag in BOARD_SETS.items() if o.get(name) not in (None, 0, 0.0)]
+    if o.get("velocity") not in (None, "measured"):
+        clash.append("--velocity")
+    if clash:
+        fail(
+            f"--board {o['board']} sets the sensors, the estimator, the rate and the actuator: "
+            f"give {', '.join(clash)} in the board file instead"
+        )
+    try:
+        rec = load(o["board"])
+    except ValueError as e:
+        fail(f"--board: {e}")
+    if o.get("seed"):  # --seed: another draw of the board's noise
+        import dataclasses
+
+        rec = dataclasses.replace(rec, seed=o["seed"])
+    return rec
 
 
 def _load_inputs(path) -> dict:
@@ -228,6 +265,16 @@ def simulate_cmd(
         int,
         typer.Option(help="record every K-th sample and the last (bounds a long run's memory)"),
     ] = 1,
+    board: Annotated[
+        str | None,
+        typer.Option(
+            metavar="NAME|FILE",
+            help="run the board's loop: a preset (ideal, pendubot-2048, stand-imu) or a TOML "
+            "/ JSON board file (docs/hardware.md): its sensors, estimator, rate, delay and "
+            "actuator; the law is told its u_max (anti-windup on). Status converged: both "
+            "angles held within the board's resolution band over the last 2 s",
+        ),
+    ] = None,
     from_: Annotated[
         str | None,
         typer.Option(
@@ -267,9 +314,15 @@ def _run(o: dict):
     from .setup import check_plant_params, imperfections, warn_singular_approach
 
     plot = output_file(o["plot"], "--plot", FIGURE_SUFFIXES)
-    imp = imperfections(
-        o["noise"], o["counts_per_rev"], o["velocity"], o["delay"], o["u_max"], o["tau"], o["seed"]
-    )
+    rec = _board(o)
+    if rec is None:
+        imp = imperfections(
+            o["noise"], o["counts_per_rev"], o["velocity"], o["delay"], o["u_max"], o["tau"],
+            o["seed"],
+        )  # fmt: skip
+    else:
+        imp = None
+        o["anti_windup"] = rec.u_max is not None  # the law is told the board's limit
     params = parse_params(o["param"])
     plant = parse_params(o["plant_param"], "--plant-param")
     sysm, ctrl = build_setup(
@@ -279,7 +332,7 @@ def _run(o: dict):
         o["switch"],
         gains_file=o["gains"],
         # the board saturates the paper's law; the anti-windup needs the law to know u_max
-        u_max=o["u_max"] if o["anti_windup"] else None,
+        u_max=(rec.u_max if rec is not None else o["u_max"]) if o["anti_windup"] else None,
         anti_windup=o["anti_windup"],
         singular_policy=o["singular_policy"],
     )
@@ -306,6 +359,7 @@ def _run(o: dict):
             imperfections=imp,
             plant_params=plant or None,
             record_every=o["record_every"],
+            board=rec,
         )
     except ValueError as e:
         fail(str(e))
@@ -315,6 +369,11 @@ def _run(o: dict):
     summary["disturbance"] = dist.describe()
     if imp is not None:
         summary["imperfections"] = imp.describe()
+    if rec is not None:
+        summary["board"] = rec.describe()
+        summary["imperfections"] = rec.imperfections().describe()
+        if "band" in traj.info:
+            summary["band"] = traj.info["band"]
     if near is not None:
         summary["closest_singular"] = near
     summary["inputs"] = {
@@ -342,6 +401,7 @@ def _run(o: dict):
         "singular_policy": o["singular_policy"],
         "gains": o["gains"],
         "record_every": o["record_every"],
+        "board": o.get("board"),
     }
     if plot is not None:
         import matplotlib
@@ -361,6 +421,15 @@ def _run(o: dict):
             f"[bold]{traj.status}[/] ({escape(traj.reason)})"
         )
         console.print(f"  design: {ctrl.design_source}", highlight=False)
+        if rec is not None:
+            b1, b3 = rec.band
+            console.print(
+                f"  board: {rec.name} ({rec.rate_hz:g} Hz, estimator {rec.estimator.kind}); "
+                f"resolution band |x1| <= {b1:.3g}, |x3| <= {b3:.3g} rad ({rec.band_rule}) "
+                "over the last 2 s",
+                highlight=False,
+                markup=False,
+            )
         m = traj.metrics()
         table = Table(show_header=False)
         for k in ("settling_time", "max_abs_u", "control_energy", "chattering"):
