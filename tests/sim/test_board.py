@@ -149,6 +149,24 @@ def test_the_paper_gains_do_not_hold_the_band():
     assert "not held within the band" in tr.reason and "3 counts of 2048, 2048" in tr.reason
 
 
+def test_the_stand_holds_on_its_imu():
+    """The paper's experiment: the stand (Theorem 1, the paper's gains) from x(0) = (10 deg,
+    0, 10 deg, 0) with stand-imu's noise, bias and 2 ms delay: held within 3 standard
+    deviations of the attitude noise (the ideal loop itself settles 0.0068 rad = 0.39 deg
+    off the upright at r = 0, docs/hardware.md)."""
+    stand = systems.get("quadrotor-stand")
+    tr = simulate(stand, control.get("pfl-smc", stand), np.radians([10, 0, 10, 0]),
+                  t_final=10.0, board="stand-imu")  # fmt: skip
+    band = tr.info["band"]
+    assert tr.status == "converged" and band["held"]
+    assert band["x1"] == pytest.approx(3 * 4e-4 * math.sqrt(184))
+    assert max(band["amplitude"]) < 0.6 * band["x1"]
+    # the noise the law saw: the attitude's std, the gyro's bias on the rates
+    e = tr.y - tr.x[:, :4]
+    assert np.std(e[:, 0]) == pytest.approx(4e-4 * math.sqrt(184), rel=0.05)
+    assert np.mean(e[:, 1]) == pytest.approx(3.5e-3, abs=3e-4)
+
+
 runner = CliRunner()
 
 

@@ -172,9 +172,9 @@ class BoardRecord:
         ideal board; what ``simulate(board=...)`` calls held (``band_rule`` says which)."""
         imp = self.imperfections()
         if self.sensor == "encoder":
-            return tuple(BAND_COUNTS * q if q > 0 else IDEAL_BAND for q in imp.quanta)
+            return tuple(float(BAND_COUNTS * q) if q > 0 else IDEAL_BAND for q in imp.quanta)
         if self.sensor == "imu":
-            return (BAND_STD * imp.std[0], BAND_STD * imp.std[2])
+            return (float(BAND_STD * imp.std[0]), float(BAND_STD * imp.std[2]))
         return (IDEAL_BAND, IDEAL_BAND)
 
     @property
