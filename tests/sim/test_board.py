@@ -44,14 +44,17 @@ def test_toml_and_json_files_load_the_same_record(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps(d))
     toml = tmp_path / "b.toml"
     toml.write_text(
-        'name = "mine"\nrate_hz = 500.0\ndelay_s = 0.004\n[sensors]\nkind = "encoder"\n'
+        'name = "mine"\nrate_hz = 500.0\ndelay_s = 0.004\npredictor = true\n'
+        '[sensors]\nkind = "encoder"\n'
         'counts_per_rev = [4096, 1024]\n[estimator]\nkind = "levant"\norder = 1\nL = 80.0\n'
         "[actuator]\nu_max = 2.0\ntau = 0.005\npwm_steps = 1023\n"
     )
     assert load(str(tmp_path / "b.json")) == load("pendubot-2048")
     b = load(toml)
     imp = b.imperfections()
-    assert imp.delay == 2 and imp.quanta == (2 * math.pi / 4096, 2 * math.pi / 1024)
+    assert (
+        imp.delay == 2 and imp.predictor and imp.quanta == (2 * math.pi / 4096, 2 * math.pi / 1024)
+    )
     assert (imp.u_max, imp.tau, imp.pwm_steps, b.period) == (2.0, 0.005, 1023, 2e-3)
     assert b.estimator == Estimator("levant", order=1, L=80.0)
 

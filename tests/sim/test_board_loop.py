@@ -103,3 +103,39 @@ def test_bad_pipeline_values_are_refused(kw, match):
 def test_an_observer_needs_the_sample_time():
     with pytest.raises(ValueError, match="kalman estimator needs the controller's sample time"):
         Imperfections(velocity="kalman").board()
+
+
+def test_the_predictor_undoes_a_known_delay_on_the_exact_model():
+    """Exact sensors, the model is the plant, one plant step a period: carried over the
+    delay with the inputs sent, the delayed state is the state now, so the delayed loop with
+    the predictor is the loop without delay (to rounding)."""
+    ideal = simulate(PEND, CTRL, X0, t_final=1.0, dt=1e-3, control_period=1e-3)
+    late = Imperfections(delay=5)
+    pred = simulate(
+        PEND, CTRL, X0, t_final=1.0, dt=1e-3, imperfections=Imperfections(delay=5, predictor=True)
+    )
+    np.testing.assert_allclose(pred.x, ideal.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pred.u, ideal.u, rtol=0, atol=1e-10)
+    without = simulate(PEND, CTRL, X0, t_final=1.0, dt=1e-3, imperfections=late)
+    assert np.max(np.abs(without.x - ideal.x)) > 1e-3
+
+
+@pytest.mark.parametrize("name", ["pfl-smc", "lqr"])
+def test_the_predictor_rescues_a_10_ms_delay(name):
+    """10 ms of measurement delay: the paper's design and LQR diverge from 0.1 rad; the
+    same predictor (the model's step, one a period, against four plant steps) brings
+    both back: converged with exact sensors, balanced within 0.02 rad on 2048 counts and the
+    filtered difference (measured: 1.6e-2 and 1.1e-2 rad)."""
+    ctrl = control.get(name, PEND, **({"switch": "sat:0.05"} if name == "pfl-smc" else {}))
+    x0 = [0.1, 0.0, -0.1, 0.0]
+    kw = dict(t_final=5.0, dt=2.5e-4, control_period=1e-3)
+    encoder = dict(counts_per_rev=2048, velocity=es.Estimator("filtered", cutoff_hz=60.0))
+    for board in ({}, encoder):
+        late = simulate(PEND, ctrl, x0, imperfections=Imperfections(**board, delay=10), **kw)
+        assert late.status == "diverged"
+        imp = Imperfections(**board, delay=10, predictor=True)
+        pred = simulate(PEND, ctrl, x0, imperfections=imp, **kw)
+        if not board:
+            assert pred.status == "converged"
+        tail = pred.t >= 4.0
+        assert np.max(np.abs(pred.x[tail][:, [0, 2]])) < 0.02

@@ -498,6 +498,7 @@ def _lane_groups(given, rows, n, jit, b):
     if not jit:
         return None
     pipeline = (b.quantum, b.quantum3, b.estimator, b.delay, b.u_step, b.tau, b.torque_std)
+    # (the predictor acts only with a delay, which already keeps the lanes out)
     if pipeline != NEUTRAL_PIPELINE or np.any(b.noise_std > 0) or np.any(b.bias != 0):
         return None
     if all(v is None or np.ndim(v) == 1 or np.shape(v)[0] == 1 for v in given):

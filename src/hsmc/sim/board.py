@@ -19,6 +19,7 @@ File layout (TOML; JSON the same as objects)::
     description = "..."
     rate_hz = 1000.0          # controller rate [Hz]
     delay_s = 0.0             # measurement delay [s], a whole number of periods
+    predictor = false         # carry the estimate over the delay on the model
     seed = 0                  # the noise streams' seed
     [sensors]
     kind = "encoder"          # "encoder", "imu" or "ideal"
@@ -50,7 +51,7 @@ SENSORS = ("encoder", "imu", "ideal")
 #: The resolution band of :attr:`BoardRecord.band`: encoder counts, IMU noise std, or (ideal
 #: sensors) radians.
 BAND_COUNTS, BAND_STD, IDEAL_BAND = 3, 3, 1e-3
-_TOP = ("name", "description", "source", "rate_hz", "delay_s", "seed")
+_TOP = ("name", "description", "source", "rate_hz", "delay_s", "predictor", "seed")
 _SENSOR_KEYS = {
     "encoder": ("kind", "counts_per_rev"),
     "imu": ("kind", "attitude_noise_density", "gyro_noise_density", "gyro_bias", "bandwidth_hz"),
@@ -106,6 +107,9 @@ class BoardRecord:
         Command resolution: ``u_max / pwm_steps``.
     torque_noise_std : float
         Noise added to the delivered input [input unit].
+    predictor : bool
+        Compensate the delay: the estimate carried over it on the controller's model with
+        the inputs sent since (``Imperfections.predictor``), whatever the law.
     seed : int
     """
 
@@ -125,6 +129,7 @@ class BoardRecord:
     tau: float = 0.0
     pwm_steps: int | None = None
     torque_noise_std: float = 0.0
+    predictor: bool = False
     seed: int = 0
 
     def __post_init__(self):
@@ -207,6 +212,7 @@ class BoardRecord:
             torque_noise_std=self.torque_noise_std,
             bias=bias,
             pwm_steps=self.pwm_steps,
+            predictor=self.predictor,
         )
 
     def describe(self) -> dict:

@@ -111,6 +111,31 @@ def rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp):
     )
 
 
+def model_step(x1, x2, x3, x4, u, h, p):
+    """One RK4 step of the controller's model (no disturbance: it does not know one) with
+    the input ``u`` held over ``h``: the predictor's step."""
+    a1, a2, a3, a4 = model_rhs(x1, x2, x3, x4, u, p)
+    b1, b2, b3, b4 = model_rhs(
+        x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, x3 + 0.5 * h * a3, x4 + 0.5 * h * a4, u, p
+    )
+    c1, c2, c3, c4 = model_rhs(
+        x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, x3 + 0.5 * h * b3, x4 + 0.5 * h * b4, u, p
+    )
+    e1, e2, e3, e4 = model_rhs(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u, p)
+    w = h / 6.0
+    return (
+        x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+        x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+        x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3),
+        x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4),
+    )
+
+
+def model_rhs(x1, x2, x3, x4, u, p):
+    f1, f2, g1, g2 = affine(x1, x2, x3, x4, p)
+    return x2, f1 + g1 * u, x4, f2 + g2 * u
+
+
 def control(t, x1, x2, x3, x4, x5, x6, p_model, gains):
     f1, f2, g1, g2 = affine(x1, x2, x3, x4, p_model)
     return law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains)
@@ -203,6 +228,7 @@ def loop(x0, case, run, par, board, out, rec):
     tc = n_sub * dt
     quantum, quantum3, delay = board.quantum, board.quantum3, board.delay
     kind, est_par, bias = board.estimator, board.est_par, board.bias
+    predict = board.predict and delay > 0
     u_max, u_step, tau = board.u_max, board.u_step, board.tau
     nstd, tstd = board.noise_std, board.torque_std
     noisy = nstd[0] > 0.0 or nstd[1] > 0.0 or nstd[2] > 0.0 or nstd[3] > 0.0
@@ -215,6 +241,7 @@ def loop(x0, case, run, par, board, out, rec):
     # a ring of the last estimates: the delay line
     ny = delay + 1
     Y = np.zeros((ny, 4))
+    Uh = np.zeros(ny)  # the inputs sent at the last samples (the predictor's)
     E = np.zeros(N_EST_STATE)  # the estimator's state
     m, hw = out.m.reshape((out.m.shape[0], 1)), out.hw
     # the records' arrays as locals: read once, not per sample (no reference counting)
@@ -243,10 +270,14 @@ def loop(x0, case, run, par, board, out, rec):
         )  # fmt: skip
         i = k % ny
         Y[i, 0], Y[i, 1], Y[i, 2], Y[i, 3] = y1, y2, y3, y4
-        j = (k - delay if k >= delay else 0) % ny
-        uc, zeta, s, S, code = control(
-            t, Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3], x5, x6, p_model, gains
-        )
+        kd = k - delay if k >= delay else 0  # the sample the law's estimate is from
+        j = kd % ny
+        v1, v2, v3, v4 = Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3]
+        if predict:
+            # the estimate carried over the delay on the model with the inputs sent since
+            for i in range(kd, k):
+                v1, v2, v3, v4 = model_step(v1, v2, v3, v4, Uh[i % ny], tc, p_model)
+        uc, zeta, s, S, code = control(t, v1, v2, v3, v4, x5, x6, p_model, gains)
         # the actuator's limit: a physical model, counted in hw (NaN passes through and
         # is caught as diverged)
         saturated = not abs(uc) <= u_max
@@ -255,6 +286,7 @@ def loop(x0, case, run, par, board, out, rec):
         if code != 0:
             u, uc, saturated = u_prev, u_prev, False
         u_sent = u
+        Uh[k % ny] = u
         if code == 0 and tstd > 0.0:
             # torque noise: what the actuator adds to what it was told
             u = u + tstd * normal(s_lo, s_hi, case, k, CH_TORQUE)
@@ -277,7 +309,7 @@ def loop(x0, case, run, par, board, out, rec):
         accumulate(m, 0, k, t, x1, x2, x3, x4, u, not last, tc, run)
         if last:
             n = k + 1
-            seen[0], seen[1], seen[2], seen[3] = Y[j, 0], Y[j, 1], Y[j, 2], Y[j, 3]
+            seen[0], seen[1], seen[2], seen[3] = v1, v2, v3, v4
             break
         hw[H_APPLIED] += 1.0
         if saturated:

@@ -19,7 +19,9 @@ measurement (plant -> law), in this order
     over one sample, 0 at the first; ``"filtered"``, ``"levant"``, ``"kalman"``,
     ``"luenberger"``, or an :class:`~hsmc.sim.estimators.Estimator` with its parameters;
     the observers estimate the angles too); ``delay``: the law sees the estimate of
-    ``delay`` samples ago.
+    ``delay`` samples ago; ``predictor``: the law sees that estimate carried over the delay
+    on the controller's model (RK4, one step a period, no disturbance) with the inputs sent
+    since (what any law can be given: it only changes what the law sees).
 actuator (law -> plant)
     ``u_max``: the actuator delivers at most ``|u| <= u_max`` (a physical limit: the
     fraction of samples saturated is reported); ``pwm_steps``: the command's resolution,
@@ -75,6 +77,8 @@ class Imperfections:
     pwm_steps : int, optional
         Command resolution: the delivered input is a multiple of ``u_max / pwm_steps``
         (needs ``u_max``); None: exact.
+    predictor : bool
+        Compensate the delay with the model-based predictor (module docstring).
     """
 
     noise_std: float | tuple = 0.0
@@ -87,6 +91,7 @@ class Imperfections:
     torque_noise_std: float = 0.0
     bias: float | tuple = 0.0
     pwm_steps: int | None = None
+    predictor: bool = False
     _std: tuple = field(init=False, repr=False, compare=False, default=())
     _bias: tuple = field(init=False, repr=False, compare=False, default=())
 
@@ -132,6 +137,8 @@ class Imperfections:
             isinstance(self.seed, int | np.integer) and not isinstance(self.seed, bool)
         ) or not (0 <= int(self.seed) < 2**64):
             raise ValueError(f"seed must be an integer in [0, 2^64), got {self.seed!r}")
+        if not isinstance(self.predictor, bool | np.bool_):
+            raise ValueError(f"predictor must be True or False, got {self.predictor!r}")
         ps = self.pwm_steps
         if ps is not None:
             if not _counts(ps):
@@ -208,6 +215,7 @@ class Imperfections:
             float(self.torque_noise_std),
             lo,
             hi,
+            bool(self.predictor),
         )
 
     def describe(self) -> dict:

@@ -97,6 +97,7 @@ Board = namedtuple(
         "torque_std",  # noise added to the applied input each sample
         "seed_lo",  # the noise seed as two 32-bit words
         "seed_hi",
+        "predict",  # carry the delayed estimate over the delay on the model (the predictor)
     ],
 )
 Outcome = namedtuple("Outcome", ["final", "seen", "m", "hw"])
@@ -125,7 +126,7 @@ def neutral_board() -> Board:
     """The ideal sampled-data pipeline: exact measurements, no delay, no actuator limits."""
     return Board(
         0.0, 0.0, 0, np.zeros(N_EST_PAR), 0, math.inf, 0.0, 0.0, np.zeros(4), np.zeros(4), 0.0,
-        0, 0,
+        0, 0, False,
     )  # fmt: skip
 
 
@@ -193,7 +194,8 @@ def offset(x, wrap):
 #: The functions of the closed-loop template (:mod:`hsmc.sim.closed_loop`): one step's
 #: pieces, then the entry points.
 PIECES = (
-    "plant_rhs", "forced", "rk4", "rk4_after", "control", "accumulate", "classify", "quantize",
+    "plant_rhs", "forced", "rk4", "rk4_after", "model_rhs", "model_step", "control",
+    "accumulate", "classify", "quantize",
     "no_record", "_retire", "_refill", "_sample_lanes",
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")

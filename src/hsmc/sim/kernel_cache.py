@@ -240,7 +240,8 @@ def loop_flat(x0, case, run_f, run_i, plant, model, gains, dp, board_f, board_i,
     run = Settings(run_f[0], run_i[0], run_i[1], run_f[1], run_f[2], run_f[3], run_i[2] != 0,
                    run_f[4], run_f[5])
     board = Board(board_f[0], board_f[1], board_i[0], est_par, board_i[1], board_f[2],
-                  board_f[3], board_f[4], noise_std, bias, board_f[5], board_i[2], board_i[3])
+                  board_f[3], board_f[4], noise_std, bias, board_f[5], board_i[2], board_i[3],
+                  board_i[4] != 0)
     rec = Record(rec_i[0] != 0, rec_i[1], T, X, Y, U, Uc, s, S)
     status, code, n, r = loop(x0, case, run, Params(plant, model, gains, dp), board,
                               Outcome(final, seen, m, hw), rec)
@@ -266,7 +267,8 @@ def _flat_args(x0, case, run, par, board, out, rec) -> tuple:
     run_i = vec([run.n_sub, run.n_samples, run.stop_on_converge], np.int64)
     board_f = vec([board.quantum, board.quantum3, board.u_max, board.u_step, board.tau,
                    board.torque_std])  # fmt: skip
-    board_i = vec([board.estimator, board.delay, board.seed_lo, board.seed_hi], np.int64)
+    board_i = vec([board.estimator, board.delay, board.seed_lo, board.seed_hi, board.predict],
+                  np.int64)  # fmt: skip
     return (
         vec(x0), int(case), run_f, run_i, *(vec(v) for v in par), board_f, board_i,
         vec(board.noise_std), vec(board.bias), vec(board.est_par), *out,
