@@ -100,6 +100,13 @@ def test_bad_files_and_names(tmp_path):
         simulate(PEND, ctrl, [0.1, 0, 0, 0], t_final=1.0, board="ideal", control_period=1e-3)
 
 
+def test_a_run_shorter_than_the_band_keeps_its_status():
+    ctrl = control.get("pfl-smc", PEND, u_max=3.0, anti_windup=True)
+    tr = simulate(PEND, ctrl, [0.4, 0.2, -0.55, 0.2], t_final=1.0, board="pendubot-2048")
+    assert tr.status == "finished" and "band" not in tr.info
+    assert "tested over the last 2 s: the run is shorter" in tr.reason
+
+
 def test_ideal_board_is_the_ideal_sampled_loop():
     ctrl = control.get("pfl-smc", PEND)
     x0 = [0.4, 0.2, -0.55, 0.2]

@@ -11,12 +11,14 @@ and their compilation, as one generated module that numba caches on disk
 Functions
 ---------
 ``plant_rhs``, ``rk4``, ``control``, ``accumulate``, ``classify``, ``quantize``: one step's
-pieces; ``loop``: one run (docs in :func:`loop`); ``run_batch``: many runs over threads, one
-case after another; ``run_lanes``, ``run_batch_lanes``: the ideal loop (no board pipeline
-but the actuator limit) for many cases at once, cases innermost in a structure of arrays
-so that the compiler vectorizes the law and the RK4 stage across cases (one lane a case),
-finished cases masked. They call the very pieces ``loop`` calls, in its order, so a case
-gives ``loop``'s numbers.
+pieces; ``model_step``: the predictor's step on the controller's model; ``loop``: one run
+(docs in :func:`loop`: the board's sensors, the estimator of :mod:`hsmc.sim.estimators`,
+the delay and the predictor, the law, the actuator's limit, steps, noise and lag);
+``run_batch``: many runs over threads, one case after another; ``run_lanes``,
+``run_batch_lanes``: the ideal loop (no board pipeline but the actuator limit) for many
+cases at once, cases innermost in a structure of arrays so that the compiler vectorizes
+the law and the RK4 stage across cases (one lane a case), finished cases masked. They call
+the very pieces ``loop`` calls, in its order, so a case gives ``loop``'s numbers.
 """
 
 import numpy as np

@@ -209,7 +209,8 @@ def simulate(
         resolution band (``BoardRecord.band``) over its last ``band_time`` seconds is
         ``converged`` (the band and the limit cycle's amplitude in the reason and in
         ``info["band"]``), else ``finished``: with an encoder's counts the velocities never
-        fall below ``converge_tol``. The controller is used as given: build it with the
+        fall below ``converge_tol``; a run shorter than ``band_time`` keeps the usual
+        status, its reason says so. The controller is used as given: build it with the
         board's ``u_max`` to tell the law its limit.
     band_time : float
         The final window of the band's test [s]. Default 2.
@@ -228,8 +229,6 @@ def simulate(
             )
         imperfections, control_period = rec_board.imperfections(), rec_board.period
         band_time = _positive("band_time", band_time)
-        if band_time > t_final:
-            raise ValueError(f"band_time = {band_time} s must not exceed t_final = {t_final} s")
     n_sub, n_samples, period = steps(t_final, dt, control_period)
     stop_on_converge = _flag("stop_on_converge", stop_on_converge)
     dt = float(dt)
@@ -313,7 +312,11 @@ def simulate(
     reason += " (measured state)" if measured else ""
     if rec_board is not None:
         info["board"] = rec_board.name
-        if status in (FINISHED, CONVERGED) and not stop_on_converge:
+        if band_time > float(T[-1]) and status in (FINISHED, CONVERGED):
+            reason += (
+                f" (the board's band is tested over the last {band_time:g} s: the run is shorter)"
+            )
+        elif status in (FINISHED, CONVERGED) and not stop_on_converge:
             status, reason, info["band"] = _held(rec_board, T, X, band_time, revolute, status,
                                                  reason)  # fmt: skip
     if status == CONVERGED:
