@@ -11,16 +11,22 @@ import pytest
 from hsmc import control, systems
 from hsmc.sim import kernel_cache, simulate
 from hsmc.sim.disturbance import make
+from hsmc.sim.estimators import Estimator
 from hsmc.sim.imperfections import Imperfections
 from hsmc.sim.kernel import kernel_affine
 
 PEND = systems.get("pendubot")
 CTRL = control.get("pfl-smc", PEND, switch="sat:0.05")
+# the same law told the board's limit: the board's run goes to its horizon (1.5 s; CTRL
+# alone winds up and diverges at 0.04 s)
+TOLD = control.get("pfl-smc", PEND, switch="sat:0.05", u_max=3.0, anti_windup=True)
 X0 = [0.4, 0.2, -0.55, 0.2]
 # every stage of the board's pipeline, so that the flat arguments carry each field
-BOARD = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=4096,
-                      velocity="difference", delay=1, u_max=3.0, tau=2e-3, seed=7,
-                      torque_noise_std=0.01)  # fmt: skip
+# (per-angle counts, the Kalman filter's parameters, bias, PWM steps and the predictor too)
+BOARD = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=(4096, 2048),
+                      velocity=Estimator("kalman", q_torque=0.1), delay=1, u_max=3.0, tau=2e-3,
+                      seed=7, torque_noise_std=0.01, bias=(1e-4, 2e-3, -1e-4, -2e-3),
+                      pwm_steps=255, predictor=True)  # fmt: skip
 RUN = dict(t_final=1.5, dt=1e-3, control_period=2e-3, disturbance="paper-sin",
            imperfections=BOARD, record_every=3)  # fmt: skip
 
@@ -38,12 +44,13 @@ def cache(tmp_path, monkeypatch):
 
 
 def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch):
-    jit = simulate(PEND, CTRL, X0, **RUN)  # numba's loop: no extension exists yet
+    jit = simulate(PEND, TOLD, X0, **RUN)  # numba's loop: no extension exists yet
+    assert jit.t[-1] == pytest.approx(1.5)
     assert kernel_cache.load_loop(*_pieces()) is None
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
     loop = kernel_cache.load_loop(*_pieces())
     assert loop is not None, "numba.pycc could not build the extension"
-    aot = simulate(PEND, CTRL, X0, **RUN)
+    aot = simulate(PEND, TOLD, X0, **RUN)
     assert aot.status == jit.status and aot.reason == jit.reason
     for name in ("t", "x", "u", "y", "u_command", "s", "S", "actuator", "metrics_vector"):
         np.testing.assert_array_equal(getattr(aot, name), getattr(jit, name), err_msg=name)
