@@ -107,10 +107,14 @@ def test_board_imperfections_match_simulates_board():
         saturated += info["saturated"] or policy.status.saturated
         if terminated or truncated:
             break
-    traj = sim.simulate(plant, ctrl, x0, t_final=1.0, dt=1e-3, control_period=5e-3,
+    # the policy tells the law the board's limit (hsmc.runtime): the same as simulating the
+    # law that knows it, whose anti-windup keeps it within the limit, so the actuator never
+    # has to clip while the law's own saturation is reported
+    told = control.get("pfl-smc", plant, switch="sat:0.05", u_max=imp.u_max, anti_windup=True)
+    traj = sim.simulate(plant, told, x0, t_final=1.0, dt=1e-3, control_period=5e-3,
                         imperfections=imp)  # fmt: skip
     assert traj.status == "finished" and len(us) == 200
-    assert saturated == traj.actuator[0] > 0  # the limit was reached, and reported
+    assert saturated > 0 and traj.actuator[0] == 0
     np.testing.assert_allclose(np.array(xs), traj.x[:, :4], rtol=0, atol=1e-12)
     np.testing.assert_allclose(us, traj.u[:-1], rtol=0, atol=1e-12)
 
