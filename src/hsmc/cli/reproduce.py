@@ -78,12 +78,16 @@ def reproduce_cmd(
         f"wrote {len(rep.figures)} figures and {rep.report} in {rep.wall_s:.1f} s", highlight=False
     )
     for c in rep.claims:
-        mark = "[green]holds[/]" if c.holds else "[bold red]does not hold[/]"
-        console.print(f"  {escape(c.figure)}: {escape(c.statement)}: {mark} ({escape(c.evidence)})")
+        mark = "[green]holds[/]" if c.holds else f"[bold red]{escape(c.verdict)}[/]"
+        console.print(
+            f"  {escape(c.figure)}: {escape(c.statement)}: {mark}, margin {c.margin:+.3g} "
+            f"({escape(c.evidence)})"
+        )
     if not rep.ok:
         failed = sum(not c.holds for c in rep.claims)
         err_console.print(
-            f"{failed} of the paper's {len(rep.claims)} checked claims do not hold: see the report"
+            f"{failed} of the paper's {len(rep.claims)} checked claims do not hold "
+            "(does not hold, undecided, or decided by construction): see the report"
         )
         if check_claims:
             raise typer.Exit(EXIT_FAILED)

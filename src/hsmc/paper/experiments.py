@@ -9,10 +9,12 @@ Choices the paper leaves open, made here and stated:
 
 - the augmented state starts with no tracking error, ``x5(0) = x1(0)``, ``x6(0) = x2(0)``
   (docs/method.md section 5);
-- ref. [28] is :mod:`hsmc.control.baselines.switched` (a PFL first phase that holds the
-  passive link, then LQR, both with the gains of the baselines' tuning procedure,
-  :mod:`hsmc.control.baselines.tuning`), its Lyapunov-redesign bound ``eta_lyap`` is the
-  disturbance bound in input units, ``D / |g1(0)|``;
+- ref. [28] in Figs. 5-8 is :mod:`hsmc.control.baselines.switched` with its collocated
+  first phase (Spong's PFL of x1 alone, not a stabilizer of the upright), then LQR, with
+  the gains of the baselines' tuning procedure (grid ``switching-collocated`` of
+  :mod:`hsmc.control.baselines.tuning`); the ``baselines`` figure has the holding first
+  phase (the controller's defaults, itself a stabilizer); its Lyapunov-redesign bound
+  ``eta_lyap`` is the disturbance bound in input units, ``D / |g1(0)|``;
 - Figs. 7-8's disturbance is ``paper-varying``: ``5 sin(2 pi 0.5 t) sin(x3)``;
 - the quadrotor stand runs as a sampled-data loop at :data:`QUADROTOR_RATE_HZ` (zero-order
   hold), the plant integrated at 1e-4 s in between.
@@ -23,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from ..control.baselines.switched import collocated_gains
 from ..control.defaults import DEFAULTS
 
 #: Rate of the quadrotor stand's sampled-data loop [Hz] (the Arduino Mega's fixed rate is not
@@ -36,6 +39,19 @@ D_SIN, D_VARYING = 0.5, 5.0
 #: its LQR stage's V estimated by :func:`hsmc.control.baselines.switched.roa_level` (pendubot,
 #: defaults, 400 states, seed 0: 3.01), rounded down.
 V_SWITCH = 3.0
+#: ref. [28]'s first-phase speed and LQR weights in Figs. 5-8: the best candidate of the
+#: tuning grid ``switching-collocated`` (``python -m hsmc.control.baselines.tuning pendubot
+#: switching-collocated``: no candidate converges from every paper state; this one from 50%
+#: of the box states, the most).
+REF28_LAM = 6.0
+REF28_WEIGHTS = dict(q1=100.0, q2=10.0, q3=100.0, q4=10.0, r=1.0)
+
+
+def ref28_gains(lam: float = REF28_LAM) -> dict:
+    """ref. [28]'s gains in Figs. 5-8: the collocated first phase at ``lam``, its weights."""
+    return {**collocated_gains(lam), **REF28_WEIGHTS}
+
+
 #: Classic HSMC's switching function, the one its defaults were tuned with.
 CLASSIC_SWITCH = "sat:0.05"
 
@@ -103,6 +119,8 @@ class Experiment:
         ``sweep``: one figure, a column per disturbance (Fig. 9).
     degrees : bool
         Plot angles in degrees (the quadrotor figures).
+    dx1d0 : float or None
+        ``x1d'(0) = x6(0)`` (None: ``x2(0)``, no initial tracking error).
     note : str
         Source of the numbers and choices made.
     """
@@ -119,6 +137,7 @@ class Experiment:
     layout: str = "compare"
     degrees: bool = False
     note: str = ""
+    dx1d0: float | None = None
 
     def shortened(self, t_final: float) -> Experiment:
         """The same experiment over a shorter horizon (tests, ``--quick``)."""
@@ -135,6 +154,7 @@ class Experiment:
             "dt": self.dt,
             "control_period": self.control_period,
             "layout": self.layout,
+            "dx1d0": self.dx1d0,
             "runs": [r.describe() for r in self.runs],
             "note": self.note,
         }
@@ -191,10 +211,16 @@ def build() -> tuple[Experiment, ...]:
             _x0("smc-smc", "pendubot"),
             (
                 Run(T2, "smc-smc", disturbance=sin),
-                Run(REF28, "switching", {"t_switch": 3.2, "eta_lyap": eta_sin}, disturbance=sin),
+                Run(
+                    REF28,
+                    "switching",
+                    {**ref28_gains(), "t_switch": 3.2, "eta_lyap": eta_sin},
+                    disturbance=sin,
+                ),
             ),
             t_final=8.0,
-            note="gains (51), x(0) of Fig. 5; ref. [28] switches at 3.2 s",
+            note="gains (51), x(0) of Fig. 5; ref. [28] (collocated PFL of x1, lam = "
+            f"{REF28_LAM:g}) switches to LQR at 3.2 s",
         ),
         Experiment(
             "fig7-8",
@@ -205,12 +231,16 @@ def build() -> tuple[Experiment, ...]:
             (
                 Run(T2, "smc-smc", {"D1": D_VARYING, "D2": D_VARYING}, disturbance=varying),
                 Run(
-                    REF28, "switching", {"t_switch": 1.9, "eta_lyap": eta_var}, disturbance=varying
+                    REF28,
+                    "switching",
+                    {**ref28_gains(), "t_switch": 1.9, "eta_lyap": eta_var},
+                    disturbance=varying,
                 ),
             ),
             t_final=8.0,
             note="gains (51) with D1 = D2 = 5 (the disturbance's bound); d1 = d2 = "
-            "5 sin(2 pi 0.5 t) sin(x3); ref. [28] switches at 1.9 s",
+            "5 sin(2 pi 0.5 t) sin(x3); ref. [28] (collocated PFL of x1, lam = "
+            f"{REF28_LAM:g}) switches to LQR at 1.9 s",
         ),
         Experiment(
             "fig9",
@@ -270,7 +300,8 @@ def build() -> tuple[Experiment, ...]:
             ),
             t_final=8.0,
             note="d1 = d2 = 0.5 sin(x3), x(0) of Fig. 5; the switching baseline with the "
-            "state-based switch at the LQR stage's estimated region of attraction "
+            "state-based switch at the LQR stage's estimated region of attraction and "
+            "the holding first phase (the controller's defaults, a stabilizer itself) "
             "(switched.roa_level; V(x(0)) = 0.57 is inside it, so it starts in its LQR "
             "phase); classic HSMC with sat:0.05, as tuned; every baseline with the "
             "defaults of the one tuning procedure (docs/benchmark.md)",

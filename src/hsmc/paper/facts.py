@@ -159,7 +159,7 @@ REMARK4_SCALES = (0.5, 0.75, 1.0, 1.5, 2.0)
 
 
 def remark4_region(
-    system_name: str = "pendubot", scales=REMARK4_SCALES, n: int = 400, seed: int = 0
+    system_name: str = "pendubot", scales=REMARK4_SCALES, n: int = 3000, seed: int = 0
 ) -> list[dict]:
     """Theorem 1's measured region for slower, the paper's and faster inner-loop eigenvalues.
 
@@ -172,7 +172,8 @@ def remark4_region(
     -------
     list of dict
         One per scale, in the order given: ``scale``, ``poles``, ``alpha``, ``c1``, ``c2``,
-        ``fraction``, ``wilson`` (95%), ``n``, ``distance`` (to the singular set [rad]).
+        ``fraction``, ``k`` (converged), ``wilson`` (95%), ``n``, ``distance`` (to the
+        singular set [rad]).
     """
     from dataclasses import replace
 
@@ -201,9 +202,40 @@ def remark4_region(
                 "c1": d.c1,
                 "c2": d.c2,
                 "fraction": k / n,
+                "k": k,
                 "wilson": wilson_interval(k, n),
                 "n": n,
                 "distance": float(design.distance_to_singular(plant, d.alpha, np.zeros(4))),
+            }
+        )
+    return rows
+
+
+def ref28_speeds(experiment, lams=None) -> list[dict]:
+    """ref. [28] in ``experiment`` (Figs. 5-8) at each first-phase speed ``lam`` of its
+    tuning grid (default: the grid ``switching-collocated``'s), the rest as in the figure:
+    ``lam``, ``status``, ``ok``, ``iae`` (total of x1..x4), ``jump`` [N m] (None if it
+    never switched). How the "Theorem 2 performs better" verdict depends on that speed."""
+    from dataclasses import replace
+
+    from ..control.baselines.tuning import GRIDS
+    from .experiments import REF28, ref28_gains
+    from .runner import simulate_run
+
+    if lams is None:
+        lams = sorted({c["lam"] for c in GRIDS["switching-collocated"]})
+    run = next(r for r in experiment.runs if r.label == REF28)
+    rows = []
+    for lam in lams:
+        res = simulate_run(experiment, replace(run, gains={**run.gains, **ref28_gains(lam)}))
+        jump = res.control_jump()
+        rows.append(
+            {
+                "lam": float(lam),
+                "status": res.traj.status,
+                "ok": res.traj.ok,
+                "iae": float(sum(res.traj.metrics()["iae"])),
+                "jump": None if jump is None else jump[0],
             }
         )
     return rows

@@ -11,6 +11,7 @@ import numpy as np
 from .. import control
 from .claims import Claim
 from .runner import ExperimentResult
+from .verdicts import BY_CONSTRUCTION, CHOICES, HOLDS, TOL, VERDICTS, settling
 
 
 def _f(v, fmt=".4g") -> str:
@@ -46,19 +47,32 @@ def _gains(d: dict) -> str:
 def metrics_table(result: ExperimentResult) -> list[str]:
     """Markdown table: one row per run."""
     lines = [
-        "| run | status | settling time [s] | peak \\|u\\| | IAE x1, x2, x3, x4 | "
-        "control energy | chattering (TV(u)/s) |",
-        "|---|---|---|---|---|---|---|",
+        "| run | status | settling time of x1, x3 [s] | chatter amplitude x1..x4 | settled | "
+        "peak \\|u\\| | IAE x1, x2, x3, x4 | control energy | chattering (TV(u)/s) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result.results:
         m = r.traj.metrics()
+        st = settling(r.traj)
         iae = ", ".join(_f(v, ".3g") for v in m["iae"])
+        amp = ", ".join(_f(v, ".2g") for v in st["chatter"])
+        settled = (
+            "yes"
+            if st["settled"]
+            else (f"no: {', '.join(st['chattering'])} chatter" if st["chattering"] else "no")
+        )
         lines.append(
-            f"| {_cell(r.run.label)} | {r.traj.status} | {_f(m['settling_time'])} | "
-            f"{_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
+            f"| {_cell(r.run.label)} | {r.traj.status} | {_f(st['settling_time'])} | {amp} | "
+            f"{settled} | {_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "
             f"{_f(m['chattering'])} |"
         )
-    return lines
+    return lines + [
+        "",
+        f"Settling time: x1 and x3 within {TOL:g} rad of the equilibrium reached, to the end; "
+        "chatter amplitude: half the peak-to-peak of each coordinate over the last tenth of "
+        f'the run; settled: both, every amplitude <= {TOL:g} (docs/method.md, "Settling '
+        'and chatter").',
+    ]
 
 
 def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
@@ -102,21 +116,28 @@ def experiment_section(result: ExperimentResult, fmt: str) -> list[str]:
 def claims_section(claims: list[Claim]) -> list[str]:
     """Each claim: the paper's words, the criterion a false claim would fail, the verdict
     and hsmc's numbers."""
-    n_bad = sum(not c.holds for c in claims)
+    count = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
+    tally = ", ".join(f"{n} {v}" for v, n in count.items() if n)
+    choices = "; ".join(c.name for c in CHOICES)
     lines = [
         "## The paper's claims, checked",
         "",
-        f"{len(claims) - n_bad} of {len(claims)} hold; a claim that does not hold is marked "
-        "**no**, with the paper's words beside hsmc's numbers.",
+        f"{len(claims)} claims: {tally}. A deterministic claim is measured under every "
+        f"choice the paper leaves open ({choices}) and decided only where all agree "
+        "(**undecided** otherwise); a fraction by its 95% Wilson interval (**undecided** "
+        "where the intervals overlap); a check the setup decides by construction is marked "
+        f"**{BY_CONSTRUCTION}**, not counted as a test. The margin is signed in the claim's "
+        "favour.",
         "",
-        "| figure | claim | the paper's words | criterion | holds | hsmc's numbers |",
-        "|---|---|---|---|---|---|",
+        "| figure | claim | the paper's words | criterion | verdict | margin | hsmc's numbers |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in claims:
         words = f'"{c.words}"' if c.words and not c.words.startswith("(") else c.words
+        verdict = c.verdict if c.verdict == HOLDS else f"**{c.verdict}**"
         lines.append(
             f"| {c.figure} | {_cell(c.statement)} | {_cell(words or '-')} | "
-            f"{_cell(c.criterion or '-')} | {'yes' if c.holds else '**no**'} | "
+            f"{_cell(c.criterion or '-')} | {verdict} | {_f(c.margin, '+.3g')} | "
             f"{_cell(c.evidence)} |"
         )
     return lines + [""]
@@ -255,6 +276,7 @@ def render(
     fmt: str,
     header: dict,
     region: list[dict] | None = None,
+    speeds: dict | None = None,
 ) -> str:
     """The whole report as Markdown."""
     lines = [
@@ -273,9 +295,37 @@ def render(
         lines += experiment_section(result, fmt)
     lines += design_section(design)
     lines += facts_section(singular, init, quad)
+    if speeds:
+        lines += speeds_section(results, speeds)
     if region:
         lines += remark4_section(region)
     return "\n".join(lines) + "\n"
+
+
+def speeds_section(results: dict, speeds: dict) -> list[str]:
+    """ref. [28] at every first-phase speed of its tuning grid, beside Theorem 2."""
+    from .claims import total_iae
+    from .experiments import REF28_LAM, T2
+
+    lines = [
+        "## ref. [28]: its first phase's speed",
+        "",
+        "The collocated first phase (PFL of x1 alone, `x1'' = -lam^2 x1 - 2 lam x2`) at each "
+        f"speed of the tuning grid `switching-collocated`; the figures use lam = "
+        f"{REF28_LAM:g}, the grid's best by the baselines' tuning procedure.",
+        "",
+        "| figures | lam | status | total IAE x1..x4 | jump at the switch [N m] | "
+        "Theorem 2's IAE |",
+        "|---|---:|---|---:|---:|---:|",
+    ]
+    for key, rows in speeds.items():
+        e2 = total_iae(results[key].by_label(T2).traj) if key in results else float("nan")
+        for r in rows:
+            lines.append(
+                f"| {key} | {r['lam']:g} | {r['status']} | {r['iae']:.4g} | "
+                f"{_f(r['jump'])} | {e2:.4g} |"
+            )
+    return lines + [""]
 
 
 def remark4_section(rows: list[dict]) -> list[str]:

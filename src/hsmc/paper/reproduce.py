@@ -12,6 +12,10 @@ from . import claims as claims_mod
 from . import facts, figures, report
 from .experiments import EXPERIMENTS
 from .runner import run_experiment
+from .verdicts import CHOICES
+
+#: The experiments whose claims are deterministic: rerun under every open choice.
+SPREAD = ("fig3-4", "fig5-6", "fig7-8", "fig9", "fig11-12")
 
 
 @dataclass
@@ -29,6 +33,21 @@ class Reproduction:
     def ok(self) -> bool:
         """Every claim holds."""
         return all(c.holds for c in self.claims)
+
+
+def variants(chosen: list, on_run=None) -> dict:
+    """``{choice: {key: ExperimentResult}}``: the deterministic experiments of ``chosen``
+    (:data:`SPREAD`) under every open choice but the figures' (:data:`.verdicts.CHOICES`)."""
+    from dataclasses import replace
+
+    out = {}
+    for choice in CHOICES[1:]:
+        out[choice] = {
+            e.key: run_experiment(replace(e, dt=choice.dt, dx1d0=choice.dx1d0), on_run)
+            for e in chosen
+            if e.key in SPREAD
+        }
+    return out
 
 
 def select(only=None, t_final=None) -> list:
@@ -74,7 +93,9 @@ def reproduce(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chosen = select(only, t_final)
-    n_total = sum(len(e.runs) for e in chosen) + 3  # + the x1d, design and Remark 4 facts
+    n_spread = sum(len(e.runs) for e in chosen if e.key in SPREAD) * (len(CHOICES) - 1)
+    # + the open choices, the x1d, design, Remark 4 and ref. [28] speed facts
+    n_total = sum(len(e.runs) for e in chosen) + n_spread + 4
     results, written = {}, []
     with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
         done = 0
@@ -95,11 +116,14 @@ def reproduce(
         step()
         region = facts.remark4_region()
         step()
+        spread = variants(chosen, on_run=step)
+        speeds = {e.key: facts.ref28_speeds(e) for e in chosen if e.key in ("fig5-6", "fig7-8")}
+        step()
     quad = None
     if "fig14-15" in results:
         quad = facts.quadrotor_facts(results["fig14-15"].results[0].traj)
         quad["rates"] = facts.quadrotor_rates(t_final=min(8.0, t_final or 8.0))
-    found = claims_mod.check_all(results, region)
+    found = claims_mod.check_all(results, region, spread, speeds)
     wall = time.perf_counter() - start
     header = {
         "experiments": [e.key for e in chosen],
@@ -110,7 +134,7 @@ def reproduce(
     }
     path = out / "report.md"
     path.write_text(
-        report.render(results, found, design, singular, init, quad, fmt, header, region)
+        report.render(results, found, design, singular, init, quad, fmt, header, region, speeds)
     )
     (out / "claims.json").write_text(json.dumps([c.to_dict() for c in found], indent=1))
     return Reproduction(out, results, found, written, path, time.perf_counter() - start)

@@ -78,6 +78,7 @@ def simulate_run(experiment: Experiment, run: Run) -> RunResult:
         t_final=experiment.t_final,
         dt=experiment.dt,
         control_period=experiment.control_period,
+        dx1d0=experiment.dx1d0,
         disturbance=dist,
     )
     return RunResult(run, traj, dict(ctrl.gains), dist.describe(), time.perf_counter() - start)

@@ -1,5 +1,22 @@
 """The switching baseline of the paper's ref. [28]: a first phase, then LQR (Lyapunov redesign).
 
+Two named first phases, both of the law below (they differ in their gains only):
+
+- **collocated** (:func:`collocated_gains`, the paper-faithful one: Figs. 5-8): Spong's
+  collocated PFL of the actuated link alone (M. W. Spong, "Partial feedback linearization of
+  underactuated mechanical systems", IROS 1994; the pendubot swing-up of M. W. Spong and
+  D. J. Block, "The Pendubot: a mechatronic system for control research and education",
+  IEEE CDC 1995), ``v = -lam^2 x1 - 2 lam x2``, ``kq = kw = 0``. It brings the actuated link
+  to the upright and leaves the passive link to its own (unstable) dynamics: it is not a
+  stabilizer of the upright, and the switch to LQR has to catch whatever state it finds, as
+  the paper's "the variation ... is inappropriate particularly at the switching time" says.
+  Its speed ``lam`` comes from the baselines' tuning grid ``switching-collocated``.
+- **holding** (:func:`first_phase_gains`, the controller's defaults and the ``baselines``
+  figure): the same PFL with passive-link feedback placing the eigenvalues of the
+  linearized loop. It is itself a stabilizer of the upright (from Fig. 5's state it settles
+  by 1.2 s), so the switch then changes almost nothing: the strongest switching baseline,
+  not the paper's.
+
 First phase: partial feedback linearization of ``x1`` (Spong's collocated PFL; for the
 Furuta pendulum, whose ``x1`` is the pendulum, the non-collocated form of the same law),
 ``u = (v - f1) / g1`` so that ``x1'' = v``, with an outer loop that also feeds back the
@@ -85,6 +102,15 @@ def first_phase_gains(system, poles) -> dict:
     A, b = pfl_linearization(system)
     k = np.ravel(ct.place(A, b[:, None], poles))
     return dict(zip(FIRST_PHASE, map(float, k), strict=True))
+
+
+def collocated_gains(lam: float) -> dict:
+    """``kp, kd, kq, kw`` of the collocated first phase at speed ``lam`` [1/s]: ``x1'' = v =
+    -lam^2 x1 - 2 lam x2`` (a double eigenvalue at ``-lam``), no passive-link feedback."""
+    lam = float(lam)
+    if not (math.isfinite(lam) and lam > 0):
+        raise ValueError(f"the collocated first phase's speed lam must be > 0, got {lam}")
+    return dict(kp=lam * lam, kd=2.0 * lam, kq=0.0, kw=0.0)
 
 
 @register_jitable

@@ -35,13 +35,22 @@ FIRST_PHASE_SHAPE = (1.0, 1.2, 1.4, 1.6)
 _Q = (1.0, 10.0, 100.0)
 _QD = (0.1, 1.0, 10.0)
 
-#: Candidate grids per baseline (27, 54 and 500 candidates; classic HSMC's stable gains lie
-#: in a narrow region of its 4 gains, both signs of alpha tried).
+#: First-phase speeds of the switching controller's grids.
+LAMS = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+
+#: Candidate grids per baseline (27, 54, 63 and 500 candidates; classic HSMC's stable gains
+#: lie in a narrow region of its 4 gains, both signs of alpha tried). ``switching`` is the
+#: first phase that holds the passive link, ``switching-collocated`` the paper-faithful one
+#: (PFL of x1 alone, :func:`.switched.collocated_gains`; lam up to 10).
 GRIDS = {
     "lqr": [dict(q1=a, q2=b, q3=c, q4=b, r=1.0) for a, b, c in itertools.product(_Q, _QD, _Q)],
     "switching": [
         dict(lam=lam, q1=a, q2=b, q3=a, q4=b, r=1.0, t_switch=3.2)
-        for lam, a, b in itertools.product((1.0, 2.0, 3.0, 4.0, 6.0, 8.0), _Q, _QD)
+        for lam, a, b in itertools.product(LAMS, _Q, _QD)
+    ],
+    "switching-collocated": [
+        dict(lam=lam, q1=a, q2=b, q3=a, q4=b, r=1.0, t_switch=3.2)
+        for lam, a, b in itertools.product((*LAMS, 10.0), _Q, _QD)
     ],
     "classic-hsmc": [
         dict(alpha=s * a, c1=c1, c2=c2, k=k, eta=0.1)
@@ -54,6 +63,9 @@ GRIDS = {
         )
     ],
 }
+
+#: The registered controller each grid tunes (a grid's own name where absent).
+CONTROLLER = {"switching-collocated": "switching"}
 
 #: Switching function of the laws that have one (classic HSMC), during tuning.
 SWITCH = "sat:0.05"
@@ -74,12 +86,14 @@ def states(system_name: str) -> tuple[np.ndarray, np.ndarray]:
 def candidate_gains(system, name: str, cand: dict) -> dict:
     """The controller's gains for one grid entry (the switching controller's ``lam`` becomes
     its first-phase gains by :func:`.switched.first_phase_gains`)."""
+    from .switched import collocated_gains, first_phase_gains
+
     cand = dict(cand)
     if name == "switching":
-        from .switched import first_phase_gains
-
         lam = cand.pop("lam")
         cand.update(first_phase_gains(system, -lam * np.array(FIRST_PHASE_SHAPE)))
+    elif name == "switching-collocated":
+        cand.update(collocated_gains(cand.pop("lam")))
     return cand
 
 
@@ -106,12 +120,13 @@ def tune(system, name: str, progress=None) -> list[dict]:
     if name not in GRIDS:
         raise ValueError(f"no tuning grid for {name!r}; accepted: {list(GRIDS)}")
     paper, box = states(system.name)
-    switch = "sgn" if name in ("lqr", "switching") else SWITCH
+    controller = CONTROLLER.get(name, name)
+    switch = "sgn" if controller in ("lqr", "switching") else SWITCH
     rows = []
     for i, cand in enumerate(GRIDS[name]):
         gains = candidate_gains(system, name, cand)
         try:
-            ctrl = get(name, system, switch=switch, **gains)
+            ctrl = get(controller, system, switch=switch, **gains)
         except ValueError as e:  # e.g. a sign the law does not accept
             rows.append(
                 dict(
