@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from hsmc import paper
 from hsmc.cli import app
-from hsmc.paper import claims, experiments
+from hsmc.paper import claims, experiments, verdicts
 from hsmc.paper.experiments import REF28, T1, T2
 
 T_SHORT = 5.0  # after both switching times (1.9 s, 3.2 s) and the settling (< 2 s)
@@ -58,9 +58,15 @@ def test_switching_jump_is_measured_against_theorem2s_peak(rep, key, t_switch):
     jump = abs(r.traj.u[k] - r.traj.u[k - 1])
     peak2 = np.max(np.abs(rep.results[key].by_label(T2).traj.u[:-1]))
     c = claims.switching_jump(rep.results[key])
-    assert c.holds == (jump / peak2 >= claims.JUMP_FACTOR)
+    assert (claims._jump(rep.results[key])[0] >= 0) == (jump / peak2 >= claims.JUMP_FACTOR)
     assert f"{jump:.4g} N m" in c.evidence and f"{peak2:.4g} N m" in c.evidence
     assert "Theorem 2's own peak" in c.criterion
+    # the verdict over the open choices: holds only if the figures' choice holds too
+    assert c.verdict in verdicts.VERDICTS[:3]
+    if c.verdict == verdicts.HOLDS:
+        assert jump / peak2 >= claims.JUMP_FACTOR
+    full = next(x for x in rep.claims if x.figure == c.figure and "jump" in x.statement)
+    assert full.evidence.startswith(c.evidence.split(";")[0])
 
 
 def test_better_transient_is_decided_by_settling_time_and_iae(rep):
@@ -68,24 +74,46 @@ def test_better_transient_is_decided_by_settling_time_and_iae(rep):
     t1, t2 = (res.by_label(lab).traj for lab in (T1, T2))
     e1 = np.sum(np.abs(t1.x[:-1, :4])) * np.diff(t1.t)[0]
     e2 = np.sum(np.abs(t2.x[:-1, :4])) * np.diff(t2.t)[0]
-    c = claims.better_transient(res)
+    c = claims.better_transient(res)  # the figures' choice alone: holds or does not
     s1, s2 = t1.settling_time, t2.settling_time
     assert c.holds == bool(s1 is not None and s2 is not None and s1 < s2 and e1 < e2)
+    assert c.verdict == (verdicts.HOLDS if c.holds else verdicts.FAILS)
     assert f"{e1:.4g}" in c.evidence and f"{e2:.4g}" in c.evidence
     assert "transient response of the closed-loop system is better" in c.words
 
 
 def test_remark4_is_decided_by_the_measured_region(rep):
+    """Each step between neighbouring pole scales by the Wilson intervals printed in the
+    report (3000 states): a trend holds if every step's intervals are disjoint its way."""
     found = [c for c in rep.claims if c.figure == "remark4"]
     assert len(found) == 2
     text = rep.report.read_text()
-    rows = re.findall(r"^\| ([\d.]+) \| [^|]+ \| [^|]+ \| ([\d.]+) \[", text, re.M)
-    frac = {float(s): float(f) for s, f in rows}
-    assert sorted(frac) == sorted(paper.facts.REMARK4_SCALES)
-    faster = [frac[s] for s in sorted(frac) if s >= 1.0]
-    slower = [frac[s] for s in sorted(frac, reverse=True) if s <= 1.0]
-    assert found[0].holds == all(b < a for a, b in zip(faster, faster[1:], strict=False))
-    assert found[1].holds == all(b > a for a, b in zip(slower, slower[1:], strict=False))
+    rows = re.findall(
+        r"^\| ([\d.]+) \| [^|]+ \| [^|]+ \| ([\d.]+) \[([\d.]+), ([\d.]+)\]", text, re.M
+    )
+    ci = {float(s): (float(lo), float(hi)) for s, _, lo, hi in rows}
+    assert sorted(ci) == sorted(paper.facts.REMARK4_SCALES)
+    assert "from the same 3000 seeded states" in text
+    for claim, order in ((found[0], [1.0, 1.5, 2.0]), (found[1], [1.0, 0.75, 0.5])):
+        steps = []
+        for a, b in zip(order, order[1:], strict=False):
+            if ci[b][1] < ci[a][0] - 1e-3:  # b clearly below a: as claimed (faster)
+                steps.append("down")
+            elif ci[b][0] > ci[a][1] + 1e-3:
+                steps.append("up")
+            elif max(ci[a][0], ci[b][0]) < min(ci[a][1], ci[b][1]) - 1e-3:
+                steps.append("overlap")
+            else:
+                steps.append("edge")  # printed to 3 digits: too close to call here
+        want = "down" if order[1] > 1 else "up"
+        if "edge" in steps:
+            continue
+        if all(s == want for s in steps):
+            assert claim.verdict == verdicts.HOLDS, (claim.evidence, steps)
+        elif any(s not in (want, "overlap") for s in steps):
+            assert claim.verdict == verdicts.FAILS, (claim.evidence, steps)
+        else:
+            assert claim.verdict == verdicts.UNDECIDED, (claim.evidence, steps)
 
 
 def test_larger_d2_gives_smaller_error(rep):
@@ -265,23 +293,35 @@ def test_lyapunov_eta_is_the_bound_in_input_units():
     assert math.isclose(g1, 0.0125 / (0.034 * 0.0125 - 0.01**2), rel_tol=1e-12)  # t2 / det
 
 
-@pytest.mark.parametrize("key", ["fig5-6", "fig7-8"])
-def test_switching_baseline_is_caught_at_the_upright(rep, key):
-    """With its own tuned first phase ref. [28] balances the pendubot at x = 0, not a turn
-    away, in both of the paper's disturbed comparisons."""
+@pytest.mark.parametrize("key, t_switch", [("fig5-6", 3.2), ("fig7-8", 1.9)])
+def test_paper_faithful_ref28_is_not_a_stabilizer(rep, key, t_switch):
+    """ref. [28]'s collocated first phase brings x1 to the upright and lets the passive link
+    fall: at the switching time x3 is far from it, so the switch has a state to catch; the
+    balance claim is decided on how the run ends."""
     from hsmc.paper.report import turns_away
 
     r = rep.results[key].by_label(REF28)
-    assert r.traj.ok and turns_away(r.traj) is None
-    assert np.max(np.abs(r.traj.x[-1, :4])) < 1e-2
+    assert r.gains["kq"] == r.gains["kw"] == 0.0
+    assert r.gains["kp"] == experiments.REF28_LAM**2 and r.gains["kd"] == 2 * experiments.REF28_LAM
+    k = int(np.searchsorted(r.traj.t, t_switch))
+    assert abs(r.traj.x[k - 1, 0]) < 0.1 and abs(r.traj.x[k - 1, 2]) > 0.3
     c = claims.baseline_balances(rep.results[key])
-    assert c.holds
+    ends = r.traj.ok and turns_away(r.traj) is None and np.max(np.abs(r.traj.x[-1, :4])) < 1e-2
+    assert c.holds == ends
+
+
+def test_holding_variant_is_the_baselines_figure(rep):
+    """The holding first phase (the switching controller's defaults) stays a named variant:
+    the baselines figure runs it and it balances the pendubot."""
+    r = next(x for x in rep.results["baselines"].results if x.run.controller == "switching")
+    assert r.gains["kq"] != 0.0 and r.traj.ok
+    assert np.max(np.abs(r.traj.x[-1, :4])) < 1e-2
 
 
 def test_markdown_tables_have_a_fixed_number_of_columns(rep):
     for line in rep.report.read_text().splitlines():
-        if line.startswith(("| fig", "| remark4")):  # claims table: 6 columns
-            assert len(re.split(r"(?<!\\)\|", line)) == 8, line
+        if re.match(r"\| (fig\d+|remark4) \|", line):  # the claims table: 7 columns
+            assert len(re.split(r"(?<!\\)\|", line)) == 9, line
 
 
 def test_furuta_initial_state_is_close_to_its_singular_set():

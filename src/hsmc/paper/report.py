@@ -314,7 +314,7 @@ def speeds_section(results: dict, speeds: dict) -> list[str]:
         f"speed of the tuning grid `switching-collocated`; the figures use lam = "
         f"{REF28_LAM:g}, the grid's best by the baselines' tuning procedure.",
         "",
-        "| figures | lam | status | total IAE x1..x4 | jump at the switch [N m] | "
+        "| experiment | lam | status | total IAE x1..x4 | jump at the switch [N m] | "
         "Theorem 2's IAE |",
         "|---|---:|---|---:|---:|---:|",
     ]

@@ -72,7 +72,7 @@ def agreement(margins) -> tuple[str, float]:
     """Verdict of a deterministic claim from its signed margins, one per choice: ``holds``
     if all are > 0, ``does not hold`` if all are < 0 (or not a number: the run broke
     down), else ``undecided``; the margin returned is the one nearest to deciding against
-    the verdict (the smallest in absolute value for ``undecided``)."""
+    the verdict (for ``undecided``, the one furthest against the claim)."""
     m = np.asarray(margins, dtype=float)
     if m.size == 0:
         raise ValueError("agreement needs at least one margin")
@@ -81,7 +81,7 @@ def agreement(margins) -> tuple[str, float]:
         return HOLDS, float(np.min(m))
     if np.all(m < 0):
         return FAILS, float(np.max(m))
-    return UNDECIDED, float(m[np.argmin(np.abs(m))])
+    return UNDECIDED, float(np.min(m))
 
 
 def fraction_gap(k_low: int, n_low: int, k_high: int, n_high: int) -> tuple[str, float]:
@@ -104,7 +104,8 @@ def fraction_gap(k_low: int, n_low: int, k_high: int, n_high: int) -> tuple[str,
 def chain(verdicts: list[tuple[str, float]]) -> tuple[str, float]:
     """Verdict of a claim made of steps (a monotone trend): ``holds`` if every step holds,
     ``does not hold`` if one step does not, else ``undecided``; the margin of the step that
-    decided it (the weakest holding step, the strongest failing one)."""
+    decided it (the weakest holding step, the strongest failing one, the undecided step
+    furthest against the claim)."""
     if not verdicts:
         raise ValueError("chain needs at least one step")
     fails = [m for v, m in verdicts if v == FAILS]
@@ -112,7 +113,7 @@ def chain(verdicts: list[tuple[str, float]]) -> tuple[str, float]:
         return FAILS, min(fails)
     if all(v == HOLDS for v, _ in verdicts):
         return HOLDS, min(m for _, m in verdicts)
-    return UNDECIDED, min((m for v, m in verdicts if v == UNDECIDED), key=abs)
+    return UNDECIDED, min(m for v, m in verdicts if v == UNDECIDED)
 
 
 def chatter(traj, window: float = WINDOW) -> list[float]:
