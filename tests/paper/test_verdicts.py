@@ -82,6 +82,7 @@ def test_chatter_is_half_the_peak_to_peak_over_the_last_tenth():
     assert quiet["settled"] and quiet["chattering"] == []
     broken = verdicts.settling(fake_traj(ok=False))
     assert not broken["settled"] and all(math.isnan(a) for a in broken["chatter"])
+    assert broken["chattering"] == [] and "broke down" in verdicts.describe(broken)
 
 
 @pytest.fixture(scope="module")

@@ -61,6 +61,8 @@ def metrics_table(result: ExperimentResult) -> list[str]:
             if st["settled"]
             else (f"no: {', '.join(st['chattering'])} chatter" if st["chattering"] else "no")
         )
+        if not r.traj.ok:
+            settled = f"no: {r.traj.status}"
         lines.append(
             f"| {_cell(r.run.label)} | {r.traj.status} | {_f(st['settling_time'])} | {amp} | "
             f"{settled} | {_f(m['max_abs_u'])} | {iae} | {_f(m['control_energy'])} | "

@@ -128,11 +128,12 @@ def chatter(traj, window: float = WINDOW) -> list[float]:
 
 def settling(traj, tol: float = TOL) -> dict:
     """The settling and chatter of a run: ``settling_time`` (angles, [s] or None),
-    ``chatter`` (4 amplitudes), ``chattering`` (names of the coordinates above ``tol``) and
-    ``settled`` (angles settled and no coordinate chattering)."""
+    ``chatter`` (4 amplitudes), ``chattering`` (names of the coordinates above ``tol``; none
+    for a run that broke down) and ``settled`` (angles settled and no coordinate
+    chattering)."""
     ts = traj.settling_time if traj.ok else None
     amp = chatter(traj)
-    above = [f"x{i + 1}" for i, a in enumerate(amp) if not a <= tol]
+    above = [f"x{i + 1}" for i, a in enumerate(amp) if a > tol]
     return {
         "settling_time": ts,
         "chatter": amp,
@@ -142,7 +143,10 @@ def settling(traj, tol: float = TOL) -> dict:
 
 
 def describe(st: dict, tol: float = TOL) -> str:
-    """One line: ``settled at 0.41 s (x1, x3); chatter x1..x4 = ...; x4 chatters``."""
+    """One line: ``angles settled at 0.41 s; chatter amplitude x1..x4 = ...; x4 chatter
+    above 0.01`` (or that the run broke down)."""
+    if all(np.isnan(st["chatter"])):
+        return "the run broke down: no settling, no chatter"
     ts = (
         "angles not settled"
         if st["settling_time"] is None
