@@ -133,13 +133,12 @@ def reproduce_ref28(body: str) -> str:
 
 
 def tuning_gains(body: str, summary: Path | None) -> str:
+    """The fresh-sample fractions, the tuning-sample objective and the tuned gains of a
+    ``tune_pendubot.py`` summary (its search times vary from run to run: not here)."""
     if summary is None:
         raise ValueError("the tuning-gains block needs --tune-summary FILE (tune_pendubot.py)")
     s = json.loads(Path(summary).read_text())
-    lines = [
-        "| design | converged fraction, fresh sample (95% Wilson) | search time |",
-        "|---|---|---|",
-    ]
+    lines = ["| design | converged fraction, fresh sample (95% Wilson) |", "|---|---|"]
     names = {
         "pfl-smc (paper)": "Theorem 1, paper (49)-(50)",
         "smc-smc (paper)": "Theorem 2, paper (51)",
@@ -151,19 +150,21 @@ def tuning_gains(body: str, summary: Path | None) -> str:
     for key, label in names.items():
         f = s["fresh"][key]
         lo, hi = f["wilson"]
-        law = key.split(" ")[0]
-        t = s["searches"].get(law, {}).get("wall_s") if "tuned" in key else None
         lines.append(
-            f"| {label} | {100 * f['converged_fraction']:.1f}% ({100 * lo:.1f}-{100 * hi:.1f}) | "
-            f"{'-' if t is None else f'{t:.0f} s'} |"
+            f"| {label} | {100 * f['converged_fraction']:.1f}% ({100 * lo:.1f}-{100 * hi:.1f}) |"
         )
     lines.append("")
     for law, label in (("pfl-smc", "Theorem 1"), ("smc-smc", "Theorem 2"), ("lqr", "LQR")):
-        g = s["searches"][law]["gains"]
-        text = ", ".join(
-            f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in g.items()
+        r = s["searches"][law]
+        g = ", ".join(
+            f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in r["gains"].items()
         )
-        lines.append(f"- tuned {label}: {text}")
+        lines.append(
+            f"- tuned {label} (tuning sample {100 * r['objective_before']:.1f}% -> "
+            f"{100 * r['objective_after']:.1f}%, {r['feasible_evaluations']} of "
+            f"{r['evaluations']} evaluations simulated): {g}"
+        )
     return "\n".join(lines) + "\n\n"
 
 
