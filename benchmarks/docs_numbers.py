@@ -195,7 +195,8 @@ def run(write: bool, full: bool, summary: Path | None = None, files=None) -> lis
             parts.append(text[pos : m.start("body")])
             if new is not None and new != m.group("body"):
                 line = text[: m.start()].count("\n") + 1
-                stale.append(f"{path.relative_to(ROOT)}: {m.group('name')} (line {line})")
+                name = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+                stale.append(f"{name}: {m.group('name')} (line {line})")
                 parts.append(new)
                 changed = True
             else:
