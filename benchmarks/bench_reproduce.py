@@ -11,12 +11,45 @@ Printed: the wall times and the ratios cold / warm and warm / simulate-only. The
 budget is cold < 120 s on a 2-core machine. Run::
 
     python benchmarks/bench_reproduce.py
+    python benchmarks/bench_reproduce.py --empty-cache
+
+``--empty-cache`` instead runs ``hsmc reproduce`` twice as separate processes, first on an
+empty kernel cache (a fresh ``HSMC_CACHE_DIR``), then on the cache that run filled, prints
+both wall times and checks that both wrote the same verdicts (``claims.json`` byte for
+byte; exit 1 if not).
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
+
+
+def empty_vs_warm() -> int:
+    """Two ``hsmc reproduce`` processes, empty cache then warm: times and verdicts."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, HSMC_CACHE_DIR=str(Path(tmp) / "cache"))
+        times, claims = [], []
+        for name in ("empty", "warm"):
+            out = Path(tmp) / name
+            t0 = time.perf_counter()
+            subprocess.run(
+                ["hsmc", "reproduce", "--out", str(out), "--no-progress"],
+                env=env,
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
+            times.append(time.perf_counter() - t0)
+            claims.append((out / "claims.json").read_bytes())
+    same = claims[0] == claims[1]
+    print(f"hsmc reproduce from an empty cache {times[0]:8.1f} s")
+    print(f"hsmc reproduce, warm cache         {times[1]:8.1f} s")
+    print(f"same verdicts (claims.json byte for byte): {same}")
+    return 0 if same else 1
 
 
 def main():
@@ -47,4 +80,6 @@ def main():
 
 
 if __name__ == "__main__":
+    if "--empty-cache" in sys.argv[1:]:
+        sys.exit(empty_vs_warm())
     main()

@@ -17,20 +17,19 @@ Two named first phases, both of the law below (they differ in their gains only):
   by 1.2 s), so the switch then changes almost nothing: the strongest switching baseline,
   not the paper's.
 
-First phase: partial feedback linearization of ``x1`` (Spong's collocated PFL; for the
-Furuta pendulum, whose ``x1`` is the pendulum, the non-collocated form of the same law),
-``u = (v - f1) / g1`` so that ``x1'' = v``, with an outer loop that also feeds back the
-passive coordinate so that it does not fall while the first phase runs:
+The law of both first phases: partial feedback linearization of ``x1`` (Spong's collocated
+PFL; for the Furuta pendulum, whose ``x1`` is the pendulum, the non-collocated form of the
+same law), ``u = (v - f1) / g1`` so that ``x1'' = v``, with an outer loop that may also feed
+back the passive coordinate (``kq = kw = 0`` in the collocated variant):
 
     v = -kp x1 - kd x2 - kq x3 - kw x4.
 
-Its gains are its own: :func:`first_phase_gains` places the eigenvalues of the PFL-linearized
-loop (``x1'' = v``, ``x3'' = a x + b v``), and the defaults are the best of a stated grid of
-such placements (:mod:`.tuning`). Why PFL and not the energy-based law of Fantoni, Lozano
-and Spong: it needs only ``f1, g1`` of the affine form (2), so one law serves every system of
-the class; the energy law needs each system's energy function, which the affine form does not
-carry. The paper's initial states start near the upright, where the first phase has to keep
-the passive link up until the switch, not to swing it up.
+The holding variant's gains: :func:`first_phase_gains` places the eigenvalues of the
+PFL-linearized loop (``x1'' = v``, ``x3'' = a x + b v``), and the controller's defaults are
+the best of a stated grid of such placements (:mod:`.tuning`). Why PFL and not the
+energy-based law of Fantoni, Lozano and Spong: it needs only ``f1, g1`` of the affine form
+(2), so one law serves every system of the class; the energy law needs each system's energy
+function, which the affine form does not carry.
 
 Second phase: :mod:`.lqr` (``u = -K x + v``, ``v`` Khalil's redesign term). The switch happens
 at ``t >= t_switch`` (if ``t_switch > 0``) or as soon as ``V(x) = x^T P x <= v_switch`` (if
