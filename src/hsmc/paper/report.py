@@ -312,9 +312,15 @@ def speeds_section(results: dict, speeds: dict) -> list[str]:
     lines = [
         "## ref. [28]: its first phase's speed",
         "",
-        "The collocated first phase (PFL of x1 alone, `x1'' = -lam^2 x1 - 2 lam x2`) at each "
-        f"speed of the tuning grid `switching-collocated`; the figures use lam = "
-        f"{REF28_LAM:g}, the grid's best by the baselines' tuning procedure.",
+        "Figs. 5-8 run ref. [28] with the collocated first phase (Spong's PFL of x1 alone, "
+        "`x1'' = -lam^2 x1 - 2 lam x2`): the paper describes a first law that brings the "
+        "state near the upright and a switch at which the states vary 'inappropriately' and "
+        "the input jumps, which a first phase that is itself a stabilizer cannot show (it "
+        "has settled before the switch). The `baselines` figure runs the holding variant "
+        "(passive-link feedback, the controller's defaults), the strongest switching "
+        "baseline. Below, the collocated first phase at each speed of its tuning grid "
+        f"`switching-collocated`; the figures use lam = {REF28_LAM:g}, the grid's best by the "
+        "baselines' tuning procedure.",
         "",
         "| experiment | lam | status | total IAE x1..x4 | jump at the switch [N m] | "
         "Theorem 2's IAE |",
