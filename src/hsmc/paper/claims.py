@@ -293,7 +293,8 @@ def better_than_ref28(runs, speeds: list[dict] | None = None) -> Claim:
         fig,
         "Theorem 2 performs better than ref. [28]",
         "holds if Theorem 2's run is ok and its total IAE is the smaller (or ref. [28] breaks "
-        "down) under every open choice; margin: (ref. [28]'s - Theorem 2's) / ref. [28]'s",
+        "down) under every open choice; margin: (ref. [28]'s - Theorem 2's) / ref. [28]'s "
+        "(1 where ref. [28] breaks down)",
         WORDS["fig7"] if fig == "fig7" else WORDS["fig5"],
         _better28,
         runs,
