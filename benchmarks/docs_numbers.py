@@ -41,22 +41,21 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 BLOCK = re.compile(r"(<!-- numbers: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /numbers -->)", re.S)
 QUICK = ("rate-sweep",)
-TOL = 1e-2  # hsmc.paper.verdicts.TOL (docs/method.md section 7)
 
 
 def _settled_cell(cells: list[str]) -> str:
-    """docs/method.md section 7 from a rate-sweep row: status, settling, ripple columns."""
+    """docs/method.md section 7 from a rate-sweep row's status, settling and ripple columns
+    (:func:`hsmc.paper.verdicts.settled_from_ripple`; the table prints degrees)."""
+    from hsmc.paper.verdicts import settled_from_ripple
+
     status, settling = cells[1], cells[2]
-    if status in ("diverged", "singular"):
-        return f"no: {status}"
-    rip_angles = [math.radians(float(v)) for v in cells[7].split(",")]
-    rip_rates = [math.radians(float(v)) for v in cells[8].split(",")]
-    halves = [r / 2 for r in rip_angles + rip_rates]
-    amp = dict(zip(("x1", "x3", "x2", "x4"), halves, strict=True))
-    above = [k for k in ("x1", "x2", "x3", "x4") if amp[k] > TOL]
-    if above:
-        return f"no: {', '.join(above)} chatter"
-    return "yes" if settling != "-" else "no: angles"
+    if cells[7] == "-":
+        return settled_from_ripple(status, None, None)
+    a1, a3 = (math.radians(float(v)) for v in cells[7].split(","))
+    r2, r4 = (math.radians(float(v)) for v in cells[8].split(","))
+    return settled_from_ripple(
+        status, None if settling == "-" else float(settling), [a1, r2, a3, r4]
+    )
 
 
 def rate_sweep(body: str) -> str:

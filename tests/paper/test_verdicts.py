@@ -138,3 +138,12 @@ def test_a_claim_over_choices_that_disagree_is_undecided(fig5_short):
     assert "against the claim: " + a.name in c.evidence
     one = claims.decide("fig5", "s", "c", "", measure, [(a, holding)])
     assert one.verdict == (HOLDS if m_h > 0 else FAILS)
+
+
+def test_settled_from_a_rate_sweep_ripple():
+    """The rate sweep's ripple is a peak-to-peak: twice the chattering amplitude."""
+    rip = [1e-4, 0.0199, 1e-4, 0.0201]
+    assert verdicts.settled_from_ripple("finished", 0.7, rip) == "no: x4 chatter"
+    assert verdicts.settled_from_ripple("finished", 0.7, rip[:3] + [0.0199]) == "yes"
+    assert verdicts.settled_from_ripple("finished", None, [0.0] * 4) == "no: angles"
+    assert verdicts.settled_from_ripple("diverged", None, None) == "no: diverged"

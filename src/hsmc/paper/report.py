@@ -11,7 +11,15 @@ import numpy as np
 from .. import control
 from .claims import Claim
 from .runner import ExperimentResult
-from .verdicts import BY_CONSTRUCTION, CHOICES, HOLDS, TOL, VERDICTS, settling
+from .verdicts import (
+    BY_CONSTRUCTION,
+    CHOICES,
+    HOLDS,
+    TOL,
+    VERDICTS,
+    settled_from_ripple,
+    settling,
+)
 
 
 def _f(v, fmt=".4g") -> str:
@@ -228,11 +236,13 @@ def board_rates_section(rows: list[dict]) -> list[str]:
         "",
         "Theorem 1 sampled at each rate with zero-order hold; angle noise 0.05 deg and "
         "rate noise 0.1 deg/s (std, seed 0), 4096-count encoders on both angles "
-        "(docs/hardware.md has the `hsmc rate-sweep` commands and more).",
+        "(docs/hardware.md has the `hsmc rate-sweep` commands and more). Ripple: "
+        "peak-to-peak over the last 2 s; settled: docs/method.md section 7 (the angles "
+        "settle and half of every coordinate's ripple is at most 0.01 rad or rad/s).",
         "",
         "| rate [Hz] | status | offset phi, theta [deg] | ripple phi, theta [deg] | "
-        "chattering TV(u)/s | peak \\|u\\| |",
-        "|---:|---|---|---|---:|---:|",
+        "chattering TV(u)/s | peak \\|u\\| | settled (method.md 7) |",
+        "|---:|---|---|---|---:|---:|---|",
     ]
     for r in rows:
         off = (
@@ -247,7 +257,8 @@ def board_rates_section(rows: list[dict]) -> list[str]:
         )
         lines.append(
             f"| {r['rate_hz']:g} | {r['status']} | {off} | {rip} | "
-            f"{r['chattering']:.3g} | {r['max_abs_u']:.3g} |"
+            f"{r['chattering']:.3g} | {r['max_abs_u']:.3g} | "
+            f"{settled_from_ripple(r['status'], r['settling_time'], r['ripple'])} |"
         )
     ok = [r for r in rows if r["offset"] is not None]
     if len(ok) >= 2:

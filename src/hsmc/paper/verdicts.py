@@ -142,6 +142,19 @@ def settling(traj, tol: float = TOL) -> dict:
     }
 
 
+def settled_from_ripple(status: str, settling_time, ripple, tol: float = TOL) -> str:
+    """The settled verdict of a rate-sweep row (``hsmc.sim.hardware.rate_sweep``): its
+    ``ripple`` is the peak-to-peak of x1..x4 over the sweep's final window [rad, rad/s], so
+    the chattering amplitude is half of it. Returns ``"yes"``, ``"no: x2, x4 chatter"``,
+    ``"no: angles"`` (not settled) or ``"no: STATUS"`` for a run that broke down."""
+    if status not in ("converged", "finished") or ripple is None:
+        return f"no: {status}"
+    above = [f"x{i + 1}" for i, r in enumerate(ripple) if r / 2 > tol]
+    if above:
+        return f"no: {', '.join(above)} chatter"
+    return "yes" if settling_time is not None else "no: angles"
+
+
 def describe(st: dict, tol: float = TOL) -> str:
     """One line: ``angles settled at 0.41 s; chatter amplitude x1..x4 = ...; x4 chatter
     above 0.01`` (or that the run broke down)."""
