@@ -1,4 +1,4 @@
-"""hsmc.design.tune: deterministic CMA-ES searches under the paper's conditions (tiny budgets)."""
+"""hsmc.tune.search: deterministic CMA-ES searches under the paper's conditions (tiny budgets)."""
 
 import json
 
