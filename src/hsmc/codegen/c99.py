@@ -4,7 +4,7 @@ The expressions are printed from the same symbolic objects the Python path evalu
 system's affine form (``MechanicalSystem.affine_exprs``), the law traced by
 :mod:`hsmc.codegen.trace`, and the internal-state update traced from the law's ``advance``.
 Before printing they are made cheap for a chip without a floating-point unit
-(:func:`_fast_form`): the model's parameters and the gains are folded into numbers, the
+(:mod:`hsmc.codegen.exprs`): the model's parameters and the gains are folded into numbers, the
 affine form is written over one reciprocal of the mass-matrix determinant (``g2/g1`` then
 needs no division at all), sin and cos of each angle come from one ``hsmc_sincos`` call
 (sum-angle identities for ``sin(x1 + x3)`` and the like), and one ``sympy.cse`` shares the
@@ -30,44 +30,39 @@ internal state is left as it was.
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 
 import sympy as sp
-from sympy.codegen.ast import float32, float64, real
-from sympy.printing.c import C99CodePrinter
 
-from ..control.switching import SAT, SGN, TANH
+from ..control.switching import SGN
+from . import chelpers as ch
+from . import guards
+from . import header as hd
 from . import trace as tr
+from .chelpers import SIGN_ULPS, SINCOS_OFFSET, SINCOS_TABLE
+from .cprint import count_ops, fewer_products, literal, printer
+from .exprs import exact, fold, magnitude, magnitude_bound, over_det, trig_symbols
+from .header import CODES, H_RANGE, HEADER, SOURCE
+
+__all__ = [
+    "CODES",
+    "GeneratedC",
+    "H_RANGE",
+    "HEADER",
+    "PRECISIONS",
+    "SIGN_ULPS",
+    "SINCOS_OFFSET",
+    "SINCOS_TABLE",
+    "SOURCE",
+    "Y_MAX_DEFAULT",
+    "count_ops",
+    "generate",
+]
+
 
 PRECISIONS = ("double", "float", "fixed")
-HEADER, SOURCE = "hsmc_controller.h", "hsmc_controller.c"
-
-#: Return codes of the generated C (0-2 are the law's own codes).
-CODES = {
-    "HSMC_OK": 0,
-    "HSMC_SINGULAR_G1": 1,
-    "HSMC_SINGULAR_DEN": 2,
-    "HSMC_BAD_STEP": 3,
-    "HSMC_BAD_INPUT": 4,
-    "HSMC_OUT_OF_RANGE": 5,
-    "HSMC_NONFINITE": 6,
-    "HSMC_FIXED_RANGE": 7,
-}
-#: Accepted step ``h`` as multiples of the generated period: a late sample (an overrun)
-#: still integrates x1d over real time; a step beyond this means the loop is broken.
-H_RANGE = (0.25, 4.0)
-#: Entries of the float sin table (a power of two; 4 bytes each, in flash on AVR).
-SINCOS_TABLE = 1024
-#: Offset (a multiple of SINCOS_TABLE) added before the float-to-integer conversion of
-#: ``hsmc_sincos``: angles down to ``-SINCOS_OFFSET 2 pi / SINCOS_TABLE`` round to nearest.
-SINCOS_OFFSET = 65536
 #: Default input range ``|y[i]|``: one turn of each angle, 50 rad/s of each rate.
 Y_MAX_DEFAULT = (2 * math.pi, 50.0, 2 * math.pi, 50.0)
-#: Float dead band of ``sgn``: ``|S|`` within this many units of roundoff of the magnitude
-#: of its terms has no reliable sign in single precision (S is a sum of terms that cancel
-#: at the sliding surface); the switching term is 0 there. Measured need: see tests.
-SIGN_ULPS = 8
 
 
 @dataclass
@@ -91,339 +86,6 @@ class GeneratedC:
     y_max: tuple = Y_MAX_DEFAULT
     #: with ``--fixed``: the derived error bounds (:class:`hsmc.codegen.fixed.FixedBounds`)
     fixed_bounds: object = None
-
-
-def _fewer_products(expr):
-    """The same value with fewer multiplications, for printing (after cse: sympy would
-    distribute the numbers back): terms sharing a coefficient share one product
-    (``c a - c b`` as ``c (a - b)``), and a number times a sum whose terms all carry
-    coefficients goes into the sum (``80 (0.01 c + 0.0125)`` as ``0.8 c + 1.0``)."""
-    if expr.is_Atom:
-        return expr
-    args = [_fewer_products(a) for a in expr.args]
-    if expr.is_Add:
-        groups: dict = {}
-        for t in args:
-            c, m = t.as_coeff_Mul()
-            if c.is_Number and abs(c) != 1 and not m.is_Number:
-                groups.setdefault(abs(c), []).append(sp.sign(c) * m)
-            else:
-                groups.setdefault(None, []).append(t)
-        terms = list(groups.pop(None, []))
-        for c, ms in groups.items():
-            if len(ms) == 1:
-                terms.append(sp.Mul(c, ms[0]))
-            else:
-                terms.append(sp.Mul(c, sp.Add(*ms), evaluate=False))
-        return _factor_common(terms)
-    if expr.is_Mul:
-        num = [a for a in args if a.is_Number]
-        rest = [a for a in args if not a.is_Number]
-        if num and len(rest) >= 2:
-            for i, a in enumerate(rest):
-                if a.is_Add and all(
-                    t.is_Number or (t.as_coeff_Mul()[0].is_Number and abs(t.as_coeff_Mul()[0]) != 1)
-                    for t in a.args
-                ):
-                    merged = sp.expand(sp.Mul(*num) * a)
-                    return sp.Mul(*rest[:i], merged, *rest[i + 1 :], evaluate=False)
-        return expr.func(*args, evaluate=False)
-    return expr.func(*args)
-
-
-def _factor_common(terms):
-    """A sum of ``terms`` with a symbol common to several of them factored out
-    (``t a + t b`` as ``t (a + b)``), greedily, most frequent symbol first."""
-    if len(terms) == 1:
-        return terms[0]
-    count: dict = {}
-    for t in terms:
-        for f in set(t.args if t.is_Mul else [t]):
-            if f.is_Symbol:
-                count[f] = count.get(f, 0) + 1
-    best = max(count, key=lambda f: (count[f], str(f)), default=None)
-    if best is None or count[best] < 2:
-        return sp.Add(*terms, evaluate=False)
-    inner, outer = [], []
-    for t in terms:
-        args = list(t.args) if t.is_Mul else [t]
-        if best in args:
-            args.remove(best)
-            inner.append(
-                sp.Mul(*args, evaluate=False)
-                if len(args) > 1
-                else (args[0] if args else sp.Integer(1))
-            )
-        else:
-            outer.append(t)
-    factored = sp.Mul(best, _factor_common(inner), evaluate=False)
-    return _factor_common([factored, *outer]) if outer else factored
-
-
-def _float_bits(value: float) -> int:
-    """The IEEE single-precision bits of ``value`` (rounded to float)."""
-    return struct.unpack("<I", struct.pack("<f", value))[0]
-
-
-def _literal(value: float, precision: str) -> str:
-    if not math.isfinite(value):
-        raise ValueError(f"cannot write the non-finite constant {value} into C")
-    text = repr(float(value))
-    if "e" not in text and "." not in text:
-        text += ".0"
-    return text + ("F" if precision == "float" else "")
-
-
-class _Printer(C99CodePrinter):
-    """C99 with small integer powers as products and reciprocals as one division."""
-
-    def _print_Pow(self, expr):
-        b, e = expr.base, expr.exp
-        if e.is_Integer and 2 <= int(e) <= 3:
-            f = self.parenthesize(b, 1000)
-            return "*".join([f] * int(e))
-        if e.is_Integer and -3 <= int(e) <= -1:
-            one = self._print(sp.Float(1.0))
-            return f"{one}/({self._print(b ** (-e))})"
-        return super()._print_Pow(expr)
-
-
-def _printer(precision: str) -> C99CodePrinter:
-    alias = float32 if precision == "float" else float64
-    return _Printer(
-        {
-            "type_aliases": {real: alias},
-            "user_functions": {"hsmc_den": "hsmc_den"},
-        }
-    )
-
-
-def count_ops(exprs) -> dict:
-    """Floating-point operations of evaluating ``exprs`` as printed (no sharing between them).
-
-    Returns ``{"add", "mul", "div", "calls"}``: an n-term sum is n - 1 additions, an n-factor
-    product n - 1 multiplications (a factor -1 is free), ``x**2`` one multiplication,
-    ``1/x`` one division; ``calls`` counts function calls other than ``hsmc_sincos``.
-    """
-    c = {"add": 0, "mul": 0, "div": 0, "calls": 0}
-
-    def walk(e):
-        if e.is_Atom:
-            return
-        if e.is_Add:
-            c["add"] += len(e.args) - 1
-        elif e.is_Mul:
-            factors = [a for a in e.args if a != -1]
-            recip = [a for a in factors if a.is_Pow and a.exp.is_negative]
-            c["mul"] += max(len(factors) - 1 - len(recip), 0)
-            # a/b is one division; a product of reciprocals only is printed as 1/(...)
-            c["div"] += len(recip)
-            for a in factors:
-                if a in recip:
-                    walk(a.base ** (-a.exp))
-                else:
-                    walk(a)
-            return
-        elif e.is_Pow:
-            if e.exp.is_Integer and int(e.exp) in (2, 3):
-                c["mul"] += int(e.exp) - 1
-            elif e.exp.is_Integer and int(e.exp) < 0:
-                c["div"] += 1
-                walk(e.base ** (-e.exp))
-                return
-            else:
-                c["calls"] += 1
-        elif isinstance(e, sp.Function) or isinstance(e, sp.Abs):
-            c["calls"] += 1
-        for a in e.args:
-            walk(a)
-
-    for e in exprs:
-        walk(sp.sympify(e))
-    return c
-
-
-def _sincos(precision: str) -> list[str]:
-    """``hsmc_sincos(x, &s, &c)``: both from one argument reduction.
-
-    double: the C library's ``sin`` and ``cos`` (the values Python computes). float: a
-    table of ``SINCOS_TABLE`` sines and the angle-addition identity with the remainder
-    ``|b| <= pi / SINCOS_TABLE`` (``sin b = b``, ``cos b = 1 - b^2/2``, both exact to float
-    resolution): 7 multiplications and 4 additions for both, where avr-libc's ``sin`` and
-    ``cos`` cost about 1,750 cycles each (measured in simavr). Error against double
-    ``sin``/``cos``: 1.5e-7 for ``|x| <= 1``, one float ulp of x (4.8e-7) up to ``2 pi``
-    (tests/codegen/test_sil.py).
-    """
-    if precision == "double":
-        return [
-            "static void hsmc_sincos(hsmc_real x, hsmc_real *s, hsmc_real *c)",
-            "{",
-            "    *s = sin(x);",
-            "    *c = cos(x);",
-            "}",
-            "",
-        ]
-    n, off = SINCOS_TABLE, SINCOS_OFFSET
-    step = 2 * math.pi / n
-    table = [f"{math.sin(step * k):.9e}F" for k in range(n)]
-    rows = [", ".join(table[i : i + 6]) for i in range(0, n, 6)]
-    return [
-        f"/* the sine of 2 pi k / {n}, k = 0..{n - 1}: in flash on AVR */",
-        "#ifdef __AVR__",
-        "#include <avr/pgmspace.h>",
-        "#define HSMC_TABLE(i) pgm_read_float(&hsmc_sin_table[i])",
-        "#define HSMC_FLASH PROGMEM",
-        "#else",
-        "#define HSMC_TABLE(i) hsmc_sin_table[i]",
-        "#define HSMC_FLASH",
-        "#endif",
-        f"static const float hsmc_sin_table[{n}] HSMC_FLASH = {{",
-        *[f"    {r}," for r in rows],
-        "};",
-        "",
-        "static void hsmc_sincos(hsmc_real x, hsmc_real *s, hsmc_real *c)",
-        "{",
-        f"    /* x = k 2 pi/{n} + b, |b| <= pi/{n}: sin b = b, cos b = 1 - b^2/2 to within",
-        f"     * {(math.pi / n) ** 3 / 6:.1e} (below float resolution); the offset makes the",
-        "     * truncating conversion round to nearest for every accepted x */",
-        f"    const long k = (long)(x * {n / (2 * math.pi)!r}F + {off}.5F) - {off}L;",
-        f"    const hsmc_real b = x - (hsmc_real)k * {step!r}F;",
-        "    const hsmc_real cb = 1.0F - 0.5F * b * b;",
-        f"    const unsigned i = (unsigned)k & {n - 1}U, j = (i + {n // 4}U) & {n - 1}U;",
-        "    const hsmc_real S = HSMC_TABLE(i), C = HSMC_TABLE(j);",
-        "    *s = S * cb + C * b;",
-        "    *c = C * cb - S * b;",
-        "}",
-        "",
-    ]
-
-
-def _switch_body(kind: int, precision: str) -> list[str]:
-    """``hsmc_switch(S)`` for the chosen kind, as :func:`hsmc.control.switching.switch`.
-
-    For ``sgn`` in single precision also ``HSMC_SWITCH(S, M, SURE)``: 0 where
-    ``|S| <= SIGN_ULPS FLT_EPSILON M`` (M: the magnitude of S's terms, evaluated only when
-    ``|S| <= SURE``, the dead band at the largest M the accepted range allows).
-    """
-    f = "f" if precision == "float" else ""
-    one, zero = _literal(1.0, precision), _literal(0.0, precision)
-    head = ["static hsmc_real hsmc_switch(hsmc_real S)", "{"]
-    if kind == SAT:
-        return [
-            *head,
-            "    const hsmc_real v = S / HSMC_SWITCH_EPS;",
-            f"    return fmin{f}(fmax{f}(v, -{one}), {one});",
-            "}",
-        ]
-    if kind == TANH:
-        return [*head, f"    return tanh{f}(S / HSMC_SWITCH_EPS);", "}"]
-    assert kind == SGN
-    body = [
-        *head,
-        f"    if (S > {zero}) return {one};",
-        f"    if (S < {zero}) return -{one};",
-        f"    return {zero};",
-        "}",
-    ]
-    if precision == "float":
-        body += [
-            f"/* sgn dead band: {SIGN_ULPS} float roundoffs of M, the magnitude of S's terms */",
-            f"#define HSMC_SIGN_DEADBAND ({SIGN_ULPS}.0F * FLT_EPSILON)",
-            "#define HSMC_SWITCH(S, M, SURE) (fabsf(S) > (SURE) ? hsmc_switch(S) : \\",
-            f"    (fabsf(S) <= HSMC_SIGN_DEADBAND * (M) ? {zero} : hsmc_switch(S)))",
-        ]
-    return body
-
-
-def _magnitude(expr):
-    """Sum of the absolute values of the terms of a sliding variable (its roundoff scale)."""
-    return sp.Add(*[sp.Abs(t) for t in sp.Add.make_args(sp.expand(expr))])
-
-
-def _magnitude_bound(mag, y_max) -> float:
-    """The largest ``mag`` (a sum of ``c |x_i|``) over the accepted range: ``|y_i| <= y_max_i``,
-    ``|x5| <= y_max_1``, ``|x6| <= y_max_2`` (what ``hsmc_check`` lets through)."""
-    bounds = dict(zip(tr.XS, [*y_max, y_max[0], y_max[1]], strict=True))
-    return float(mag.xreplace({sp.Abs(x): bounds[x] for x in tr.XS}))
-
-
-def _over_det(affine, state):
-    """Write the affine form as ``N_i * idet`` with one common ``idet = 1/det``.
-
-    Returns ``(numerators, det)``, or ``(affine, None)`` when the entries do not share a
-    denominator (each then keeps its own division).
-    """
-    parts = [sp.fraction(sp.together(e)) for e in affine]
-    dets = [den for _, den in parts if den.free_symbols & set(state)]
-    if not dets:
-        return list(affine), None
-    det = dets[0]
-    nums = []
-    for num, den in parts:
-        ratio = sp.cancel(den / det)
-        if ratio.free_symbols & set(state):
-            return list(affine), None
-        nums.append(num / ratio)
-    return nums, det
-
-
-def _trig_symbols(exprs, angles):
-    """Each sin(x), cos(x) of an angle replaced by a symbol, and each sin/cos of a sum of
-    angles by a symbol defined by the sum-angle identity (no further calls).
-
-    Returns ``(exprs, pairs, sums)``: ``pairs`` maps an angle to its ``(sin, cos)`` symbols
-    (one ``hsmc_sincos`` each), ``sums`` a sum's symbol to its expansion in those.
-    """
-    pairs, sums = {}, {}
-
-    def pair(x):
-        return pairs.setdefault(
-            x, (sp.Symbol(f"sin_{x}", real=True), sp.Symbol(f"cos_{x}", real=True))
-        )
-
-    def plain(e):
-        repl = {}
-        for a in e.atoms(sp.sin, sp.cos):
-            if a.args[0] in angles:
-                s_c = pair(a.args[0])
-                repl[a] = s_c[0] if isinstance(a, sp.sin) else s_c[1]
-        return e.xreplace(repl)
-
-    repl = {}
-    for a in set().union(*(e.atoms(sp.sin, sp.cos) for e in exprs)):
-        x = a.args[0]
-        if x.is_Add and x.free_symbols <= set(angles):
-            name = ("sin_" if isinstance(a, sp.sin) else "cos_") + "_".join(
-                str(t).replace("*", "").replace("-", "m") for t in x.as_ordered_terms()
-            )
-            sym = sp.Symbol(name, real=True)
-            sums[sym] = plain(sp.expand_trig(a))
-            repl[a] = sym
-    exprs = [plain(e.xreplace(repl)) for e in exprs]
-    return exprs, pairs, sums
-
-
-def _exact(expr):
-    """The law's float constants that are small integers or halves (``1.0``, ``0.5``) as exact
-    rationals, so that ``cancel`` can cancel exactly."""
-    return expr.xreplace(
-        {
-            f: sp.Rational(f)
-            for f in expr.atoms(sp.Float)
-            if float(2 * f).is_integer() and abs(f) < 2**20
-        }
-    )
-
-
-def _fold(expr, precision):
-    """Rational and irrational constants (pi, sqrt 2) as floating-point numbers."""
-    return expr.xreplace(
-        {
-            n: sp.Float(float(n), 17)
-            for n in expr.atoms(sp.Number, sp.NumberSymbol)
-            if not n.is_Integer
-        }
-    )
 
 
 def generate(
@@ -480,8 +142,8 @@ def generate(
     if max(y_max[0], y_max[2]) > angle_limit:
         raise ValueError(f"y_max of x1, x3 must be at most {angle_limit:.0f}, got {y_max}")
     law = tr.trace_law(controller)
-    p = _printer(precision)
-    lit = lambda v: _literal(v, precision)  # noqa: E731
+    p = printer(precision)
+    lit = lambda v: literal(v, precision)  # noqa: E731
     fabs = "fabsf" if precision == "float" else "fabs"
     gv = controller.gains_vector
     kind = int(gv[tr.SWITCH_KIND])
@@ -496,8 +158,8 @@ def generate(
         tr.TOL: float(gv[tr.SINGULAR_TOL]),
         tr.G1_REF_SYM: float(gv[tr.G1_REF]),
     }
-    nums, det = _over_det([sp.sympify(e) for e in model.affine_exprs], X)
-    trig, pairs, sums = _trig_symbols([*nums, *([det] if det is not None else [])], X)
+    nums, det = over_det([sp.sympify(e) for e in model.affine_exprs], X)
+    trig, pairs, sums = trig_symbols([*nums, *([det] if det is not None else [])], X)
     nums = trig[:4]
     det = trig[4] if det is not None else None
     D = sp.Symbol("det", real=True)
@@ -510,10 +172,8 @@ def generate(
     g1, g2, alpha = law.guards[0]
     lim = law.limits[0] if law.limits else (law.u, law.zeta, tr.G1)
     Z = sp.Symbol("zeta_law", real=True)  # u uses zeta by name: one division, not two
-    traced = [
-        _exact(sp.sympify(e)) for e in (law.s, law.S, law.zeta, law.u.xreplace({law.zeta: Z}))
-    ]
-    traced += [_exact(sp.sympify(e)) for e in (sp.sympify(alpha) * g2 / g1 + 1, g1, lim[2])]
+    traced = [exact(sp.sympify(e)) for e in (law.s, law.S, law.zeta, law.u.xreplace({law.zeta: Z}))]
+    traced += [exact(sp.sympify(e)) for e in (sp.sympify(alpha) * g2 / g1 + 1, g1, lim[2])]
     # each switching call becomes a symbol sw_i, computed from its argument (below)
     sw_args = []
     for e in traced:
@@ -569,14 +229,14 @@ def generate(
         det_max = None
         g1_lim_e = g1_lim.xreplace(fg)
     exprs = [s_, S_, sp.Integer(0) if guard_e is None else guard_e, den_e, u_e, zeta_e]
-    sw_trig, sw_pairs, sw_sums = _trig_symbols([sp.sympify(a) for a in sw_args], X)
+    sw_trig, sw_pairs, sw_sums = trig_symbols([sp.sympify(a) for a in sw_args], X)
     if sw_pairs or sw_sums:
         raise RuntimeError(f"law {spec.name} switches on a trigonometric expression")
     exprs += [sp.expand(a) for a in sw_trig]
-    exprs = [_fold(e.xreplace(values).xreplace(consts), precision) for e in exprs]
+    exprs = [fold(e.xreplace(values).xreplace(consts), precision) for e in exprs]
     if det is not None:
-        exprs.append(_fold(det.xreplace(values), precision))
-    g1_lim_e = _fold(g1_lim_e.xreplace(values).xreplace(consts), precision)
+        exprs.append(fold(det.xreplace(values), precision))
+    g1_lim_e = fold(g1_lim_e.xreplace(values).xreplace(consts), precision)
     det_value = exprs.pop() if det is not None else None
     sw_exprs = exprs[6:]
     exprs = exprs[:6]
@@ -625,12 +285,12 @@ def generate(
     out = dict(zip(keys, red, strict=True))
     # each sw_i right after the terms its argument needs, before the terms that use it
     sure = []
-    subs = [(lhs, _fewer_products(rhs)) for lhs, rhs in subs]
+    subs = [(lhs, fewer_products(rhs)) for lhs, rhs in subs]
     stmts = [(lhs, p.doprint(rhs), rhs.free_symbols) for lhs, rhs in subs]
     for sym, arg, arg_raw, plain in zip(sw_syms, sw_red, sw_exprs, sw_plain, strict=True):
         if dead_band:
-            mag = _magnitude(arg_raw)
-            bound = _magnitude_bound(_magnitude(plain), y_max)
+            mag = magnitude(arg_raw)
+            bound = magnitude_bound(magnitude(plain), y_max)
             sure.append(bound)
             sure_text = lit(SIGN_ULPS * 2.0**-23 * bound)
             text = f"HSMC_SWITCH({p.doprint(arg)}, {p.doprint(mag)}, {sure_text})"
@@ -650,8 +310,8 @@ def generate(
                 break
         else:
             raise RuntimeError(f"cannot order the generated statements: {pending}")
-    printed = [(lhs, _fewer_products(rhs)) for lhs, rhs in printed] + list(terms.items())
-    out = {k: _fewer_products(v) for k, v in out.items()}
+    printed = [(lhs, fewer_products(rhs)) for lhs, rhs in printed] + list(terms.items())
+    out = {k: fewer_products(v) for k, v in out.items()}
     lines += [f"    const hsmc_real {lhs} = {p.doprint(rhs)};" for lhs, rhs in printed]
     lines += [f"    const hsmc_real {lhs} = {text};" for lhs, text in printed_stmts]
     counts = count_ops(
@@ -677,7 +337,7 @@ def generate(
             zeta_sym=Z,
             g1_guard=(D, det_max) if guard_e is None else (out["guard_g1"], None),
             den_guard=consts[tr.TOL],
-            advance=[_fold(e, precision) for e in advanced],
+            advance=[fold(e, precision) for e in advanced],
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
         )
@@ -687,7 +347,6 @@ def generate(
         fx_bounds = fxp.bounds(fx_prog, [fxp.program(**args, **k) for k in fxp.BOUND_RUNS])
         counts = fx_prog["counts"]
 
-    ctype = "float" if precision == "float" else "double"
     title = f"{spec.title} for {model.name}"
     stamp = (
         f"/* Generated by hsmc codegen: {title}, switch {controller.switch}, "
@@ -695,102 +354,17 @@ def generate(
         + ".\n * Do not edit: regenerate with `hsmc codegen`. */"
     )
     period = 1.0 / rate_hz
-    mant = "DBL_MANT_DIG" if precision == "double" else "FLT_MANT_DIG"
-    need = 53 if precision == "double" else 24
-    codes = "\n".join(
-        f"#define {n} {v}{' ' * (18 - len(n))}/* {what} */"
-        for (n, v), what in zip(
-            CODES.items(),
-            [
-                "u computed",
-                "|g1| < tol |g1(0)|: u divides by g1",
-                "|alpha g2/g1 + 1| < tol: zeta divides by it",
-                "h outside [HSMC_H_MIN, HSMC_H_MAX] (or not a number)",
-                "an entry of y, x5 or x6 is not finite",
-                "|y[i]| > HSMC_Y_MAX_i",
-                "u, zeta or the advanced internal state is not finite",
-                "--fixed: |zeta| > HSMC_ZETA_MAX, beyond its fixed-point range",
-            ],
-            strict=True,
-        )
+    header = hd.header(
+        stamp,
+        precision,
+        system=model.name,
+        controller=spec.name,
+        rate_hz=rate_hz,
+        y_max=y_max,
+        limit=limit,
+        fixed_bounds=fx_bounds if fixed else None,
+        zeta_max=zeta_max,
     )
-    u_max_text = (
-        lit(limit) if math.isfinite(limit) else ("FLT_MAX" if precision == "float" else "DBL_MAX")
-    )
-    fixed_text = ""
-    if fixed:
-        b = fx_bounds
-        zeta_text = (
-            f"({b.zeta_num:.3g} + {b.zeta_den:.3g} |zeta|) / |alpha g2/g1 + 1|"
-            f" + 1.8e-7 |zeta| + 2^-{b.zeta_f}"
-            if b.zeta_num
-            else f"{b.zeta:.3g}"
-        )
-        fixed_text = f"""
-/* --fixed: zeta [x1's unit/s^2] beyond +-HSMC_ZETA_MAX returns HSMC_FIXED_RANGE; error
- * bounds against exact arithmetic on the same inputs (docs/hardware.md, "Fixed point"):
- * |u - exact| <= {b.u0:.3g} + {b.u_per_zeta:.3g} |zeta error| ({b.u:.3g} over the whole box),
- * |zeta error| <= {zeta_text},
- * sgn is 0 for |argument| <= {", ".join(f"{v:.3g}" for v in b.dead_band)} (its error bound);
- * each output then rounded to float once */
-#define HSMC_ZETA_MAX {lit(zeta_max)}
-"""
-    header = f"""{stamp}
-#ifndef HSMC_CONTROLLER_H
-#define HSMC_CONTROLLER_H
-
-#include <float.h>
-
-/* precision asked at generation: {precision} ({need}-bit mantissa) */
-#if {mant} < {need}
-#error "hsmc: generated with --{precision}, but this compiler's {ctype} has fewer than \
-{need} mantissa bits (avr-gcc: double is 32-bit); regenerate with --float"
-#endif
-
-#ifdef __cplusplus
-extern "C" {{
-#endif
-
-typedef {ctype} hsmc_real;
-
-#define HSMC_SYSTEM "{model.name}"
-#define HSMC_CONTROLLER "{spec.name}"
-#define HSMC_RATE_HZ {lit(rate_hz)}
-#define HSMC_PERIOD_S {lit(period)}
-/* accepted step h [s] of hsmc_step */
-#define HSMC_H_MIN {lit(H_RANGE[0] * period)}
-#define HSMC_H_MAX {lit(H_RANGE[1] * period)}
-/* accepted |y[i]| (rad, rad/s for revolute coordinates) */
-#define HSMC_Y_MAX_1 {lit(y_max[0])}
-#define HSMC_Y_MAX_2 {lit(y_max[1])}
-#define HSMC_Y_MAX_3 {lit(y_max[2])}
-#define HSMC_Y_MAX_4 {lit(y_max[3])}
-/* actuator limit |u| <= HSMC_U_MAX [input unit] ({"none" if math.isinf(limit) else "clamped"}) */
-#define HSMC_U_MAX {u_max_text}
-{fixed_text}
-/* return codes: on any code but HSMC_OK, u = 0 and the internal state is unchanged */
-{codes}
-
-/* internal state x5 = x1d [rad], x6 = x1d' [rad/s]; the rest: last outputs */
-typedef struct {{
-    hsmc_real x5, x6, zeta, s, S, u;
-}} hsmc_state;
-
-/* x5 = y[0], x6 = y[1]: no initial tracking error */
-void hsmc_init(hsmc_state *st, const hsmc_real y[4]);
-/* the law at measured state y = (x1, x2, x3, x4) and internal state (x5, x6):
-   out = (u, zeta, s, S); out[0] = out[1] = 0 when the code is not HSMC_OK */
-int hsmc_eval(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4]);
-/* one controller period: u from y, then (x5, x6) advanced over h [s] with zeta held;
-   on a code other than HSMC_OK *u = 0 and *st is left as it was */
-int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
-
-#ifdef __cplusplus
-}}
-#endif
-
-#endif /* HSMC_CONTROLLER_H */
-"""
     # constants kept as a record of what was folded in
     folded = [f" *   {s.name} = {lit(v)} (model parameter)" for s, v in values.items()]
     folded += [f" *   gain_{k} = {lit(float(v))}" for k, v in controller.gains.items()]
@@ -802,78 +376,15 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
     if fixed:
         sincos = fxp.helpers(max(y_max[0], y_max[2]) if pairs else None)
     else:
-        sincos = _sincos(precision) if pairs else []
-    den_fn = []
-    if not law.den_check:
-        band = lit(law.singular_band)
-        den_fn = [
-            "/* the singular policy bound:DELTA: zeta's divisor d kept on the equilibrium's side,",
-            " * at least DELTA from zero (band = sign(d(0)) DELTA), as hierarchical.denominator */",
-            "static hsmc_real hsmc_den(hsmc_real d)",
-            "{",
-            f"    if (!(d * {band} >= {band} * {band})) d = {band};",
-            "    return d;",
-            "}",
-            "",
-        ]
-    if precision == "float":
-        # |x| <= bound on the bits of an IEEE float: one integer comparison (no soft-float)
-        ymax = [f"0x{_float_bits(v):08X}UL" for v in y_max]
-        fin = "0x7F7FFFFFUL"  # FLT_MAX
-        le = [
-            "/* |x| <= bound (false for NaN) as an integer comparison of IEEE float bits:",
-            " * on a chip without an FPU, a few cycles instead of a soft-float comparison */",
-            "static int hsmc_le(hsmc_real x, uint32_t bound_bits)",
-            "{",
-            "    union { float f; uint32_t u; } v;",
-            "    v.f = x;",
-            "    return (v.u & 0x7FFFFFFFUL) <= bound_bits;",
-            "}",
-            "/* |x| < bound, true for NaN (as !(|x| >= bound)) */",
-            "static int hsmc_lt(hsmc_real x, uint32_t bound_bits)",
-            "{",
-            "    union { float f; uint32_t u; } v;",
-            "    v.f = x;",
-            "    v.u &= 0x7FFFFFFFUL;",
-            "    return v.u < bound_bits || v.u > 0x7F800000UL;",
-            "}",
-            "/* lo <= h <= hi for positive bounds (false for NaN and any negative h) */",
-            "static int hsmc_in(hsmc_real h, uint32_t lo_bits, uint32_t hi_bits)",
-            "{",
-            "    union { float f; uint32_t u; } v;",
-            "    v.f = h;",
-            "    return v.u >= lo_bits && v.u <= hi_bits;",
-            "}",
-            "",
-        ]
-        bits = lambda v: f"0x{_float_bits(v):08X}UL"  # noqa: E731
-    else:
-        ymax = [f"HSMC_Y_MAX_{i + 1}" for i in range(4)]
-        fin = "DBL_MAX"
-        le = [
-            "/* |x| <= bound, false for NaN */",
-            "static int hsmc_le(hsmc_real x, hsmc_real bound)",
-            "{",
-            "    return fabs(x) <= bound;",
-            "}",
-            "/* |x| < bound, true for NaN */",
-            "static int hsmc_lt(hsmc_real x, hsmc_real bound)",
-            "{",
-            "    return !(fabs(x) >= bound);",
-            "}",
-            "/* lo <= h <= hi, false for NaN */",
-            "static int hsmc_in(hsmc_real h, hsmc_real lo, hsmc_real hi)",
-            "{",
-            "    return h >= lo && h <= hi;",
-            "}",
-            "",
-        ]
-        bits = lit
-    if not law.den_check or fixed:  # no float divisor test, no hsmc_lt (unused-function)
-        i = next(k for k, ln in enumerate(le) if ln.startswith("/* |x| < bound"))
-        j = next(k for k in range(i, len(le)) if le[k] == "}")
-        le = le[:i] + le[j + 1 :]
-    # the switch calls, each with its argument's magnitude
+        sincos = ch.sincos(precision) if pairs else []
+    den_fn = [] if law.den_check else ch.den_helper(lit(law.singular_band))
+    # no float divisor test, no hsmc_lt (unused-function)
+    le, bits, fin = guards.comparisons(precision, with_lt=law.den_check and not fixed)
+    ymax = (
+        [bits(v) for v in y_max]
+        if precision == "float"
+        else [f"HSMC_Y_MAX_{i + 1}" for i in range(4)]
+    )
     if guard_e is None:
         guard = [f"    if (!hsmc_le(det, {bits(det_max)})) return HSMC_SINGULAR_G1;"]
     else:
@@ -937,7 +448,7 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             "    }",
         ]
     else:
-        n5, n6 = (p.doprint(_fold(sp.horner(a, h), precision)) for a in advanced)
+        n5, n6 = (p.doprint(fold(sp.horner(a, h), precision)) for a in advanced)
         update = [
             "    {",
             "        const hsmc_real x5 = st->x5, x6 = st->x6, zeta = out[1];",
@@ -964,7 +475,7 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
             if kind != SGN
             else []
         ),
-        *([] if fixed else [*_switch_body(kind, precision), ""]),
+        *([] if fixed else [*ch.switch_body(kind, precision), ""]),
         *den_fn,
         *le,
         *sincos,
@@ -974,19 +485,7 @@ int hsmc_step(hsmc_state *st, const hsmc_real y[4], hsmc_real h, hsmc_real *u);
         "    return HSMC_OK;",
         "}",
         "",
-        "/* HSMC_OK if y, x5, x6 are finite and within range, else the code that says why */",
-        "static int hsmc_check(const hsmc_real y[4], hsmc_real x5, hsmc_real x6)",
-        "{",
-        # one comparison each: NaN and inf fail it too; only then find which it was
-        f"    if (hsmc_le(y[0], {ymax[0]}) && hsmc_le(y[1], {ymax[1]}) &&",
-        f"        hsmc_le(y[2], {ymax[2]}) && hsmc_le(y[3], {ymax[3]}) &&",
-        f"        hsmc_le(x5, {ymax[0]}) && hsmc_le(x6, {ymax[1]}))",
-        "        return HSMC_OK;",
-        f"    if (!(hsmc_le(y[0], {fin}) && hsmc_le(y[1], {fin}) && hsmc_le(y[2], {fin}) &&",
-        f"          hsmc_le(y[3], {fin}) && hsmc_le(x5, {fin}) && hsmc_le(x6, {fin})))",
-        "        return HSMC_BAD_INPUT;",
-        "    return HSMC_OUT_OF_RANGE;",
-        "}",
+        *guards.check_function(ymax, fin),
         "",
         "int hsmc_eval(const hsmc_real y[4], hsmc_real x5, hsmc_real x6, hsmc_real out[4])",
         "{",

@@ -34,71 +34,47 @@ tests/codegen/test_fixed.py asserts against the Python law.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import sympy as sp
 
-#: The sine and cosine tables' step is 2^-STEP_BITS rad (a binary step: the table index and
-#: the remainder are a shift and a mask of the angle); 4 bytes an entry each, in flash on AVR.
-STEP_BITS = 8
-#: Largest magnitude of a stored value: one unit below INT32_MAX, so a value plus its
-#: rounding never wraps.
-LIMIT = 2**31 - 2
-#: Default range of zeta (the desired acceleration of x1 [rad/s^2]) in ``--fixed``: beyond
-#: what the paper's runs need (about 75 with Theorem 1, 510 with Theorem 2), so that its
-#: format keeps 18 fractional bits; a larger value returns HSMC_FIXED_RANGE.
-ZETA_MAX = 4096.0
-#: The extra runs of :func:`program` that give the parts of :class:`FixedBounds`.
-BOUND_RUNS = ({"div_err": 0.0}, {"div_err": 1.0}, {"sign_err": 1.0})
-#: Relative rounding of one float operation (round to nearest, 24-bit mantissa).
-FLT_U = 2.0**-24
+from .fxhelpers import MULHI_C, STEP_BITS, TABLE_MAX, helpers, table_size
+from .qformat import (
+    BOUND_RUNS,
+    FLT_U,
+    LIMIT,
+    MULHI_ERR,
+    ZETA_MAX,
+    FixedBounds,
+    Fx,
+    bounds,
+    c_int,
+    mul_iv,
+    pow2,
+    q_format,
+)
 
-
-@dataclass(frozen=True)
-class Fx:
-    """A fixed-point value: C expression ``c`` (an ``int32_t``) with ``f`` fractional bits,
-    the interval ``[lo, hi]`` of the exact value and the bound ``err`` on
-    ``|c 2^-f - exact|``. ``sign``: a switching value in {-1, 0, 1} (an ``int8_t``)."""
-
-    c: str
-    f: int
-    lo: float
-    hi: float
-    err: float
-    sign: bool = False
-
-    @property
-    def m(self) -> float:
-        return max(abs(self.lo), abs(self.hi))
-
-
-def q_format(bound: float) -> int:
-    """The most fractional bits ``f`` with ``bound 2^f <= LIMIT``."""
-    if not (math.isfinite(bound) and bound >= 0):
-        raise ValueError(f"fixed point: unbounded value (bound {bound})")
-    if bound == 0:
-        return 30
-    f = math.floor(math.log2(LIMIT / bound))
-    while bound * 2.0**f > LIMIT:
-        f -= 1
-    while bound * 2.0 ** (f + 1) <= LIMIT:
-        f += 1
-    return f
-
-
-def _mul_iv(a, b):
-    p = [a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]]
-    return min(p), max(p)
-
-
-def _int(v: int) -> str:
-    return f"((int32_t){int(v)}L)"
-
-
-def _pow2(c: float):
-    """k when ``|c| = 2^k`` exactly, else None."""
-    m, e = math.frexp(abs(c))
-    return e - 1 if m == 0.5 else None
+#: Names kept here for their users (tests, ``c99``): the format and bounds live in
+#: :mod:`hsmc.codegen.qformat`, the C helpers in :mod:`hsmc.codegen.fxhelpers`.
+__all__ = [
+    "BOUND_RUNS",
+    "FLT_U",
+    "LIMIT",
+    "MULHI_C",
+    "MULHI_ERR",
+    "STEP_BITS",
+    "TABLE_MAX",
+    "ZETA_MAX",
+    "Emitter",
+    "FixedBounds",
+    "Fx",
+    "bounds",
+    "helpers",
+    "program",
+    "q_format",
+    "sincos",
+    "table_size",
+]
 
 
 class Emitter:
@@ -156,7 +132,7 @@ class Emitter:
         if isinstance(d, tuple) and d[0] == "switch":
             a = self.value(d[1])
             band = math.ceil(a.err * 2.0**a.f)
-            pos, neg = f"{a.c} > {_int(band)}", f"{a.c} < {_int(-band)}"
+            pos, neg = f"{a.c} > {c_int(band)}", f"{a.c} < {c_int(-band)}"
             self.lines.append(
                 f"const int8_t {name} = {pos} ? 1 : ({neg} ? -1 : 0);"
                 f" /* sgn, dead band {band} units of 2^-{a.f} (its error bound) */"
@@ -202,7 +178,7 @@ class Emitter:
         v = round(c * 2.0**f)
         if abs(v) > LIMIT:
             raise ValueError(f"fixed point: constant {c} does not fit Q{f}")
-        return Fx(_int(v), f, c, c, abs(v * 2.0**-f - c))
+        return Fx(c_int(v), f, c, c, abs(v * 2.0**-f - c))
 
     def normalized(self, a: Fx) -> Fx:
         """``a`` doubled while it has a spare bit: a product's rounding is 5 units of its
@@ -223,7 +199,7 @@ class Emitter:
         self.muls += 1
         a, b = self.normalized(a), self.normalized(b)
         f = a.f + b.f - 32
-        lo, hi = _mul_iv((a.lo, a.hi), (b.lo, b.hi))
+        lo, hi = mul_iv((a.lo, a.hi), (b.lo, b.hi))
         if a.c == b.c and a.lo <= 0 <= a.hi:
             lo = 0.0
         err = a.m * b.err + b.m * a.err + a.err * b.err + MULHI_ERR * 2.0**-f
@@ -239,7 +215,7 @@ class Emitter:
         with c in the format that lands it in ``want`` (or the finest)."""
         neg = c < 0
         lo, hi = (c * x.hi, c * x.lo) if neg else (c * x.lo, c * x.hi)
-        k = _pow2(c)
+        k = pow2(c)
         if k is not None:
             text = f"(-{x.c})" if neg else x.c
             return Fx(text, x.f - k, lo, hi, abs(c) * x.err)
@@ -302,7 +278,7 @@ class Emitter:
         if not e.is_Mul:
             return None
         c, rest = e.as_coeff_Mul()
-        if not c.is_Number or c == 0 or _pow2(float(c)) is not None:
+        if not c.is_Number or c == 0 or pow2(float(c)) is not None:
             return None
         if any(a.is_Pow and a.exp == -1 for a in sp.Mul.make_args(rest)):
             return None
@@ -378,7 +354,7 @@ class Emitter:
         d = self.value(den)
         d_int = math.ceil(d_min * 2.0**d.f)
         if key not in self.checked:  # once, before the first division by it
-            self.lines.append(f"if (hsmc_abs({d.c}) < {_int(d_int)}) {fail}")
+            self.lines.append(f"if (hsmc_abs({d.c}) < {c_int(d_int)}) {fail}")
             self.checked.add(key)
         n = self.value(num)
         self.divs += 1
@@ -397,7 +373,7 @@ class Emitter:
         self.lines.append(f"const int32_t {name} = hsmc_fx_div({n.c}, {d.c}, {shift});")
         if q_comp < (n.m + n.err) / dmin_c:  # the quotient may leave its format's range
             cap = math.floor(self.q_max * 2.0**fq)
-            self.lines.append(f"if (hsmc_abs({name}) > {_int(cap)}) return HSMC_FIXED_RANGE;")
+            self.lines.append(f"if (hsmc_abs({name}) > {c_int(cap)}) return HSMC_FIXED_RANGE;")
         if self.div_err is not None:
             err = self.div_err
         return Fx(name, fq, -q_exact, q_exact, err)
@@ -418,11 +394,11 @@ def sincos(em: Emitter, angle, x: Fx):
     half, mask = 2 ** (sh - 1), 2**sh - 1
     fb = x.f + 8  # b shifted up a byte (byte moves on AVR): |b| <= 2^(fb - STEP_BITS - 1)
     em.lines += [
-        f"const int32_t a_{name} = {x.c} + {_int(half)};",
+        f"const int32_t a_{name} = {x.c} + {c_int(half)};",
         # the top 16 bits, then the rest of the shift in 16 bits (cheap on an 8-bit core)
         f"const int16_t k_{name} = (int16_t)(a_{name} >> 16) >> {sh - 16};"
         " /* the nearest table step */",
-        f"const int32_t b_{name} = ((a_{name} & {_int(mask)}) - {_int(half)}) * 256L;"
+        f"const int32_t b_{name} = ((a_{name} & {c_int(mask)}) - {c_int(half)}) * 256L;"
         f" /* x - k step, Q{fb} */",
         f"const uint16_t i_{name} = (uint16_t)(k_{name} < 0 ? -k_{name} : k_{name});",
         f"const int32_t s_{name} = HSMC_TABLE_SIN(i_{name});",
@@ -449,304 +425,6 @@ def sincos(em: Emitter, angle, x: Fx):
         em.lines.append(f"const int32_t {nm} = {v.c};")
         out.append(replace(v, c=nm))
     return out
-
-
-def helpers(angle_max: float | None) -> list[str]:
-    """The C helpers: ``hsmc_mulhi`` (AVR assembly or portable C), float <-> Q conversions,
-    the float division, and (``angle_max``: the largest angle [rad]) the Q30 sin and cos
-    tables up to it."""
-    asm = _mulhi_asm()
-    lines = [
-        *MULHI_DOC,
-        "#ifdef __AVR__",
-        "int32_t hsmc_mulhi(int32_t a, int32_t b);",
-        '__asm__(".section .text\\n.weak hsmc_mulhi\\n.type hsmc_mulhi, @function\\n"',
-        '        "hsmc_mulhi:\\n"',
-        *[f'        "{ln}\\n"' for ln in asm],
-        '        ".size hsmc_mulhi, .-hsmc_mulhi\\n");',
-        "#else",
-        *MULHI_C,
-        "#endif",
-        "",
-        "/* hsmc_fx inlined at each call (its format a constant there): 40 cycles less each */",
-        "#ifdef __GNUC__",
-        "#define HSMC_INLINE __attribute__((always_inline)) static inline",
-        "#else",
-        "#define HSMC_INLINE static inline",
-        "#endif",
-        "",
-        "/* x >> k (arithmetic, k < 32 a constant): whole bytes, then single bits. avr-gcc -Os",
-        " * makes any other constant shift of a 32-bit value a loop (7 cycles a bit, 140 for",
-        " * x >> 20); the empty asm keeps it from merging the steps back into one shift */",
-        "#ifdef __AVR__",
-        '#define HSMC_KEEP(x) __asm__("" : "+r"(x))',
-        "#else",
-        "#define HSMC_KEEP(x) (void)0",
-        "#endif",
-        "HSMC_INLINE int32_t hsmc_sr(int32_t x, const int k)",
-        "{",
-        "    if (k & 16) { x >>= 16; HSMC_KEEP(x); }",
-        "    if (k & 8) { x >>= 8; HSMC_KEEP(x); }",
-        "    if (k & 4) {",
-        "        x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x);",
-        "        x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x);",
-        "    }",
-        "    if (k & 2) { x >>= 1; HSMC_KEEP(x); x >>= 1; HSMC_KEEP(x); }",
-        "    if (k & 1) { x >>= 1; HSMC_KEEP(x); }",
-        "    return x;",
-        "}",
-        "",
-        "/* x 2^k (k < 8 a constant, no overflow by the formats): single doublings */",
-        "HSMC_INLINE int32_t hsmc_sl(int32_t x, const int k)",
-        "{",
-        "    if (k & 4) {",
-        "        x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x);",
-        "        x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x);",
-        "    }",
-        "    if (k & 2) { x += x; HSMC_KEEP(x); x += x; HSMC_KEEP(x); }",
-        "    if (k & 1) { x += x; HSMC_KEEP(x); }",
-        "    return x;",
-        "}",
-        "",
-        "static inline int32_t hsmc_abs(int32_t a)",
-        "{",
-        "    return a < 0 ? -a : a;",
-        "}",
-        "",
-        "/* x 2^f truncated toward zero, saturated at +-(2^31 - 1) (inf, NaN included): from the",
-        " * IEEE bits, the same integer on any compiler */",
-        "HSMC_INLINE int32_t hsmc_fx(float x, int f)",
-        "{",
-        "    union { float f; uint32_t u; } v;",
-        "    uint32_t m;",
-        "    int e;",
-        "    v.f = x;",
-        "    /* the exponent from the top two bytes (a 32-bit shift by 23 is a loop on AVR) */",
-        "    e = (((uint8_t)(v.u >> 24) & 0x7F) << 1) | ((uint8_t)(v.u >> 16) >> 7);",
-        "    if (e == 0) return 0; /* zero (avr-libc has no subnormals; the host flushes them) */",
-        "    m = (v.u & 0x7FFFFFUL) | 0x800000UL;",
-        "    e = e - 150 + f; /* |x| 2^f = m 2^e */",
-        "    if (e >= 8) m = 0x7FFFFFFFUL;",
-        "    else if (e >= 0) m <<= e;",
-        "    else if (e <= -24) m = 0;",
-        "    else { /* whole bytes first: byte moves on AVR, then at most 7 single shifts */",
-        "        if (e <= -16) { m >>= 16; e += 16; }",
-        "        if (e <= -8) { m >>= 8; e += 8; }",
-        "        m >>= -e;",
-        "    }",
-        "    return (v.u & 0x80000000UL) ? -(int32_t)m : (int32_t)m;",
-        "}",
-        "",
-        "/* a 2^-f as a float: the conversion's one rounding, then the exponent moved */",
-        "static inline float hsmc_flt(int32_t a, int f)",
-        "{",
-        "    union { float f; uint32_t u; } v;",
-        "    v.f = (float)a;",
-        "    if (a != 0) v.u -= (uint32_t)(int32_t)f << 23;",
-        "    return v.f;",
-        "}",
-        "",
-        "/* (n / d) 2^shift as Q: one float division (the caller has bounded |d| away from 0) */",
-        "static inline int32_t hsmc_fx_div(int32_t n, int32_t d, int shift)",
-        "{",
-        "    return hsmc_fx((float)n / (float)d, shift);",
-        "}",
-        "",
-    ]
-    if angle_max is not None:
-        n = table_size(angle_max)
-        step = 2.0**-STEP_BITS
-        lines += [
-            f"/* sin and cos of k 2^-{STEP_BITS} rad in Q30, k = 0..{n - 1}: in flash on AVR */",
-            "#ifdef __AVR__",
-            "#include <avr/pgmspace.h>",
-            "#define HSMC_TABLE_SIN(i) ((int32_t)pgm_read_dword(&hsmc_sin_q30[i]))",
-            "#define HSMC_TABLE_COS(i) ((int32_t)pgm_read_dword(&hsmc_cos_q30[i]))",
-            "#define HSMC_FLASH PROGMEM",
-            "#else",
-            "#define HSMC_TABLE_SIN(i) hsmc_sin_q30[i]",
-            "#define HSMC_TABLE_COS(i) hsmc_cos_q30[i]",
-            "#define HSMC_FLASH",
-            "#endif",
-        ]
-        for fn, nm in ((math.sin, "sin"), (math.cos, "cos")):
-            vals = [f"{round(fn(step * k) * 2**30)}L" for k in range(n)]
-            rows = [", ".join(vals[i : i + 8]) for i in range(0, n, 8)]
-            lines += [
-                f"static const int32_t hsmc_{nm}_q30[{n}] HSMC_FLASH = {{",
-                *[f"    {r}," for r in rows],
-                "};",
-            ]
-        lines.append("")
-    return lines
-
-
-MULHI_DOC = [
-    "/* a b / 2^32 from the byte products a_i b_j with i + j >= 3 (the 6 below only carry",
-    " * into bit 32: at most 4 units low, 5 with the floor): 10 MUL instructions in AVR",
-    " * assembly, the same integer in portable C elsewhere */",
-]
-#: The portable definition of ``hsmc_mulhi`` (what the assembly computes, bit for bit).
-MULHI_C = [
-    "static int32_t hsmc_mulhi(int32_t a, int32_t b)",
-    "{",
-    "    const uint32_t ua = (uint32_t)a, ub = (uint32_t)b;",
-    "    uint64_t sum = 0;",
-    "    uint32_t r;",
-    "    int i, j;",
-    "    for (i = 0; i < 4; i++)",
-    "        for (j = 3 - i; j < 4; j++)",
-    "            sum += (uint64_t)(((ua >> (8 * i)) & 0xFFU) * ((ub >> (8 * j)) & 0xFFU))",
-    "                   << (8 * (i + j));",
-    "    r = (uint32_t)(sum >> 32);",
-    "    if (a < 0) r -= ub;",
-    "    if (b < 0) r -= ua;",
-    "    return (int32_t)r;",
-    "}",
-]
-#: Bound of ``|hsmc_mulhi(a, b) - a b / 2^32|`` in units of the result.
-MULHI_ERR = 5
-
-
-#: Largest table (entries each): two of them, 32 kB of the 64 kB that ``pgm_read_dword``
-#: reaches on AVR; angles up to 16 rad.
-TABLE_MAX = 4096
-
-
-def table_size(angle_max: float) -> int:
-    """Entries of each table: every nearest step of an angle up to ``angle_max`` [rad]."""
-    n = int(math.floor(angle_max * 2**STEP_BITS + 0.5)) + 2
-    if n > TABLE_MAX:
-        raise ValueError(
-            f"--fixed: angles up to {angle_max:g} rad need sine tables of {n} entries; "
-            f"at most {TABLE_MAX} (y_max of x1, x3 up to {(TABLE_MAX - 2) / 2**STEP_BITS:g})"
-        )
-    return n
-
-
-def _mulhi_asm() -> list[str]:
-    """:data:`MULHI_C` in AVR assembly, a function of the avr-gcc ABI (a in r22..r25, b in
-    r18..r21, result in r22..r25; r0, r18-r27, r30, r31 free, r1 zero on return; an inline
-    version measured slower: the register pressure spills the caller). a is copied to r26,
-    r27, r30, r31; byte p of the product accumulates in r22 + p % 4 (a three-byte window:
-    column p adds the low bytes of its products to byte p, their high bytes to p + 1, the
-    carries to p + 2, which never carries further), columns 3 to 6 only, so bytes 4..7 end
-    where the result goes. Then the signed correction: minus b when a < 0, minus a when
-    b < 0 (mod 2^32). 10 MUL instructions."""
-    a = ["r26", "r27", "r30", "r31"]
-    b = ["r18", "r19", "r20", "r21"]
-
-    def w(p):
-        return f"r{22 + p % 4}"
-
-    lines = ["push r16", "clr r16", "movw r26, r22", "movw r30, r24"]
-    lines += ["clr r25", "clr r22"]  # bytes 3, 4 (byte 5 is cleared at column 3)
-    for p in range(3, 7):
-        if p < 6:
-            lines.append(f"clr {w(p + 2)}")
-        for i in range(4):
-            j = p - i
-            if 0 <= j <= 3:
-                lines += [f"mul {a[i]}, {b[j]}", f"add {w(p)}, r0", f"adc {w(p + 1)}, r1"]
-                if p < 6:
-                    lines.append(f"adc {w(p + 2)}, r16")
-    lines += ["sbrs r31, 7", "rjmp 1f", "sub r22, r18", "sbc r23, r19", "sbc r24, r20"]
-    lines += ["sbc r25, r21", "1:", "sbrs r21, 7", "rjmp 2f", "sub r22, r26", "sbc r23, r27"]
-    lines += ["sbc r24, r30", "sbc r25, r31", "2:", "clr r1", "pop r16", "ret"]
-    return lines
-
-
-@dataclass
-class FixedBounds:
-    """Bounds on ``|fixed - exact|`` (exact: real arithmetic on the same float inputs and
-    internal state; the Python law in float64 is within ~1e-12 relative of it).
-
-    Attributes
-    ----------
-    u, zeta, s, S : float
-        Over the whole accepted box (the divisor at its guard), outside the dead band.
-    u_band : float
-        The same for u at a sample where a switching argument is inside its dead band
-        (there the fixed sgn is 0 where the exact one is +-1).
-    dead_band : list of float
-        Each switching argument's band half-width [its unit]: outside it the sign is exact.
-    zeta_num, zeta_den : float
-        The error bounds of zeta's numerator and divisor (0 for a law whose zeta divides by
-        nothing: its error is then ``zeta``): at a state, zeta's error is at most
-        ``(zeta_num + |zeta| zeta_den) / |den| + 3.0001 2^-24 |zeta| + 2^-zeta_f``
-        (:meth:`zeta_at`).
-    zeta_f : int
-        zeta's fractional bits.
-    u0, u_per_zeta : float
-        u's error with an exact zeta, and its growth per unit of zeta's error (for a zeta
-        error of at most 1): ``u0 + u_per_zeta zeta_err`` (:meth:`u_at`).
-    x5, x6 : float
-        One step of the internal-state update with an exact zeta, before its float
-        rounding (:meth:`update_at` adds zeta's error).
-    """
-
-    u: float
-    zeta: float
-    s: float
-    S: float
-    u_band: float
-    dead_band: list
-    zeta_num: float
-    zeta_den: float
-    zeta_f: int
-    u0: float
-    u_per_zeta: float
-    x5: float
-    x6: float
-
-    def zeta_at(self, zeta, den):
-        """zeta's error bound at a state where the law gives ``zeta`` with divisor ``den``
-        (the computed values; arrays broadcast)."""
-        import numpy as np
-
-        zeta, den = np.abs(zeta), np.abs(den)
-        if self.zeta_num == 0.0:  # zeta without a division: its bound over the box
-            return np.full(np.broadcast(zeta, den).shape, self.zeta)
-        return (
-            (self.zeta_num + zeta * self.zeta_den) / den
-            + 3.0001 * FLT_U * zeta
-            + (2.0**-self.zeta_f)
-        )
-
-    def update_at(self, zeta_err, h):
-        """Error bounds of one step's ``(x5, x6)`` over h [s] when zeta is off by
-        ``zeta_err`` (x5 = x5 + h x6 + h^2/2 zeta, x6 = x6 + h zeta)."""
-        return self.x5 + h * h / 2 * zeta_err, self.x6 + h * zeta_err
-
-    def u_at(self, zeta, den, in_band=False):
-        """u's error bound at such a state (``in_band``: a switching argument inside its
-        dead band, where the switching term adds ``u_band - u``)."""
-        e = self.u0 + self.u_per_zeta * self.zeta_at(zeta, den)
-        return e + (self.u_band - self.u) * in_band
-
-
-def bounds(prog, runs) -> FixedBounds:
-    """:class:`FixedBounds` from :func:`program`'s result and its :data:`BOUND_RUNS`."""
-    exact_q, unit_q, band = runs
-    o = prog["fx"]
-    if len(prog["div"]) > 1:
-        raise ValueError("fixed point: one division per law")
-    (div,) = prog["div"] or [{"num_err": 0.0, "den_err": 0.0, "f": o["zeta"].f}]
-    return FixedBounds(
-        u=o["u"].err,
-        zeta=o["zeta"].err,
-        s=o["s"].err,
-        S=o["S"].err,
-        u_band=band["fx"]["u"].err,
-        dead_band=[b.err for b in prog["bands"]],
-        zeta_num=div["num_err"],
-        zeta_den=div["den_err"],
-        zeta_f=div["f"],
-        u0=exact_q["fx"]["u"].err,
-        u_per_zeta=unit_q["fx"]["u"].err - exact_q["fx"]["u"].err,
-        x5=exact_q["fx"]["x5"].err,
-        x6=exact_q["fx"]["x6"].err,
-    )
 
 
 def program(
@@ -822,7 +500,7 @@ def program(
     if det_max is not None:
         lim = math.floor(det_max * 2.0**g.f)
         if g.m + g.err > lim * 2.0**-g.f:  # else it cannot fail over the box
-            em.lines.append(f"if (hsmc_abs({g.c}) > {_int(lim)}) return HSMC_SINGULAR_G1;")
+            em.lines.append(f"if (hsmc_abs({g.c}) > {c_int(lim)}) return HSMC_SINGULAR_G1;")
     elif g.lo - g.err < 0:  # else it cannot fail over the box
         em.lines.append(f"if ({g.c} < 0) return HSMC_SINGULAR_G1;")
     u = em.value(out["u"])
