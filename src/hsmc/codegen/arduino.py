@@ -8,8 +8,14 @@
 - **Actuator**: one PWM pin (duty ``|u| / U_FULL`` of 255) and one direction pin, for an
   H-bridge driver such as the L298N or a Pololu VNH5019; pins and ``U_FULL`` (the torque at
   full duty) are set at generation.
-- **Loop**: ``micros()``-timed at ``HSMC_RATE_HZ``; a period that starts late counts an
-  overrun (``overruns``, printed only once the loop has stopped, never inside it).
+- **Loop**: ``micros()``-timed at ``HSMC_RATE_HZ``; a period whose work (read, estimate,
+  step, write) does not finish within the period counts an overrun (``overruns``, printed
+  only once the loop has stopped, never inside it).
+- **Estimator seam**: ``estimate(q, dt, y)`` turns the measured angles into the state the
+  law takes; today the backward difference of two readings, the one function a filter or
+  an observer replaces.
+- ``-DHSMC_TRACE``: GPIOR0 marks around each period's work (1, 2) and at a safe stop
+  (16 + code), for the simulator (:func:`hsmc.codegen.avr.pins_in_the_loop`).
 - **Safe stop**: on any code other than ``HSMC_OK`` the driver gets duty 0 and the loop
   stops; nothing but 0 or a finite clamped duty is ever written.
 - ``-DHSMC_PIL``: sensors and actuator through the simavr driver's events instead
@@ -71,6 +77,14 @@ static const int PIN_ENC1_A = {pins.enc1_a}, PIN_ENC1_B = {pins.enc1_b};
 static const int PIN_ENC2_A = {pins.enc2_a}, PIN_ENC2_B = {pins.enc2_b};
 static const int PIN_PWM = {pins.pwm}, PIN_DIR = {pins.direction};
 
+/* -DHSMC_TRACE: GPIOR0 marks for the simulator (one `out` instruction each): 1 when a
+ * period's work starts, 2 when it ends, 16 + code at a safe stop */
+#ifdef HSMC_TRACE
+#define HSMC_MARK(c) (GPIOR0 = (c))
+#else
+#define HSMC_MARK(c) ((void)0)
+#endif
+
 static hsmc_state state;
 static unsigned long next_us, last_us;
 static unsigned int overruns = 0;
@@ -108,22 +122,39 @@ static void isrEnc2()
     count2 += digitalRead(PIN_ENC2_A) == digitalRead(PIN_ENC2_B) ? -1 : 1;
 }}
 
-/* y = (x1, x2, x3, x4): pendubot x1 = q1 offset, x3 = q2 (see docs/hardware.md for the
- * quadrotor stand: roll, roll rate, pitch, pitch rate from the IMU instead) */
-static void readSensors(hsmc_real y[4], float dt)
+/* the two angles [rad] from the encoder counts (pendubot: q1 offset, q2) */
+static void readEncoders(float q[2])
 {{
     long c1, c2;
     noInterrupts();
     c1 = count1;
     c2 = count2;
     interrupts();
-    const float q1 = c1 * RAD_PER_COUNT, q2 = c2 * RAD_PER_COUNT;
-    y[0] = q1;
-    y[1] = dt > 0 ? (q1 - last_q1) / dt : 0;
-    y[2] = q2;
-    y[3] = dt > 0 ? (q2 - last_q2) / dt : 0;
-    last_q1 = q1;
-    last_q2 = q2;
+    q[0] = c1 * RAD_PER_COUNT;
+    q[1] = c2 * RAD_PER_COUNT;
+}}
+
+/* THE ESTIMATOR SEAM: y = (x1, x2, x3, x4) from the measured angles q and the measured
+ * period dt [s]. Today the rates are the backward difference of two readings (what
+ * `hsmc simulate --velocity difference --counts-per-rev {counts}` simulates); a filter or
+ * an observer replaces this one function (it may keep its own state here). */
+static void estimate(const float q[2], float dt, hsmc_real y[4])
+{{
+    y[0] = q[0];
+    y[1] = dt > 0 ? (q[0] - last_q1) / dt : 0;
+    y[2] = q[1];
+    y[3] = dt > 0 ? (q[1] - last_q2) / dt : 0;
+    last_q1 = q[0];
+    last_q2 = q[1];
+}}
+
+/* y = (x1, x2, x3, x4): pendubot x1 = q1 offset, x3 = q2 (see docs/hardware.md for the
+ * quadrotor stand: roll, roll rate, pitch, pitch rate from the IMU instead) */
+static void readSensors(hsmc_real y[4], float dt)
+{{
+    float q[2];
+    readEncoders(q);
+    estimate(q, dt, y);
 }}
 
 /* the driver: duty |u| / U_FULL of 255 on PIN_PWM, sign on PIN_DIR; u is finite here
@@ -179,11 +210,10 @@ void loop()
     }}
     now = micros();
     if ((long)(now - next_us) < 0) return; /* wait for the next period */
-    next_us += PERIOD_US;
-    if ((long)(now - next_us) >= 0) {{
-        overruns++; /* a period started late: the step does not fit HSMC_RATE_HZ */
-        next_us = now + PERIOD_US;
-    }}
+    const unsigned long due = next_us + PERIOD_US; /* this period's work must end by then */
+    next_us = due;
+    if ((long)(now - next_us) >= 0) next_us = now + PERIOD_US; /* a whole period late */
+    HSMC_MARK(1);
     const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
     last_us = now;
     readSensors(y, dt);
@@ -191,8 +221,12 @@ void loop()
     if (code != HSMC_OK) {{
         writeDuty(0.0F, code); /* safe stop: duty 0, nothing else */
         stop_code = code;
+        HSMC_MARK(16 + code);
         return;
     }}
     writeDuty(u, code);
+    HSMC_MARK(2);
+    /* an overrun: this period's work did not finish within the period */
+    if ((long)(micros() - due) > 0) overruns++;
 }}
 """

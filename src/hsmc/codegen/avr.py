@@ -121,16 +121,18 @@ def arduino_available() -> str | None:
     return None
 
 
-def build_sketch(ino, build_dir, *, pil: bool = False) -> Path:
+def build_sketch(ino, build_dir, *, pil: bool = False, trace: bool = False) -> Path:
     """Build ``ino`` for the Arduino Mega 2560 with arduino-builder; returns the ELF.
 
-    ``pil``: with ``-DHSMC_PIL`` (sensors and motor through the simavr driver's events).
+    ``pil``: with ``-DHSMC_PIL`` (sensors and motor through the simavr driver's events);
+    ``trace``: with ``-DHSMC_TRACE`` (GPIOR0 marks around each period's work, for
+    :func:`pins_in_the_loop`; the hardware build otherwise).
     """
     ino, build = Path(ino), Path(build_dir)
     build.mkdir(parents=True, exist_ok=True)
     ctags = '"{cmd.path}" -u --language-force=c++ -f - --c++-kinds=svpf --fields=KSTtzns '
     ctags += '--line-directives "{source_file}"'
-    extra = ARDUINO_CORE_FLAGS + (" -DHSMC_PIL" if pil else "")
+    extra = ARDUINO_CORE_FLAGS + (" -DHSMC_PIL" if pil else "") + (" -DHSMC_TRACE" if trace else "")
     cmd = [
         "arduino-builder",
         "-compile",
@@ -374,4 +376,238 @@ def processor_in_the_loop(
         int(over[0]),
         st["x"].copy(),
         np.array(ys[0]) if ys else np.full(4, np.nan),
+    )
+
+
+#: Port and bit of the Arduino Mega 2560's digital pins (its ``pins_arduino.h``) that the
+#: sketch may use for encoders (2, 3, 18-21: the external-interrupt pins), their B channels,
+#: the PWM and the direction pins.
+MEGA_PINS = {
+    2: "E4",
+    3: "E5",
+    4: "G5",
+    5: "E3",
+    6: "H3",
+    7: "H4",
+    8: "H5",
+    9: "H6",
+    10: "B4",
+    11: "B5",
+    12: "B6",
+    13: "B7",
+    18: "D3",
+    19: "D2",
+    20: "D1",
+    21: "D0",
+}
+
+
+def build_pins_driver(work_dir) -> Path:
+    """Compile ``simavr_pins.c`` (the encoder and motor pins' harness) into ``work_dir``."""
+    from .build import compiler
+
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    exe = work / "hsmc_simavr_pins"
+    if exe.exists():
+        return exe
+    src = work / "simavr_pins.c"
+    src.write_text(_asset("simavr_pins.c"))
+    cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
+    res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
+    return exe
+
+
+#: The compare units behind the Mega's Timer2 PWM pins (phase-correct, duty OCR / 255 in the
+#: Arduino core): pin -> (TCCR2A, its COM bit, OCR2x), data addresses.
+MEGA_PWM = {9: (0xB0, 5, 0xB4), 10: (0xB0, 7, 0xB3)}
+
+
+def _sketch_symbols(elf, names) -> list[int]:
+    """Data-space addresses of the sketch's static variables ``names`` (avr-nm)."""
+    out = subprocess.run(
+        ["avr-nm", "-C", str(elf)], capture_output=True, text=True, check=True
+    ).stdout
+    addr = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] in names:
+            addr[parts[2]] = int(parts[0], 16) - 0x800000
+    missing = [n for n in names if n not in addr]
+    if missing:
+        raise RuntimeError(f"{elf} lacks the symbols {missing} (not the hsmc sketch?)")
+    return [addr[n] for n in names]
+
+
+def _mega_pin(pin: int) -> str:
+    if pin not in MEGA_PINS:
+        raise ValueError(f"pin {pin} is not one the harness maps; accepted: {sorted(MEGA_PINS)}")
+    return MEGA_PINS[pin]
+
+
+@dataclass
+class PinsResult:
+    """A run of the sketch with its real sensor path (:func:`pins_in_the_loop`).
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        Simulated times [s] of the harness's pauses (every ``interval_us``).
+    x : ndarray (n, 4)
+        The plant state at each pause.
+    u : ndarray (n,)
+        The torque the pins gave over the interval ending there [N m]: ``u_full`` times the
+        PWM pin's high fraction, signed by the direction pin.
+    position : ndarray (n, 2)
+        The encoders' quadrature positions fed at each pause.
+    work_cycles : ndarray (m,)
+        Cycles of each period's work, read to write (GPIOR0 marks 1 to 2 of the sketch
+        built with ``HSMC_TRACE``).
+    period_start : ndarray (m,)
+        Cycle of each period's first mark.
+    stop_code : int or None
+        The code of a safe stop (mark 16 + code), None if the loop ran to the end.
+    t_stop : float or None
+        When it stopped [s].
+    counts : ndarray (n, 2)
+        The sketch's own encoder counts (``count1``, ``count2`` in its SRAM) at each pause,
+        before that pause's positions are fed.
+    overruns : int
+        The sketch's overrun counter at the end.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    position: np.ndarray
+    work_cycles: np.ndarray
+    period_start: np.ndarray
+    stop_code: int | None
+    t_stop: float | None
+    counts: np.ndarray
+    overruns: int
+
+
+def quadrature_position(angle, lines: int):
+    """Quadrature position of an encoder of ``lines`` lines at ``angle`` [rad] (0 at 0):
+    ``floor(angle 4 lines / 2 pi)``; the sketch's x2 decoding counts the A edges, half as
+    many."""
+    return np.floor(np.asarray(angle, float) * (4 * lines / (2 * np.pi))).astype(np.int64)
+
+
+def pins_in_the_loop(
+    system,
+    controller,
+    x0,
+    *,
+    elf,
+    pins,
+    t_final: float,
+    work_dir,
+    interval_us: float = 50.0,
+    after_stop: float = 0.1,
+) -> PinsResult:
+    """The sketch on the simulated chip with its real sensor path, around ``system``.
+
+    The harness (``simavr_pins.c``) drives the two encoders' A and B pins from the plant's
+    angles x1, x3 (quadrature edges at ``pins.counts_per_rev`` lines, :func:`
+    quadrature_position`; zero at the start, as the sketch assumes) and reads the torque
+    back from the PWM and direction pins (``pins.u_full`` times the PWM pin's high time
+    over each ``interval_us``, with the sign the direction pin gives). The plant is
+    integrated with that torque over each interval (one RK4 step of the kernel). An edge
+    reaches the chip at most one interval after the plant crossed it.
+
+    Parameters
+    ----------
+    elf : path
+        The sketch built with ``-DHSMC_TRACE`` (:func:`build_sketch` with ``trace=True``).
+    pins : hsmc.codegen.arduino.Pins
+        The wiring it was generated for.
+    after_stop : float
+        Simulated time [s] the run goes on after the sketch's safe stop (the plant then
+        moves with the motor off), before it ends early.
+    """
+    from ..sim import compose, disturbance
+
+    work = Path(work_dir)
+    exe = build_pins_driver(work)
+    interval = int(round(interval_us * 1e-6 * F_CPU))
+    if interval < 16:
+        raise ValueError(f"interval_us must be at least 1 us, got {interval_us}")
+    names = [pins.enc1_a, pins.enc1_b, pins.enc2_a, pins.enc2_b, pins.pwm, pins.direction]
+    cmd = [str(exe), str(elf), MCU, str(F_CPU), str(int(t_final * F_CPU)), str(interval)]
+    cmd += [_mega_pin(n) for n in names]
+    if pins.pwm not in MEGA_PWM:
+        raise ValueError(f"PWM pin {pins.pwm}: the harness reads Timer2's pins {sorted(MEGA_PWM)}")
+    cmd += [str(v) for v in MEGA_PWM[pins.pwm]]
+    cmd += [str(v) for v in _sketch_symbols(elf, ("count1", "count2", "overruns"))]
+    dist = disturbance.make(None)
+    spec = controller.spec
+    k = compose.build(system.affine_kernel, spec.law, spec.advance, dist.kernel, True)
+    p = system.p
+    ran_away, stopped = False, None
+    x = np.array(x0, float)
+    ts, xs, us, ns, marks, counts, over = [], [], [], [], [], [], [0]
+    t_prev = 0.0
+    proc = subprocess.Popen(
+        cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        for line in proc.stdout:
+            parts = line.split()
+            if not parts or parts[0] not in ("M", "P") or len(parts) != (3, 6)[parts[0] == "P"]:
+                continue  # simavr's own messages
+            kind, cycle, value = parts[:3]
+            if kind == "M":
+                marks.append((int(cycle), int(value)))
+                if int(value) >= 16 and stopped is None:
+                    stopped = int(cycle) / F_CPU
+                continue
+            counts.append((int(parts[3]), int(parts[4])))
+            over[0] = int(parts[5])
+            t = int(cycle) / F_CPU
+            dt = t - t_prev
+            u = pins.u_full * float(value) / (dt * F_CPU) if dt > 0 else 0.0
+            if dt > 0:
+                x = np.array(k.rk4(t_prev, *x, u, u, u, dt, p, dist.dp))
+            t_prev = t
+            n = quadrature_position(x[[0, 2]], pins.counts_per_rev)
+            proc.stdin.write(f"{n[0]} {n[1]}\n")
+            proc.stdin.flush()
+            ts.append(t)
+            xs.append(x.copy())
+            us.append(u)
+            ns.append(n)
+            late = stopped is not None and t > stopped + after_stop
+            if late or not np.all(np.isfinite(x)) or np.max(np.abs(x)) > 1e3:
+                ran_away = True  # nothing more to learn
+                break
+    finally:
+        if ran_away:
+            proc.kill()
+        proc.stdin.close()
+        rc = proc.wait()
+        err = proc.stderr.read()
+        proc.stderr.close()
+        proc.stdout.close()
+    if rc != 3 and not ran_away:
+        what = {4: "crashed or stopped"}.get(rc, "failed")
+        raise RuntimeError(f"simavr run of {elf} {what} (rc {rc}): {err.strip()}")
+    starts = [c for c, v in marks if v == 1]
+    ends = [c for c, v in marks if v == 2]
+    m = min(len(starts), len(ends))
+    stops = [(c, v - 16) for c, v in marks if v >= 16]
+    return PinsResult(
+        np.array(ts),
+        np.array(xs).reshape(-1, 4),
+        np.array(us),
+        np.array(ns).reshape(-1, 2),
+        np.array(ends[:m]) - np.array(starts[:m]),
+        np.array(starts[:m]),
+        stops[0][1] if stops else None,
+        stops[0][0] / F_CPU if stops else None,
+        np.array(counts).reshape(-1, 2),
+        over[0],
     )
