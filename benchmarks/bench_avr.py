@@ -1,48 +1,86 @@
-"""Cycles of one generated ``hsmc_step`` on the paper's board, the ATmega2560 at 16 MHz,
-simulated cycle by cycle in simavr (``hsmc.codegen.avr``; docs/hardware.md section 3).
+"""Cycles of the generated ``hsmc_step`` on the paper's board, the ATmega2560 at 16 MHz, in a
+closed loop on the simulated chip (simavr, ``hsmc.codegen.avr``; docs/hardware.md section 3).
 
-For each system and law: the C of ``hsmc codegen`` in ``--float`` (soft float, "before")
-and in ``--fixed`` (the 32-bit fixed-point law, "after"), each built with avr-gcc -Os and
-timed at the same 40 states of the host's 1 kHz sampled run from the paper's x(0) (2 s).
-Printed: a Markdown table of the cycles (min, median, max) of both, the microseconds of the
-max and its fraction of the period at 100, 500 and 1000 Hz. A law ``--fixed`` cannot bound
-(the Furuta model divides by cos x1) says so in its row. Cycle counts are the simulator's,
-so they do not depend on the machine running it. Run::
+For each shipped system and law, ``--float`` (soft float) and ``--fixed`` (the 32-bit
+fixed-point law): the firmware's Timer1 loop at 1 kHz closes the loop around hsmc's plant
+from the paper's x(0) for 2 s (``processor_in_the_loop``), and every period's step is timed
+between two GPIOR0 writes (one ``out`` instruction each: the count includes one cycle of
+it). Printed: a Markdown table of the step's cycles over the 2,000 periods (min, median,
+99th percentile, max), the max in microseconds, the fraction of steps over 0.5 ms and over
+1 ms, the firmware's overruns (periods whose work ended after the next tick) and the
+longest sensor-to-actuator delay. ``--sketch`` adds the generated Arduino sketch itself
+(pendubot, Theorem 1, ``--fixed``) through its encoder pins from a 0.05 rad/s kick: the
+cycles of each period's whole work (read the encoders, estimate, step, write the PWM) as the
+sketch's loop runs them, with its encoder interrupts. Cycle counts are the simulator's, so
+they do not depend on the machine running it. Run::
 
-    python benchmarks/bench_avr.py
+    python benchmarks/bench_avr.py [--sketch]
 """
 
 from __future__ import annotations
 
 import sys
 import tempfile
+from pathlib import Path
 
 import numpy as np
 
 from hsmc import codegen, control, systems
-from hsmc.codegen import avr
-from hsmc.sim.simulate import simulate
+from hsmc.codegen import arduino, avr
 
 CASES = [
-    ("pendubot", "pfl-smc"),
-    ("pendubot", "smc-smc"),
-    ("quadrotor-stand", "pfl-smc"),
-    ("quadrotor-stand", "smc-smc"),
-    ("furuta", "smc-smc"),
+    (s, law) for s in ("pendubot", "quadrotor-stand", "furuta") for law in ("pfl-smc", "smc-smc")
 ]
-RATES = (100, 500, 1000)
+RATE = 1000.0
+MS = avr.F_CPU // 1000  # cycles in 1 ms
 
 
-def _cells(ctrl, precision, states):
-    """(min, median, max cycles, us of the max, fractions) or the reason it is not made."""
+def _stats(c) -> list[str]:
+    c = np.asarray(c)
+    return [
+        f"{c.min()}, {int(np.median(c))}, {int(np.percentile(c, 99))}, {c.max()}",
+        f"{c.max() / avr.F_CPU * 1e6:.0f}",
+        f"{np.mean(c > MS / 2):.3f}",
+        f"{np.mean(c > MS):.3f}",
+    ]
+
+
+def _row(name, law, precision) -> list[str]:
+    plant = systems.get(name)
+    ctrl = control.get(law, plant)
     try:
-        gen = codegen.generate(ctrl, rate_hz=1000.0, precision=precision)
+        gen = codegen.generate(ctrl, rate_hz=RATE, precision=precision)
     except ValueError as e:
-        return str(e)
+        return [f"not generated: {e}", "-", "-", "-", "-", "-"]
+    x0 = control.paper_x0(name, law)
     with tempfile.TemporaryDirectory() as work:
-        c = avr.measure_cycles(gen, states, work)
-    frac = " / ".join(f"{c.max() / avr.F_CPU * r:.2f}" for r in RATES)
-    return f"{c.min()}, {int(np.median(c))}, {c.max()}", f"{c.max() / avr.F_CPU * 1e6:.0f}", frac
+        res = avr.processor_in_the_loop(plant, ctrl, x0, gen=gen, t_final=2.0, work_dir=work)
+    if np.any(res.codes != 0):
+        first = int(np.argmax(res.codes != 0))
+        note = f" (code {res.codes[first]} at period {first})"
+    else:
+        note = ""
+    return [*_stats(res.step_cycles), f"{res.overruns}{note}", f"{res.delay.max() * 1e3:.3f}"]
+
+
+def _sketch() -> None:
+    plant = systems.get("pendubot")
+    ctrl = control.get("pfl-smc", plant)
+    gen = codegen.generate(ctrl, rate_hz=RATE, precision="fixed")
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        codegen.write(gen, work / "pendubot")
+        elf = avr.build_sketch(work / "pendubot" / "pendubot.ino", work / "build", trace=True)
+        res = avr.pins_in_the_loop(
+            plant, ctrl, [0, 0.05, 0, 0], elf=elf, pins=arduino.Pins(), t_final=2.0, work_dir=work
+        )
+    w = res.work_cycles
+    print(
+        f"\nThe sketch (pendubot, pfl-smc, --fixed, 1 kHz, encoder pins, kick 0.05 rad/s, 2 s):"
+        f" {len(w)} periods; work per period (cycles) min, median, p99, max = {_stats(w)[0]};"
+        f" max {w.max() / avr.F_CPU * 1e3:.3f} ms; over 0.5 ms: {np.mean(w > MS / 2):.3f};"
+        f" overruns {res.overruns}; stop code {res.stop_code}"
+    )
 
 
 def main() -> int:
@@ -51,21 +89,19 @@ def main() -> int:
         print(f"skipped: {why}")
         return 0
     print(
-        "| system | law | --float cycles (min, median, max) | us | at 100 / 500 / 1000 Hz "
-        "| --fixed cycles (min, median, max) | us | at 100 / 500 / 1000 Hz |"
+        "| system | law | precision | step cycles (min, median, p99, max) | max us "
+        "| > 0.5 ms | > 1 ms | overruns | max read-to-write [ms] |"
     )
-    print("|---|---|---:|---:|---|---:|---:|---|")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for name, law in CASES:
-        plant = systems.get(name)
-        ctrl = control.get(law, plant)
-        x0 = control.paper_x0(name, law)
-        run = simulate(plant, ctrl, x0, t_final=2.0, control_period=1e-3)
-        states = run.x[np.linspace(0, len(run.x) - 1, 40).astype(int), :4]
-        row = [name, law]
         for precision in ("float", "fixed"):
-            cells = _cells(ctrl, precision, states)
-            row += [f"not generated: {cells}", "-", "-"] if isinstance(cells, str) else cells
-        print("| " + " | ".join(row) + " |", flush=True)
+            row = [name, law, precision, *_row(name, law, precision)]
+            print("| " + " | ".join(row) + " |", flush=True)
+    if "--sketch" in sys.argv[1:]:
+        why = avr.arduino_available()
+        print(f"\nsketch skipped: {why}" if why else "", end="")
+        if not why:
+            _sketch()
     return 0
 
 

@@ -276,6 +276,9 @@ class PILResult:
         The plant state at the last write.
     y_init : ndarray (4,)
         The state the firmware read for ``hsmc_init`` (before its first period).
+    step_cycles : ndarray (n,)
+        Cycles of each period's ``hsmc_step`` in this closed loop (between the firmware's
+        events 1 and 2; empty for a firmware that does not mark them).
     """
 
     t_read: np.ndarray
@@ -286,6 +289,7 @@ class PILResult:
     overruns: int
     x_final: np.ndarray
     y_init: np.ndarray
+    step_cycles: np.ndarray = None
 
     @property
     def delay(self) -> np.ndarray:
@@ -335,6 +339,7 @@ def processor_in_the_loop(
     st = {"x": np.array(x0, float), "t": 0.0, "u": 0.0}
     p = system.p
     t_r, t_w, ys, us, codes, over = [], [], [], [], [], [0]
+    marks = {"B": [], "E": []}
 
     def advance(t):
         while st["t"] < t - 1e-15:
@@ -343,6 +348,9 @@ def processor_in_the_loop(
             st["t"] += h
 
     def on_event(kind, cycle, values):
+        if kind in marks:
+            marks[kind].append(cycle)
+            return None
         advance(cycle / F_CPU)
         if kind == "R":
             t_r.append(cycle / F_CPU)
@@ -376,6 +384,7 @@ def processor_in_the_loop(
         int(over[0]),
         st["x"].copy(),
         np.array(ys[0]) if ys else np.full(4, np.nan),
+        np.array(marks["E"]) - np.array(marks["B"][: len(marks["E"])]),
     )
 
 

@@ -80,12 +80,16 @@ def header(
             if b.zeta_num
             else f"{b.zeta:.3g}"
         )
+        bands = ", ".join(
+            f"{v:.3g} = {n} x 2^-{f}"
+            for v, (n, f) in zip(b.dead_band, b.dead_band_units, strict=True)
+        )
         fixed_text = f"""
 /* --fixed: zeta [x1's unit/s^2] beyond +-HSMC_ZETA_MAX returns HSMC_FIXED_RANGE; error
  * bounds against exact arithmetic on the same inputs (docs/hardware.md, "Fixed point"):
  * |u - exact| <= {b.u0:.3g} + {b.u_per_zeta:.3g} |zeta error| ({b.u:.3g} over the whole box),
  * |zeta error| <= {zeta_text},
- * sgn is 0 for |argument| <= {", ".join(f"{v:.3g}" for v in b.dead_band)} (its error bound);
+ * sgn is 0 for |argument| <= {bands} (its error bound rounded up to a unit);
  * each output then rounded to float once */
 #define HSMC_ZETA_MAX {lit(zeta_max)}
 """

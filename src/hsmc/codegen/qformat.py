@@ -10,7 +10,7 @@ header states them and the tests assert them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 #: Largest magnitude of a stored value: one unit below INT32_MAX, so a value plus its
 #: rounding never wraps.
@@ -89,7 +89,14 @@ class FixedBounds:
         The same for u at a sample where a switching argument is inside its dead band
         (there the fixed sgn is 0 where the exact one is +-1).
     dead_band : list of float
-        Each switching argument's band half-width [its unit]: outside it the sign is exact.
+        Each switching argument's band half-width [its unit] as the C applies it: ``sgn`` is
+        0 where the computed argument is within it. It is the argument's error bound
+        (``dead_band_bound``) rounded up to a whole unit of its Q format
+        (``dead_band_units``): outside it the sign is the exact one.
+    dead_band_bound : list of float
+        The error bounds the bands are made from.
+    dead_band_units : list of tuple
+        ``(n, f)``: each band is ``n 2^-f``, the integer the C compares against.
     zeta_num, zeta_den : float
         The error bounds of zeta's numerator and divisor (0 for a law whose zeta divides by
         nothing: its error is then ``zeta``): at a state, zeta's error is at most
@@ -118,6 +125,8 @@ class FixedBounds:
     u_per_zeta: float
     x5: float
     x6: float
+    dead_band_bound: list = field(default_factory=list)
+    dead_band_units: list = field(default_factory=list)
 
     def zeta_at(self, zeta, den):
         """zeta's error bound at a state where the law gives ``zeta`` with divisor ``den``
@@ -149,16 +158,17 @@ def bounds(prog, runs) -> FixedBounds:
     """:class:`FixedBounds` from :func:`program`'s result and its :data:`BOUND_RUNS`."""
     exact_q, unit_q, band = runs
     o = prog["fx"]
-    if len(prog["div"]) > 1:
-        raise ValueError("fixed point: one division per law")
-    (div,) = prog["div"] or [{"num_err": 0.0, "den_err": 0.0, "f": o["zeta"].f}]
+    divs = [d for d in prog["div"] if d["zeta"]]  # zeta's; others are bounded over the box
+    if len(divs) > 1:
+        raise ValueError("fixed point: one division of zeta per law")
+    (div,) = divs or [{"num_err": 0.0, "den_err": 0.0, "f": o["zeta"].f}]
     return FixedBounds(
         u=o["u"].err,
         zeta=o["zeta"].err,
         s=o["s"].err,
         S=o["S"].err,
         u_band=band["fx"]["u"].err,
-        dead_band=[b.err for b in prog["bands"]],
+        dead_band=[int(b.c) * 2.0**-b.f for b in prog["bands"]],
         zeta_num=div["num_err"],
         zeta_den=div["den_err"],
         zeta_f=div["f"],
@@ -166,4 +176,6 @@ def bounds(prog, runs) -> FixedBounds:
         u_per_zeta=unit_q["fx"]["u"].err - exact_q["fx"]["u"].err,
         x5=exact_q["fx"]["x5"].err,
         x6=exact_q["fx"]["x6"].err,
+        dead_band_bound=[b.err for b in prog["bands"]],
+        dead_band_units=[(int(b.c), b.f) for b in prog["bands"]],
     )

@@ -3,8 +3,8 @@
  * HSMC_PIL_MODE 0 (benchmark): N_STEPS calls of hsmc_step, each between events 1 and 2, with
  * the state the driver supplies at event 3 before each call, h = HSMC_PERIOD_S.
  * HSMC_PIL_MODE 1 (fixed-rate loop): Timer1 in CTC mode ticks at HSMC_RATE_HZ; each tick reads
- * the sensors (event 3), steps, writes u (event 4); a tick that finds the previous tick's flag
- * still set counts an overrun. */
+ * the sensors (event 3), steps (between events 1 and 2: the step's cycles in the closed loop),
+ * writes u (event 4); a period whose work ends after the next tick counts an overrun. */
 #include <avr/io.h>
 #include <stdint.h>
 #include "hsmc_controller.h"
@@ -48,10 +48,13 @@ int main(void)
         }
         TIFR1 = (1 << OCF1A); /* cleared by writing one */
         read_y(y);
+        EVENT(1);
         code = hsmc_step(&st, y, HSMC_PERIOD_S, &u);
+        EVENT(2);
         hsmc_pil_u = (float)u;
         hsmc_pil_code = (int16_t)code;
-        if (TIFR1 & (1 << OCF1A)) hsmc_pil_overruns++; /* the next tick came during the step */
+        /* the next tick came before this period's work ended: it did not fit its period */
+        if (TIFR1 & (1 << OCF1A)) hsmc_pil_overruns++;
         EVENT(4);
     }
 #else
