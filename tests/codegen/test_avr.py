@@ -235,3 +235,30 @@ def test_processor_in_the_loop_fixed_pendubot_at_1khz(tmp_path):
     ref = simulate(PEND, ctrl, x0, t_final=2.0, control_period=1e-3)
     assert np.max(np.abs(ref.x[-1, [0, 2]] - res.x_final[[0, 2]])) < 1e-3
     print(f"PIL fixed 1 kHz: delay {res.delay.max() * 1e3:.3f} ms, final {res.x_final}")
+
+
+@needs_avr
+@pytest.mark.parametrize(
+    "name,law",
+    [(s, law) for s in ("pendubot", "quadrotor-stand", "furuta") for law in ("pfl-smc", "smc-smc")],
+)
+def test_every_shipped_law_steps_within_half_a_millisecond_in_a_closed_loop(tmp_path, name, law):
+    """--fixed, every shipped system and law, the firmware's 1 kHz loop closed around hsmc's
+    plant from the paper's x(0) for 2 s: the worst of the 2,000 steps (timed in the loop,
+    not at states replayed apart) is at most 8,000 cycles, 0.5 ms of the 16 MHz chip; no
+    overrun; every u the host .so's bits replaying the chip's inputs (the Furuta law's two
+    float divisions included)."""
+    plant = systems.get(name)
+    ctrl = control.get(law, plant)
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
+    x0 = control.paper_x0(name, law)
+    res = avr.processor_in_the_loop(plant, ctrl, x0, gen=gen, t_final=2.0, work_dir=tmp_path)
+    assert np.all(res.codes == 0) and res.overruns == 0
+    assert len(res.step_cycles) == 2000 and res.step_cycles.max() <= 8_000
+    codegen.write(gen, tmp_path / "host", sketch_name="")
+    host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "fixed")
+    host.init(avr.as_fed(res.y_init)[0])
+    uh = np.array([host.step(y, 1e-3)[0] for y in avr.as_fed(res.y)], np.float32)
+    assert np.array_equal(uh, res.u.astype(np.float32))
+    c = res.step_cycles
+    print(f"{name} {law}: closed-loop step cycles median {int(np.median(c))}, max {c.max()}")

@@ -78,7 +78,8 @@ def test_codegen_reports_operations_and_warns_or_refuses_over_half_the_period(tm
 
 def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_path):
     """--target atmega2560 without a precision flag writes the fixed-point law, the --json
-    summary carries its derived bounds; what --fixed cannot bound exits 2 saying why."""
+    summary carries its derived bounds; what --fixed cannot bound (a sat switch) exits 2
+    saying why, and falls back to --float when no precision was asked."""
     out = tmp_path / "a"
     result, info = run_json("codegen", "pendubot", "--target", "atmega2560", "--out", str(out))
     assert result.exit_code == 0, result.output
@@ -89,12 +90,16 @@ def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_pa
         assert info["cycles_per_step"]["max"] <= 8_000
     result, info = run_json("codegen", "pendubot", "--float", "--out", str(tmp_path / "b"))
     assert info["precision"] == "float" and info["fixed_bounds"] is None
+    # the Furuta law too (its cos x1 divisor bounded by the accepted range of x1)
+    args = ["codegen", "furuta", "--controller", "smc-smc", "--fixed"]
+    result, info = run_json(*args, "--out", str(tmp_path / "f"))
+    assert result.exit_code == 0 and info["precision"] == "fixed", result.output
     result = runner.invoke(
-        app, ["codegen", "furuta", "--controller", "smc-smc", "--fixed", "--out", str(tmp_path)]
+        app, ["codegen", "pendubot", "--switch", "sat:0.05", "--fixed", "--out", str(tmp_path)]
     )
-    assert result.exit_code == 2 and "cos_x1" in result.output
+    assert result.exit_code == 2 and "sgn switch" in result.output
     # without --fixed, the board's default falls back to soft float for it, and says so
-    args = ["codegen", "furuta", "--controller", "smc-smc", "--target", "atmega2560"]
+    args = ["codegen", "pendubot", "--switch", "sat:0.05", "--target", "atmega2560"]
     result, info = run_json(*args, "--out", str(tmp_path / "c"))
     assert result.exit_code == 0 and info["precision"] == "float" and info["fixed_bounds"] is None
     assert "generating --float instead" in result.output

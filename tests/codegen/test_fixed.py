@@ -15,6 +15,7 @@ from hsmc.control.hierarchical import advance_desired
 
 PEND = systems.get("pendubot")
 QUAD = systems.get("quadrotor-stand")
+FUR = systems.get("furuta")
 U = 2.0**-24  # the float rounding of each output of the Q value
 
 
@@ -37,7 +38,15 @@ def _states(rng, n, scale):
 
 
 @pytest.mark.parametrize(
-    "plant,name", [(PEND, "pfl-smc"), (PEND, "smc-smc"), (QUAD, "pfl-smc"), (QUAD, "smc-smc")]
+    "plant,name",
+    [
+        (PEND, "pfl-smc"),
+        (PEND, "smc-smc"),
+        (QUAD, "pfl-smc"),
+        (QUAD, "smc-smc"),
+        (FUR, "pfl-smc"),
+        (FUR, "smc-smc"),
+    ],
 )
 def test_fixed_within_its_derived_bound_of_the_python_law(tmp_path, plant, name):
     ctrl = control.get(name, plant)
@@ -50,6 +59,9 @@ def test_fixed_within_its_derived_bound_of_the_python_law(tmp_path, plant, name)
         u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
         if code == CODES["HSMC_FIXED_RANGE"]:  # only beyond the fixed range of zeta
             assert py[4] == 0 and abs(py[1]) > fixed.ZETA_MAX * (1 - 1e-3)
+            continue
+        if code == CODES["HSMC_OUT_OF_RANGE"]:  # only beyond the accepted range (Furuta x1)
+            assert max(abs(z[0]), abs(z[4])) > gen.y_max[0]
             continue
         assert code == py[4]
         if code != 0:
@@ -139,11 +151,13 @@ int main(int argc, char **argv)
 """
 
 
-def test_box_corners_never_overflow(tmp_path):
+@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (FUR, "smc-smc")])
+def test_box_corners_never_overflow(tmp_path, plant, name):
     """Every corner of the accepted box (each input at +-HSMC_Y_MAX), its faces' centres and
     just beyond it, through the C built with -fsanitize=undefined (a signed overflow or an
-    out-of-range shift aborts): finite outputs and a code, never a wrapped value."""
-    ctrl = control.get("pfl-smc", PEND)
+    out-of-range shift aborts): finite outputs and a code, never a wrapped value. The Furuta
+    box ends where cos x1 = 0.25: its divisor's guard there too."""
+    ctrl = control.get(name, plant)
     gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
     codegen.write(gen, tmp_path, sketch_name="")
     (tmp_path / "h.c").write_text(HARNESS)
@@ -202,12 +216,26 @@ def test_fixed_clamps_at_u_max(tmp_path):
 def test_fixed_refuses_what_it_cannot_bound():
     with pytest.raises(ValueError, match="sgn"):
         codegen.generate(control.get("pfl-smc", PEND, switch="sat:0.05"), precision="fixed")
-    with pytest.raises(ValueError, match="cos_x1"):  # the Furuta model divides by cos x1
-        codegen.generate(control.get("smc-smc", systems.get("furuta")), precision="fixed")
+    with pytest.raises(ValueError, match="divides by cos x1"):  # beyond where cos x1 >= 0.25
+        codegen.generate(control.get("smc-smc", FUR), precision="fixed", y_max=(1.5, 50, 6, 50))
     with pytest.raises(ValueError, match="sine tables"):
         codegen.generate(control.get("pfl-smc", PEND), precision="fixed", y_max=(20, 50, 20, 50))
     with pytest.raises(ValueError, match="zeta_max"):
         codegen.generate(control.get("pfl-smc", PEND), precision="float", zeta_max=10.0)
+
+
+def test_furuta_fixed_accepts_x1_where_its_cos_divisor_is_at_least_a_quarter(tmp_path):
+    """The Furuta model's g1 and zeta divide by cos x1: --fixed accepts |x1| <= acos(0.25)
+    (75.5 deg) and says HSMC_OUT_OF_RANGE beyond, where --float computes."""
+    ctrl = control.get("smc-smc", FUR)
+    gen, c = _build(tmp_path, ctrl)
+    lim = np.arccos(0.25)
+    assert gen.y_max[0] == pytest.approx(lim) and gen.y_max[2] == pytest.approx(2 * np.pi)
+    inside = np.float32(lim * 0.999)
+    assert c.eval([inside, 0, 0, 0], inside, 0)[4] == CODES["HSMC_OK"]
+    assert c.eval([lim * 1.001, 0, 0, 0], 0, 0)[4] == CODES["HSMC_OUT_OF_RANGE"]
+    ok = codegen.generate(ctrl, precision="fixed", y_max=(1.0, 50, 6, 50))
+    assert ok.y_max[0] == 1.0  # a smaller range is the user's choice
 
 
 def test_sil_fixed_converges_from_the_paper_x0(tmp_path):

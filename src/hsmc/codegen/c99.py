@@ -131,6 +131,7 @@ def generate(
         zeta_max = ZETA_MAX if zeta_max is None else float(zeta_max)
         if not (math.isfinite(zeta_max) and zeta_max > 0):
             raise ValueError(f"zeta_max must be a positive finite number, got {zeta_max}")
+    y_max_given = y_max is not None
     y_max = Y_MAX_DEFAULT if y_max is None else tuple(float(v) for v in y_max)
     if len(y_max) != 4 or not all(math.isfinite(v) and v > 0 for v in y_max):
         raise ValueError(f"y_max must be 4 positive finite numbers, got {y_max}")
@@ -210,7 +211,12 @@ def generate(
         ratio = sp.cancel(den_e / Q)
         varying = set(tr.XS) | {D} | set(sw_syms) | set(sums)
         varying |= {v for pr in pairs.values() for v in pr}
+        cosines = {c for _, c in pairs.values()}
         if not ratio.free_symbols & varying:
+            zeta_e = sp.Mul(sp.expand(P * ratio), sp.Pow(den_e, -1))
+        elif fixed and ratio.free_symbols & varying <= cosines:
+            # --fixed (the Furuta model): zeta over the guard's divisor too, the rest over a
+            # cosine the accepted range keeps away from 0 (one reciprocal, shared by cse)
             zeta_e = sp.Mul(sp.expand(P * ratio), sp.Pow(den_e, -1))
         u_e = eliminate(u_, False)
         # |g1| >= tol |g1(0)| with g1 = N_g1 / det, as |N_g1| >= tol |g1(0)| |det|: no division
@@ -326,6 +332,21 @@ def generate(
     if fixed:
         from . import fixed as fxp
 
+        # a law that divides by cos of an angle (the Furuta pendulum's g1 and zeta): the
+        # fixed law accepts that angle only where the cosine is at least COS_DIVISOR_MIN
+        divided = [p.base for e in [*printed, *subs] for p in e[1].atoms(sp.Pow) if p.exp < 0]
+        divided += [p.base for e in out.values() for p in e.atoms(sp.Pow) if p.exp < 0]
+        lim = fxp.cos_divisor_angle()
+        for angle, (_, c_sym) in pairs.items():
+            i = tr.XS.index(angle)
+            if c_sym not in divided or y_max[i] <= lim:
+                continue
+            if y_max_given:
+                raise ValueError(
+                    f"--fixed: the law divides by cos {angle}; y_max of {angle} must be at "
+                    f"most {lim:.4f} rad (cos >= {fxp.COS_DIVISOR_MIN}), got {y_max[i]}"
+                )
+            y_max = tuple(lim if j == i else v for j, v in enumerate(y_max))
         defs = dict(printed) | dict(subs) | {Z: out["zeta"]}
         args = dict(
             box=dict(zip(tr.XS, [*y_max, y_max[0], y_max[1]], strict=True)),
@@ -374,7 +395,7 @@ def generate(
     ]
     zero = lit(0.0)
     if fixed:
-        sincos = fxp.helpers(max(y_max[0], y_max[2]) if pairs else None)
+        sincos = fxp.helpers(max(y_max[0], y_max[2]) if pairs else None, fx_prog["recip"])
     else:
         sincos = ch.sincos(precision) if pairs else []
     den_fn = [] if law.den_check else ch.den_helper(lit(law.singular_band))

@@ -54,10 +54,23 @@ from .qformat import (
     q_format,
 )
 
+#: --fixed divides by the cosine of an angle only where it is at least this (the Furuta
+#: model's g1 and zeta divide by cos x1): that angle's accepted range defaults to
+#: ``acos(COS_DIVISOR_MIN)`` (75.5 deg), so 1 / cos stays within 4 and its format fine.
+COS_DIVISOR_MIN = 0.25
+
+
+def cos_divisor_angle() -> float:
+    """The largest accepted angle [rad] whose cosine a --fixed law divides by."""
+    return math.acos(COS_DIVISOR_MIN)
+
+
 #: Names kept here for their users (tests, ``c99``): the format and bounds live in
 #: :mod:`hsmc.codegen.qformat`, the C helpers in :mod:`hsmc.codegen.fxhelpers`.
 __all__ = [
     "BOUND_RUNS",
+    "COS_DIVISOR_MIN",
+    "cos_divisor_angle",
     "FLT_U",
     "LIMIT",
     "MULHI_C",
@@ -99,6 +112,8 @@ class Emitter:
     div_err : float, optional
         Replaces a quotient's error bound (0 and 1: the parts of a bound that is linear in
         it, see :class:`FixedBounds`).
+    zeta_den : sympy expression, optional
+        zeta's divisor: ``div_err`` applies to that division only (None: to every one).
     """
 
     def __init__(
@@ -110,16 +125,17 @@ class Emitter:
         prefix: str = "v_",
         q_max: float = math.inf,
         div_err: float | None = None,
+        zeta_den=None,
     ):
         self.defs, self.env = dict(defs), dict(env)
-        self.q_max, self.div_err = q_max, div_err
+        self.q_max, self.div_err, self.zeta_den = q_max, div_err, zeta_den
         self.div_parts: list = []
         self.guards = dict(guards or {})
         self.sign_err, self.prefix = sign_err, prefix
         self.lines: list[str] = []
         self.checked: set = set()
         self.normal: dict = {}
-        self.muls = self.adds = self.shifts = self.divs = 0
+        self.muls = self.adds = self.shifts = self.divs = self.recips = 0
 
     # --- symbols ----------------------------------------------------------------------
     def sym(self, s) -> Fx:
@@ -367,14 +383,19 @@ class Emitter:
         fq = q_format(q_comp)
         # |n~/d~ - n/d| <= (e_n + |q| e_d) / |d~|, three float roundings, the final floor
         err = (n.err + q_exact * d.err) / dmin_c + q_comp * 3.0001 * FLT_U + 2.0**-fq
-        self.div_parts.append({"num_err": n.err, "den_err": d.err, "f": fq})
+        is_zeta = self.zeta_den is None or key == self.zeta_den
+        self.div_parts.append({"num_err": n.err, "den_err": d.err, "f": fq, "zeta": is_zeta})
         shift = fq - n.f + d.f
         name = f"q{self.divs}"
-        self.lines.append(f"const int32_t {name} = hsmc_fx_div({n.c}, {d.c}, {shift});")
+        if sp.sympify(num) == 1 and n.err == 0:  # a reciprocal: 1.0F, no conversion of n
+            self.recips += 1
+            self.lines.append(f"const int32_t {name} = hsmc_fx_recip({d.c}, {fq + d.f});")
+        else:
+            self.lines.append(f"const int32_t {name} = hsmc_fx_div({n.c}, {d.c}, {shift});")
         if q_comp < (n.m + n.err) / dmin_c:  # the quotient may leave its format's range
             cap = math.floor(self.q_max * 2.0**fq)
             self.lines.append(f"if (hsmc_abs({name}) > {c_int(cap)}) return HSMC_FIXED_RANGE;")
-        if self.div_err is not None:
+        if self.div_err is not None and is_zeta:
             err = self.div_err
         return Fx(name, fq, -q_exact, q_exact, err)
 
@@ -484,11 +505,20 @@ def program(
     all_defs.update({s: ("clip", e, -1.0, 1.0) for s, e in sums.items()})
     all_defs.update({s: ("switch", a) for s, a in switches})
     fail = "return HSMC_SINGULAR_DEN;"
-    guards = {sp.sympify(out["den"]): (den_guard, fail)}
-    em = Emitter(all_defs, env, guards, sign_err, q_max=q_max, div_err=div_err)
+    den = sp.sympify(out["den"])
+    guards = {den: (den_guard, fail)}
+    em = Emitter(all_defs, env, guards, sign_err, q_max=q_max, div_err=div_err, zeta_den=den)
     em.lines = lines
     for angle, (s_sym, c_sym) in pairs.items():
         sv, cv = sincos(em, angle, em.env[angle])
+        m = em.env[angle].m + em.env[angle].err
+        if m < math.pi / 2:
+            # the accepted range keeps the cosine at least cos(m): a divisor the checks
+            # bound (the Furuta model's g1 and zeta divide by cos x1); the check printed
+            # before the division cannot fail within the range
+            cv = replace(cv, lo=max(cv.lo, math.cos(m)))
+            guards_min = (math.cos(m) - cv.err) * (1 - 1e-6)
+            em.guards[c_sym] = (guards_min, "return HSMC_SINGULAR_G1;")
         em.env[s_sym], em.env[c_sym] = sv, cv
     res = {}
     for key, slot in (("s", 2), ("S", 3)):
@@ -549,4 +579,5 @@ def program(
         "bands": bands,
         "counts": counts,
         "div": em.div_parts,
+        "recip": em.recips > 0,
     }

@@ -12,10 +12,10 @@ import math
 STEP_BITS = 8
 
 
-def helpers(angle_max: float | None) -> list[str]:
+def helpers(angle_max: float | None, recip: bool = False) -> list[str]:
     """The C helpers: ``hsmc_mulhi`` (AVR assembly or portable C), float <-> Q conversions,
-    the float division, and (``angle_max``: the largest angle [rad]) the Q30 sin and cos
-    tables up to it."""
+    the float division (``recip``: and the reciprocal), and (``angle_max``: the largest
+    angle [rad]) the Q30 sin and cos tables up to it."""
     asm = _mulhi_asm()
     lines = [
         *MULHI_DOC,
@@ -114,6 +114,15 @@ def helpers(angle_max: float | None) -> list[str]:
         "}",
         "",
     ]
+    if recip:
+        lines += [
+            "/* (1 / d) 2^shift as Q: the same float division, with the numerator 1.0F */",
+            "static inline int32_t hsmc_fx_recip(int32_t d, int shift)",
+            "{",
+            "    return hsmc_fx(1.0F / (float)d, shift);",
+            "}",
+            "",
+        ]
     if angle_max is not None:
         n = table_size(angle_max)
         step = 2.0**-STEP_BITS
