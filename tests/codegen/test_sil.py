@@ -225,7 +225,7 @@ def test_traced_expressions_are_the_law():
 @pytest.mark.skipif(shutil.which("g++") is None, reason="needs a C++ compiler for the sketch")
 def test_arduino_sketch_compiles_against_a_stub_core(tmp_path):
     """The .ino is C++ for the Arduino core; compile it with a stub Arduino.h (no board)."""
-    ctrl = control.get("pfl-smc", QUAD)
+    ctrl = control.get("pfl-smc", PEND)  # the encoder sketch (the stand's needs Wire)
     gen = codegen.generate(ctrl, rate_hz=250.0, precision="float")
     paths = codegen.write(gen, tmp_path / "stand")
     ino = [p for p in paths if p.suffix == ".ino"][0]

@@ -17,6 +17,7 @@ read and each actuator write (the computation delay is the chip's). Everything n
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -619,4 +620,170 @@ def pins_in_the_loop(
         stops[0][0] / F_CPU if stops else None,
         np.array(counts).reshape(-1, 2),
         over[0],
+    )
+
+
+#: The stand sketch's four ESC compare registers (front, back, left, right): OCR3A, OCR3B,
+#: OCR3C, OCR4A (data addresses; 0.5 us ticks, a pulse of OCR + 1 ticks).
+STAND_OCR = (0x98, 0x9A, 0x9C, 0xA8)
+#: MPU-6050 scales the stand sketch sets: LSB per g (+-2 g), LSB per deg/s (+-500 deg/s).
+ACC_LSB, GYRO_LSB = 16384.0, 65.5
+
+
+def build_imu_driver(work_dir) -> Path:
+    """Compile ``simavr_imu.c`` (the IMU and ESC harness) into ``work_dir`` (once)."""
+    from .build import compiler
+
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    exe = work / "hsmc_simavr_imu"
+    if exe.exists():
+        return exe
+    src = work / "simavr_imu.c"
+    src.write_text(_asset("simavr_imu.c"))
+    cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
+    res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
+    return exe
+
+
+def imu_raw(x) -> list[int]:
+    """The MPU-6050's raw (ax, ay, az, gx, gy, gz) on the stand at state x = (roll, roll rate,
+    pitch, pitch rate): gravity in body axes (the IMU at the pivot: no other acceleration)
+    and the body rates of those Euler rates (yaw held), rounded to the sketch's scales and
+    clipped to int16."""
+    phi, dphi, th, dth = (float(v) for v in x[:4])
+    acc = (-math.sin(th), math.sin(phi) * math.cos(th), math.cos(phi) * math.cos(th))
+    gyro = (dphi, dth * math.cos(phi), -dth * math.sin(phi))
+    raw = [a * ACC_LSB for a in acc] + [math.degrees(g) * GYRO_LSB for g in gyro]
+    return [int(min(max(round(v), -32768), 32767)) for v in raw]
+
+
+@dataclass
+class StandResult:
+    """A run of the stand sketch with its IMU and ESCs in the loop (:func:`imu_in_the_loop`).
+
+    Attributes
+    ----------
+    t, x : ndarray (n,), (n, 4)
+        Pause times [s] and the plant state there.
+    u_roll, u_pitch : ndarray (n,)
+        The torques [N m] the four ESC pulses latched by then give: arm (left - right) and
+        arm (front - back); the plant gets their mean (the model's one input).
+    pulses_us : ndarray (n, 4)
+        The pulses [us] in the ESC registers (front, back, left, right).
+    imu_reads : int
+        Burst reads of ACCEL_XOUT_H the IMU model served.
+    work_cycles, period_start : ndarray (m,)
+        Cycles of each period's work (marks 1 to 2), and where each began.
+    stop_code : int or None
+        A safe stop's code (mark 16 + code), None if the loop ran on.
+    t_stop : float or None
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u_roll: np.ndarray
+    u_pitch: np.ndarray
+    pulses_us: np.ndarray
+    imu_reads: int
+    work_cycles: np.ndarray
+    period_start: np.ndarray
+    stop_code: int | None
+    t_stop: float | None
+
+
+def imu_in_the_loop(
+    system, controller, x0, *, elf, stand, t_final: float, work_dir, interval_us: float = 250.0
+) -> StandResult:
+    """The stand sketch on the simulated chip with its IMU on the I2C bus and its ESCs.
+
+    ``simavr_imu.c`` serves the MPU-6050's registers over the TWI (the sketch's own ``Wire``
+    transactions: set-up, WHO_AM_I, 14-byte burst reads), the data registers from the plant
+    at each ``interval_us`` (:func:`imu_raw`; the IMU's filter and noise are not modelled);
+    the four ESC pulses are read from their compare registers, and an ESC takes a new pulse
+    once per its period (``stand.esc_hz``). Thrust linear in the pulse (``stand.t_max``);
+    the plant (one RK4 step of the kernel per interval) gets the mean of the roll and pitch
+    torques, which the mixing makes equal.
+
+    Parameters
+    ----------
+    elf : path
+        The stand sketch built with ``-DHSMC_TRACE`` (:func:`build_sketch`).
+    stand : hsmc.codegen.arduino.Stand
+        The hardware it was generated for.
+    """
+    from ..sim import compose, disturbance
+
+    work = Path(work_dir)
+    exe = build_imu_driver(work)
+    interval = int(round(interval_us * 1e-6 * F_CPU))
+    if interval < 16:
+        raise ValueError(f"interval_us must be at least 1 us, got {interval_us}")
+    cmd = [str(exe), str(elf), MCU, str(F_CPU), str(int(t_final * F_CPU)), str(interval)]
+    cmd += [str(a) for a in STAND_OCR]
+    dist = disturbance.make(None)
+    spec = controller.spec
+    k = compose.build(system.affine_kernel, spec.law, spec.advance, dist.kernel, True)
+    p = system.p
+    x = np.array(x0, float)
+    esc_period = 1.0 / stand.esc_hz
+    latched = np.full(4, 1000.0)  # the pulses the ESCs act on (motors off at power-up)
+    ts, xs, ur, up, pulses, marks = [], [], [], [], [], []
+    reads = [0]
+    t_prev, u = 0.0, 0.0
+    proc = subprocess.Popen(
+        cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        for line in proc.stdout:
+            parts = line.split()
+            if not parts or parts[0] not in ("M", "P") or len(parts) != (3, 7)[parts[0] == "P"]:
+                continue  # simavr's own messages
+            if parts[0] == "M":
+                marks.append((int(parts[1]), int(parts[2])))
+                continue
+            t = int(parts[1]) / F_CPU
+            if t > t_prev:
+                x = np.array(k.rk4(t_prev, *x, u, u, u, t - t_prev, p, dist.dp))
+            now = (np.array([int(v) for v in parts[2:6]]) + 1) / 2.0
+            if int(t / esc_period) != int(t_prev / esc_period):  # a new ESC period began
+                latched = now
+            reads[0] = int(parts[6])
+            thrust = stand.t_max * (np.clip(latched, 1000.0, 2000.0) - 1000.0) / 1000.0
+            u_r = stand.arm * (thrust[2] - thrust[3])
+            u_p = stand.arm * (thrust[0] - thrust[1])
+            u = 0.5 * (u_r + u_p)
+            t_prev = t
+            proc.stdin.write(" ".join(str(v) for v in imu_raw(x)) + "\n")
+            proc.stdin.flush()
+            ts.append(t)
+            xs.append(x.copy())
+            ur.append(u_r)
+            up.append(u_p)
+            pulses.append(now)
+    finally:
+        proc.stdin.close()
+        rc = proc.wait()
+        err = proc.stderr.read()
+        proc.stderr.close()
+        proc.stdout.close()
+    if rc != 3:
+        raise RuntimeError(f"simavr run of {elf} failed (rc {rc}): {err.strip()}")
+    starts = [c for c, v in marks if v == 1]
+    ends = [c for c, v in marks if v == 2]
+    m = min(len(starts), len(ends))
+    stops = [(c, v - 16) for c, v in marks if v >= 16]
+    return StandResult(
+        np.array(ts),
+        np.array(xs).reshape(-1, 4),
+        np.array(ur),
+        np.array(up),
+        np.array(pulses).reshape(-1, 4),
+        reads[0],
+        np.array(ends[:m]) - np.array(starts[:m]),
+        np.array(starts[:m]),
+        stops[0][1] if stops else None,
+        stops[0][0] / F_CPU if stops else None,
     )
