@@ -83,8 +83,8 @@ def test_processor_in_the_loop_pendubot_converges_and_matches_host_float(tmp_pat
     # later the host's own (x5, x6), not fed back through the plant, drift from the chip's
     codegen.write(gen, tmp_path / "host", sketch_name="")
     host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "float")
-    host.init(res.y_init)
-    uh = np.array([host.step(y, period)[0] for y in res.y[:10]])
+    host.init(avr.as_fed(res.y_init)[0])  # the float32 values the chip received
+    uh = np.array([host.step(y, period)[0] for y in avr.as_fed(res.y[:10])])
     assert np.max(np.abs(uh - res.u[:10]) / np.maximum(1.0, np.abs(uh))) < 1e-6
     # and near the host's ideal sampled loop (no computation delay)
     ref = simulate(PEND, ctrl, x0, t_final=t_final, control_period=period)
