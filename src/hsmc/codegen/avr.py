@@ -522,12 +522,14 @@ def pins_in_the_loop(
     """The sketch on the simulated chip with its real sensor path, around ``system``.
 
     The harness (``simavr_pins.c``) drives the two encoders' A and B pins from the plant's
-    angles x1, x3 (quadrature edges at ``pins.counts_per_rev`` lines, :func:`
-    quadrature_position`; zero at the start, as the sketch assumes) and reads the torque
-    back from the PWM and direction pins (``pins.u_full`` times the PWM pin's high time
-    over each ``interval_us``, with the sign the direction pin gives). The plant is
-    integrated with that torque over each interval (one RK4 step of the kernel). An edge
-    reaches the chip at most one interval after the plant crossed it.
+    angles x1, x3 (quadrature edges at ``pins.counts_per_rev`` lines,
+    :func:`quadrature_position`; zero at the start, as the sketch assumes) and reads the
+    torque back from the PWM and direction pins: ``pins.u_full`` times the PWM pin's mean
+    level over each ``interval_us`` (its compare unit's duty OCR / 255 while the timer
+    drives it, since simavr 1.6 does not drive compare-output pins; the pin's level
+    otherwise), with the sign the direction pin gives. The plant is integrated with that
+    torque over each interval (one RK4 step of the kernel). An edge reaches the chip at most
+    one interval after the plant crossed it.
 
     Parameters
     ----------
