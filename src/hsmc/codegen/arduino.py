@@ -1,15 +1,21 @@
 """The Arduino sketch for the paper's board (Arduino Mega 2560): a complete fixed-rate loop.
 
-- **Sensors** (pendubot): two quadrature encoders read on interrupts (channel A of each on an
-  external-interrupt pin, channel B on a plain input; x4 decoding of A's edges, 2x counts),
-  velocities from the difference of two counts over the measured period. The quadrotor
-  stand's IMU is not written here: ``readSensors`` says what it must return
-  (docs/hardware.md).
+- **The quadrotor stand** has its own sketch (:func:`stand_sketch`): an MPU-6050 over I2C
+  with ``Wire``, a complementary filter, four ESCs with the paper's mixing u1 = u2 = u.
+- **Sensors** (pendubot, Furuta): two quadrature encoders read on interrupts (channel A of
+  each on an external-interrupt pin, channel B on a plain input; x2 decoding: every edge of
+  A), velocities from the difference of two counts over the measured period.
 - **Actuator**: one PWM pin (duty ``|u| / U_FULL`` of 255) and one direction pin, for an
   H-bridge driver such as the L298N or a Pololu VNH5019; pins and ``U_FULL`` (the torque at
   full duty) are set at generation.
-- **Loop**: ``micros()``-timed at ``HSMC_RATE_HZ``; a period that starts late counts an
-  overrun (``overruns``, printed only once the loop has stopped, never inside it).
+- **Loop**: ``micros()``-timed at ``HSMC_RATE_HZ``; a period whose work (read, estimate,
+  step, write) does not finish within the period counts an overrun (``overruns``, printed
+  only once the loop has stopped, never inside it).
+- **Estimator seam**: ``estimate(q, dt, y)`` turns the measured angles into the state the
+  law takes; today the backward difference of two readings, the one function a filter or
+  an observer replaces.
+- ``-DHSMC_TRACE``: GPIOR0 marks around each period's work (1, 2) and at a safe stop
+  (16 + code), for the simulator (:func:`hsmc.codegen.avr.pins_in_the_loop`).
 - **Safe stop**: on any code other than ``HSMC_OK`` the driver gets duty 0 and the loop
   stops; nothing but 0 or a finite clamped duty is ever written.
 - ``-DHSMC_PIL``: sensors and actuator through the simavr driver's events instead
@@ -43,7 +49,10 @@ class Pins:
 
 
 def sketch(gen, name: str, pins: Pins = Pins()) -> str:
-    """Text of ``name.ino`` for the generated controller ``gen`` (a ``GeneratedC``)."""
+    """Text of ``name.ino`` for the generated controller ``gen`` (a ``GeneratedC``): the
+    stand sketch (:func:`stand_sketch`) for the quadrotor stand, else the encoder sketch."""
+    if gen.system == "quadrotor-stand":
+        return stand_sketch(gen, name)
     period_us = int(round(1e6 / gen.rate_hz))
     if period_us < 1:
         raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
@@ -70,6 +79,14 @@ static const float U_FULL = {pins.u_full!r}F; /* torque [N m] at duty 255 */
 static const int PIN_ENC1_A = {pins.enc1_a}, PIN_ENC1_B = {pins.enc1_b};
 static const int PIN_ENC2_A = {pins.enc2_a}, PIN_ENC2_B = {pins.enc2_b};
 static const int PIN_PWM = {pins.pwm}, PIN_DIR = {pins.direction};
+
+/* -DHSMC_TRACE: GPIOR0 marks for the simulator (one `out` instruction each): 1 when a
+ * period's work starts, 2 when it ends, 16 + code at a safe stop */
+#ifdef HSMC_TRACE
+#define HSMC_MARK(c) (GPIOR0 = (c))
+#else
+#define HSMC_MARK(c) ((void)0)
+#endif
 
 static hsmc_state state;
 static unsigned long next_us, last_us;
@@ -108,22 +125,39 @@ static void isrEnc2()
     count2 += digitalRead(PIN_ENC2_A) == digitalRead(PIN_ENC2_B) ? -1 : 1;
 }}
 
-/* y = (x1, x2, x3, x4): pendubot x1 = q1 offset, x3 = q2 (see docs/hardware.md for the
- * quadrotor stand: roll, roll rate, pitch, pitch rate from the IMU instead) */
-static void readSensors(hsmc_real y[4], float dt)
+/* the two angles [rad] from the encoder counts (pendubot: q1 offset, q2) */
+static void readEncoders(float q[2])
 {{
     long c1, c2;
     noInterrupts();
     c1 = count1;
     c2 = count2;
     interrupts();
-    const float q1 = c1 * RAD_PER_COUNT, q2 = c2 * RAD_PER_COUNT;
-    y[0] = q1;
-    y[1] = dt > 0 ? (q1 - last_q1) / dt : 0;
-    y[2] = q2;
-    y[3] = dt > 0 ? (q2 - last_q2) / dt : 0;
-    last_q1 = q1;
-    last_q2 = q2;
+    q[0] = c1 * RAD_PER_COUNT;
+    q[1] = c2 * RAD_PER_COUNT;
+}}
+
+/* THE ESTIMATOR SEAM: y = (x1, x2, x3, x4) from the measured angles q and the measured
+ * period dt [s]. Today the rates are the backward difference of two readings (what
+ * `hsmc simulate --velocity difference --counts-per-rev {counts}` simulates); a filter or
+ * an observer replaces this one function (it may keep its own state here). */
+static void estimate(const float q[2], float dt, hsmc_real y[4])
+{{
+    y[0] = q[0];
+    y[1] = dt > 0 ? (q[0] - last_q1) / dt : 0;
+    y[2] = q[1];
+    y[3] = dt > 0 ? (q[1] - last_q2) / dt : 0;
+    last_q1 = q[0];
+    last_q2 = q[1];
+}}
+
+/* y = (x1, x2, x3, x4): pendubot x1 = q1 offset, x3 = q2 (see docs/hardware.md for the
+ * quadrotor stand: roll, roll rate, pitch, pitch rate from the IMU instead) */
+static void readSensors(hsmc_real y[4], float dt)
+{{
+    float q[2];
+    readEncoders(q);
+    estimate(q, dt, y);
 }}
 
 /* the driver: duty |u| / U_FULL of 255 on PIN_PWM, sign on PIN_DIR; u is finite here
@@ -179,11 +213,10 @@ void loop()
     }}
     now = micros();
     if ((long)(now - next_us) < 0) return; /* wait for the next period */
-    next_us += PERIOD_US;
-    if ((long)(now - next_us) >= 0) {{
-        overruns++; /* a period started late: the step does not fit HSMC_RATE_HZ */
-        next_us = now + PERIOD_US;
-    }}
+    const unsigned long due = next_us + PERIOD_US; /* this period's work must end by then */
+    next_us = due;
+    if ((long)(now - next_us) >= 0) next_us = now + PERIOD_US; /* a whole period late */
+    HSMC_MARK(1);
     const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
     last_us = now;
     readSensors(y, dt);
@@ -191,8 +224,293 @@ void loop()
     if (code != HSMC_OK) {{
         writeDuty(0.0F, code); /* safe stop: duty 0, nothing else */
         stop_code = code;
+        HSMC_MARK(16 + code);
         return;
     }}
     writeDuty(u, code);
+    HSMC_MARK(2);
+    /* an overrun: this period's work did not finish within the period */
+    if ((long)(micros() - due) > 0) overruns++;
+}}
+"""
+
+
+@dataclass(frozen=True)
+class Stand:
+    """The quadrotor stand's hardware the stand sketch is generated for (Arduino Mega).
+
+    The IMU: an MPU-6050 on the I2C bus (SDA 20, SCL 21) at address ``imu_addr``, x toward
+    the front motor, y toward the left one, z up. The motors: four ESCs on ``esc_pins``
+    (front, back, left, right: 5, 2, 3 on Timer3's OC3A/B/C and 6 on Timer4's OC4A), pulses
+    of 1000-2000 us at ``esc_hz``; thrust taken as linear in the pulse, 0 to ``t_max`` [N]
+    per motor, ``t_base`` [N] each at u = 0; ``arm`` [m] from the pivot to each motor.
+    ``arm_ms``: the ESCs are held at 1000 us (motors off) for this long at power-up (their
+    arming). ``filter_tau`` [s]: the complementary filter's time constant.
+    """
+
+    imu_addr: int = 0x68
+    esc_pins: tuple = (5, 2, 3, 6)
+    esc_hz: float = 400.0
+    t_max: float = 8.0
+    t_base: float = 4.0
+    arm: float = 0.225
+    arm_ms: int = 2000
+    filter_tau: float = 0.5
+
+
+#: Sketch-level stop codes of the stand sketch, beyond the controller's (printed like them).
+STAND_CODES = {"IMU_ABSENT": 100, "IMU_READ": 101}
+
+
+def stand_sketch(gen, name: str, stand: Stand = Stand()) -> str:
+    """Text of ``name.ino`` for the quadrotor stand: the IMU over I2C (``Wire``), a
+    complementary filter, four ESCs with the paper's mixing u1 = u2 = u."""
+    period_us = int(round(1e6 / gen.rate_hz))
+    if period_us < 1:
+        raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
+    if tuple(stand.esc_pins) != (5, 2, 3, 6):
+        raise ValueError(f"esc_pins: the stand sketch drives 5, 2, 3, 6; got {stand.esc_pins}")
+    if not (50.0 <= stand.esc_hz <= 490.0):
+        raise ValueError(f"esc_hz must be within 50-490 Hz (pulses up to 2 ms), got {stand.esc_hz}")
+    if not (0 < stand.t_base < stand.t_max and stand.arm > 0 and stand.filter_tau > 0):
+        raise ValueError(
+            "need 0 < t_base < t_max, arm > 0, filter_tau > 0; got "
+            f"{stand.t_base}, {stand.t_max}, {stand.arm}, {stand.filter_tau}"
+        )
+    top = int(round(2e6 / stand.esc_hz)) - 1  # Timer3/4 ticks of 0.5 us per ESC period
+    alpha = stand.filter_tau / (stand.filter_tau + 1.0 / gen.rate_hz)
+    what = f"{gen.controller} for {gen.system}"
+    absent, bad = STAND_CODES["IMU_ABSENT"], STAND_CODES["IMU_READ"]
+    return f"""/* {name}.ino: hsmc controller ({what}) at {gen.rate_hz:g} Hz, Arduino Mega 2560,
+ * the quadrotor stand. Generated by `hsmc codegen`; {HEADER} and hsmc_controller.c must sit
+ * beside this file (the folder must be named {name}, as the Arduino IDE requires).
+ *
+ * Sensors: an MPU-6050 on I2C (Wire: SDA 20, SCL 21, 400 kHz), address 0x{stand.imu_addr:02X};
+ * mounted with x toward the front motor, y toward the left one, z up. Register set-up:
+ *   PWR_MGMT_1   (0x6B) = 0x01  awake, clock from the X gyro's PLL
+ *   SMPLRT_DIV   (0x19) = 0x00  sample rate = 1 kHz / (1 + 0) (with the DLPF on)
+ *   CONFIG       (0x1A) = 0x01  DLPF_CFG 1: accel 184 Hz, gyro 188 Hz bandwidth (~2 ms)
+ *   GYRO_CONFIG  (0x1B) = 0x08  +-500 deg/s, 65.5 LSB per deg/s
+ *   ACCEL_CONFIG (0x1C) = 0x00  +-2 g, 16384 LSB per g
+ * read by fixed-rate polling: each period reads the 14 bytes from ACCEL_XOUT_H (0x3B) on,
+ * fresher than one period (the IMU samples at 1 kHz); WHO_AM_I (0x75) must read 0x68.
+ * Attitude: a complementary filter (time constant {stand.filter_tau:g} s) of the gyro rates
+ * and the accelerometer's gravity direction: y = (roll, roll rate, pitch, pitch rate) in
+ * rad, rad/s. Motors: four ESCs, pulses of 1000 us (off) to 2000 us (full) at
+ * {stand.esc_hz:g} Hz from Timer3 (pins 5, 2, 3: front, back, left) and Timer4 (pin 6:
+ * right); the paper's mixing u1 = u2 = u: the
+ * roll torque (left - right) and the pitch torque (front - back) are both u [N m], thrust
+ * linear in the pulse up to T_MAX_N per motor, T_BASE_N each at u = 0.
+ * On any code but HSMC_OK the ESCs get 1000 us (motors off) and the loop stops; the code is
+ * printed once a second (100: no IMU at power-up, 101: an IMU read failed).
+ */
+#include <Wire.h>
+extern "C" {{
+#include "{HEADER}"
+}}
+
+static const unsigned long PERIOD_US = {period_us}UL; /* 1 / HSMC_RATE_HZ */
+static const uint8_t MPU_ADDR = 0x{stand.imu_addr:02X};
+static const float GYRO_RAD_PER_LSB = 0.017453292519943F / 65.5F;
+static const float ALPHA = {alpha!r}F; /* tau / (tau + period) */
+static const float ARM_M = {stand.arm!r}F, T_MAX_N = {stand.t_max!r}F, T_BASE_N = {stand.t_base!r}F;
+static const unsigned long ESC_ARM_MS = {int(stand.arm_ms)}UL;
+static const uint16_t ESC_TOP = {top}; /* 0.5 us ticks per ESC period */
+
+/* -DHSMC_TRACE: GPIOR0 marks for the simulator (one `out` instruction each): 1 when a
+ * period's work starts, 2 when it ends, 16 + code at a safe stop */
+#ifdef HSMC_TRACE
+#define HSMC_MARK(c) (GPIOR0 = (c))
+#else
+#define HSMC_MARK(c) ((void)0)
+#endif
+
+static hsmc_state state;
+static unsigned long next_us, last_us;
+static unsigned int overruns = 0;
+static int stop_code = HSMC_OK;
+static float roll = 0, pitch = 0; /* the filter's attitude [rad] */
+
+static bool mpuWrite(uint8_t reg, uint8_t value)
+{{
+    Wire.beginTransmission(MPU_ADDR);
+    Wire.write(reg);
+    Wire.write(value);
+    return Wire.endTransmission() == 0;
+}}
+
+static bool mpuSetup()
+{{
+    Wire.beginTransmission(MPU_ADDR);
+    Wire.write((uint8_t)0x75); /* WHO_AM_I */
+    if (Wire.endTransmission(false) != 0) return false;
+    if (Wire.requestFrom(MPU_ADDR, (uint8_t)1) != 1 || Wire.read() != 0x68) return false;
+    return mpuWrite(0x6B, 0x01) && mpuWrite(0x19, 0x00) && mpuWrite(0x1A, 0x01) &&
+           mpuWrite(0x1B, 0x08) && mpuWrite(0x1C, 0x00);
+}}
+
+/* acc in g, gyro in rad/s (body axes) from one 14-byte burst read */
+static bool mpuRead(float acc[3], float gyro[3])
+{{
+    int16_t raw[7];
+    Wire.beginTransmission(MPU_ADDR);
+    Wire.write((uint8_t)0x3B); /* ACCEL_XOUT_H */
+    if (Wire.endTransmission(false) != 0) return false;
+    if (Wire.requestFrom(MPU_ADDR, (uint8_t)14) != 14) return false;
+    for (int i = 0; i < 7; i++) {{
+        const uint8_t hi = Wire.read(), lo = Wire.read();
+        raw[i] = (int16_t)((hi << 8) | lo);
+    }}
+    for (int i = 0; i < 3; i++) {{
+        acc[i] = raw[i] * (1.0F / 16384.0F);
+        gyro[i] = raw[4 + i] * GYRO_RAD_PER_LSB;
+    }}
+    return true;
+}}
+
+static float rollFromAcc(const float acc[3]) {{ return atan2(acc[1], acc[2]); }}
+static float pitchFromAcc(const float acc[3])
+{{
+    return atan2(-acc[0], sqrt(acc[1] * acc[1] + acc[2] * acc[2]));
+}}
+
+/* THE ESTIMATOR SEAM: y = (roll, roll rate, pitch, pitch rate) from the IMU over the measured
+ * period dt [s]. Today a complementary filter: the Euler rates from the body rates, integrated,
+ * pulled toward the accelerometer's attitude with weight 1 - ALPHA; a Kalman filter replaces
+ * this one function (it may keep its own state here). */
+static void estimate(const float acc[3], const float gyro[3], float dt, hsmc_real y[4])
+{{
+    const float sr = sin(roll), cr = cos(roll), tp = tan(pitch);
+    const float roll_rate = gyro[0] + (gyro[1] * sr + gyro[2] * cr) * tp;
+    const float pitch_rate = gyro[1] * cr - gyro[2] * sr;
+    roll = ALPHA * (roll + roll_rate * dt) + (1.0F - ALPHA) * rollFromAcc(acc);
+    pitch = ALPHA * (pitch + pitch_rate * dt) + (1.0F - ALPHA) * pitchFromAcc(acc);
+    y[0] = roll;
+    y[1] = roll_rate;
+    y[2] = pitch;
+    y[3] = pitch_rate;
+}}
+
+/* 0.5 us ticks of a pulse of `us` microseconds, within 1000..2000 us */
+static uint16_t escTicks(float us)
+{{
+    if (!(us >= 1000.0F)) us = 1000.0F; /* NaN too: motors off */
+    if (us > 2000.0F) us = 2000.0F;
+    return (uint16_t)(2.0F * us + 0.5F) - 1;
+}}
+
+static void escWrite(float front, float back, float left, float right)
+{{
+    OCR3A = escTicks(front);
+    OCR3B = escTicks(back);
+    OCR3C = escTicks(left);
+    OCR4A = escTicks(right);
+}}
+
+static void escSetup()
+{{
+    pinMode(5, OUTPUT);
+    pinMode(2, OUTPUT);
+    pinMode(3, OUTPUT);
+    pinMode(6, OUTPUT);
+    /* fast PWM with TOP = ICRn, non-inverting outputs, prescaler 8: 0.5 us ticks */
+    TCCR3A = _BV(COM3A1) | _BV(COM3B1) | _BV(COM3C1) | _BV(WGM31);
+    TCCR3B = _BV(WGM33) | _BV(WGM32) | _BV(CS31);
+    ICR3 = ESC_TOP;
+    TCCR4A = _BV(COM4A1) | _BV(WGM41);
+    TCCR4B = _BV(WGM43) | _BV(WGM42) | _BV(CS41);
+    ICR4 = ESC_TOP;
+    escWrite(1000.0F, 1000.0F, 1000.0F, 1000.0F);
+}}
+
+/* the paper's mixing u1 = u2 = u: roll torque ARM (T_left - T_right) = u and pitch torque
+ * ARM (T_front - T_back) = u, each pair about T_BASE_N; thrust linear in the pulse */
+static void writeMotors(float u, int code)
+{{
+    if (code != HSMC_OK || u != u) {{
+        escWrite(1000.0F, 1000.0F, 1000.0F, 1000.0F); /* motors off */
+        return;
+    }}
+    const float d = u / (2.0F * ARM_M);
+    const float us_per_n = 1000.0F / T_MAX_N;
+    const float plus = 1000.0F + (T_BASE_N + d) * us_per_n;
+    const float minus = 1000.0F + (T_BASE_N - d) * us_per_n;
+    escWrite(plus, minus, plus, minus);
+}}
+
+static void stop(int code)
+{{
+    writeMotors(0.0F, code);
+    stop_code = code;
+    HSMC_MARK(16 + (code & 0x7F));
+}}
+
+void setup()
+{{
+    float acc[3], gyro[3];
+    hsmc_real y[4];
+    Serial.begin(115200);
+    escSetup();
+    Wire.begin();
+    Wire.setClock(400000UL);
+    if (!mpuSetup()) {{
+        stop({absent});
+        return;
+    }}
+    delay(ESC_ARM_MS); /* the ESCs arm on 1000 us */
+    if (!mpuRead(acc, gyro)) {{
+        stop({bad});
+        return;
+    }}
+    roll = rollFromAcc(acc);
+    pitch = pitchFromAcc(acc);
+    y[0] = roll;
+    y[1] = gyro[0];
+    y[2] = pitch;
+    y[3] = gyro[1];
+    hsmc_init(&state, y); /* x1d(0) = x1(0), x1d'(0) = x2(0) */
+    last_us = micros();
+    next_us = last_us + PERIOD_US;
+}}
+
+void loop()
+{{
+    float acc[3], gyro[3];
+    hsmc_real y[4], u;
+    unsigned long now;
+    if (stop_code != HSMC_OK) {{
+        /* stopped: the motors are off; say why once a second, outside the control loop */
+        static unsigned long said = 0;
+        if (millis() - said > 1000UL) {{
+            said = millis();
+            Serial.print("hsmc: stopped, code ");
+            Serial.print(stop_code);
+            Serial.print(", overruns ");
+            Serial.println(overruns);
+        }}
+        return;
+    }}
+    now = micros();
+    if ((long)(now - next_us) < 0) return; /* wait for the next period */
+    const unsigned long due = next_us + PERIOD_US; /* this period's work must end by then */
+    next_us = due;
+    if ((long)(now - next_us) >= 0) next_us = now + PERIOD_US; /* a whole period late */
+    HSMC_MARK(1);
+    const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
+    last_us = now;
+    if (!mpuRead(acc, gyro)) {{
+        stop({bad});
+        return;
+    }}
+    estimate(acc, gyro, dt, y);
+    const int code = hsmc_step(&state, y, dt, &u);
+    if (code != HSMC_OK) {{
+        stop(code);
+        return;
+    }}
+    writeMotors(u, code);
+    HSMC_MARK(2);
+    /* an overrun: this period's work did not finish within the period */
+    if ((long)(micros() - due) > 0) overruns++;
 }}
 """
