@@ -60,7 +60,7 @@ BASE = {
             None,
             '{"format": "hsmc-gains", "version": 1, "system": "pendubot", "controller": '
             '"pfl-smc", "switch": "sgn", "gains": {"k": 1e999}}',
-            "k = inf is not a finite",
+            "1e999 overflows double precision",
         ),
         ({**BASE, "format": "x"}, None, "not an hsmc gains file"),
         ({**BASE, "version": 7}, None, "version 7"),

@@ -1,7 +1,7 @@
 """The typer app and the helpers every command shares (errors, exit codes, output).
 
-Only typer and rich are imported here: every command imports what it computes with inside
-its own function, so ``hsmc --help`` and light commands start quickly.
+Only typer, rich and :mod:`hsmc.inputs` are imported here: every command imports what it
+computes with inside its own function, so ``hsmc --help`` and light commands start quickly.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import sys
 import typer
 from rich.console import Console
 from rich.markup import escape
+
+from ..inputs import param_value
 
 app = typer.Typer(
     help="hsmc: robust, switching-free stabilization of 2-DOF underactuated mechanical systems "
@@ -47,10 +49,6 @@ class _LazyConsole:
 
 console = _LazyConsole(stderr=False)
 err_console = _LazyConsole(stderr=True)
-
-#: Largest magnitude of a ``--param`` value: beyond it the law's products overflow double
-#: precision within a step and a run ends in NaN instead of a verdict.
-MAX_PARAM = 1e15
 
 
 def _print_version(value: bool):
@@ -109,20 +107,19 @@ def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, 
         if not sep or not name.strip():
             fail(f"{option} {item!r} is not NAME=VALUE")
         try:
-            v = float(value)
-        except ValueError:
-            fail(f"{option} {item!r}: {value!r} is not a number")
-        if not math.isfinite(v):
-            fail(f"{option} {item!r}: value must be finite, got {v}")
-        if abs(v) > MAX_PARAM:
-            fail(
-                f"{option} {item!r}: |value| above {MAX_PARAM:g} overflows the law's arithmetic "
-                "in double precision; give a value in [-1e15, 1e15]"
-            )
+            v = param_value(value, f"{option} {item!r}")
+        except ValueError as e:
+            fail(str(e))
         if name.strip() in out:
             fail(f"{option} {name.strip()} given twice")
         out[name.strip()] = v
     return out
+
+
+def num(value, spec: str = ".4g") -> str:
+    """``value`` formatted by ``spec`` for a report; None (a metric a run did not reach, a
+    non-finite number in JSON) is ``"-"``, never a TypeError."""
+    return "-" if value is None else format(value, spec)
 
 
 def jsonable(obj):

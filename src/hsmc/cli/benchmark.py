@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from ._app import app, console, err_console, fail, print_json
+from ._app import app, console, err_console, fail, num, print_json
 from .paths import results_dir
 
 #: What ``--out DIR`` writes.
@@ -105,18 +105,18 @@ def benchmark_cmd(
         lo, hi = res.roa_wilson[c]
         table.add_row(
             c,
-            *(f"{res.scores[c][k]:.2f}" for k in bm.CATEGORIES),
-            f"{res.robustness[c]:.3f}",
-            f"{res.roa_fraction[c]:.3f} [{lo:.3f}, {hi:.3f}]",
+            *(num(res.scores[c][k], ".2f") for k in bm.CATEGORIES),
+            num(res.robustness[c], ".3f"),
+            f"{num(res.roa_fraction[c], '.3f')} [{num(lo, '.3f')}, {num(hi, '.3f')}]",
         )
     console.print(table)
     for c in res.controllers:
         m = res.nominal[c]
         ts = "-" if m["settling_time"] is None else f"{m['settling_time']:.3g} s"
         console.print(
-            f"  {c} nominal: success {m['success_fraction']:.2f}, settling {ts}, peak |u| "
-            f"{m['max_abs_u']:.3g} N m, energy {m['control_energy']:.3g}, "
-            f"TV(u) {m['total_variation_u']:.3g} N m",
+            f"  {c} nominal: success {num(m['success_fraction'], '.2f')}, settling {ts}, "
+            f"peak |u| {num(m['max_abs_u'], '.3g')} N m, energy "
+            f"{num(m['control_energy'], '.3g')}, TV(u) {num(m['total_variation_u'], '.3g')} N m",
             highlight=False,
         )
     if out_dir is not None:

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, console, fail, parse_params, print_json, wrote
+from ._app import app, console, fail, num, parse_params, print_json, wrote
 from .options import (
     ControllerOpt,
     CountsOpt,
@@ -177,10 +177,10 @@ def _cells(r) -> list[str]:
     return [
         f"{r['rate_hz']:g}",
         r["status"],
-        "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
-        f"{r['chattering']:.3g}",
-        f"{r['max_abs_u']:.3g}",
-        f"{r['final_max_abs_x']:.2g}",
+        num(r["settling_time"], ".3g"),
+        num(r["chattering"], ".3g"),
+        num(r["max_abs_u"], ".3g"),
+        num(r["final_max_abs_x"], ".2g"),
         pair(r["offset"], 0, 2, ".3f"),
         pair(r["ripple"], 0, 2, ".2g"),
         pair(r["ripple"], 1, 3, ".3g"),

@@ -59,6 +59,10 @@ def build_setup(
     ``pfl-smc``; a missing switch :func:`switch_or_default` with ``default_switch``. The
     system's changed parameters are checked (:func:`hsmc.systems.checks.check_physical`).
 
+    The plant's parameters a gains file records must be the system's (after ``--param``):
+    other parameters are refused (exit 2, both named), or only warned about when the
+    differing ones were given by ``--param`` (the user asked for that plant).
+
     Returns ``(system, controller)`` or exits 2 with a clear error.
     """
     from .. import control, systems
@@ -66,10 +70,11 @@ def build_setup(
 
     try:
         from_file: dict = {}
+        file_params = None
         if gains_file is not None:
-            from ..control.gains_file import load_gains
+            from ..control.gains_file import read_gains
 
-            file_system, file_ctrl, file_switch, from_file = load_gains(gains_file)
+            file_system, file_params, file_ctrl, file_switch, from_file = read_gains(gains_file)
             if file_system != system_name:
                 raise ValueError(
                     f"--gains {gains_file} is for system {file_system!r}, not {system_name!r}"
@@ -91,6 +96,8 @@ def build_setup(
         system = systems.get(system_name, **sys_params)
         if sys_params:
             check_physical(system)
+        if file_params is not None:
+            _same_plant(gains_file, file_params, system, sys_params)
         ctrl = control.get(
             controller_name,
             system,
@@ -100,6 +107,38 @@ def build_setup(
     except ValueError as e:
         fail(str(e))
     return system, ctrl
+
+
+def _same_plant(gains_file, file_params: dict, system, given: dict) -> None:
+    """Refuse (ValueError) a gains file made for other plant parameters than ``system``'s;
+    only warn when every differing one was given on the command line (``given``)."""
+    import math
+
+    names = sorted(set(file_params) | set(system.params))
+    differ = [
+        k
+        for k in names
+        if k not in file_params
+        or k not in system.params
+        or not math.isclose(file_params[k], system.params[k], rel_tol=1e-12, abs_tol=0.0)
+    ]
+    if not differ:
+        return
+
+    def show(params):
+        return ", ".join(f"{k}={params[k]:g}" if k in params else f"{k} absent" for k in differ)
+
+    text = (
+        f"--gains {gains_file} was made for {system.name} with {show(file_params)}; "
+        f"this plant {system.name} has {show(system.params)}"
+    )
+    if all(k in given for k in differ):
+        warn(text + " (as --param asks)")
+        return
+    raise ValueError(
+        text + ": give --param NAME=VALUE for the plant the gains were made for, or gains "
+        "made for this plant"
+    )
 
 
 def check_plant_params(system, plant_params: dict) -> None:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated
 
 import typer
 
-from ._app import EXIT_FAILED, app, console, err_console, fail, print_json, wrote
+from ._app import EXIT_FAILED, app, console, err_console, fail, num, print_json, wrote
 from .options import (
     AntiWindupOpt,
     ControllerOpt,
@@ -171,22 +170,71 @@ RERUN_INPUTS = (
 )
 
 
-def _load_inputs(path) -> dict:
-    """The ``inputs`` of a ``simulate --json`` result (parsed as JSON, never evaluated)."""
+def _load_inputs(path, ctx: typer.Context) -> dict:
+    """The ``inputs`` of a ``simulate --json`` result, each checked as the command line
+    checks its option (:func:`_from_value`); the file is read by :func:`hsmc.files.read_json`
+    (parsed as JSON, never evaluated)."""
+    from ..files import FileRefused, read_json
+
     try:
-        with open(path, encoding="utf-8") as fh:
-            doc = json.load(fh)
-    except OSError as e:
-        fail(f"--from {str(path)!r}: cannot read it: {e.strerror or e}")
-    except (ValueError, UnicodeDecodeError) as e:
-        fail(f"--from {str(path)!r} is not JSON: {e}")
+        doc = read_json(path, "--from")
+    except FileRefused as e:
+        fail(str(e))
     inputs = doc.get("inputs") if isinstance(doc, dict) else None
     if not isinstance(inputs, dict):
         fail(f"--from {str(path)!r} holds no 'inputs' object (write one with simulate --json)")
     unknown = sorted(set(inputs) - set(RERUN_INPUTS))
     if unknown:
         fail(f"--from {str(path)!r}: unknown inputs {unknown}; accepted: {list(RERUN_INPUTS)}")
-    return inputs
+    options = {p.name: p for p in ctx.command.params}
+    return {name: _from_value(ctx, options[name], value, path) for name, value in inputs.items()}
+
+
+def _json_kind(kind) -> tuple[tuple[type, ...], str]:
+    """The JSON types a value of the click type ``kind`` may have in a ``--from`` file."""
+    name = getattr(kind, "name", "")
+    if name == "boolean":
+        return (bool,), "true or false"
+    if name in ("integer", "int"):
+        return (int,), "a whole number"
+    if name == "float":
+        return (int, float), "a number"
+    return (str,), "a string"
+
+
+def _from_value(ctx: typer.Context, option, value, path):
+    """One ``--from`` input as the command line would have given it: of the JSON type the
+    option's click type reads, then converted by that very type (the CLI's validator), so a
+    value is refused as ``--NAME VALUE`` would be. ``param`` and ``plant_param`` may be an
+    object of name -> number (as ``--json`` writes them): they become ``NAME=VALUE`` items
+    for ``parse_params``."""
+    where = f"--from {str(path)!r}: {option.name}"
+    if value is None:
+        if option.required or option.default is not None:
+            fail(f"{where} is null; give a value (or leave it out)")
+        return None
+    if option.multiple and isinstance(value, dict):
+        for k, v in value.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                fail(f"{where}: {k} = {v!r} is not a number")
+        value = [f"{k}={v}" for k, v in value.items()]
+    items = value
+    if option.multiple or option.nargs != 1:
+        if not isinstance(value, list):
+            fail(f"{where}: {value!r} is not a list")
+        if option.nargs != 1 and len(value) != option.nargs:
+            fail(f"{where}: {option.nargs} values needed, got {len(value)}")
+    else:
+        items = [value]
+    kinds = getattr(option.type, "types", None) or [option.type]  # a Tuple's, or the one
+    for i, item in enumerate(items):
+        ok, what = _json_kind(kinds[min(i, len(kinds) - 1)])
+        if isinstance(item, bool) != (ok == (bool,)) or not isinstance(item, ok):
+            fail(f"{where}: {item!r} is not {what}")
+    try:
+        return option.type_cast_value(ctx, value)
+    except typer.BadParameter as e:
+        fail(f"{where}: {e.message}")
 
 
 @app.command("simulate")
@@ -245,13 +293,10 @@ def simulate_cmd(
     """
     given = dict(locals())
     if from_ is not None:
-        for name, value in _load_inputs(from_).items():
+        for name, value in _load_inputs(from_, ctx).items():
             source = ctx.get_parameter_source(name)
             if getattr(source, "name", None) != "COMMANDLINE":  # the command line wins
                 given[name] = value
-        for key in ("param", "plant_param"):
-            if isinstance(given[key], dict):
-                given[key] = [f"{k}={v}" for k, v in given[key].items()]
     if given["system"] is None:
         fail("give a SYSTEM (hsmc systems lists them) or --from RESULT.json")
     _run(given)
@@ -365,16 +410,15 @@ def _run(o: dict):
         table = Table(show_header=False)
         for k in ("settling_time", "max_abs_u", "control_energy", "chattering"):
             v = m[k]
-            table.add_row(k, "-" if v is None else f"{v:.4g}")
-        table.add_row("iae", ", ".join(f"{v:.4g}" for v in m["iae"]))
-        table.add_row("final_state", ", ".join(f"{v:.3g}" for v in traj.final_state))
+            table.add_row(k, num(v))
+        table.add_row("iae", ", ".join(num(v) for v in m["iae"]))
+        table.add_row("final_state", ", ".join(num(v, ".3g") for v in traj.final_state))
         if near is not None:
             d = near["distance"]
+            when = "" if near["t"] is None else f" at t = {near['t']:.3g} s"
             table.add_row(
                 "closest to singular set",
-                "farther than 0.2 rad"
-                if d == float("inf")
-                else f"{d:.3g} rad (x1, x3) at t = {near['t']:.3g} s",
+                "farther than 0.2 rad" if d == float("inf") else f"{d:.3g} rad (x1, x3){when}",
             )
         console.print(table)
     if plot is not None:

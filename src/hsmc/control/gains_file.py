@@ -3,7 +3,8 @@
 The file is parsed as JSON (never evaluated) and validated: a known controller, names it
 takes, finite numbers. Layout (``format`` and ``version`` identify it)::
 
-    {"format": "hsmc-gains", "version": 1, "system": "pendubot", "controller": "pfl-smc",
+    {"format": "hsmc-gains", "version": 1, "system": "pendubot",
+     "params": {"theta1": 0.034, ..., "g": 9.81}, "controller": "pfl-smc",
      "switch": "sat:0.05",
      "gains": {"alpha": 0.619, ..., "u_max": 2.6, "anti_windup": true,
                "singular_policy": "stop", "singular_tol": 0.001},
@@ -12,13 +13,23 @@ takes, finite numbers. Layout (``format`` and ``version`` identify it)::
 ``gains`` holds the law's parameters (the names ``--param`` takes) and the controller's
 options (``u_max``, ``anti_windup``, ``singular_policy``, ``singular_tol``), so that
 ``control.get(controller, system, switch=switch, **gains)`` rebuilds the controller.
+``params`` are the parameters of the plant the gains were made for (the controller's
+model): ``--gains`` on a plant with other parameters is refused (a file written before
+``params`` was recorded has none, and is taken for any plant of its system).
+
+The file is read by :func:`hsmc.files.read_json` (a regular file of at most 1 MB, bounded
+nesting, no overflowing numbers) and every number by :func:`hsmc.inputs.param_value`, the
+validator of ``--param``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
+from typing import NamedTuple
+
+from ..files import FileRefused, read_json
+from ..inputs import param_value
 
 FORMAT, VERSION = "hsmc-gains", 1
 #: Controller options a gains file may hold beside the law's parameters.
@@ -63,6 +74,7 @@ def save_gains(path, controller, *, note: dict | None = None) -> Path:
         "format": FORMAT,
         "version": VERSION,
         "system": controller.model.name,
+        "params": {k: float(v) for k, v in controller.model.params.items()},
         "controller": controller.name,
         "switch": str(controller.switch),
         "gains": gains_dict(controller),
@@ -75,47 +87,56 @@ def save_gains(path, controller, *, note: dict | None = None) -> Path:
 
 def _is_gains_file(path: Path) -> bool:
     try:
-        return json.loads(path.read_text()).get("format") == FORMAT
-    except (OSError, ValueError, AttributeError):
+        doc = read_json(path, "gains file")
+    except FileRefused:
         return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+class GainsFile(NamedTuple):
+    """What a gains file holds (:func:`read_gains`)."""
+
+    #: The system's name.
+    system: str
+    #: The plant's parameters the gains were made for (None: not recorded, an older file).
+    params: dict | None
+    #: The controller's name.
+    controller: str
+    #: ``"sgn"``, ``"sat:EPS"`` or ``"tanh:EPS"``.
+    switch: str
+    #: Law parameter -> float, and the options present (``u_max`` float, ``anti_windup``
+    #: bool, ``singular_policy`` str, ``singular_tol`` float).
+    gains: dict
 
 
 def load_gains(path) -> tuple[str, str, str, dict]:
-    """Read a gains file.
+    """Read a gains file: ``(system_name, controller_name, switch, gains)`` of
+    :func:`read_gains`."""
+    f = read_gains(path)
+    return f.system, f.controller, f.switch, f.gains
+
+
+def read_gains(path) -> GainsFile:
+    """Read and validate a gains file.
 
     Returns
     -------
-    system_name : str
-    controller_name : str
-    switch : str
-        ``"sgn"``, ``"sat:EPS"`` or ``"tanh:EPS"``.
-    gains : dict
-        Law parameter -> float, and the options present (``u_max`` float,
-        ``anti_windup`` bool, ``singular_policy`` str, ``singular_tol`` float).
+    GainsFile
 
     Raises
     ------
     ValueError
-        Naming the file and what is wrong: not JSON, not an hsmc gains file, an unknown
-        controller or gain name, a value that is not a finite number.
+        Naming the file and what is wrong: not a regular file, too large, not JSON, not an
+        hsmc gains file, an unknown controller or gain name, a value that is not a finite
+        number within :data:`hsmc.inputs.MAX_PARAM`.
     """
     from . import REGISTRY
 
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as e:
-        raise ValueError(f"gains file {path}: cannot read it ({e.strerror})") from None
-    if len(text) > 1_000_000:
-        raise ValueError(f"gains file {path}: {len(text)} characters, too large for gains")
-
-    def no_constants(name):  # NaN / Infinity are not JSON numbers
-        raise ValueError(f"gains file {path}: {name} is not a finite number")
-
-    try:
-        doc = json.loads(text, parse_constant=no_constants)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"gains file {path}: not JSON ({e.msg} at line {e.lineno})") from None
+        doc = read_json(path, "gains file")
+    except FileRefused as e:
+        raise ValueError(str(e)) from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f'gains file {path}: not an hsmc gains file (no "format": "{FORMAT}")')
     if doc.get("version") != VERSION:
@@ -148,9 +169,14 @@ def load_gains(path) -> tuple[str, str, str, dict]:
         elif k == "singular_policy":
             if not isinstance(v, str):
                 raise ValueError(f"gains file {path}: singular_policy must be a string, got {v!r}")
-        elif isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        elif isinstance(v, bool) or not isinstance(v, int | float):
             raise ValueError(f"gains file {path}: {k} = {v!r} is not a finite number")
         else:
-            v = float(v)
+            v = param_value(v, f"gains file {path}: {k}")
         gains[k] = v
-    return doc["system"], name, doc["switch"], gains
+    params = doc.get("params")
+    if params is not None:
+        if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
+            raise ValueError(f"gains file {path}: 'params' must be an object of name -> value")
+        params = {k: param_value(v, f"gains file {path}: params.{k}") for k, v in params.items()}
+    return GainsFile(doc["system"], params, name, doc["switch"], gains)

@@ -35,6 +35,11 @@ from .kernel import Board, normal
 VELOCITY = ("measured", "difference")
 
 
+#: Longest measurement delay [controller samples]: its delay line (delay + 2 measurements
+#: of 4 doubles) is allocated before the run, so the number is bounded first.
+MAX_DELAY = 1_000_000
+
+
 @dataclass(frozen=True)
 class Imperfections:
     """What separates the board from the continuous-time design (see the module docstring).
@@ -87,8 +92,18 @@ class Imperfections:
             raise ValueError(f"counts_per_rev must be a whole number >= 1, got {cpr!r}")
         if self.velocity not in VELOCITY:
             raise ValueError(f"velocity must be one of {VELOCITY}, got {self.velocity!r}")
-        if not (float(self.delay) == int(self.delay) and int(self.delay) >= 0):
-            raise ValueError(f"delay must be a whole number of samples >= 0, got {self.delay!r}")
+        d = self.delay
+        if isinstance(d, bool) or not (
+            isinstance(d, int | np.integer)
+            or (isinstance(d, float | np.floating) and math.isfinite(d) and d == int(d))
+        ):
+            raise ValueError(f"delay must be a whole number of samples >= 0, got {d!r}")
+        if not 0 <= d <= MAX_DELAY:  # the loop's delay line holds delay + 2 measurements
+            raise ValueError(
+                f"delay must be a whole number of samples in [0, {MAX_DELAY:,}], got "
+                + (f"{d:,}" if abs(d) < 1e15 else f"{float(d):.3g}")
+                + " (the delay line is allocated before the run, 32 bytes a sample)"
+            )
         if self.u_max is not None and not (math.isfinite(self.u_max) and self.u_max > 0):
             raise ValueError(f"u_max must be a positive finite number, got {self.u_max!r}")
         if not (math.isfinite(self.tau) and self.tau >= 0):

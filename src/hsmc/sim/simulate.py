@@ -34,6 +34,8 @@ from .trajectory import HardwareTrajectory, Trajectory
 RECORD_BYTES_PER_SAMPLE = 8 * (5 + 6 + 4)
 #: Default limit of ``simulate``'s recording [bytes] (``max_record_bytes``).
 MAX_RECORD_BYTES = 2**30
+#: Most plant steps (``t_final / dt``) of one run.
+MAX_STEPS = 1e12
 
 ADAPTIVE = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
@@ -112,6 +114,11 @@ def steps(t_final, dt, control_period=None) -> tuple[int, int, float]:
     dt = _positive("dt", dt)
     if dt > t_final:
         raise ValueError(f"dt = {dt} must not exceed t_final = {t_final}")
+    if t_final / dt > MAX_STEPS:  # before any count is made of it (and printed in full)
+        raise ValueError(
+            f"t_final / dt = {t_final:g} / {dt:g} = {t_final / dt:.3g} steps, more than "
+            f"{MAX_STEPS:.0e} (days of computing); raise dt or shorten t_final"
+        )
     period = dt if control_period is None else _positive("control_period", control_period)
     n_sub = int(round(period / dt))
     if n_sub < 1 or abs(n_sub * dt - period) > 1e-9 * period:
