@@ -181,58 +181,69 @@ def create_store(path, spec: SweepSpec, overwrite: bool = False):
     path.mkdir(parents=True, exist_ok=True)
     _clear_store(path)
     group = zarr.open_group(str(path), mode="a")
-    n, m = spec.n_cases, spec.chunk
-    for name, (trailing, dtype) in OUTPUTS.items():
-        fill = np.nan if np.dtype(dtype).kind == "f" else -1
-        group.create_array(
-            name,
-            shape=(n, *trailing),
-            chunks=(m, *trailing),
-            dtype=dtype,
-            fill_value=fill,
-            dimension_names=DIMS.get(name, ("case",)),
-        )
-    for name, _ in spec.axes:
-        trailing = axis_shape(spec, name)
-        dtype = np.int64 if name == "switch" else np.float64
-        fill = -1 if name == "switch" else np.nan
-        group.create_array(
-            f"axis_{name}",
-            shape=(n, *trailing),
-            chunks=(m, *trailing),
-            dtype=dtype,
-            fill_value=fill,
-            dimension_names=("case",) + (("pole",) if trailing else ()),
-        )
-    group.create_array(
-        "done",
-        shape=(spec.n_chunks,),
-        chunks=(1,),
-        dtype=np.uint8,
-        fill_value=0,
-        dimension_names=("chunk",),
-    )
-    group.create_array(
-        "digest",
-        shape=(spec.n_chunks, 32),
-        chunks=(1, 32),
-        dtype=np.uint8,
-        fill_value=0,
-        dimension_names=("chunk", "byte"),
-    )
+    _create_arrays(group, spec)
     group.attrs.update(
         {
             MARKER: STORE_FORMAT,
             "spec": spec.to_json(),
             "seed": spec.seed,
-            "n_cases": n,
+            "n_cases": spec.n_cases,
             "n_chunks": spec.n_chunks,
-            "chunk": m,
+            "chunk": spec.chunk,
             "n_metrics": N_METRICS,
             "status_names": [STATUS_NAMES[i] for i in range(4)],
         }
     )
     return group
+
+
+def _layout(spec: SweepSpec) -> dict:
+    """Every array of a store of ``spec``: name -> (shape, chunks, dtype, fill, dims)."""
+    n, m = spec.n_cases, spec.chunk
+    out = {}
+    for name, (trailing, dtype) in OUTPUTS.items():
+        fill = np.nan if np.dtype(dtype).kind == "f" else -1
+        out[name] = ((n, *trailing), (m, *trailing), dtype, fill, DIMS.get(name, ("case",)))
+    for name, _ in spec.axes:
+        trailing = axis_shape(spec, name)
+        dtype, fill = (np.int64, -1) if name == "switch" else (np.float64, np.nan)
+        dims = ("case",) + (("pole",) if trailing else ())
+        out[f"axis_{name}"] = ((n, *trailing), (m, *trailing), dtype, fill, dims)
+    out["done"] = ((spec.n_chunks,), (1,), np.uint8, 0, ("chunk",))
+    out["digest"] = ((spec.n_chunks, 32), (1, 32), np.uint8, 0, ("chunk", "byte"))
+    return out
+
+
+def _create_arrays(group, spec: SweepSpec, names=None) -> None:
+    """Create the arrays ``names`` (default all) of :func:`_layout`, empty (fill values)."""
+    for name, (shape, chunks, dtype, fill, dims) in _layout(spec).items():
+        if names is None or name in names:
+            group.create_array(
+                name,
+                shape=shape,
+                chunks=chunks,
+                dtype=dtype,
+                fill_value=fill,
+                dimension_names=dims,
+            )
+
+
+def _missing_arrays(group, spec: SweepSpec) -> list[str]:
+    """The arrays of :func:`_layout` the store lacks (removed by hand); ValueError for one
+    of another shape than the spec's."""
+    missing = []
+    for name, (shape, *_) in _layout(spec).items():
+        try:  # by name: listing the group's members would trip over the marker and lock files
+            arr = group[name]
+        except KeyError:
+            missing.append(name)
+            continue
+        if tuple(arr.shape) != tuple(shape):
+            raise ValueError(
+                f"the sweep store holds {name} of shape {tuple(arr.shape)}, not "
+                f"{tuple(shape)} as its sweep needs; start again with --overwrite"
+            )
+    return missing
 
 
 def open_store(path, spec: SweepSpec | None = None):
@@ -252,6 +263,15 @@ def open_store(path, spec: SweepSpec | None = None):
         diff = {k: (old[k], new[k]) for k in new if old.get(k) != new[k]}
         raise ValueError(f"store {path} holds another sweep; differing (stored, given): {diff}")
     return group
+
+
+def repair_store(group, spec: SweepSpec) -> list[str]:
+    """Make the arrays a store lacks (removed by hand) again, empty, and return their
+    names: the chunks they held then fail their digests (:func:`verify_chunks`) and are
+    recomputed; a missing ``done`` or ``digest`` marks every chunk to run."""
+    missing = _missing_arrays(group, spec)
+    _create_arrays(group, spec, missing)
+    return missing
 
 
 def _chunk_arrays(spec: SweepSpec) -> list[str]:
@@ -429,6 +449,7 @@ def _remove_if_unfinished(path: Path, spec: SweepSpec, remove_folder: bool) -> N
 
 def _run_locked(spec, path, scheduler, n_workers, resume, overwrite, progress):
     group = open_store(path, spec) if resume else create_store(path, spec, overwrite)
+    recreated = repair_store(group, spec) if resume else []
     done_marked = {int(c) for c in np.flatnonzero(group["done"][:])}
     _, damaged = verify_chunks(group, spec) if resume else ([], {})
     for c in damaged:
@@ -455,6 +476,7 @@ def _run_locked(spec, path, scheduler, n_workers, resume, overwrite, progress):
         "chunks_skipped": spec.n_chunks - len(todo),
         "damaged_recomputed": [chunk_name(spec, c) + f": {why}" for c, why in damaged.items()],
         "resumed_from_chunks": len(done_marked - set(damaged)) if resume else 0,
+        "recreated_arrays": recreated,
         **summarize(text),
     }
 

@@ -20,6 +20,7 @@ from .options import (  # noqa: F401
     DelayOpt,
     GainsOpt,
     NoiseOpt,
+    OverwriteOpt,
     PlantParamOpt,
     SeedOpt,
     SingularPolicyOpt,
@@ -77,6 +78,7 @@ def codegen_cmd(
     anti_windup: AntiWindupOpt = False,
     singular_policy: SingularPolicyOpt = None,
     gains: GainsOpt = None,
+    overwrite: OverwriteOpt = False,
 ):
     """Write portable C99 for a controller (and an Arduino sketch calling it at --rate)."""
     if controller not in (None, "pfl-smc", "smc-smc"):
@@ -84,7 +86,8 @@ def codegen_cmd(
     if not (math.isfinite(rate) and rate > 0):
         fail(f"--rate must be a positive number of Hz, got {rate}")
     from .. import codegen
-    from .paths import output_dir
+    from ..codegen.build import LIBRARY, file_names
+    from .paths import output_dir, results_dir
     from .setup import build_setup
 
     if target not in ("atmega2560", "host"):
@@ -127,7 +130,10 @@ def codegen_cmd(
             gen = codegen.generate(ctrl, rate_hz=rate, precision=precision, u_max=u_max)
         except ValueError as e2:
             fail(str(e2))
-    paths = codegen.write(gen, out, sketch_name=None if sketch else "")
+    sketch_name = None if sketch else ""
+    # the folder may be the user's: none of the files written may be there already
+    results_dir(out, [*file_names(gen, out, sketch_name), *([LIBRARY] if check else [])], overwrite)
+    paths = codegen.write(gen, out, sketch_name=sketch_name)
     cycles, fraction, why = None, None, None
     if target == "atmega2560" and precision != "double":
         why = codegen.avr.available()

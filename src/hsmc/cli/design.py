@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 
 from ._app import EXIT_FAILED, app, console, err_console, fail, parse_params, print_json, wrote
-from .options import JsonOpt, PlotOpt, SystemArg
+from .options import JsonOpt, OverwriteOpt, PlotOpt, SystemArg
 from .paths import FIGURE_SUFFIXES, output_file
 
 _DEFAULT_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
@@ -114,6 +114,7 @@ def design_cmd(
         list[str] | None, typer.Option(help="NAME=VALUE: a system parameter (repeatable)")
     ] = None,
     plot: PlotOpt = None,
+    overwrite: OverwriteOpt = False,
     json_out: JsonOpt = False,
 ):
     """Check an inner-loop design (10), (26), (45), or place it from three eigenvalues.
@@ -127,7 +128,7 @@ def design_cmd(
     """
     from .. import control, design
 
-    plot = output_file(plot, "--plot", FIGURE_SUFFIXES)
+    plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     explicit = [v is not None for v in (alpha, c1, c2)]
     if any(explicit) and not all(explicit):
         fail("give all of --alpha, --c1, --c2, or none of them")
@@ -373,6 +374,7 @@ def remark4_cmd(
     plot: Annotated[
         str | None, typer.Option(help="FILE.png: region and transient against pole speed")
     ] = None,
+    overwrite: OverwriteOpt = False,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
     json_out: JsonOpt = False,
 ):
@@ -386,6 +388,7 @@ def remark4_cmd(
     from ..analysis.progress import progress_bar
     from ..design.remark4 import measure, plot_remark4
 
+    plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     sysm = _system(system, param)
     base = [_parse_pole(p) for p in poles]
     if samples < 0:

@@ -94,6 +94,10 @@ PlotOpt = Annotated[
     str | None, typer.Option(help="write a plot to this file (.png, .svg, .pdf)", metavar="FILE")
 ]
 ProgressOpt = Annotated[bool, typer.Option(help="progress bar on stderr")]
+OverwriteOpt = Annotated[
+    bool,
+    typer.Option(help="replace existing output files (without it an existing file is refused)"),
+]
 
 # The board's imperfections (hsmc.sim.hardware), shared by simulate, rate-sweep and codegen.
 NoiseOpt = Annotated[
@@ -137,6 +141,7 @@ __all__ = [
     "JsonOpt",
     "NoiseOpt",
     "NoiseSeedOpt",
+    "OverwriteOpt",
     "ParamOpt",
     "PlantParamOpt",
     "PlotOpt",

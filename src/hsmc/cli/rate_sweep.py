@@ -16,6 +16,7 @@ from .options import (
     JsonOpt,
     NoiseOpt,
     NoiseSeedOpt,
+    OverwriteOpt,
     ParamOpt,
     PlantParamOpt,
     PlotOpt,
@@ -52,6 +53,7 @@ def rate_sweep_cmd(
     tau: TauOpt = 0.0,
     seed: NoiseSeedOpt = 0,
     plot: PlotOpt = None,
+    overwrite: OverwriteOpt = False,
     json_out: JsonOpt = False,
     markdown: Annotated[bool, typer.Option(help="print the table as Markdown")] = False,
 ):
@@ -61,7 +63,7 @@ def rate_sweep_cmd(
     from ..sim import hardware
     from .setup import build_setup, check_plant_params, imperfections
 
-    plot = output_file(plot, "--plot", FIGURE_SUFFIXES)
+    plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     try:
         rate_list = [float(r) for r in rates.split(",") if r.strip()]
     except ValueError:

@@ -13,13 +13,14 @@ from .options import (
     ControllerOpt,
     DisturbanceOpt,
     DtOpt,
+    OverwriteOpt,
     ParamOpt,
     ProgressOpt,
     SwitchOpt,
     TFinalOpt,
     X0Opt,
 )
-from .paths import output_dir, output_file
+from .paths import output_file, results_dir
 
 #: Frames per second ``animate`` accepts (a GIF frame lasts at least 10 ms).
 FPS_RANGE = (1, 100)
@@ -45,6 +46,7 @@ def reproduce_cmd(
             help="shorten every horizon to this many seconds (a quick look; claims may fail)"
         ),
     ] = None,
+    overwrite: OverwriteOpt = False,
     progress: ProgressOpt = True,
     check_claims: Annotated[
         bool,
@@ -61,12 +63,18 @@ def reproduce_cmd(
     exit 1 then. A run that breaks down (bad input, unwritable output) exits 2.
     """
     from ..paper import reproduce
+    from ..paper.figures import names
+    from ..paper.reproduce import select
 
-    output_dir(out)
     if fmt not in ("png", "svg", "pdf"):
         fail(f"--format {fmt!r}: accepted: png, svg, pdf")
     if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
         fail(f"--t-final must be a positive number of seconds, got {t_final}")
+    try:
+        files = [f"{n}.{fmt}" for e in select(only) for n in names(e)]
+    except ValueError as e:
+        fail(str(e))
+    results_dir(out, [*files, "report.md", "claims.json"], overwrite)
 
     try:
         rep = reproduce(out, fmt=fmt, only=only, t_final=t_final, progress=progress)
@@ -138,6 +146,7 @@ def animate_cmd(
     fps: Annotated[
         int, typer.Option(help=f"frames per second, {FPS_RANGE[0]} to {FPS_RANGE[1]}")
     ] = 25,
+    overwrite: OverwriteOpt = False,
 ):
     """Simulate a run and draw the moving links as a GIF."""
     from .. import control
@@ -146,7 +155,7 @@ def animate_cmd(
     from ..sim import simulate
     from .setup import build_setup
 
-    out = output_file(out, "--out", (".gif",))
+    out = output_file(out, "--out", (".gif",), overwrite=overwrite)
     if system not in SYSTEMS:
         fail(f"cannot animate system {system!r}; accepted: {', '.join(SYSTEMS)}")
     if not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:

@@ -16,6 +16,7 @@ from .options import (
     DtOpt,
     GainsOpt,
     JsonOpt,
+    OverwriteOpt,
     ParamOpt,
     PlotOpt,
     ProgressOpt,
@@ -94,6 +95,7 @@ def roa_cmd(
         str | None, typer.Option(help="write the map (or the samples) to FILE.nc (NetCDF)")
     ] = None,
     plot: PlotOpt = None,
+    overwrite: OverwriteOpt = False,
     progress: ProgressOpt = True,
     json_out: JsonOpt = False,
     u_max: ControlUMaxOpt = None,
@@ -112,8 +114,8 @@ def roa_cmd(
     from ..sim import disturbance as disturbances
     from .setup import build_setup
 
-    out = output_file(out, "--out", (".nc",))
-    plot = output_file(plot, "--plot", FIGURE_SUFFIXES)
+    out = output_file(out, "--out", (".nc",), overwrite=overwrite)
+    plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     distinct(("--out", out), ("--plot", plot))
     if samples < 0:
         fail(f"--samples must be >= 0, got {samples}")
@@ -377,6 +379,8 @@ def sweep_cmd(
         fail(str(e), EXIT_FAILED)
     summary.update(system=system, controller=controller, switch=switch)
     _report(summary, json_out)
+    for name in summary.get("recreated_arrays", []):
+        warn(f"the store had no {name} array: made again, its chunks recomputed")
     for entry in summary.get("damaged_recomputed", []):
         warn(f"damaged and recomputed: {entry}")
     for entry in summary.get("damaged", []):

@@ -19,6 +19,7 @@ from .options import (
     JsonOpt,
     NoiseOpt,
     NoiseSeedOpt,
+    OverwriteOpt,
     ParamOpt,
     PlantParamOpt,
     PlotOpt,
@@ -260,6 +261,7 @@ def simulate_cmd(
         str, typer.Option(help="rk4 | RK45 | LSODA ... (adaptive: smooth switching only)")
     ] = "rk4",
     plot: PlotOpt = None,
+    overwrite: OverwriteOpt = False,
     json_out: JsonOpt = False,
     plant_param: PlantParamOpt = None,
     noise: NoiseOpt = None,
@@ -311,7 +313,7 @@ def _run(o: dict):
     from ._app import parse_params
     from .setup import check_plant_params, imperfections, warn_singular_approach
 
-    plot = output_file(o["plot"], "--plot", FIGURE_SUFFIXES)
+    plot = output_file(o["plot"], "--plot", FIGURE_SUFFIXES, overwrite=o["overwrite"])
     imp = imperfections(
         o["noise"], o["counts_per_rev"], o["velocity"], o["delay"], o["u_max"], o["tau"], o["seed"]
     )

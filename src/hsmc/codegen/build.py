@@ -21,6 +21,22 @@ from .c99 import SOURCE
 STRICT_FLAGS = ("-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-std=c99", "-pedantic", "-Werror")
 
 
+#: The shared library :func:`compile_shared` builds in the source folder.
+LIBRARY = "libhsmc_controller.so"
+
+
+def _sketch_ident(out: Path, sketch_name: str | None) -> str:
+    """The sketch's identifier: ``sketch_name``, or the folder's name ("": no sketch)."""
+    name = out.resolve().name if sketch_name is None else sketch_name
+    return "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+
+
+def file_names(gen, out_dir, sketch_name: str | None = None) -> list[str]:
+    """The names of the files :func:`write` writes into ``out_dir`` (checked before)."""
+    ident = _sketch_ident(Path(out_dir), sketch_name)
+    return [*gen.files, *([f"{ident}.ino"] if ident else [])]
+
+
 def write(gen, out_dir, sketch_name: str | None = None) -> list[Path]:
     """Write the C files (and, unless ``sketch_name`` is ``""``, the Arduino sketch).
 
@@ -33,9 +49,8 @@ def write(gen, out_dir, sketch_name: str | None = None) -> list[Path]:
     for name, text in gen.files.items():
         (out / name).write_text(text)
         paths.append(out / name)
-    name = out.resolve().name if sketch_name is None else sketch_name
-    if name:
-        ident = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+    ident = _sketch_ident(out, sketch_name)
+    if ident:
         path = out / f"{ident}.ino"
         path.write_text(sketch(gen, ident))
         paths.append(path)
@@ -59,7 +74,7 @@ def compile_shared(src_dir, flags=STRICT_FLAGS) -> Path:
         With the compiler's messages, if it fails (with ``-Werror``: if it warns).
     """
     src_dir = Path(src_dir)
-    lib = src_dir / "libhsmc_controller.so"
+    lib = src_dir / LIBRARY
     cmd = [compiler(), *flags, "-o", str(lib), str(src_dir / SOURCE), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if res.returncode != 0 or res.stderr.strip():

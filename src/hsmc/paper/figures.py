@@ -206,15 +206,22 @@ def _title(name: str, text: str) -> str:
     return f"Fig. {name[3:]}: {text}" if name[3:].isdigit() else text
 
 
+def names(experiment) -> list[str]:
+    """The names of the figures :func:`figures` draws for ``experiment`` (files
+    ``NAME.FMT`` of :func:`save`; a command checks them before it runs)."""
+    e = experiment
+    return list(e.figures[:1] if e.layout == "sweep" else e.figures[:2])
+
+
 def figures(result: ExperimentResult) -> dict:
     """``{figure name: matplotlib Figure}`` for an experiment's results."""
     e = result.experiment
+    drawn = names(e)
     if e.layout == "sweep":
-        return {e.figures[0]: sweep_figure(result, _title(e.figures[0], e.title))}
-    names = e.figures
-    out = {names[0]: states_figure(result, _title(names[0], f"{e.title}: states"))}
-    if len(names) > 1:
-        out[names[1]] = control_figure(result, _title(names[1], f"{e.title}: control"))
+        return {drawn[0]: sweep_figure(result, _title(drawn[0], e.title))}
+    out = {drawn[0]: states_figure(result, _title(drawn[0], f"{e.title}: states"))}
+    if len(drawn) > 1:
+        out[drawn[1]] = control_figure(result, _title(drawn[1], f"{e.title}: control"))
     return out
 
 
