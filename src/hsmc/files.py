@@ -30,6 +30,8 @@ from pathlib import Path
 MAX_BYTES = 1_000_000
 #: Deepest nesting of arrays and objects :func:`read_json` accepts (hsmc's files use 4).
 MAX_DEPTH = 32
+#: Size bound [bytes] of a cache entry (a card or a derivation is 5-15 kB).
+CACHE_BYTES = 8_000_000
 #: Most digits of an integer literal (2**64 has 20): a longer one is no count hsmc uses
 #: and overflows a float.
 MAX_INT_DIGITS = 20

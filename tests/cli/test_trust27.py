@@ -343,3 +343,27 @@ def test_gains_file_without_a_plant_is_taken_for_its_system(tmp_path):
     p.write_text(json.dumps(doc))
     assert read_gains(p).params is None
     assert run("simulate", "pendubot", "--t-final", "0.01", "--gains", p).exit_code == 0
+
+
+@pytest.mark.parametrize("kind", ["fifo", "symlink to /dev/zero", "symlink to a FIFO"])
+def test_model_cache_entry_that_is_no_file_is_derived_again(kind, tmp_path, monkeypatch):
+    """A FIFO blocked the read forever on today's main, /dev/zero raised MemoryError: the
+    entry is now refused unread, the model derived again and the entry rewritten."""
+    from hsmc.systems import builtin
+    from hsmc.systems.mechanical import _cache_dir
+
+    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path / "cache"))
+    reference = builtin.quadrotor_stand()
+    exprs = reference.affine_exprs  # derived and cached
+    path = _cache_dir() / f"affine-{reference._cache_key()[:24]}.json"
+    assert path.is_file()
+    path.unlink()
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "symlink to /dev/zero":
+        path.symlink_to("/dev/zero")
+    else:
+        os.mkfifo(tmp_path / "pipe")
+        path.symlink_to(tmp_path / "pipe")
+    assert builtin.quadrotor_stand().affine_exprs == exprs
+    assert path.is_file() and not path.is_symlink()

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import read_json
 from ..sim.kernel import N_METRICS, STATUS_NAMES
 from .sizes import check_disk, check_memory
 from .sweep import OUTPUTS, SweepSpec, axis_shape, run_chunk, setup
@@ -56,6 +57,10 @@ CONNECT_TIMEOUT = 20
 DIMS = {"final": ("case", "state"), "metrics": ("case", "metric")}
 
 
+#: Size bound [bytes] of a store's ``zarr.json`` (its spec lists every grid axis's values).
+META_BYTES = 64_000_000
+
+
 def store_entries(spec: SweepSpec) -> set[str]:
     """Names of the entries an hsmc store of ``spec`` holds at its top level."""
     names = {"zarr.json", "done", "digest", *OUTPUTS}
@@ -66,8 +71,8 @@ def _is_hsmc_store(path: Path) -> bool:
     """The folder's ``zarr.json`` carries hsmc's marker (or, for a store written before the
     marker existed, a sweep's spec and status names). Read as JSON, never evaluated."""
     try:
-        meta = json.loads((path / "zarr.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
+        meta = read_json(path / "zarr.json", "sweep store metadata", META_BYTES)
+    except ValueError:
         return False
     attrs = meta.get("attributes", {}) if isinstance(meta, dict) else {}
     if not isinstance(attrs, dict):
@@ -81,9 +86,9 @@ def _is_hsmc_store(path: Path) -> bool:
 def _clear_store(path: Path) -> None:
     """Delete an hsmc store's entries at ``path`` (never anything else)."""
     try:
-        meta = json.loads((path / "zarr.json").read_text(encoding="utf-8"))
+        meta = read_json(path / "zarr.json", "sweep store metadata", META_BYTES)
         known = store_entries(SweepSpec.from_json(meta["attributes"]["spec"]))
-    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+    except (ValueError, KeyError, TypeError):
         known = {"zarr.json", "done", "digest", *OUTPUTS}
     entries = set(os.listdir(path))
     foreign = sorted(e for e in entries if e not in known and not e.startswith("axis_"))
@@ -134,9 +139,10 @@ def store_lock(path):
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             try:
-                holder = json.loads(lock.read_text(encoding="utf-8"))
-            except (OSError, ValueError, UnicodeDecodeError):
+                holder = read_json(lock, "sweep lock", 10_000)
+            except ValueError:
                 holder = {}
+            holder = holder if isinstance(holder, dict) else {}
             if holder.get("host") == me["host"] and not _alive(holder.get("pid")):
                 lock.unlink(missing_ok=True)  # its writer is gone: a stale lock
                 continue

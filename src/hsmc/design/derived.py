@@ -30,7 +30,6 @@ nothing read is evaluated as code.
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
@@ -38,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..systems.exprjson import evaluate, evaluate_exact, validate
+from ..files import CACHE_BYTES, read_json
+from ..systems.exprjson import MAX_DEPTH, evaluate, evaluate_exact, validate
 from ..systems.mechanical import STATE_NAMES, _cache_dir, sympy_release, write_cache_file
 from .reduced import DESIGN_NAMES, characteristic_coefficients, manifold_state, reduced_rate
 
@@ -121,9 +121,9 @@ def derived(system) -> Derived:
 
 # -- reading: validated trees, checked numerically ----------------------------------------
 def _read(path: Path, key: str, system) -> Derived | None:
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
+    try:  # a regular file of bounded size and nesting (not a FIFO or /dev/zero)
+        doc = read_json(path, "design cache", CACHE_BYTES, MAX_DEPTH + 8)
+    except ValueError:
         return None
     if not isinstance(doc, dict) or doc.get("format") != DESIGN_FORMAT or doc.get("key") != key:
         return None

@@ -474,13 +474,12 @@ class MechanicalSystem:
         """The cached ``(f1, f2, g1, g2)`` when the file is hsmc's, for this model (``key``),
         parses over the allow-list of :mod:`.exprjson`, and agrees numerically with ``D, C,
         G, B`` at a few states and parameter values; otherwise None (derive again)."""
-        import json
+        from ..files import CACHE_BYTES, read_json
+        from .exprjson import MAX_DEPTH, from_tree
 
-        from .exprjson import from_tree
-
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, UnicodeDecodeError):
+        try:  # a regular file of bounded size and nesting (not a FIFO or /dev/zero)
+            doc = read_json(path, "model cache", CACHE_BYTES, MAX_DEPTH + 8)
+        except ValueError:
             return None
         try:
             if not isinstance(doc, dict) or doc.get("format") != CACHE_FORMAT:
