@@ -176,7 +176,9 @@ SingularPolicyOpt = Annotated[
 GainsOpt = Annotated[
     str | None,
     typer.Option(
-        "--gains", help="gains FILE (JSON, as `hsmc tune --out` writes): controller, switch, gains"
+        "--gains",
+        help="gains FILE (JSON, as `hsmc tune --out` writes): controller, switch, gains and the "
+        "plant they were made for (another plant is refused)",
     ),
 ]
 ControlUMaxOpt = Annotated[
