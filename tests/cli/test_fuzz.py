@@ -146,7 +146,7 @@ def _mutated(doc: dict, keys, data) -> dict:
 GAINS_KEYS = [
     *GAINS,
     *(f"gains.{k}" for k in GAINS["gains"]),
-    *(f"params.{k}" for k in GAINS["params"]),
+    *(f"params.{k}" for k in GAINS.get("params", {})),
     "gains.u_max",
     "gains.anti_windup",
     "gains.singular_policy",

@@ -112,7 +112,8 @@ def test_wrote_messages_and_unwrapped_output(tmp_path):
     first = res.stdout.splitlines()[0]
     assert len(first) > 80 and first.endswith(")")  # the whole status line, not cut at 80
     res = runner.invoke(
-        app, ["simulate", "pendubot", "--t-final", "0.2", "--plot", str(plot), "--json"]
-    )
+        app,
+        ["simulate", "pendubot", "--t-final", "0.2", "--plot", str(plot), "--json", "--overwrite"],
+    )  # the plot of the first run is there: replaced only with --overwrite
     json.loads(res.stdout)  # stdout stays one JSON object
     assert f"wrote {plot}" in res.stderr
