@@ -14,7 +14,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -39,47 +39,70 @@ def check(args) -> None:
         raise AssertionError(f"hsmc {args} raised {res.exception!r}\n{res.output}")
     assert res.exit_code in (0, 1, 2), (args, res.exit_code, res.output)
     assert "Traceback" not in res.output, (args, res.output)
+    event(f"exit {res.exit_code}")  # pytest --hypothesis-show-statistics: how many ran
 
 
-# numbers as a user types them: valid, edge and nonsense
+# numbers as a user types them: edge values and nonsense
 NUMBERS = st.one_of(
     st.sampled_from(["0", "-1", "1", "0.5", "nan", "inf", "-inf", "1e308", "1e-308", "", "x"]),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.integers(-(10**400), 10**400).map(str),
     st.text(max_size=8),
 )
+
+
+def either(good: list, bad=NUMBERS):
+    """Half the draws a value a run accepts, half anything: so that a third of the examples
+    reach a closed loop and the others its refusals."""
+    return st.one_of(st.sampled_from(good), bad)
+
+
 #: (t_final, dt): short accepted horizons, and refused ones (never a long run)
-HORIZONS = st.sampled_from(
-    [("0.01", "1e-4"), ("0.02", "1e-3"), ("0", "1e-4"), ("1", "1e-300"), ("nan", "1e-4"),
-     ("0.01", "0"), ("0.01", "-1"), ("1e308", "1e-4"), ("0.01", "0.02"), ("x", "1e-4")]
+HORIZONS = either(
+    [("0.01", "1e-4"), ("0.02", "1e-3"), ("0.03", "1e-4")],
+    st.sampled_from(
+        [("0", "1e-4"), ("1", "1e-300"), ("nan", "1e-4"), ("0.01", "0"), ("0.01", "-1"),
+         ("1e308", "1e-4"), ("0.01", "0.02"), ("x", "1e-4"), ("1e308", "1e-300")]
+    ),
 )  # fmt: skip
 TEXT = st.one_of(st.text(max_size=20), st.sampled_from(["sgn", "sat:0.05", "tanh:-1", "pid"]))
 OPTIONS = {
-    "--param": st.builds(
-        "{}={}".format, st.sampled_from(["k", "alpha", "c1", "theta1", "g", "m1", "", "="]), NUMBERS
-    ),
-    "--plant-param": st.builds("{}={}".format, st.sampled_from(["theta1", "g", "k", "x"]), NUMBERS),
-    "--switch": TEXT,
-    "--controller": st.sampled_from([*control.names(), "pid", ""]),
-    "--disturbance": st.one_of(
-        TEXT,
+    "--param": either(
+        ["k=3", "alpha=0.6", "theta1=0.035", "g=9.81"],
         st.builds(
-            "{}:{}={}".format,
-            st.sampled_from(["constant", "paper-sin", "pulses", "none", "x"]),
-            st.sampled_from(["d1", "amplitude", "width", "time", "q"]),
+            "{}={}".format,
+            st.sampled_from(["k", "alpha", "c1", "theta1", "g", "m1", "", "="]),
             NUMBERS,
         ),
     ),
-    "--u-max": NUMBERS,
-    "--delay": NUMBERS,
-    "--tau": NUMBERS,
-    "--noise": NUMBERS,
-    "--counts-per-rev": NUMBERS,
+    "--plant-param": either(
+        ["theta1=0.036", "g=9.7"],
+        st.builds("{}={}".format, st.sampled_from(["theta1", "g", "k", "x"]), NUMBERS),
+    ),
+    "--switch": either(["sgn", "sat:0.05", "tanh:0.1"], TEXT),
+    "--controller": st.sampled_from([*control.names(), "pid", ""]),
+    "--disturbance": either(
+        ["paper-sin", "constant:d1=0.1", "none", "pulses"],
+        st.one_of(
+            TEXT,
+            st.builds(
+                "{}:{}={}".format,
+                st.sampled_from(["constant", "paper-sin", "pulses", "none", "x"]),
+                st.sampled_from(["d1", "amplitude", "width", "time", "q"]),
+                NUMBERS,
+            ),
+        ),
+    ),
+    "--u-max": either(["2", "5"]),
+    "--delay": either(["0", "1", "3"]),
+    "--tau": either(["0", "0.01"]),
+    "--noise": either(["0", "1e-4", "1e-4,1e-4,1e-4,1e-4"]),
+    "--counts-per-rev": either(["4096", "1000"]),
     "--velocity": st.sampled_from(["measured", "difference", "x", ""]),
     "--control-period": st.sampled_from(["1e-4", "2e-4", "3e-4", "0", "nan", "x"]),
     "--singular-policy": st.sampled_from(["stop", "bound:0.02", "bound:-1", "bound:x", "x"]),
-    "--x1d0": NUMBERS,
-    "--seed": NUMBERS,
+    "--x1d0": either(["0.4", "0"]),
+    "--seed": either(["0", "7"]),
     "--record-every": st.sampled_from(["1", "7", "0", "-1", "1e3", str(10**30)]),
 }
 
@@ -88,9 +111,13 @@ OPTIONS = {
 @given(
     horizon=HORIZONS,
     chosen=st.lists(
-        st.tuples(st.sampled_from(sorted(OPTIONS)), st.data()), max_size=4, unique_by=lambda t: t[0]
+        st.tuples(st.sampled_from(sorted(OPTIONS)), st.data()), max_size=3, unique_by=lambda t: t[0]
     ),
-    x0=st.one_of(st.none(), st.lists(NUMBERS, min_size=4, max_size=4)),
+    x0=st.one_of(
+        st.none(),
+        st.lists(st.sampled_from(["0.1", "-0.2", "0.05"]), min_size=4, max_size=4),
+        st.lists(NUMBERS, min_size=4, max_size=4),
+    ),
 )
 def test_simulate_options(horizon, chosen, x0):
     args = ["simulate", "pendubot", "--t-final", horizon[0], "--dt", horizon[1]]
@@ -131,13 +158,13 @@ with tempfile.TemporaryDirectory() as _tmp:
 def _mutated(doc: dict, keys, data) -> dict:
     """``doc`` with some of ``keys`` (top level or under a sub-object) set to drawn values."""
     doc = json.loads(json.dumps(doc))
-    for key in data.draw(st.lists(st.sampled_from(keys), max_size=3, unique=True)):
+    for key in data.draw(st.lists(st.sampled_from(keys), max_size=2, unique=True)):
         where, _, leaf = key.rpartition(".")
         target = doc.get(where) if where else doc
         if not isinstance(target, dict):  # the sub-object itself was replaced or removed
             continue
-        if data.draw(st.booleans()):
-            target[leaf] = data.draw(_json_values())
+        if data.draw(st.booleans()):  # a nearby number (often accepted), or anything
+            target[leaf] = data.draw(st.one_of(st.floats(0.01, 10), _json_values()))
         else:
             target.pop(leaf, None)
     return doc
