@@ -18,8 +18,10 @@ from typer.testing import CliRunner
 
 from hsmc import control, systems
 from hsmc.cli import app
-from hsmc.control.gains_file import read_gains, save_gains
-from hsmc.files import MAX_BYTES, FileRefused, read_json
+from hsmc.control.gains_file import save_gains
+
+# hsmc.files, read_gains: imported in the tests that use them, so that this file also runs
+# on a tree without them (each test then fails on its own assertion, not at import)
 
 runner = CliRunner()
 
@@ -78,7 +80,7 @@ def _hostile(tmp_path) -> dict:
         "/dev/zero": (Path("/dev/zero"), "is a character device"),
         "symlink to /dev/zero": (link, "is a character device"),
         "folder": (tmp_path, "is a folder"),
-        "10 GB": (huge, f"more than the {MAX_BYTES} accepted"),
+        "10 GB": (huge, "more than the 1000000 accepted"),
     }
 
 
@@ -120,6 +122,8 @@ def test_hostile_json_is_refused_clearly(option, label, tmp_path):
 
 
 def test_reader_api_refuses_the_same(tmp_path):
+    from hsmc.files import FileRefused, read_json
+
     for path, needle in _hostile(tmp_path).values():
         with pytest.raises(FileRefused, match=needle):
             read_json(path, "file")
@@ -314,6 +318,8 @@ def test_resume_remakes_a_removed_array_and_recomputes(tmp_path):
 
 # -- 26.3: a gains file records the plant -----------------------------------------------------
 def test_gains_file_records_the_plant(tmp_path):
+    from hsmc.control.gains_file import read_gains
+
     p = gains_file(tmp_path, theta1=0.04)
     f = read_gains(p)
     assert f.system == "pendubot"
@@ -337,6 +343,8 @@ def test_gains_on_another_plant_are_refused_naming_both(tmp_path):
 
 
 def test_gains_file_without_a_plant_is_taken_for_its_system(tmp_path):
+    from hsmc.control.gains_file import read_gains
+
     p = gains_file(tmp_path, theta1=0.04)
     doc = json.loads(p.read_text())
     del doc["params"]  # a file written before the plant was recorded
