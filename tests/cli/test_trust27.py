@@ -375,3 +375,20 @@ def test_model_cache_entry_that_is_no_file_is_derived_again(kind, tmp_path, monk
         path.symlink_to(tmp_path / "pipe")
     assert builtin.quadrotor_stand().affine_exprs == exprs
     assert path.is_file() and not path.is_symlink()
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        # a ValueError traceback after the whole search on today's main
+        (["--map-points", "10000000", "--out", "{tmp}/t"], "--map-points 10000000: tune maps"),
+        # CMA-ES set up for 10^12 candidates: ran until killed on today's main
+        (["--popsize", str(10**12)], "--popsize must be in [2, --budget 2]"),
+    ],
+    ids=("map-points", "popsize"),
+)
+def test_tune_sizes_checked_before_the_search(args, needle, tmp_path):
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    res = run("tune", "pendubot", "--budget", "2", "--no-progress", *args)
+    assert res.exit_code == 2, res.output
+    assert needle in one_line(res.stderr)

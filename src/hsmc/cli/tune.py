@@ -149,6 +149,7 @@ def _register():
         the best is re-measured on a fresh sample. docs/tuning.md."""
         from ..analysis.progress import progress_bar
         from ..analysis.roa import parse_range
+        from ..analysis.sizes import check_memory, count_cases
         from ..design.tune import tune
         from .paths import results_dir
         from .roa import _split
@@ -156,6 +157,16 @@ def _register():
 
         if map_points < 2:
             fail(f"--map-points must be at least 2, got {map_points}")
+        if out is not None:  # the maps are drawn after the search: sized before it
+            try:
+                check_memory(count_cases([map_points, map_points], "tune maps"), "tune maps")
+            except ValueError as e:
+                fail(f"--map-points {map_points}: {e}")
+        if popsize is not None and not 2 <= popsize <= max(budget, 2):
+            fail(
+                f"--popsize must be in [2, --budget {budget}] (a population larger than the "
+                f"budget never completes a generation), got {popsize}"
+            )
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         sysm, ctrl = build_setup(
             system,
