@@ -392,3 +392,15 @@ def test_tune_sizes_checked_before_the_search(args, needle, tmp_path):
     res = run("tune", "pendubot", "--budget", "2", "--no-progress", *args)
     assert res.exit_code == 2, res.output
     assert needle in one_line(res.stderr)
+
+
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_workers_bounded_before_any_process_starts(command, tmp_path):
+    """``sweep --workers 1000000`` started a million processes on today's main (its default
+    local cluster); the same bound for tune's."""
+    args = ["--out", tmp_path / "s.zarr", "--axis", "x1=0:1:2"] if command == "sweep" else []
+    res = run(command, "pendubot", "--workers", "1000000", "--no-progress", *args)
+    assert res.exit_code == 2, res.output
+    most = 4 * (os.cpu_count() or 1)
+    assert f"--workers must be in [1, {most}]" in one_line(res.stderr)
+    assert not (tmp_path / "s.zarr").exists()

@@ -331,9 +331,10 @@ def sweep_cmd(
     from ..analysis.progress import progress_bar
     from ..analysis.sizes import count_cases
     from ..analysis.sweep import SweepSpec, parse_axis
-    from .setup import build_setup, switch_or_default
+    from .setup import build_setup, check_workers, switch_or_default
 
     output_dir(out)
+    check_workers(workers)
     if resume and overwrite:
         fail("give --resume (continue the store) or --overwrite (start again), not both")
     params = parse_params(param)

@@ -141,6 +141,19 @@ def _same_plant(gains_file, file_params: dict, system, given: dict) -> None:
     )
 
 
+def check_workers(workers: int | None) -> None:
+    """``--workers`` of a local Dask cluster, one process each: refused (exit 2) outside
+    ``[1, 4 x this machine's cores]`` before any process starts (more only slows the run)."""
+    import os
+
+    most = 4 * (os.cpu_count() or 1)
+    if workers is not None and not 1 <= workers <= most:
+        fail(
+            f"--workers must be in [1, {most}] (4 processes per core of this machine, one "
+            f"process each), got {workers}"
+        )
+
+
 def check_plant_params(system, plant_params: dict) -> None:
     """The true plant (``--plant-param``) checked as :func:`build_setup` checks the model."""
     from ..systems.checks import check_physical

@@ -153,8 +153,9 @@ def _register():
         from ..design.tune import tune
         from .paths import results_dir
         from .roa import _split
-        from .setup import build_setup
+        from .setup import build_setup, check_workers
 
+        check_workers(workers)
         if map_points < 2:
             fail(f"--map-points must be at least 2, got {map_points}")
         if out is not None:  # the maps are drawn after the search: sized before it
