@@ -396,7 +396,7 @@ def test_tune_sizes_checked_before_the_search(args, needle, tmp_path):
 
 @pytest.mark.parametrize("command", ["sweep", "tune"])
 def test_workers_bounded_before_any_process_starts(command, tmp_path):
-    """``sweep --workers 1000000`` started a million processes on today's main (its default
+    """``sweep --workers 1000000`` asks today's main for a million worker processes (its default
     local cluster); the same bound for tune's."""
     args = ["--out", tmp_path / "s.zarr", "--axis", "x1=0:1:2"] if command == "sweep" else []
     res = run(command, "pendubot", "--workers", "1000000", "--no-progress", *args)
