@@ -232,12 +232,15 @@ def _register():
 def _report(s: dict, console) -> None:
     from rich.table import Table
 
+    from ._app import num
+
     fresh = s["fresh_sample"]
     console.print(
         f"[bold]{s['system']}[/] {s['controller']} ({s['switch']}), objective "
-        f"{s['objective']}: {s['objective_before']:.4f} -> {s['objective_after']:.4f} on the "
-        f"tuning sample; fresh sample (seed {fresh['seed']}, n = {fresh['n']}): "
-        f"{fresh['before']:.4f} -> {fresh['after']:.4f}",
+        f"{s['objective']}: {num(s['objective_before'], '.4f')} -> "
+        f"{num(s['objective_after'], '.4f')} on the tuning sample; fresh sample (seed "
+        f"{fresh['seed']}, n = {fresh['n']}): {num(fresh['before'], '.4f')} -> "
+        f"{num(fresh['after'], '.4f')}",
         highlight=False,
     )
     table = Table(title=f"{s['evaluations']} evaluations, {s['seconds']:.1f} s")
@@ -246,7 +249,7 @@ def _report(s: dict, console) -> None:
     table.add_column("after", justify="right")
     for k, v in s["gains"].items():
         b = s["gains_before"].get(k)
-        table.add_row(k, "-" if b is None else f"{b:.5g}", f"{v:.5g}")
+        table.add_row(k, num(b, ".5g"), num(v, ".5g"))
     console.print(table)
     for k, v in (s.get("out") or {}).items():
         console.print(f"  {k}: {v}", highlight=False)
