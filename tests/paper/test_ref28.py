@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from hsmc import control, sim, systems
-from hsmc.control.baselines import switched, tuning
+from hsmc.control.baselines import switched
+from hsmc.tune import baselines as tuning
 from hsmc.paper import experiments
 
 

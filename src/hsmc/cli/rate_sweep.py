@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, console, fail, parse_params, print_json, wrote
+from ._app import app, console, fail, num, parse_params, print_json, wrote
 from .options import (
     ControllerOpt,
     CountsOpt,
@@ -16,6 +16,7 @@ from .options import (
     JsonOpt,
     NoiseOpt,
     NoiseSeedOpt,
+    OverwriteOpt,
     ParamOpt,
     PlantParamOpt,
     PlotOpt,
@@ -52,6 +53,7 @@ def rate_sweep_cmd(
     tau: TauOpt = 0.0,
     seed: NoiseSeedOpt = 0,
     plot: PlotOpt = None,
+    overwrite: OverwriteOpt = False,
     json_out: JsonOpt = False,
     markdown: Annotated[bool, typer.Option(help="print the table as Markdown")] = False,
 ):
@@ -61,7 +63,7 @@ def rate_sweep_cmd(
     from ..sim import hardware
     from .setup import build_setup, check_plant_params, imperfections
 
-    plot = output_file(plot, "--plot", FIGURE_SUFFIXES)
+    plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     try:
         rate_list = [float(r) for r in rates.split(",") if r.strip()]
     except ValueError:
@@ -177,10 +179,10 @@ def _cells(r) -> list[str]:
     return [
         f"{r['rate_hz']:g}",
         r["status"],
-        "-" if r["settling_time"] is None else f"{r['settling_time']:.3g}",
-        f"{r['chattering']:.3g}",
-        f"{r['max_abs_u']:.3g}",
-        f"{r['final_max_abs_x']:.2g}",
+        num(r["settling_time"], ".3g"),
+        num(r["chattering"], ".3g"),
+        num(r["max_abs_u"], ".3g"),
+        num(r["final_max_abs_x"], ".2g"),
         pair(r["offset"], 0, 2, ".3f"),
         pair(r["ripple"], 0, 2, ".2g"),
         pair(r["ripple"], 1, 3, ".3g"),

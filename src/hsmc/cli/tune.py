@@ -149,13 +149,25 @@ def _register():
         the best is re-measured on a fresh sample. docs/tuning.md."""
         from ..analysis.progress import progress_bar
         from ..analysis.roa import parse_range
+        from ..analysis.sizes import check_memory, count_cases
         from ..tune import tune
         from .paths import results_dir
         from .roa import _split
-        from .setup import build_setup
+        from .setup import build_setup, check_workers
 
+        check_workers(workers)
         if map_points < 2:
             fail(f"--map-points must be at least 2, got {map_points}")
+        if out is not None:  # the maps are drawn after the search: sized before it
+            try:
+                check_memory(count_cases([map_points, map_points], "tune maps"), "tune maps")
+            except ValueError as e:
+                fail(f"--map-points {map_points}: {e}")
+        if popsize is not None and not 2 <= popsize <= max(budget, 2):
+            fail(
+                f"--popsize must be in [2, --budget {budget}] (a population larger than the "
+                f"budget never completes a generation), got {popsize}"
+            )
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         sysm, ctrl = build_setup(
             system,
@@ -220,12 +232,15 @@ def _register():
 def _report(s: dict, console) -> None:
     from rich.table import Table
 
+    from ._app import num
+
     fresh = s["fresh_sample"]
     console.print(
         f"[bold]{s['system']}[/] {s['controller']} ({s['switch']}), objective "
-        f"{s['objective']}: {s['objective_before']:.4f} -> {s['objective_after']:.4f} on the "
-        f"tuning sample; fresh sample (seed {fresh['seed']}, n = {fresh['n']}): "
-        f"{fresh['before']:.4f} -> {fresh['after']:.4f}",
+        f"{s['objective']}: {num(s['objective_before'], '.4f')} -> "
+        f"{num(s['objective_after'], '.4f')} on the tuning sample; fresh sample (seed "
+        f"{fresh['seed']}, n = {fresh['n']}): {num(fresh['before'], '.4f')} -> "
+        f"{num(fresh['after'], '.4f')}",
         highlight=False,
     )
     table = Table(title=f"{s['evaluations']} evaluations, {s['seconds']:.1f} s")
@@ -234,7 +249,7 @@ def _report(s: dict, console) -> None:
     table.add_column("after", justify="right")
     for k, v in s["gains"].items():
         b = s["gains_before"].get(k)
-        table.add_row(k, "-" if b is None else f"{b:.5g}", f"{v:.5g}")
+        table.add_row(k, num(b, ".5g"), num(v, ".5g"))
     console.print(table)
     for k, v in (s.get("out") or {}).items():
         console.print(f"  {k}: {v}", highlight=False)

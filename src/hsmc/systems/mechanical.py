@@ -476,13 +476,12 @@ class MechanicalSystem:
         """The cached ``(f1, f2, g1, g2)`` when the file is hsmc's, for this model (``key``),
         parses over the allow-list of :mod:`.exprjson`, and agrees numerically with ``D, C,
         G, B`` at a few states and parameter values; otherwise None (derive again)."""
-        import json
+        from ..files import CACHE_BYTES, read_json
+        from .exprjson import MAX_DEPTH, from_tree
 
-        from .exprjson import from_tree
-
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, UnicodeDecodeError):
+        try:  # a regular file of bounded size and nesting (not a FIFO or /dev/zero)
+            doc = read_json(path, "model cache", CACHE_BYTES, MAX_DEPTH + 8)
+        except ValueError:
             return None
         try:
             if not isinstance(doc, dict) or doc.get("format") != CACHE_FORMAT:
@@ -633,12 +632,13 @@ class MechanicalSystem:
         used only when it is this format, for this key, parses over the allow-list and agrees
         with central differences of :meth:`affine` at seeded states.
         """
-        import json
+        from ..files import CACHE_BYTES, read_json
+        from .exprjson import MAX_DEPTH
 
         key = self.model_key
         path = _cache_dir() / f"jacobian-{key[:24]}.json"
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
+        try:  # a regular file of bounded size and nesting (not a FIFO or /dev/zero)
+            doc = read_json(path, "Jacobian cache", CACHE_BYTES, MAX_DEPTH + 8)
             if isinstance(doc, dict) and doc.get("format") == JACOBIAN_FORMAT:
                 trees = doc.get("trees") if doc.get("key") == key else None
                 if self._jacobian_matches(trees):
