@@ -8,8 +8,8 @@ import pytest
 
 from hsmc import control, sim, systems
 from hsmc.control.baselines import switched
-from hsmc.tune import baselines as tuning
 from hsmc.paper import experiments
+from hsmc.tune import baselines as tuning
 
 
 def test_collocated_first_phase_follows_its_closed_form():
