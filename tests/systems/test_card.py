@@ -1,77 +1,130 @@
-"""The model card of a built-in system: read without sympy, the same system as the one sympy
-builds, and a wrong or tampered card never used (and never run)."""
+"""The model card of a built-in system: shipped in the package, read without sympy, the same
+system as the one sympy builds, and a wrong or tampered card never used (and never run)."""
 
+import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from hsmc.systems import BUILTIN, builtin, card
+from hsmc.systems import BUILTIN, builtin, card, card_pins, mechanical
+
+
+@pytest.fixture(scope="module")
+def shared_cache(tmp_path_factory):
+    """One model cache for the module: a system built with sympy is derived once."""
+    return tmp_path_factory.mktemp("model-cache")
 
 
 @pytest.fixture
-def cache_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path / "cache"))
-    return tmp_path / "cache"
+def cache_dir(shared_cache, monkeypatch):
+    monkeypatch.setenv("HSMC_CACHE_DIR", str(shared_cache))
+    monkeypatch.setattr(mechanical, "_SAID", set())  # each test sees its own notices
+    return shared_cache
 
 
-def _fresh(name):
-    """The system as ``systems.get`` gives it in a new process (card read or written)."""
+@pytest.fixture(scope="module")
+def reference(shared_cache):
+    """Pendubot as sympy builds it (its affine form derived into the module's cache)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HSMC_CACHE_DIR", str(shared_cache))
+        system = builtin.pendubot()
+        system.affine_exprs  # noqa: B018 (derived now, cached)
+    return system
+
+
+@pytest.fixture
+def cards(tmp_path, monkeypatch, cache_dir):
+    """A copy of the shipped cards that a test may edit, read in place of the package's."""
+    folder = tmp_path / "cards"
+    shutil.copytree(card.CARDS_DIR, folder)
+    monkeypatch.setattr(card, "CARDS_DIR", folder)
+    monkeypatch.setattr(card_pins, "PINS", dict(card_pins.PINS))
+    yield folder
+    _fresh_clear()
+
+
+def _fresh_clear():
     from hsmc import systems
 
     systems._nominal.cache_clear()
+
+
+def _fresh(name):
+    """The system as ``systems.get`` gives it in a new process."""
+    from hsmc import systems
+
+    _fresh_clear()
     return systems.get(name)
 
 
-@pytest.mark.parametrize("name", ["pendubot", "acrobot", "quadrotor-stand"])
+def _same(a, b, rtol=1e-13):
+    for got, want in zip(a, b, strict=True):
+        np.testing.assert_allclose(got, want, rtol=rtol, atol=rtol)
+
+
+@pytest.mark.parametrize("name", ["pendubot", "cart-pole", "quadrotor-stand"])
 def test_card_system_is_the_built_one(cache_dir, name):
     built = BUILTIN[name]()  # sympy, no card involved
-    _fresh(name)  # writes the card
-    light = _fresh(name)  # reads it
+    light = _fresh(name)  # the shipped card
     assert "_build" in light.__dict__ and "D" not in light.__dict__
     rng = np.random.default_rng(3)
     x = rng.uniform(-1.5, 1.5, (20, 4))
-    for got, want in zip(light.affine(x), built.affine(x), strict=True):
-        np.testing.assert_array_equal(got, want)  # the same printed source: the same bits
-    assert light.affine_source == built.affine_source
+    # the card's source was printed by the sympy that wrote it: equal, not always the bits
+    _same(light.affine(x), built.affine(x))
     assert light.summary() == built.summary()
     assert light.input_unit == built.input_unit
     assert light.state_labels == built.state_labels
     # the symbolic fields are still there, built on first use
-    assert light.D == built.D and light.affine_exprs == built.affine_exprs
+    assert light.D == built.D
     other = light.with_params(**{next(iter(light.params)): 0.5})
-    np.testing.assert_array_equal(
-        other.affine(x[0]), built.with_params(**{next(iter(light.params)): 0.5}).affine(x[0])
-    )
+    _same(other.affine(x[0]), built.with_params(**{next(iter(light.params)): 0.5}).affine(x[0]))
 
 
-def _card_file(name):
-    return card.card_path(name, card.card_key(name))
+def test_every_shipped_card_is_current_and_pinned():
+    """What CI's ``python -m hsmc.systems.card --check`` proves, for two systems here."""
+    assert set(card_pins.PINS) == set(BUILTIN)
+    for name in BUILTIN:
+        data = card.card_file(name).read_bytes()
+        assert hashlib.sha256(data).hexdigest() == card_pins.PINS[name]
+        assert json.loads(data)["key"] == card.card_key(name)
+    assert card.check_cards(["pendubot", "cart-pole"]) == {}
 
 
-def test_get_reads_the_card_without_sympy(cache_dir):
-    _fresh("pendubot")
+def test_get_reads_the_card_without_sympy(tmp_path):
     code = (
         "import sys; from hsmc import systems; from hsmc.systems.checks import check_physical; "
+        "[systems.get(n) for n in systems.names()]; "
         "s = systems.get('pendubot'); check_physical(s.with_params(theta1=0.04)); "
         "print(s.affine([0.1, 0, -0.2, 0])[2], s.with_params(theta1=0.04).p[0]); "
         "print(sorted(m for m in ('sympy', 'scipy', 'control', 'numba') if m in sys.modules))"
     )
-    env = {**os.environ, "HSMC_CACHE_DIR": str(cache_dir)}
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
-    ).stdout.splitlines()
-    assert float(out[0].split()[0]) == builtin.pendubot().affine([0.1, 0, -0.2, 0])[2]
+    env = {**os.environ, "HSMC_CACHE_DIR": str(tmp_path / "empty")}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout.splitlines()
+    want = builtin.pendubot().affine([0.1, 0, -0.2, 0])[2]
+    assert float(out[0].split()[0]) == pytest.approx(want, rel=1e-14)
     assert out[1] == "[]", out
+    assert res.stderr == ""  # no notice: every shipped card was used
+    assert not (tmp_path / "empty").exists()  # an empty cache stays empty
 
 
-def _tamper(path, edit):
+def _edit(folder, name, change, *, repin: bool):
+    """Edit the card ``name`` in ``folder``; ``repin``: also rewrite its pinned SHA-256 (one
+    who can write the package could): then only the numeric checks stand."""
+    path = folder / f"{name}.json"
     doc = json.loads(path.read_text())
-    edit(doc)
-    path.write_text(json.dumps(doc))
+    change(doc)
+    text = json.dumps(doc) if isinstance(doc, dict) else doc
+    path.write_text(text)
+    if repin:
+        card_pins.PINS[name] = hashlib.sha256(text.encode()).hexdigest()
+    return path
 
 
 def _scale_first_number(tree):
@@ -90,9 +143,28 @@ def _scale_first_number(tree):
 PAYLOAD = "__import__('os').system('touch {sentinel}')"
 
 
+def _old_x1(seed: int = 1) -> list:
+    """The x1 of the four points issue 27's checks used (seeded: ``default_rng(1)`` for the
+    card's source, ``default_rng(0)`` for the model cache; pendubot's six parameters drawn
+    between the states): a term with these roots passed them."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(4):
+        out.append(float(rng.uniform(-1.0, 1.0, 4)[0]))
+        rng.uniform(0.8, 1.2, 6), rng.uniform(0.5, 1.5)  # noqa: B018 (the parameter draws)
+    return out
+
+
+def _vanishing_term(seed: int = 1) -> str:
+    """An allowed-arithmetic term zero at the old check's points, large from x1 = 1.5 on."""
+    return "1000.0*" + "*".join(f"(x1 - ({a!r}))" for a in _old_x1(seed))
+
+
 @pytest.mark.parametrize(
     "edit",
     [
+        "g",  # issue 27: params.g changed to 5.0
+        "vanishing-term",  # issue 27: an extra term zero at the fixed check points
         "affine",
         "source-number",
         "source-payload",
@@ -101,17 +173,22 @@ PAYLOAD = "__import__('os').system('touch {sentinel}')"
         "not-json",
     ],
 )
-def test_tampered_card_is_rebuilt_and_runs_nothing(cache_dir, tmp_path, edit):
-    reference = builtin.pendubot()
+@pytest.mark.parametrize("repin", [False, True], ids=["pin-kept", "re-pinned"])
+def test_tampered_card_is_refused_said_and_runs_nothing(
+    cards, reference, capfd, tmp_path, edit, repin
+):
     x = np.array([0.3, -0.2, 0.5, 0.1])
-    _fresh("pendubot")
-    path = _card_file("pendubot")
-    assert path.exists()
     sentinel = tmp_path / "pwned"
     payload = PAYLOAD.format(sentinel=sentinel)
 
     def change(doc):
-        if edit == "affine":
+        if edit == "g":
+            doc["params"]["g"] = 5.0
+        elif edit == "vanishing-term":
+            src = doc["affine_source"].splitlines()
+            src[-1] = src[-1].replace("return (", f"return ({_vanishing_term()} + ", 1)
+            doc["affine_source"] = "\n".join(src) + "\n"
+        elif edit == "affine":
             doc["affine"][0] = _scale_first_number(doc["affine"][0])
         elif edit == "source-number":
             doc["affine_source"] = doc["affine_source"].replace("2*", "3*", 1)
@@ -125,16 +202,67 @@ def test_tampered_card_is_rebuilt_and_runs_nothing(cache_dir, tmp_path, edit):
             doc["key"] = "0" * 64
 
     if edit == "not-json":
-        path.write_text(payload)
+        (cards / "pendubot.json").write_text(payload)
+        if repin:
+            card_pins.PINS["pendubot"] = hashlib.sha256(payload.encode()).hexdigest()
     else:
-        _tamper(path, change)
-    tampered = path.read_text()
+        _edit(cards, "pendubot", change, repin=repin)
+    capfd.readouterr()
     system = _fresh("pendubot")
+    err = capfd.readouterr().err
     assert not sentinel.exists()
+    if edit == "g" and repin:
+        # consistent with itself: only a comparison with the definition finds it (CI's check)
+        assert system.params["g"] == 5.0
+        assert "description fields ['params']" in card.check_cards(["pendubot"])["pendubot"]
+        return
     assert "D" in system.__dict__  # not read from the card: built again by sympy
+    assert system.params["g"] == 9.81
     assert system.affine(x) == reference.affine(x)
-    assert path.read_text() != tampered  # and the card rewritten
-    assert "_build" in _fresh("pendubot").__dict__  # which the next process reads
+    assert "the shipped model card of pendubot is not used" in err, err
+    assert ("SHA-256" in err) == (not repin), err
+    if edit == "vanishing-term":
+        # the term is zero where the old check looked and large where a run from x1 = 2 goes
+        doc = json.loads((cards / "pendubot.json").read_text())
+        kernel = mechanical.compile_source(doc["affine_source"], "affine")
+        for a in _old_x1():
+            assert kernel(a, 0, 0, 0, reference.p)[0] == pytest.approx(
+                reference.affine([a, 0, 0, 0])[0], abs=1e-9
+            )
+        assert abs(kernel(2.0, 0, 0, 0, reference.p)[0] - reference.affine([2, 0, 0, 0])[0]) > 1
+
+
+def test_user_system_model_cache_checked_against_its_definition(cache_dir, reference, capfd):
+    """The affine cache of a system built with sympy: keyed by its definition, the
+    parameters it records checked, the form compared at fresh random states."""
+    exprs = reference.affine_exprs
+    path = cache_dir / f"affine-{reference._cache_key()[:24]}.json"
+    doc = json.loads(path.read_text())
+    assert doc["params"] == list(reference.params)
+    import sympy as sp
+
+    x1 = sp.Symbol("x1", real=True)
+    term = 1000 * sp.Mul(*(x1 - sp.Float(a, 17) for a in _old_x1(0)))
+    from hsmc.systems.exprjson import from_tree, to_tree
+
+    symbols = {s.name: s for s in (*mechanical.state_symbols(), *reference.param_symbols)}
+    for bad in ("params", "vanishing-term"):
+        edited = dict(doc)
+        if bad == "params":
+            edited["params"] = list(reversed(doc["params"]))
+        else:
+            edited["exprs"] = [to_tree(from_tree(doc["exprs"][0], symbols) + term)] + doc["exprs"][
+                1:
+            ]
+        path.write_text(json.dumps(edited))
+        capfd.readouterr()
+        mechanical._SAID.clear()
+        fresh = builtin.pendubot()
+        assert fresh.affine_exprs == exprs  # derived again
+        err = capfd.readouterr().err
+        assert f"the model cache file {path} is not used" in err, err
+        assert ("other parameters" in err) == (bad == "params")
+        assert json.loads(path.read_text()) == doc  # and rewritten
 
 
 def test_card_source_allow_list():
@@ -153,11 +281,10 @@ def test_card_source_allow_list():
         assert not card._is_affine_source(bad, params), bad
 
 
-@pytest.mark.parametrize("name", ["pendubot", "acrobot"])
+@pytest.mark.parametrize("name", ["pendubot", "cart-pole"])
 def test_inertia_from_the_card_is_sympys(cache_dir, name):
     from hsmc.systems.checks import inertia_on_grid
 
-    _fresh(name)
     light = _fresh(name).with_params(**{next(iter(BUILTIN[name]().params)): 0.7})
     assert "_D_trees" in light.__dict__
     built = BUILTIN[name]().with_params(**{next(iter(light.params)): 0.7})  # lambdified D

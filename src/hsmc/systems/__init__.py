@@ -10,9 +10,9 @@ I1=..., I2=...)``, inertias about the centres of mass; :data:`PHYSICAL`). A new 
 build a :class:`MechanicalSystem` from sympy matrices, or from its Lagrangian with
 :mod:`hsmc.systems.lagrangian` (see ``docs/systems.md``).
 
-A built-in system is read from its model card (:mod:`.card`) when one is cached: importing
-this package and ``get(name)`` then load no sympy (it is imported when a symbolic field such
-as ``D`` or ``affine_exprs`` is first asked for).
+A built-in system is read from its model card (:mod:`.card`), shipped in the package:
+importing this package and ``get(name)`` load no sympy (it is imported when a symbolic field
+such as ``D`` or ``affine_exprs`` is first asked for).
 """
 
 from __future__ import annotations
@@ -47,16 +47,17 @@ BUILTIN = {
 
 @cache
 def _nominal(name: str) -> MechanicalSystem:
-    """The built-in system from its model card, or built (with sympy) and its card written."""
-    from .card import card_key, read_card, write_card
+    """The built-in system from its shipped model card, or (a card that is stale or fails
+    its checks, said on stderr) built with sympy."""
+    from .card import card_key, read_card
+    from .mechanical import say_once
 
     build = BUILTIN[name]
-    key = card_key(name)
-    system = read_card(name, key, build)
+    system, why = read_card(name, build)
     if system is None:
+        say_once(f"the shipped model card of {name} is not used: {why}; deriving it with sympy")
         system = build()
-        system.__dict__["_model_key"] = key
-        write_card(system, key)
+        system.__dict__["_model_key"] = card_key(name)
     return system
 
 

@@ -1,25 +1,34 @@
-"""The model card of a built-in system: all that ``systems.get(name)`` returns, kept on disk
-so that a later process has the system without sympy.
+"""The model card of a built-in system: all that ``systems.get(name)`` returns, shipped
+inside the package so that no process derives a built-in system with sympy.
 
-A card (``$HSMC_CACHE_DIR/card-NAME-KEY.json``, default ``~/.cache/hsmc``) holds the
-system's description (parameters, units, coordinates, conventions), its affine form (2) as
-JSON expression trees (:mod:`.exprjson`), the trees of ``D``, ``C q' + G`` and ``B`` it was
-solved from, and the Python source of ``affine`` that sympy printed from it. It is keyed by
-the SHA-256 of sympy's release and the source of the modules that build the system (a change
-to a model makes a new card) and is read only when
+A card (``hsmc/systems/cards/NAME.json``) holds the system's description (parameters, units,
+coordinates, conventions), its affine form (2) as JSON expression trees (:mod:`.exprjson`),
+the trees of ``D``, ``C q' + G`` and ``B`` it was solved from, and the Python source of
+``affine`` that sympy printed from it. The cards are written by::
 
-- it is valid JSON of this format, for this system and key;
+    python -m hsmc.systems.card --write    # derive every built-in system with sympy
+    python -m hsmc.systems.card --check    # CI: the shipped cards are the current ones
+
+``--check`` derives each system again and compares it with its card (description exactly,
+the trees and the source numerically at random states: another sympy may print another but
+equal source); it exits 1 naming the stale cards. A card is keyed by the SHA-256 of its
+format, the system's name and the source of the modules that define the models
+(``builtin.py``, ``lagrangian.py``), and pinned: :mod:`.card_pins` records each file's
+SHA-256 when ``--write`` made it. A card is used only when
+
+- its bytes have the pinned SHA-256 and its key is the current sources' one;
 - every tree parses over the allow-list of :mod:`.exprjson`;
 - the affine trees equal ``D^-1 (-C q' - G)`` and ``D^-1 B`` solved from the card's own
-  matrices, at seeded random states and parameter values;
+  matrices, at random states and parameter values drawn afresh in each process;
 - the source parses to a function of the one shape hsmc prints (assignments of arithmetic on
   ``x1..x4``, ``p[i]`` and NumPy's elementary functions, and a tuple returned: checked node
-  by node on the syntax tree before it is compiled) and agrees with the affine trees.
+  by node on the syntax tree before it is compiled) and agrees with the affine trees at
+  fresh random states.
 
-Otherwise the system is built again with sympy and the card rewritten. Nothing in a card
-runs beyond that arithmetic; a card cannot, though, be authenticated against someone who can
-write the cache folder and rewrites all of it consistently (the same holds for the model
-cache of :mod:`.mechanical`).
+Otherwise (a source tree whose models changed since ``--write``, an edited file) one line on
+stderr says why and the system is built with sympy, its affine form from the model cache of
+:mod:`.mechanical` (keyed by the definition's SHA-256 and checked against it). Nothing in a
+card runs beyond that arithmetic.
 """
 
 from __future__ import annotations
@@ -33,20 +42,23 @@ import numpy as np
 
 from .exprjson import FUNCTIONS, evaluate, to_tree, validate
 from .mechanical import (
+    MAX_CACHE_FILE,
     STATE_NAMES,
     MechanicalSystem,
-    _cache_dir,
     affine_matches,
+    check_points,
     compile_source,
-    sympy_release,
-    write_cache_file,
 )
 
 #: Format tag of the card files.
-CARD_FORMAT = "hsmc-card-v1"
+CARD_FORMAT = "hsmc-card-v2"
 
-#: The modules whose source determines a built-in system's card.
-_SOURCES = ("builtin.py", "lagrangian.py", "mechanical.py", "exprjson.py", "card.py")
+#: The modules whose source defines the built-in models (a change there makes the shipped
+#: cards stale until ``--write``).
+_SOURCES = ("builtin.py", "lagrangian.py")
+
+#: Where the shipped cards are (package data).
+CARDS_DIR = Path(__file__).resolve().parent / "cards"
 
 #: Description fields of :class:`MechanicalSystem` kept as they are (JSON values).
 _PLAIN = (
@@ -88,37 +100,42 @@ assert len(FUNCTIONS) <= len(_NUMPY)
 
 
 def card_key(name: str) -> str:
-    """SHA-256 of the card format, the system's name, sympy's release and the source of the
-    modules that build it."""
-    h = hashlib.sha256(f"{CARD_FORMAT}\0{name}\0".encode() + sympy_release() + b"\0")
+    """SHA-256 of the card format, the system's name and the source of the modules that
+    define the built-in models."""
+    h = hashlib.sha256(f"{CARD_FORMAT}\0{name}\0".encode())
     here = Path(__file__).resolve().parent
     for file in _SOURCES:
         h.update(file.encode() + b"\0" + (here / file).read_bytes() + b"\0")
     return h.hexdigest()
 
 
-def card_path(name: str, key: str) -> Path:
-    return _cache_dir() / f"card-{name}-{key[:24]}.json"
+def card_file(name: str) -> Path:
+    """The shipped card of the built-in system ``name``."""
+    return CARDS_DIR / f"{name}.json"
 
 
-# -- writing -------------------------------------------------------------------------------
-def write_card(system: MechanicalSystem, key: str) -> bool:
-    """Write the card of a freshly built ``system`` (derives its affine form if needed);
-    False when it cannot be written (a model outside the allow-list, a read-only folder)."""
+# -- writing (sympy) -----------------------------------------------------------------------
+def card_doc(system: MechanicalSystem, key: str) -> dict:
+    """The card of a freshly built ``system`` (derives its affine form if needed).
+
+    Raises
+    ------
+    ValueError
+        For a model a card cannot hold (``B`` not constant, a node outside the allow-list).
+    """
     import sympy as sp
 
     sub, i = system._to_state()
     dq = sp.Matrix([system.dq[0], system.dq[1]]).subs(sub)
     try:
-        B_values = [float(b) for b in system.B]
-        doc = {
+        return {
             "format": CARD_FORMAT,
             "key": key,
             **{f: getattr(system, f) for f in _PLAIN},
             "params": dict(system.params),
             "equilibrium": [float(v) for v in system.equilibrium],
             "B_text": [str(b) for b in system.B],
-            "B_values": B_values,
+            "B_values": [float(b) for b in system.B],
             "affine": [to_tree(e) for e in system.affine_exprs],
             "D": [to_tree(e) for e in system.D.subs(sub)],
             "h": [to_tree(e) for e in system.C.subs(sub) * dq + system.G.subs(sub)],
@@ -126,25 +143,66 @@ def write_card(system: MechanicalSystem, key: str) -> bool:
             "outer": i,
             "affine_source": system.affine_source,
         }
-    except (TypeError, ValueError):
-        return False  # B not constant, or a node outside the allow-list: no card
-    return write_cache_file(card_path(system.name, key), doc)
+    except TypeError as e:
+        raise ValueError(f"{system.name} cannot be kept as a card: {e}") from e
+
+
+def card_text(doc: dict) -> str:
+    """The file text of a card (keys in the order written: ``params`` in the order of the
+    parameter vector ``p``)."""
+    return json.dumps(doc, indent=0) + "\n"
+
+
+def derive(name: str) -> MechanicalSystem:
+    """The built-in system ``name`` derived with sympy now (no model cache read)."""
+    from . import BUILTIN
+
+    system = BUILTIN[name]()
+    system.__dict__["affine_exprs"] = system._derive_affine()
+    return system
 
 
 # -- reading -------------------------------------------------------------------------------
-def read_card(name: str, key: str, build) -> MechanicalSystem | None:
-    """The system of a valid card (see the module docstring), or None.
+def pinned_digest(name: str) -> str | None:
+    from .card_pins import PINS
+
+    return PINS.get(name)
+
+
+def read_card(name: str, build) -> tuple[MechanicalSystem | None, str]:
+    """The system of the shipped card of ``name`` when it checks out (see the module
+    docstring), else None; and why not (``""`` when read).
 
     ``build`` makes the full system (with sympy) if its symbolic fields are asked for.
     """
+    path = card_file(name)
     try:
-        doc = json.loads(card_path(name, key).read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
-        return None
+        if path.stat().st_size > MAX_CACHE_FILE:
+            return None, f"{path} is over {MAX_CACHE_FILE} bytes"
+        data = path.read_bytes()
+    except OSError as e:
+        return None, f"no card ({e.strerror}: {path})"
+    pin = pinned_digest(name)
+    if pin is None:
+        return None, "no SHA-256 pinned for it in hsmc.systems.card_pins"
+    if hashlib.sha256(data).hexdigest() != pin:
+        return None, f"{path} is not the file its pinned SHA-256 names (edited?)"
     try:
-        return _from_doc(doc, name, key, build)
+        doc = json.loads(data.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError):
+        return None, f"{path} is not JSON"
+    if not isinstance(doc, dict) or doc.get("key") != card_key(name):
+        return None, (
+            "it was made from another builtin.py or lagrangian.py "
+            "(python -m hsmc.systems.card --write makes the current cards)"
+        )
+    try:
+        system = _from_doc(doc, name, doc["key"], build)
     except (ValueError, TypeError, KeyError, AttributeError, IndexError, RecursionError):
-        return None
+        system = None
+    if system is None:
+        return None, f"{path} fails its check against its own D, C q' + G, B"
+    return system, ""
 
 
 def _from_doc(doc, name, key, build) -> MechanicalSystem | None:
@@ -340,11 +398,11 @@ def _is_numpy(node: ast.Attribute) -> bool:
     )
 
 
-def _source_matches(kernel, trees, params, p0, n: int = 4, rtol: float = 1e-9) -> bool:
-    """The compiled source agrees with the affine trees at seeded random points."""
-    rng = np.random.default_rng(1)
-    for _ in range(n):
-        x = rng.uniform(-1.0, 1.0, 4)
+def _source_matches(kernel, trees, params, p0, n: int = 6, rtol: float = 1e-9) -> bool:
+    """The compiled source agrees with the affine trees at random states and parameter
+    values drawn afresh (:func:`.mechanical.check_points`)."""
+    points, rng = check_points(n)
+    for x in points:
         p = np.where(p0 != 0, p0 * rng.uniform(0.8, 1.2, p0.shape), rng.uniform(0.5, 1.5))
         values = dict(zip(STATE_NAMES, x, strict=True)) | dict(zip(params, p, strict=True))
         try:
@@ -353,6 +411,120 @@ def _source_matches(kernel, trees, params, p0, n: int = 4, rtol: float = 1e-9) -
                 got = np.array([float(v) for v in kernel(*x, p)])
         except (ValueError, ZeroDivisionError, OverflowError, FloatingPointError, TypeError):
             return False
-        if got.shape != (4,) or not np.allclose(got, want, rtol=rtol, atol=rtol):
+        scale = 1 + np.max(np.abs(want))
+        if got.shape != (4,) or not np.allclose(got, want, rtol=rtol, atol=rtol * scale):
             return False
     return True
+
+
+# -- the command: write the shipped cards, or check they are current -------------------------
+_PINS_HEADER = '''"""SHA-256 of each shipped model card (``hsmc/systems/cards/NAME.json``),
+written by ``python -m hsmc.systems.card --write``: a card whose bytes differ is not used."""
+
+PINS = {
+'''
+
+
+def _same_model(card: MechanicalSystem, fresh: MechanicalSystem, n: int = 16) -> str:
+    """``""`` when ``card`` is ``fresh`` (description exactly, the affine form, ``D`` and
+    ``B`` numerically at random states), else what differs."""
+    if card.summary() != fresh.summary():
+        diff = [k for k, v in fresh.summary().items() if card.summary().get(k) != v]
+        return f"description fields {diff} differ"
+    if tuple(card.input_entries) != tuple(float(b) for b in fresh.B):
+        return "B differs"
+    points, _ = check_points(n)
+    got = np.array(card.affine(points))
+    want = np.array(fresh.affine(points))
+    if not np.allclose(got, want, rtol=1e-10, atol=1e-10 * (1 + np.abs(want).max())):
+        return "the affine form differs"
+    from .checks import inertia_on_grid
+
+    if not np.allclose(inertia_on_grid(card), inertia_on_grid(fresh), rtol=1e-12, atol=1e-14):
+        return "D differs"
+    return ""
+
+
+def _load(name: str) -> tuple[MechanicalSystem | None, str]:
+    from . import BUILTIN
+
+    return read_card(name, BUILTIN[name])
+
+
+def write_cards(names=None) -> list[str]:
+    """Derive the built-in systems with sympy and write their cards and :mod:`.card_pins`
+    (a card that is still current is kept as it is); the names of the cards written."""
+    from . import BUILTIN, card_pins
+
+    names = list(BUILTIN) if names is None else list(names)
+    pins = dict(card_pins.PINS)
+    CARDS_DIR.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in names:
+        fresh = derive(name)
+        old, _ = _load(name)
+        if old is not None and not _same_model(old, fresh):
+            continue
+        text = card_text(card_doc(fresh, card_key(name)))
+        card_file(name).write_text(text, encoding="utf-8")
+        pins[name] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        written.append(name)
+    pins = {k: pins[k] for k in sorted(pins) if k in BUILTIN}
+    body = "".join(f'    "{k}": "{v}",\n' for k, v in pins.items())
+    (Path(__file__).resolve().parent / "card_pins.py").write_text(
+        _PINS_HEADER + body + "}\n", encoding="utf-8"
+    )
+    return written
+
+
+def check_cards(names=None) -> dict[str, str]:
+    """Each built-in system's shipped card against a fresh sympy derivation: name -> what is
+    wrong (empty when every card is current)."""
+    from . import BUILTIN
+
+    bad = {}
+    for name in list(BUILTIN) if names is None else names:
+        card, why = _load(name)
+        if card is None:
+            bad[name] = why
+            continue
+        why = _same_model(card, derive(name))
+        if why:
+            bad[name] = why
+    return bad
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m hsmc.systems.card",
+        description="Write the built-in systems' shipped model cards, or check them.",
+    )
+    what = ap.add_mutually_exclusive_group(required=True)
+    what.add_argument("--write", action="store_true", help="derive with sympy and write")
+    what.add_argument("--check", action="store_true", help="exit 1 when a card is stale")
+    ap.add_argument("names", nargs="*", help="systems (default: every built-in one)")
+    args = ap.parse_args(argv)
+    from . import BUILTIN
+
+    unknown = [n for n in args.names if n not in BUILTIN]
+    if unknown:
+        ap.error(f"unknown systems {unknown}; accepted: {list(BUILTIN)}")
+    names = args.names or None
+    if args.write:
+        written = write_cards(names)
+        print(f"wrote {len(written)} cards: {', '.join(written) or 'none (all current)'}")
+        return 0
+    bad = check_cards(names)
+    for name, why in bad.items():
+        print(f"stale card {name}: {why}")
+    if bad:
+        print("run: python -m hsmc.systems.card --write")
+        return 1
+    print(f"the {len(names or BUILTIN)} shipped model cards are current")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -41,7 +41,7 @@ def __getattr__(name):
 
 
 #: Format tag of the model cache files (JSON expression trees, :mod:`.exprjson`).
-CACHE_FORMAT = "hsmc-affine-v1"
+CACHE_FORMAT = "hsmc-affine-v2"
 
 
 def _cache_dir() -> Path:
@@ -81,6 +81,67 @@ def write_cache_file(path: Path, doc: dict | str) -> bool:
     except OSError:
         return False
     return True
+
+
+_SAID: set = set()
+
+
+def say_once(message: str) -> None:
+    """One line ``hsmc: message`` on stderr, at most once per process for each message: what
+    a cache or a compilation did that costs time or was refused (never a silent rebuild)."""
+    import sys
+
+    if message in _SAID:
+        return
+    _SAID.add(message)
+    try:
+        sys.stderr.write(f"hsmc: {message}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed stderr: nothing to tell
+        pass
+
+
+def check_points(n: int) -> tuple[np.ndarray, np.random.Generator]:
+    """``n`` states at which a cached model is compared with its definition, drawn afresh
+    (from the OS's entropy) on every call: a file cannot be made to agree only at the points
+    it will be checked at. Half within one unit of the equilibrium, half within three (a
+    term that vanishes near the origin is checked where a run from far away goes). Returns
+    the states, shape (n, 4), and the generator (for parameter values drawn with them)."""
+    rng = np.random.default_rng()
+    scale = np.where(np.arange(n) % 2 == 0, 1.0, 3.0)[:, None]
+    return rng.uniform(-1.0, 1.0, (n, 4)) * scale, rng
+
+
+#: Largest cache or card file read (bytes): checked before reading.
+MAX_CACHE_FILE = 8 << 20
+
+
+def read_cache_text(path: Path) -> str | None:
+    """The text of a cache file when it is a regular file of at most :data:`MAX_CACHE_FILE`
+    bytes (checked before reading: no FIFO, device or symlink to one), else None."""
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_CACHE_FILE:
+            say_once(f"{path} is not read: not a regular file of at most {MAX_CACHE_FILE} bytes")
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(MAX_CACHE_FILE + 1)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_CACHE_FILE:
+        return None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
 
 
 def _no_strings(value, what):
@@ -135,10 +196,11 @@ def compile_source(source: str, name: str):
     return fn
 
 
-def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8) -> bool:
+def affine_matches(trees, D, h, B, i, params, p0, n: int = 6, rtol: float = 1e-8) -> bool:
     """Whether the trees of ``(f1, f2, g1, g2)`` equal ``D^-1 (-h)`` and ``D^-1 B``, solved
-    numerically, at ``n`` seeded random states and parameter values near ``p0`` (every tree
-    evaluated by :func:`.exprjson.evaluate`: no code is generated).
+    numerically, at ``n`` random states (:func:`check_points`, drawn afresh in each call)
+    and parameter values near ``p0`` (every tree evaluated by :func:`.exprjson.evaluate`: no
+    code is generated).
 
     Parameters
     ----------
@@ -153,12 +215,12 @@ def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8
     """
     from .exprjson import evaluate
 
-    rng = np.random.default_rng(0)
+    points, rng = check_points(n)
     p0 = np.asarray(p0, dtype=float)
     params = list(params)
     names = STATE_NAMES
-    for _ in range(n):
-        values = dict(zip(names, rng.uniform(-1.0, 1.0, 4), strict=True))
+    for x in points:
+        values = dict(zip(names, x, strict=True))
         # near the nominal values; a zero one (e.g. a rotor speed) away from zero, so a
         # term it multiplies is checked too
         p = np.where(p0 != 0, p0 * rng.uniform(0.8, 1.2, p0.shape), rng.uniform(0.5, 1.5))
@@ -478,20 +540,28 @@ class MechanicalSystem:
 
         from .exprjson import from_tree
 
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, UnicodeDecodeError):
+        text = read_cache_text(path)
+        if text is None:
             return None
+        why = "it is not hsmc's JSON"
         try:
-            if not isinstance(doc, dict) or doc.get("format") != CACHE_FORMAT:
-                return None
+            doc = json.loads(text)
+            if isinstance(doc, dict) and doc.get("format") != CACHE_FORMAT:
+                return None  # another hsmc's format: replaced without a word
+            why = "it is for another model"
             if doc.get("key") != key or not isinstance(doc.get("exprs"), list):
-                return None
+                raise ValueError
+            why = "it records other parameters than the model's"
+            if doc.get("params") != list(self.params):
+                raise ValueError
+            why = "its trees are not the model's form"
             symbols = {s.name: s for s in (*state_symbols(), *self.param_symbols)}
             exprs = tuple(from_tree(t, symbols) for t in doc["exprs"])
+            why = f"it disagrees with {self.name}'s D, C, G, B at random states"
             if len(exprs) != 4 or not self._affine_matches_model(doc["exprs"]):
-                return None
-        except (ValueError, TypeError, KeyError, RecursionError):
+                raise ValueError
+        except (ValueError, TypeError, KeyError, RecursionError, AttributeError):
+            say_once(f"the model cache file {path} is not used ({why}): derived again")
             return None
         return exprs
 
@@ -499,15 +569,20 @@ class MechanicalSystem:
         from .exprjson import to_tree
 
         try:
-            doc = {"format": CACHE_FORMAT, "key": key, "exprs": [to_tree(e) for e in exprs]}
+            doc = {
+                "format": CACHE_FORMAT,
+                "key": key,
+                "params": list(self.params),
+                "exprs": [to_tree(e) for e in exprs],
+            }
         except ValueError:
             return  # a node outside the allow-list: not cached, derived each time
         write_cache_file(path, doc)
 
-    def _affine_matches_model(self, trees, n: int = 4, rtol: float = 1e-8) -> bool:
+    def _affine_matches_model(self, trees, n: int = 6, rtol: float = 1e-8) -> bool:
         """The cached trees equal ``D^-1 (-C q' - G)`` and ``D^-1 B``, solved numerically
-        from the model's own matrices, at ``n`` seeded random states and parameter values
-        (both sides evaluated by :func:`.exprjson.evaluate`: no code is generated)."""
+        from the model's own matrices, at ``n`` random states and parameter values drawn
+        afresh (both sides evaluated by :func:`.exprjson.evaluate`: no code is generated)."""
         import sympy as sp
 
         from .exprjson import to_tree
