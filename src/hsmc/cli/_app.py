@@ -88,6 +88,37 @@ def fail(message: str, code: int = EXIT_BAD_INPUT):
     raise typer.Exit(code)
 
 
+#: hsmc's optional parts: extra (``pip install 'hsmc[EXTRA]'``) -> the modules it installs.
+EXTRAS = {
+    "app": ("panel", "bokeh"),
+    "dask": ("dask", "distributed", "zarr"),
+    "gym": ("gymnasium",),
+}
+
+
+def _installed(module: str) -> bool:
+    """Whether ``module`` can be imported (found, not imported: no start-up cost)."""
+    if module in sys.modules:
+        return sys.modules[module] is not None
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def require_extra(extra: str, what: str, modules=None) -> None:
+    """Exit 2 naming the extra to install when a module of ``extra`` that ``what`` (a
+    command, an option) needs is missing; ``modules``: those needed (default: all of it)."""
+    missing = [m for m in (modules or EXTRAS[extra]) if not _installed(m)]
+    if missing:
+        fail(
+            f"{what} needs {', '.join(missing)}, not installed: install hsmc's [{extra}] "
+            f"extra, pip install 'hsmc[{extra}]' (or 'hsmc[all]')"
+        )
+
+
 def warn(message: str) -> None:
     """A warning on stderr, ``message`` verbatim."""
     err_console.print(f"[yellow]warning:[/] {escape(str(message))}")

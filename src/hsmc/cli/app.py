@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, console, fail
+from ._app import app, console, fail, require_extra
 
 
 @app.command("app")
@@ -27,6 +27,7 @@ def app_cmd(
     --screenshot)."""
     if not 0 <= port <= 65535:
         fail(f"--port must be 0..65535, got {port}")
+    require_extra("app", "hsmc app")
     from ..app import server
 
     if screenshot is not None:

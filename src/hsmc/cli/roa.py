@@ -325,6 +325,9 @@ def sweep_cmd(
     """Sweep a closed loop over a grid or Monte-Carlo draws of plant mismatch, gains, poles,
     switching function, disturbance and initial state; chunks run on Dask and stream into a
     resumable Zarr store."""
+    from ._app import require_extra
+
+    require_extra("dask", "hsmc sweep", None if scheduler != "serial" else ("zarr",))
     from ..analysis.distributed import run_sweep
     from ..analysis.progress import progress_bar
     from ..analysis.sizes import count_cases

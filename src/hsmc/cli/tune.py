@@ -156,6 +156,10 @@ def _register():
 
         if map_points < 2:
             fail(f"--map-points must be at least 2, got {map_points}")
+        if scheduler != "serial":
+            from ._app import require_extra
+
+            require_extra("dask", f"hsmc tune --scheduler {scheduler}", ("dask", "distributed"))
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         sysm, ctrl = build_setup(
             system,
