@@ -78,20 +78,82 @@ def test_an_extension_hsmc_did_not_record_is_never_imported(cache, monkeypatch):
     assert so.read_bytes() == b"\x7fELF not what hsmc built"  # not ours to delete
 
 
-def test_a_failed_build_is_recorded_and_not_retried(cache, monkeypatch):
+def test_a_failed_build_is_said_once_and_retried_when_the_toolchain_changes(
+    cache, monkeypatch, capfd
+):
+    from hsmc.systems import mechanical
+
     calls = []
 
     def broken(*args):
         calls.append(args)
         raise OSError("no C compiler here")
 
+    monkeypatch.setattr(mechanical, "_SAID", set())
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
     monkeypatch.setattr(kernel_cache, "_aot_build", broken)
+    capfd.readouterr()
     assert kernel_cache.load_loop(*_pieces()) is None
+    assert "the ahead-of-time loop could not be built (OSError: no C compiler here)" in (
+        capfd.readouterr().err
+    )
     stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), *_pieces()[1:])[1]
     manifest = kernel_cache._aot_paths(stem)[2]
-    assert json.loads(manifest.read_text()) == {"failed": "OSError: no C compiler here"}
+    record = json.loads(manifest.read_text())
+    assert record == {"failed": "OSError: no C compiler here", "env": kernel_cache._build_env()}
     assert kernel_cache.load_loop(*_pieces()) is None
     assert len(calls) == 1  # the second process (or call) goes straight to numba's loop
+    assert capfd.readouterr().err == ""  # and says nothing again
+    # an upgrade of hsmc, numba or the compiler: tried again (issue 27: disabled for good)
+    monkeypatch.setattr(kernel_cache, "_build_env", lambda: "another toolchain")
+    assert kernel_cache.load_loop(*_pieces()) is None
+    assert len(calls) == 2
+    # a record of the old format (no "env") is retried too
+    manifest.write_text(json.dumps({"failed": "OSError: old"}))
+    assert kernel_cache.load_loop(*_pieces()) is None
+    assert len(calls) == 3
     # and simulate still runs, on numba's loop
     assert simulate(PEND, CTRL, X0, t_final=0.05, dt=1e-3).status in ("finished", "converged")
+
+
+def test_a_killed_builds_folder_is_removed_by_the_next_build(cache):
+    cache.mkdir(parents=True)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    killed = cache / f".hsmc_aot_0123_abc.{int(dead.stdout)}.x1y2"
+    killed.mkdir()
+    running = cache / f".hsmc_aot_0123_abc.{os.getpid()}.x1y2"
+    running.mkdir()
+    foreign = cache / ".hsmc_aot_notes"  # no pid in the name: not hsmc's build folder
+    foreign.mkdir()
+    kernel_cache._clean_stale_builds(cache)
+    assert not killed.exists() and running.exists() and foreign.exists()
+
+
+def test_seal_merges_what_two_processes_wrote(cache):
+    """The manifest after two processes compiled the same module: both files recorded
+    (before, the second seal replaced the first's record, or a verify removed the other's
+    fresh files, and the next process compiled again)."""
+    d = cache
+    pyc = d / "__pycache__"
+    pyc.mkdir(parents=True)
+    stem = "hsmc_loop_test"
+    (pyc / f"{stem}.loop-1.py311.nbi").write_bytes(b"index of A")
+
+    class Entry:
+        class stats:  # noqa: N801 (numba's attribute)
+            cache_misses = {"sig": 1}
+
+    class Module:
+        __hsmc_cache__ = {"dir": d, "stem": stem, "sealed_misses": 0}
+
+    for n in kernel_cache.ENTRIES:
+        setattr(Module, n, Entry)
+    kernel_cache.seal(Module)
+    (pyc / f"{stem}.loop-1.py311.1.nbc").write_bytes(b"code of B")  # another process's file
+    Module.__hsmc_cache__["sealed_misses"] = 0
+    kernel_cache.seal(Module)
+    known = kernel_cache._manifest(d, stem)
+    assert set(known) == {f"{stem}.loop-1.py311.nbi", f"{stem}.loop-1.py311.1.nbc"}
+    kernel_cache._verify(d, stem)  # both vouched for: both kept
+    assert len(list(pyc.iterdir())) == 2

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..systems.mechanical import write_cache_file
+from ..systems.mechanical import say_once, write_cache_file
 from .kernel import ENTRIES, NJIT_OPTIONS, PIECE_OPTIONS, PIECES
 
 _LOADED: dict = {}
@@ -142,18 +142,48 @@ def _numba_files(directory: Path, stem: str) -> list[Path]:
     return sorted(pyc.glob(f"{stem}.*")) if pyc.is_dir() else []
 
 
+class _Lock:
+    """An exclusive ``flock`` on ``DIR/STEM.lock`` for the manifest's read-check-write: two
+    processes that compiled the same kernel at once each record their files in turn instead
+    of one's manifest replacing the other's (issue 27: the manifest was missing after such a
+    race, and the next process compiled again). No lock where ``fcntl`` is missing."""
+
+    def __init__(self, directory: Path, stem: str):
+        self.path, self.fd = directory / f"{stem}.lock", None
+
+    def __enter__(self):
+        try:
+            import fcntl
+
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
+            fcntl.flock(self.fd, fcntl.LOCK_EX)
+        except (ImportError, OSError):
+            if self.fd is not None:
+                os.close(self.fd)
+            self.fd = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)  # closing releases the lock
+        return False
+
+
+def _manifest(directory: Path, stem: str) -> dict:
+    try:
+        known = json.loads((directory / f"{stem}.manifest.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return known if isinstance(known, dict) else {}
+
+
 def _verify(directory: Path, stem: str) -> None:
     """Remove numba files of ``stem`` that the manifest does not vouch for."""
-    manifest = directory / f"{stem}.manifest.json"
-    try:
-        known = json.loads(manifest.read_text())
-        if not isinstance(known, dict):
-            known = {}
-    except (OSError, ValueError):
-        known = {}
-    for path in _numba_files(directory, stem):
-        if known.get(path.name) != _digest(path):
-            path.unlink(missing_ok=True)
+    with _Lock(directory, stem):
+        known = _manifest(directory, stem)
+        for path in _numba_files(directory, stem):
+            if known.get(path.name) != _digest(path):
+                path.unlink(missing_ok=True)
 
 
 def seal(module) -> None:
@@ -166,10 +196,12 @@ def seal(module) -> None:
     if misses == info["sealed_misses"]:
         return
     directory, stem = info["dir"], info["stem"]
-    files = {p.name: _digest(p) for p in _numba_files(directory, stem)}
-    manifest = directory / f"{stem}.manifest.json"
-    if write_cache_file(manifest, files):
-        info["sealed_misses"] = misses
+    with _Lock(directory, stem):
+        # what is on disk now, this process's files and any another one wrote meanwhile
+        # (numba writes each file atomically): merged, not replaced
+        files = {p.name: _digest(p) for p in _numba_files(directory, stem)}
+        if write_cache_file(directory / f"{stem}.manifest.json", files):
+            info["sealed_misses"] = misses
 
 
 def _named(affine, law, advance, disturbance) -> tuple[str, str] | None:
@@ -291,6 +323,39 @@ def _cpu_id() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
+def _build_env() -> str:
+    """What a failed build depends on: hsmc's version, numba's, and the C compiler (its path,
+    size and time): a build that failed is tried again when one of them changes."""
+    from .. import __version__
+    from ..systems.mechanical import release_file
+
+    cc = _c_compiler()
+    try:
+        st = os.stat(cc) if cc else None
+    except OSError:
+        st = None
+    text = f"{__version__}\0{cc}\0{st and (st.st_size, st.st_mtime_ns)}\0"
+    return hashlib.sha256(text.encode() + release_file("numba", "_version.py")).hexdigest()[:16]
+
+
+def _clean_stale_builds(directory: Path) -> None:
+    """Remove the build folders of killed builds (``.hsmc_aot_*.PID.*``: a process that is
+    no longer running)."""
+    for tmp in directory.glob(".hsmc_aot_*"):
+        parts = tmp.name.split(".")
+        pid = int(parts[2]) if len(parts) > 3 and parts[2].isdigit() else None
+        if pid is None or pid == os.getpid():
+            continue
+        try:
+            os.kill(pid, 0)
+            continue  # still building
+        except ProcessLookupError:
+            pass
+        except OSError:
+            continue  # someone else's process: not ours to judge
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     import sysconfig
 
@@ -320,7 +385,9 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     scope = {n: getattr(kernel, n) for n in ("Settings", "Board", "Record", "Params", "Outcome")}
     scope["loop"] = module.loop
     exec(compile(_FLAT_SOURCE, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
-    with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.") as tmp:
+    _clean_stale_builds(so.parent)
+    # the builder's pid in the name: a killed build's folder is removed by the next build
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.{os.getpid()}.") as tmp:
         cc = CC(name)
         cc.output_dir = tmp
         cc.verbose = False
@@ -345,8 +412,9 @@ def load_loop(affine, law, advance, disturbance):
     there is none (the caller compiles ``loop`` with numba instead), so this is only ever a
     faster way to the same numbers: the same text, compiled by the same LLVM, without
     fast-math (tests/sim/test_kernel_cache.py checks the bits). ``HSMC_AOT=0`` turns it off;
-    a build that failed is recorded (``"failed"`` and why, in its manifest) and not retried
-    until the key changes or the manifest is removed.
+    a build that failed is said once on stderr and recorded (``"failed"``, why, and the
+    digest of :func:`_build_env`): not retried on every run, but retried once hsmc, numba
+    or the C compiler changes.
 
     ``affine`` as ``build`` takes it (``MechanicalSystem.affine_kernel``)."""
     from .kernel import kernel_affine
@@ -368,14 +436,24 @@ def load_loop(affine, law, advance, disturbance):
     recorded = recorded if isinstance(recorded, dict) else {}
     fresh = so.is_file() and recorded.get(so.name) == _digest(so)
     if not fresh:
-        # a build that failed here (no C compiler, say) is not tried again on every run
-        if not BUILD_AOT or "failed" in recorded or _c_compiler() is None:
+        if not BUILD_AOT or _c_compiler() is None:
+            return None
+        env = _build_env()
+        # a build that failed here (a compiler error, say) is not tried again on every run,
+        # only once what it depends on has changed
+        if "failed" in recorded and recorded.get("env") == env:
             return None
         try:
             so.parent.mkdir(parents=True, exist_ok=True)
             _aot_build(affine, law, advance, disturbance, name, so, manifest)
         except Exception as e:  # noqa: BLE001 (no pycc, a compiler error: numba's loop runs)
-            write_cache_file(manifest, {"failed": f"{type(e).__name__}: {e}"[:2000]})
+            why = f"{type(e).__name__}: {e}"[:2000]
+            write_cache_file(manifest, {"failed": why, "env": env})
+            say_once(
+                f"the ahead-of-time loop could not be built ({why.splitlines()[0][:200]}); "
+                "numba's compiled loop runs instead (the same numbers), and the build is "
+                "tried again when hsmc, numba or the C compiler changes"
+            )
             return None
     import importlib.machinery
 
