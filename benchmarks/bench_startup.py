@@ -11,6 +11,15 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py            # 7 runs each, 1 first run
     python benchmarks/bench_startup.py --runs 3 --markdown
     python benchmarks/bench_startup.py --src /path/to/old/checkout/src   # "before"
+    python benchmarks/bench_startup.py --cold           # empty cache against warm (issue 24)
+    python benchmarks/bench_startup.py --cold --full    # also benchmark --quick, reproduce
+
+``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
+the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
+numba, the C compiler) beside ``python -c "import numpy"``, the compiled closed-loop modules
+it left in the cache (``hsmc_loop_*``: one per system, law, advance and disturbance) with the
+entry points numba compiled in them (its ``.nbi`` index files), and whether the one-line
+compile notice was on stderr.
 
 The ``hsmc`` of this interpreter's environment is used (``python -m hsmc.cli`` when no
 script is installed), with the ``PYTHONPATH`` of this process.
@@ -77,6 +86,93 @@ def first_runs(argv: list[str], runs: int, env: dict) -> list[float]:
     return times
 
 
+#: (label, argv after ``hsmc``, only with ``--full``): the first-run rows of issue 24.
+COLD = [
+    ("hsmc systems", ["systems"], False),
+    ("hsmc simulate pendubot --json", ["simulate", "pendubot", "--json"], False),
+    (
+        "hsmc benchmark pendubot --quick",
+        ["benchmark", "pendubot", "--quick", "--out", "{tmp}/b", "--no-progress"],
+        True,
+    ),  # fmt: skip
+    ("hsmc reproduce --out DIR", ["reproduce", "--out", "{tmp}/r", "--no-progress"], True),
+]
+
+
+def timed(argv: list[str], env: dict) -> tuple[float, float, str]:
+    """Wall and CPU seconds (user + system, with the children it waited for) of one process,
+    and its stderr."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    res = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                         text=True)  # fmt: skip
+    wall_s = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if res.returncode != 0:
+        raise SystemExit(f"{' '.join(argv)} failed (exit {res.returncode}): {res.stderr[-500:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall_s, cpu, res.stderr
+
+
+def kernels_in(cache: Path) -> tuple[int, int]:
+    """Compiled closed-loop modules in a cache folder, and numba's compiled entry points in
+    them (index files)."""
+    folder = cache / "kernels"
+    modules = len(list(folder.glob("hsmc_loop_*.py")))
+    entries = len(list((folder / "__pycache__").glob("hsmc_loop_*.nbi")))
+    return modules, entries
+
+
+def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
+    """Each command of :data:`COLD` from an empty cache, then warm on the cache it filled."""
+    rows = []
+    for label, cmd, heavy in COLD:
+        if heavy and not full:
+            continue
+        with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
+            argv = hsmc + [c.replace("{tmp}", tmp) for c in cmd]
+            run_env = {**env, "HSMC_CACHE_DIR": str(Path(tmp) / "cache")}
+            cold = timed(argv, run_env)
+            for out in ("b", "r"):
+                shutil.rmtree(Path(tmp) / out, ignore_errors=True)
+            warm = timed(argv, run_env)
+            counts = kernels_in(Path(tmp) / "cache")
+            notice = "compiling" in cold[2]
+        rows.append((label, cold, warm, counts, notice))
+    return rows
+
+
+def print_cold(rows, base, markdown: bool) -> None:
+    header = ("command", "cold wall [s]", "cold CPU [s]", "x numpy", "warm wall [s]",
+              "warm CPU [s]", "x numpy", "cold / warm", "kernels (entries)", "notice")  # fmt: skip
+    lines = [("python -c 'import numpy'", f"{base[0]:.2f}", f"{base[1]:.2f}", "1", "", "", "",
+              "", "", "")]  # fmt: skip
+    for label, cold, warm, (mods, entries), notice in rows:
+        lines.append((
+            label, f"{cold[0]:.2f}", f"{cold[1]:.2f}", f"{cold[0] / base[0]:.1f}",
+            f"{warm[0]:.2f}", f"{warm[1]:.2f}", f"{warm[0] / base[0]:.1f}",
+            f"{cold[0] / warm[0]:.2f}", f"{mods} ({entries})", "yes" if notice else "no",
+        ))  # fmt: skip
+    print("first run (empty HSMC_CACHE_DIR) and second run (warm), whole processes; CPU: user +")
+    print("system of the process and its children")
+    _table(header, lines, markdown)
+
+
+def _table(header, lines, markdown: bool) -> None:
+    if markdown:
+        print("| " + " | ".join(header) + " |")
+        print("|---|" + "---:|" * (len(header) - 1))
+        for row in lines:
+            print("| " + " | ".join(row) + " |")
+        return
+    widths = [max(len(r[i]) for r in [header, *lines]) for i in range(len(header))]
+    for row in [header, *lines]:
+        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w)
+                        for i, (c, w) in enumerate(zip(row, widths, strict=True))))  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="runs per command (default 7)")
@@ -93,6 +189,14 @@ def main(argv=None):
         default=None,
         help="run hsmc from this source folder (an older checkout's src: 'before')",
     )
+    ap.add_argument(
+        "--cold",
+        action="store_true",
+        help="only the first-run table: each command from an empty cache, then warm",
+    )
+    ap.add_argument("--full", action="store_true",
+                    help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
+                    "(minutes)")  # fmt: skip
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs must be >= 1, got {args.runs}")
@@ -106,6 +210,12 @@ def main(argv=None):
         if not (args.src / "hsmc" / "__init__.py").is_file():
             ap.error(f"--src {args.src} holds no hsmc package (expected {args.src}/hsmc)")
         env["PYTHONPATH"] = os.pathsep.join([str(args.src.resolve()), env.get("PYTHONPATH", "")])
+    if args.cold:
+        numpy_argv = [sys.executable, "-c", "import numpy"]
+        timed(numpy_argv, env)
+        base = min((timed(numpy_argv, env)[:2] for _ in range(3)), key=lambda t: t[0])
+        print_cold(cold_rows(hsmc_argv(), env, args.full), base, args.markdown)
+        return
     base = measure([sys.executable, "-c", "import numpy"], args.runs, env)
     rows = [("python -c 'import numpy'", base, None)]
     hsmc = hsmc_argv()

@@ -37,13 +37,34 @@ def cache(tmp_path, monkeypatch):
     return tmp_path / "kernels"
 
 
-def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch):
-    jit = simulate(PEND, CTRL, X0, **RUN)  # numba's loop: no extension exists yet
-    assert kernel_cache.load_loop(*_pieces()) is None
+def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
+    from hsmc.systems import mechanical
+
+    monkeypatch.setattr(mechanical, "_SAID", set())
+    assert kernel_cache.load_loop(*_pieces()) is None  # none built, none asked for
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
-    loop = kernel_cache.load_loop(*_pieces())
+    capfd.readouterr()
+    loop = kernel_cache.load_loop(*_pieces())  # from an empty cache: numba compiles too
     assert loop is not None, "numba.pycc could not build the extension"
+    err = capfd.readouterr().err
+    notice = "hsmc: compiling the pendubot pfl-smc (paper-sin disturbance) kernel once, about "
+    assert err.count(notice) == 1 and err.count("\n") == 1, err  # one line for both parts
+    times = json.loads((cache / "compile-times.json").read_text())
+    assert times["jit+aot"] > 0
     aot = simulate(PEND, CTRL, X0, **RUN)
+    # numba's files of the loop it compiled on the way are vouched for: another process's
+    # numba loop loads them instead of compiling again (issue 27)
+    stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), *_pieces()[1:])[1]
+    files = kernel_cache._numba_files(cache, stem)
+    assert files and set(kernel_cache._manifest(cache, stem)) == {f.name for f in files}
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    monkeypatch.setenv("HSMC_AOT", "0")
+    jit = simulate(PEND, CTRL, X0, **RUN)  # numba's loop, from its disk cache
+    module = kernel_cache._LOADED[stem]
+    assert sum(module.loop.stats.cache_misses.values()) == 0
+    assert sum(module.loop.stats.cache_hits.values()) == 1
+    monkeypatch.delenv("HSMC_AOT")
     assert aot.status == jit.status and aot.reason == jit.reason
     for name in ("t", "x", "u", "y", "u_command", "s", "S", "actuator", "metrics_vector"):
         np.testing.assert_array_equal(getattr(aot, name), getattr(jit, name), err_msg=name)

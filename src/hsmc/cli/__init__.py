@@ -15,6 +15,7 @@ from . import reproduce as _reproduce  # noqa: F401  (registers commands)
 from . import roa as _roa  # noqa: F401  (registers commands)
 from . import simulate as _simulate  # noqa: F401  (registers commands)
 from . import tune as _tune  # noqa: F401  (registers commands)
+from . import warmup as _warmup  # noqa: F401  (registers commands)
 from ._app import app
 
 __all__ = ["app"]

@@ -41,6 +41,7 @@ import os
 import platform
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,8 @@ from ..systems.mechanical import say_once, write_cache_file
 from .kernel import ENTRIES, NJIT_OPTIONS, PIECE_OPTIONS, PIECES
 
 _LOADED: dict = {}
+#: Set while an ahead-of-time build runs: its notice covers numba's part too.
+_QUIET = False
 
 
 def cache_dir() -> Path:
@@ -202,6 +205,60 @@ def seal(module) -> None:
         files = {p.name: _digest(p) for p in _numba_files(directory, stem)}
         if write_cache_file(directory / f"{stem}.manifest.json", files):
             info["sealed_misses"] = misses
+    since = info.pop("compiling_since", None)
+    if since is not None:  # the first compilation of this module, timed for the next notice
+        _record_time("jit", time.perf_counter() - since)
+
+
+# -- saying what is compiled ---------------------------------------------------------------
+#: Seconds a first compilation is said to take before one was timed on this machine.
+_FIRST_GUESS = 20.0
+
+
+def _label(affine, law, disturbance) -> str:
+    """``"pendubot pfl-smc"`` (``"... with the paper-sin disturbance"``): the system's name
+    (:data:`.mechanical.AFFINE_NAMES`) and the law's, for the compile notice."""
+    from ..systems.mechanical import AFFINE_NAMES
+    from .kernel import kernel_affine
+
+    system = next(
+        (n for f, n in list(AFFINE_NAMES.items()) if f is affine or kernel_affine(f) is affine),
+        "a user system's",
+    )
+    control = sys.modules.get("hsmc.control")
+    specs = getattr(control, "REGISTRY", {}).values()
+    name = next((spec.name for spec in specs if spec.law is law), None)
+    if name is None:
+        name = getattr(law, "__module__", "law").rsplit(".", 1)[-1].replace("_", "-")
+    dist = getattr(disturbance, "__name__", "").strip("_").replace("_", "-")
+    return f"{system} {name}" + (f" ({dist} disturbance)" if dist and dist != "none" else "")
+
+
+def _times_file() -> Path:
+    return cache_dir() / "compile-times.json"
+
+
+def _guess(kind: str) -> float:
+    """Seconds the last compilation of this kind took here (``"jit"`` or ``"aot"``)."""
+    try:
+        value = json.loads(_times_file().read_text()).get(kind)
+        return float(value) if value and 0 < float(value) < 3600 else _FIRST_GUESS
+    except (OSError, ValueError, TypeError, AttributeError):
+        return _FIRST_GUESS
+
+
+def _record_time(kind: str, seconds: float) -> None:
+    try:
+        known = json.loads(_times_file().read_text())
+        known = known if isinstance(known, dict) else {}
+    except (OSError, ValueError):
+        known = {}
+    known[kind] = round(seconds, 1)
+    write_cache_file(_times_file(), known)
+
+
+def _notice(what: str, kind: str) -> None:
+    say_once(f"compiling the {what} kernel once, about {_guess(kind):.0f} s ({cache_dir()})")
 
 
 def _named(affine, law, advance, disturbance) -> tuple[str, str] | None:
@@ -248,6 +305,10 @@ def load(affine, law, advance, disturbance):
     # not whatever the file holds by now
     exec(compile(text, str(path), "exec"), module.__dict__)  # noqa: S102
     module.__hsmc_cache__ = {"dir": directory, "stem": stem, "sealed_misses": 0}
+    if not _numba_files(directory, stem):  # nothing compiled yet: the first call compiles
+        if not _QUIET:
+            _notice(_label(affine, law, disturbance), "jit")
+        module.__hsmc_cache__["compiling_since"] = time.perf_counter()
     _LOADED[stem] = module
     return module
 
@@ -399,6 +460,9 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
         built = Path(tmp) / so.name
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
+    # numba compiled and cached ``loop`` on the way: vouch for its files (unsealed, the next
+    # process that loads the module would remove them and compile again: issue 27)
+    seal(module)
     if not write_cache_file(manifest, {so.name: digest}):
         raise OSError(f"cannot write {manifest}")
 
@@ -443,9 +507,14 @@ def load_loop(affine, law, advance, disturbance):
         # only once what it depends on has changed
         if "failed" in recorded and recorded.get("env") == env:
             return None
+        global _QUIET
+        kind = "jit+aot" if not _numba_files(cache_dir(), stem) else "aot"
+        _notice(_label(affine, law, disturbance), kind)
+        t0, _QUIET = time.perf_counter(), True  # one notice for the build and its numba part
         try:
             so.parent.mkdir(parents=True, exist_ok=True)
             _aot_build(affine, law, advance, disturbance, name, so, manifest)
+            _record_time(kind, time.perf_counter() - t0)
         except Exception as e:  # noqa: BLE001 (no pycc, a compiler error: numba's loop runs)
             why = f"{type(e).__name__}: {e}"[:2000]
             write_cache_file(manifest, {"failed": why, "env": env})
@@ -455,6 +524,8 @@ def load_loop(affine, law, advance, disturbance):
                 "tried again when hsmc, numba or the C compiler changes"
             )
             return None
+        finally:
+            _QUIET = False
     import importlib.machinery
 
     loader = importlib.machinery.ExtensionFileLoader(name, str(so))

@@ -42,6 +42,7 @@ import numpy as np
 
 from .exprjson import FUNCTIONS, evaluate, to_tree, validate
 from .mechanical import (
+    AFFINE_NAMES,
     MAX_CACHE_FILE,
     STATE_NAMES,
     MechanicalSystem,
@@ -233,6 +234,7 @@ def _from_doc(doc, name, key, build) -> MechanicalSystem | None:
     if not isinstance(source, str) or not _is_affine_source(source, params):
         return None
     kernel = compile_source(source, "affine")
+    AFFINE_NAMES[kernel] = name
     if not _source_matches(kernel, trees["affine"], params, p0):
         return None
     system = MechanicalSystem.__new__(MechanicalSystem)

@@ -13,6 +13,7 @@ import hashlib
 import math
 import os
 import threading
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
@@ -185,6 +186,11 @@ def python_source(name: str, args: Sequence[str], exprs: Sequence, params) -> st
     lines += [f"    {lhs} = {printer.doprint(rhs)}" for lhs, rhs in subs]
     lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
     return "\n".join(lines) + "\n"
+
+
+#: Each system's plain-Python ``affine`` -> the system's name (weakly held): what a compile
+#: notice calls the kernel it compiles (``hsmc.sim.kernel_cache``).
+AFFINE_NAMES = weakref.WeakKeyDictionary()
 
 
 def compile_source(source: str, name: str):
@@ -622,7 +628,9 @@ class MechanicalSystem:
     @cached_property
     def affine_kernel(self):
         """Plain-Python ``affine(x1, x2, x3, x4, p)``; numba compiles this same function."""
-        return compile_source(self.affine_source, "affine")
+        fn = compile_source(self.affine_source, "affine")
+        AFFINE_NAMES[fn] = self.name
+        return fn
 
     @property
     def p(self) -> np.ndarray:

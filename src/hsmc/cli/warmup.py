@@ -1,0 +1,96 @@
+"""``hsmc warmup``: compile ahead the kernels later commands need (CI, the page, a user who
+wants the first run to be quick)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from ._app import app, console, fail, print_json
+from .options import CONTROLLERS, DISTURBANCES, SYSTEMS, JsonOpt
+
+#: What ``hsmc warmup`` compiles without arguments: the paper's systems and laws.
+DEFAULT_SYSTEMS = ("pendubot", "furuta", "quadrotor-stand")
+DEFAULT_CONTROLLERS = ("pfl-smc", "smc-smc")
+
+
+@app.command("warmup")
+def warmup_cmd(
+    systems: Annotated[
+        list[str] | None,
+        typer.Argument(help=f"systems (default: {', '.join(DEFAULT_SYSTEMS)})", show_default=False),
+    ] = None,
+    controller: Annotated[
+        list[str] | None,
+        typer.Option(
+            help=f"controller (repeatable; default: {', '.join(DEFAULT_CONTROLLERS)}); "
+            f"one of {', '.join(CONTROLLERS)}",
+            show_default=False,
+        ),
+    ] = None,
+    disturbance: Annotated[
+        list[str] | None,
+        typer.Option(
+            help=f"disturbance (repeatable; default: none); one of {', '.join(DISTURBANCES)}",
+            show_default=False,
+        ),
+    ] = None,
+    batch: Annotated[
+        bool, typer.Option(help="also the batch kernels (roa, sweep, benchmark, tune)")
+    ] = True,
+    json_out: JsonOpt = False,
+):
+    """Compile the closed-loop kernels of SYSTEMS x controllers x disturbances now, into the
+    cache (HSMC_CACHE_DIR): the single-run loop (and its ahead-of-time build, where a C
+    compiler is installed) and, with --batch, the batch kernels. One line per kernel with
+    the seconds it took (about 0 when it was cached already).
+
+    Exit 2: an unknown system, controller or disturbance."""
+    names = list(systems or DEFAULT_SYSTEMS)
+    laws = list(controller or DEFAULT_CONTROLLERS)
+    dists = list(disturbance or ["none"])
+    for given, accepted, what in (
+        (names, SYSTEMS, "system"),
+        (laws, CONTROLLERS, "controller"),
+        (dists, tuple(DISTURBANCES), "disturbance"),
+    ):
+        bad = [v for v in given if v not in accepted]
+        if bad:
+            fail(f"unknown {what} {bad[0]!r}; accepted: {', '.join(accepted)}")
+    import time
+
+    import numpy as np
+
+    from .. import control
+    from .. import systems as registry
+    from ..sim import kernel_cache, simulate
+    from ..sim.batch import run_batch
+
+    kernel_cache.BUILD_AOT = True  # as a command does: the ahead-of-time loop too
+    rows = []
+    for name in names:
+        plant = registry.get(name)
+        for law in laws:
+            ctrl = control.get(law, plant)
+            x0 = list(control.paper_x0(name, law))
+            for dist in dists:
+                row = {"system": name, "controller": law, "disturbance": dist}
+                t0 = time.perf_counter()
+                simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3, disturbance=dist)
+                row["loop_s"] = round(time.perf_counter() - t0, 2)
+                if batch:
+                    t0 = time.perf_counter()
+                    run_batch(plant, ctrl, np.array([x0, x0]), t_final=0.01, dt=1e-3,
+                              disturbance=dist)  # fmt: skip
+                    row["batch_s"] = round(time.perf_counter() - t0, 2)
+                rows.append(row)
+                if not json_out:
+                    extra = f", batch {row['batch_s']:.1f} s" if batch else ""
+                    console.print(
+                        f"{name} {law} ({dist}): loop {row['loop_s']:.1f} s{extra}",
+                        highlight=False,
+                        markup=False,
+                    )
+    if json_out:
+        print_json({"kernels": rows, "cache": str(kernel_cache.cache_dir())})
