@@ -25,9 +25,11 @@ DESIGNS = [(0.619, 7.5676, 5.6899), (2.5, 1.5, 8.0), (0.3, 12.0, 0.7)]
 
 @pytest.fixture
 def fresh_cache(tmp_path, monkeypatch):
-    """An empty cache folder and no derived results in memory."""
+    """An empty cache folder, no derived results in memory, none shipped (the cache's
+    path; tests/design/test_shipped_design.py tests the shipped one)."""
     monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(D, "_MEMORY", {})
+    monkeypatch.setattr(D, "CARDS_DIR", tmp_path / "none-shipped")
     return tmp_path / "cache"
 
 
@@ -259,27 +261,34 @@ def test_tampered_design_cache_is_detected_and_derived_again(fresh_cache, tmp_pa
 
 def test_a_warm_design_command_loads_no_sympy_scipy_optimize_or_control(tmp_path):
     """Run ``hsmc design pendubot --poles -7 -8 -9`` twice in fresh processes on one cache
-    folder; the second reports (at exit) which heavy modules it imported."""
-    wrapper = (
-        "import atexit, sys\n"
-        "heavy = ('sympy', 'scipy.optimize', 'control', 'mpmath')\n"
-        "atexit.register(lambda: print('LOADED', [m for m in heavy if m in sys.modules],"
-        " file=sys.stderr))\n"
-        "sys.argv = ['hsmc', 'design', 'pendubot', '--poles', '-7', '-8', '-9']\n"
-        "from hsmc.cli import main\n"
-        "main()\n"
-    )
-    env = {**os.environ, "HSMC_CACHE_DIR": str(tmp_path / "cache")}
-    runs = [
-        subprocess.run(
-            [sys.executable, "-c", wrapper], capture_output=True, text=True, env=env, timeout=300
+    folder; each reports (at exit) which heavy modules it imported: none, the first run
+    too (the shipped results); a ``--param`` change derives (with sympy) once."""
+
+    def wrapper(*extra):
+        return (
+            "import atexit, sys\n"
+            "heavy = ('sympy', 'scipy.optimize', 'control', 'mpmath')\n"
+            "atexit.register(lambda: print('LOADED', [m for m in heavy if m in sys.modules],"
+            " file=sys.stderr))\n"
+            f"sys.argv = ['hsmc', 'design', 'pendubot', '--poles', '-7', '-8', '-9', *{extra}]\n"
+            "from hsmc.cli import main\n"
+            "main()\n"
         )
-        for _ in range(2)
-    ]
+
+    env = {**os.environ, "HSMC_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(*extra):
+        return subprocess.run([sys.executable, "-c", wrapper(*extra)], capture_output=True,
+                              text=True, env=env, timeout=300)  # fmt: skip
+
+    runs = [run() for _ in range(2)]
     for r in runs:
         assert r.returncode == 0, r.stderr
     assert runs[0].stdout == runs[1].stdout
     assert "alpha = 0.619039" in runs[1].stdout
-    loaded = [line for line in runs[1].stderr.splitlines() if line.startswith("LOADED")]
-    assert loaded == ["LOADED []"], runs[1].stderr
-    assert "'sympy'" in runs[0].stderr  # the first run derived (the check can see imports)
+    for r in runs:
+        loaded = [line for line in r.stderr.splitlines() if line.startswith("LOADED")]
+        assert loaded == ["LOADED []"], r.stderr
+    other = [run("--param", "theta1=0.035") for _ in range(2)]
+    assert "'sympy'" in other[0].stderr  # derived (the check can see imports) ...
+    assert "LOADED []" in other[1].stderr  # ... and cached

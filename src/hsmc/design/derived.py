@@ -17,6 +17,11 @@ expression trees of :mod:`hsmc.systems.exprjson`:
   and that denominator: which state variables each singular set depends on
   (:mod:`.singular`).
 
+The results of each built-in system at its nominal parameter values ship in the package
+(``hsmc/design/cards/NAME.json``, pinned by SHA-256 in :mod:`.card_pins`, keyed as the cache
+is but without sympy's release), written by ``python -m hsmc.design.derived --write`` and
+checked by ``--check`` (CI): a first ``hsmc design pendubot`` imports no sympy either.
+
 The key is the SHA-256 of the system's model key, its parameter values, sympy's release and
 the source of the modules that derive these. A file is used only when it is this format,
 for this key, parses over the allow-list, and agrees numerically with the system's own
@@ -81,21 +86,52 @@ class Derived:
 
 
 @cache
-def _code_digest() -> bytes:
-    """SHA-256 of the deriving code and sympy's release (read once per process)."""
-    h = hashlib.sha256(sympy_release())
+def _code_digest(shipped: bool = False) -> bytes:
+    """SHA-256 of the deriving code and (not for a shipped file) sympy's release (read once
+    per process)."""
+    h = hashlib.sha256(b"shipped" if shipped else sympy_release())
     here = Path(__file__).resolve().parent
     for file in _SOURCES:
         h.update(file.encode() + b"\0" + (here / file).read_bytes() + b"\0")
     return h.digest()
 
 
-def key_of(system) -> str:
-    """SHA-256 of the model, its parameter values, sympy's release and the deriving code."""
-    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode() + _code_digest())
+def key_of(system, *, shipped: bool = False) -> str:
+    """SHA-256 of the model, its parameter values, sympy's release and the deriving code
+    (``shipped``: the key of a shipped file, without sympy's release)."""
+    digest = _code_digest(shipped)
+    h = hashlib.sha256(f"{DESIGN_FORMAT}\0{system.model_key}\0".encode() + digest)
     for k, v in system.params.items():
         h.update(f"{k}={float(v)!r}\0".encode())
     return h.hexdigest()
+
+
+#: Where the shipped results of the built-in systems are (package data).
+CARDS_DIR = Path(__file__).resolve().parent / "cards"
+
+
+def _shipped(system) -> Derived | None:
+    """The shipped results of a built-in system at its nominal values when the file is the
+    pinned one, for this key, and passes the numeric checks; else None."""
+    from .card_pins import PINS
+
+    pin = PINS.get(system.name)
+    path = CARDS_DIR / f"{system.name}.json"
+    if pin is None or not path.is_file():
+        return None
+    try:
+        data = path.read_bytes() if path.stat().st_size <= 8 << 20 else b""
+    except OSError:
+        return None
+    if hashlib.sha256(data).hexdigest() != pin:
+        return None
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(doc, dict) or doc.get("key") != key_of(system, shipped=True):
+        return None  # another model, other values, or the deriving code changed
+    return _from_doc(doc, system)
 
 
 _MEMORY: dict = {}
@@ -107,6 +143,10 @@ def derived(system) -> Derived:
     key = key_of(system)
     if key in _MEMORY:
         return _MEMORY[key]
+    result = _shipped(system)
+    if result is not None:
+        _MEMORY[key] = result
+        return result
     path = _cache_dir() / f"design-{key[:24]}.json"
     result = _read(path, key, system)
     if result is None:
@@ -384,3 +424,72 @@ def _derive_singular(system) -> dict:
             monomials.append([to_tree(rest), str(c0), str(c1)])
         out[field] = {"denominator": to_tree(den), "monomials": monomials}
     return out
+
+
+# -- the command: write the shipped results of the built-in systems, or check them ----------
+def write_cards(names=None) -> list[str]:
+    """Derive every built-in system's results at its nominal values with sympy and write
+    them and :mod:`.card_pins`; the names written."""
+    from .. import systems
+
+    CARDS_DIR.mkdir(parents=True, exist_ok=True)
+    pins, written = {}, []
+    for name in names or systems.names():
+        system = systems.get(name)
+        doc = {"format": DESIGN_FORMAT, "key": key_of(system, shipped=True), **_derive(system)}
+        if _from_doc(doc, system) is None:
+            raise RuntimeError(f"derived design results of {name} fail their check")
+        text = json.dumps(doc) + "\n"
+        (CARDS_DIR / f"{name}.json").write_text(text, encoding="utf-8")
+        pins[name] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        written.append(name)
+    from . import card_pins
+
+    pins = {**card_pins.PINS, **pins}
+    body = "".join(f'    "{k}": "{pins[k]}",\n' for k in sorted(pins))
+    (Path(__file__).resolve().parent / "card_pins.py").write_text(
+        '"""SHA-256 of each built-in system\'s shipped design results '
+        "(``hsmc/design/cards/NAME.json``),\nwritten by ``python -m hsmc.design.derived "
+        '--write``: a file whose bytes differ is not used."""\n\nPINS = {\n' + body + "}\n",
+        encoding="utf-8",
+    )
+    return written
+
+
+def check_cards(names=None) -> dict[str, str]:
+    """Built-in system -> why its shipped results are not used (empty: all current)."""
+    from .. import systems
+
+    bad = {}
+    for name in names or systems.names():
+        if _shipped(systems.get(name)) is None:
+            bad[name] = "missing, not the pinned file, stale, or failing its numeric check"
+    return bad
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m hsmc.design.derived",
+        description="Write the built-in systems' shipped design results, or check them.",
+    )
+    what = ap.add_mutually_exclusive_group(required=True)
+    what.add_argument("--write", action="store_true", help="derive with sympy and write")
+    what.add_argument("--check", action="store_true", help="exit 1 when one is stale")
+    args = ap.parse_args(argv)
+    if args.write:
+        print(f"wrote the design results of {', '.join(write_cards())}")
+        return 0
+    bad = check_cards()
+    for name, why in bad.items():
+        print(f"stale design results of {name}: {why}")
+    if bad:
+        print("run: python -m hsmc.design.derived --write")
+        return 1
+    print("the shipped design results are current")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
