@@ -96,6 +96,11 @@ COLD = [
         True,
     ),  # fmt: skip
     ("hsmc reproduce --out DIR", ["reproduce", "--out", "{tmp}/r", "--no-progress"], True),
+    (
+        "hsmc tune pendubot --budget 8",
+        ["tune", "pendubot", "--budget", "8", "--out", "{tmp}/t", "--no-progress"],
+        True,
+    ),  # fmt: skip
 ]
 
 
@@ -135,7 +140,7 @@ def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
             argv = hsmc + [c.replace("{tmp}", tmp) for c in cmd]
             run_env = {**env, "HSMC_CACHE_DIR": str(Path(tmp) / "cache")}
             cold = timed(argv, run_env)
-            for out in ("b", "r"):
+            for out in ("b", "r", "t"):
                 shutil.rmtree(Path(tmp) / out, ignore_errors=True)
             warm = timed(argv, run_env)
             counts = kernels_in(Path(tmp) / "cache")
