@@ -114,6 +114,7 @@ def test_cli_json_and_out(tmp_path):
     assert again.exit_code == 2 and "--overwrite" in again.output
 
 
+@pytest.mark.slow  # three benchmark protocols end to end
 def test_robustness_objective_is_the_benchmark_score():
     """The robustness objective of the start is run_benchmark's (quick protocol, same seed);
     the fresh re-measurement is the benchmark with seed + 1."""

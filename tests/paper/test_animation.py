@@ -69,6 +69,7 @@ def test_acrobot_and_wheel_geometry():
     np.testing.assert_allclose(np.linalg.norm(rim[0] - [0, 0.2], axis=1), 1.0)
 
 
+@pytest.mark.slow  # end to end for six systems (furuta's below stays in the quick pass)
 @pytest.mark.parametrize("name", ["acrobot", "cart-pole", "inertia-wheel", "tora", "crane",
                                   "quadrotor-stand"])  # fmt: skip
 def test_cli_animates_every_system(tmp_path, name):

@@ -16,6 +16,9 @@ from hsmc.paper import claims, experiments
 from hsmc.paper.experiments import REF28, T1, T2
 
 T_SHORT = 5.0  # after both switching times (1.9 s, 3.2 s) and the settling (< 2 s)
+#: The whole reproduction (every experiment, minutes on 2 cores from an empty cache): the
+#: slow pass (``python -m pytest -m slow``, CI's second pass)
+SLOW = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +26,7 @@ def rep(tmp_path_factory):
     return paper.reproduce(tmp_path_factory.mktemp("results"), t_final=T_SHORT, progress=False)
 
 
+@SLOW
 def test_every_figure_is_written_as_a_png(rep):
     names = sorted(p.name for p in rep.out.glob("*.png"))
     expected = sorted(
@@ -38,6 +42,7 @@ def test_every_figure_is_written_as_a_png(rep):
         assert img[..., :3].std() > 0.05  # not a blank canvas
 
 
+@SLOW
 def test_theorem2_peak_u_below_theorem1_nominal(rep):
     res = rep.results["fig3-4"]
     u1 = np.max(np.abs(res.by_label(T1).traj.u[:-1]))
@@ -48,6 +53,7 @@ def test_theorem2_peak_u_below_theorem1_nominal(rep):
     assert c.holds and f"{u2:.4g}" in c.evidence and f"{u1:.4g}" in c.evidence
 
 
+@SLOW
 @pytest.mark.parametrize("key, t_switch", [("fig5-6", 3.2), ("fig7-8", 1.9)])
 def test_switching_jump_is_measured_against_theorem2s_peak(rep, key, t_switch):
     """ "A very huge jump": the jump at the switch over Theorem 2's own peak |u|, recomputed
@@ -63,6 +69,7 @@ def test_switching_jump_is_measured_against_theorem2s_peak(rep, key, t_switch):
     assert "Theorem 2's own peak" in c.criterion
 
 
+@SLOW
 def test_better_transient_is_decided_by_settling_time_and_iae(rep):
     res = rep.results["fig3-4"]
     t1, t2 = (res.by_label(lab).traj for lab in (T1, T2))
@@ -75,6 +82,7 @@ def test_better_transient_is_decided_by_settling_time_and_iae(rep):
     assert "transient response of the closed-loop system is better" in c.words
 
 
+@SLOW
 def test_remark4_is_decided_by_the_measured_region(rep):
     found = [c for c in rep.claims if c.figure == "remark4"]
     assert len(found) == 2
@@ -88,6 +96,7 @@ def test_remark4_is_decided_by_the_measured_region(rep):
     assert found[1].holds == all(b > a for a, b in zip(slower, slower[1:], strict=False))
 
 
+@SLOW
 def test_larger_d2_gives_smaller_error(rep):
     res = rep.results["fig9"]
     for dist in {r.run.disturbance for r in res.results}:
@@ -102,6 +111,7 @@ def test_larger_d2_gives_smaller_error(rep):
     assert all(c.holds for c in claims.d2_effect(res))
 
 
+@SLOW
 def test_furuta_converges_under_the_disturbance(rep):
     r = rep.results["fig11-12"].by_label(T2)
     assert r.disturbance["name"] == "paper-sin" and r.disturbance["amplitude"] == 0.5
@@ -110,6 +120,7 @@ def test_furuta_converges_under_the_disturbance(rep):
     assert np.max(np.abs(r.traj.x[0, :4])) > 0.5  # it started far away
 
 
+@SLOW
 def test_quadrotor_offsets_and_uncontrollable_mode(rep):
     r = rep.results["fig14-15"].results[0]
     assert r.traj.info["control_period"] == pytest.approx(1 / experiments.QUADROTOR_RATE_HZ)
@@ -124,6 +135,7 @@ def test_quadrotor_offsets_and_uncontrollable_mode(rep):
     np.testing.assert_allclose(q["closed_form_deg"], (phi, theta), atol=2e-3)
 
 
+@SLOW
 def test_report_shows_the_quadrotor_stand_at_board_rates(rep):
     """Noisy, quantized sensors at 50..1000 Hz: the offset stays at the closed form of the
     conserved Ixx phi - Iyy theta, and the chattering grows with the rate."""
@@ -140,6 +152,7 @@ def test_report_shows_the_quadrotor_stand_at_board_rates(rep):
     assert tv == sorted(tv) and tv[-1] > 5 * tv[0]
 
 
+@SLOW
 def test_report_is_written_with_the_runs_numbers(rep):
     text = rep.report.read_text()
     for f in paper.all_figures():
@@ -165,6 +178,7 @@ def test_report_is_written_with_the_runs_numbers(rep):
             assert f"| {c.figure} | {cell} |" in text
 
 
+@SLOW
 def test_report_design_numbers_come_from_hsmc_design(rep):
     from hsmc import design
 
@@ -212,6 +226,7 @@ def test_bad_input_is_named(tmp_path):
         paper.reproduce(tmp_path, t_final=-1.0, progress=False)
 
 
+@SLOW
 def test_cli_experiments_and_reproduce(tmp_path):
     runner = CliRunner()
     res = runner.invoke(app, ["experiments", "--json"])
@@ -265,6 +280,7 @@ def test_lyapunov_eta_is_the_bound_in_input_units():
     assert math.isclose(g1, 0.0125 / (0.034 * 0.0125 - 0.01**2), rel_tol=1e-12)  # t2 / det
 
 
+@SLOW
 @pytest.mark.parametrize("key", ["fig5-6", "fig7-8"])
 def test_switching_baseline_is_caught_at_the_upright(rep, key):
     """With its own tuned first phase ref. [28] balances the pendubot at x = 0, not a turn
@@ -278,6 +294,7 @@ def test_switching_baseline_is_caught_at_the_upright(rep, key):
     assert c.holds
 
 
+@SLOW
 def test_markdown_tables_have_a_fixed_number_of_columns(rep):
     for line in rep.report.read_text().splitlines():
         if line.startswith(("| fig", "| remark4")):  # claims table: 6 columns
