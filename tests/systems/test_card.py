@@ -92,7 +92,7 @@ def test_every_shipped_card_is_current_and_pinned():
         data = card.card_file(name).read_bytes()
         assert hashlib.sha256(data).hexdigest() == card_pins.PINS[name]
         assert json.loads(data)["key"] == card.card_key(name)
-    assert card.check_cards(["pendubot", "cart-pole"]) == {}
+    assert card.check_cards(["cart-pole"]) == {}  # CI's check derives every system
 
 
 def test_get_reads_the_card_without_sympy(tmp_path):
@@ -143,15 +143,15 @@ def _scale_first_number(tree):
 PAYLOAD = "__import__('os').system('touch {sentinel}')"
 
 
-def _old_x1(seed: int = 1) -> list:
+def _old_x1(seed: int = 1, n_params: int = 6) -> list:
     """The x1 of the four points issue 27's checks used (seeded: ``default_rng(1)`` for the
-    card's source, ``default_rng(0)`` for the model cache; pendubot's six parameters drawn
-    between the states): a term with these roots passed them."""
+    card's source, ``default_rng(0)`` for the model cache; the system's parameters drawn
+    between the states, six for the pendubot): a term with these roots passed them."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(4):
         out.append(float(rng.uniform(-1.0, 1.0, 4)[0]))
-        rng.uniform(0.8, 1.2, 6), rng.uniform(0.5, 1.5)  # noqa: B018 (the parameter draws)
+        rng.uniform(0.8, 1.2, n_params), rng.uniform(0.5, 1.5)  # noqa: B018 (parameter draws)
     return out
 
 
@@ -232,32 +232,34 @@ def test_tampered_card_is_refused_said_and_runs_nothing(
         assert abs(kernel(2.0, 0, 0, 0, reference.p)[0] - reference.affine([2, 0, 0, 0])[0]) > 1
 
 
-def test_user_system_model_cache_checked_against_its_definition(cache_dir, reference, capfd):
-    """The affine cache of a system built with sympy: keyed by its definition, the
-    parameters it records checked, the form compared at fresh random states."""
-    exprs = reference.affine_exprs
+def test_user_system_model_cache_checked_against_its_definition(cache_dir, capfd):
+    """The affine cache of a system built with sympy (the quadrotor stand: the quickest to
+    derive): keyed by its definition, the parameters it records checked, the form compared
+    at fresh random states."""
+    import sympy as sp
+
+    from hsmc.systems.exprjson import from_tree, to_tree
+
+    reference = builtin.quadrotor_stand()
+    exprs = reference.affine_exprs  # derived and cached
     path = cache_dir / f"affine-{reference._cache_key()[:24]}.json"
     doc = json.loads(path.read_text())
     assert doc["params"] == list(reference.params)
-    import sympy as sp
-
     x1 = sp.Symbol("x1", real=True)
-    term = 1000 * sp.Mul(*(x1 - sp.Float(a, 17) for a in _old_x1(0)))
-    from hsmc.systems.exprjson import from_tree, to_tree
-
+    roots = _old_x1(0, len(reference.params))
+    term = 1000 * sp.Mul(*(x1 - sp.Float(a, 17) for a in roots))
     symbols = {s.name: s for s in (*mechanical.state_symbols(), *reference.param_symbols)}
     for bad in ("params", "vanishing-term"):
         edited = dict(doc)
         if bad == "params":
             edited["params"] = list(reversed(doc["params"]))
         else:
-            edited["exprs"] = [to_tree(from_tree(doc["exprs"][0], symbols) + term)] + doc["exprs"][
-                1:
-            ]
+            f1 = from_tree(doc["exprs"][0], symbols) + term
+            edited["exprs"] = [to_tree(f1), *doc["exprs"][1:]]
         path.write_text(json.dumps(edited))
         capfd.readouterr()
         mechanical._SAID.clear()
-        fresh = builtin.pendubot()
+        fresh = builtin.quadrotor_stand()
         assert fresh.affine_exprs == exprs  # derived again
         err = capfd.readouterr().err
         assert f"the model cache file {path} is not used" in err, err
