@@ -93,6 +93,14 @@ def test_every_shipped_card_is_current_and_pinned():
         assert hashlib.sha256(data).hexdigest() == card_pins.PINS[name]
         assert json.loads(data)["key"] == card.card_key(name)
     assert card.check_cards(["cart-pole"]) == {}  # CI's check derives every system
+    # and they are package data: a wheel carries them
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "cards/*.json" in data["package-data"]["hsmc.systems"]
+    assert "cards/*.json" in data["package-data"]["hsmc.design"]
 
 
 def test_get_reads_the_card_without_sympy(tmp_path):
