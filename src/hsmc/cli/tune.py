@@ -168,6 +168,10 @@ def _register():
                 f"--popsize must be in [2, --budget {budget}] (a population larger than the "
                 f"budget never completes a generation), got {popsize}"
             )
+        if scheduler != "serial":
+            from ._app import require_extra
+
+            require_extra("dask", f"hsmc tune --scheduler {scheduler}", ("dask", "distributed"))
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         sysm, ctrl = build_setup(
             system,

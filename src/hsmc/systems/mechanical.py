@@ -13,6 +13,7 @@ import hashlib
 import math
 import os
 import threading
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
@@ -41,7 +42,7 @@ def __getattr__(name):
 
 
 #: Format tag of the model cache files (JSON expression trees, :mod:`.exprjson`).
-CACHE_FORMAT = "hsmc-affine-v1"
+CACHE_FORMAT = "hsmc-affine-v2"
 #: Format tag of the Jacobian cache files.
 JACOBIAN_FORMAT = "hsmc-jacobian-v1"
 
@@ -83,6 +84,53 @@ def write_cache_file(path: Path, doc: dict | str) -> bool:
     except OSError:
         return False
     return True
+
+
+_SAID: set = set()
+
+
+def say_once(message: str) -> None:
+    """One line ``hsmc: message`` on stderr, at most once per process for each message: what
+    a cache or a compilation did that costs time or was refused (never a silent rebuild)."""
+    import sys
+
+    if message in _SAID:
+        return
+    _SAID.add(message)
+    try:
+        sys.stderr.write(f"hsmc: {message}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed stderr: nothing to tell
+        pass
+
+
+def check_points(n: int) -> tuple[np.ndarray, np.random.Generator]:
+    """``n`` states at which a cached model is compared with its definition, drawn afresh
+    (from the OS's entropy) on every call: a file cannot be made to agree only at the points
+    it will be checked at. Half within one unit of the equilibrium, half within three (a
+    term that vanishes near the origin is checked where a run from far away goes). Returns
+    the states, shape (n, 4), and the generator (for parameter values drawn with them)."""
+    rng = np.random.default_rng()
+    scale = np.where(np.arange(n) % 2 == 0, 1.0, 3.0)[:, None]
+    return rng.uniform(-1.0, 1.0, (n, 4)) * scale, rng
+
+
+#: Largest cache or card file read (bytes): checked before reading.
+MAX_CACHE_FILE = 8 << 20
+
+
+def read_cache_text(path: Path) -> str | None:
+    """The text of a cache file when it is a regular file of at most :data:`MAX_CACHE_FILE`
+    bytes in UTF-8 (:func:`hsmc.files.read_text`: checked before reading, no FIFO, device or
+    symlink to one), else None; a file that exists but is refused is said once."""
+    from ..files import FileRefused, read_text
+
+    try:
+        return read_text(path, "cache file", MAX_CACHE_FILE)
+    except FileRefused as e:
+        if os.path.lexists(path):
+            say_once(f"{e}: not used")
+        return None
 
 
 def _no_strings(value, what):
@@ -128,6 +176,11 @@ def python_source(name: str, args: Sequence[str], exprs: Sequence, params) -> st
     return "\n".join(lines) + "\n"
 
 
+#: Each system's plain-Python ``affine`` -> the system's name (weakly held): what a compile
+#: notice calls the kernel it compiles (``hsmc.sim.kernel_cache``).
+AFFINE_NAMES = weakref.WeakKeyDictionary()
+
+
 def compile_source(source: str, name: str):
     """Execute generated source and return the plain-Python function it defines."""
     namespace: dict = {"np": np, "numpy": np, "math": math}
@@ -137,10 +190,11 @@ def compile_source(source: str, name: str):
     return fn
 
 
-def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8) -> bool:
+def affine_matches(trees, D, h, B, i, params, p0, n: int = 6, rtol: float = 1e-8) -> bool:
     """Whether the trees of ``(f1, f2, g1, g2)`` equal ``D^-1 (-h)`` and ``D^-1 B``, solved
-    numerically, at ``n`` seeded random states and parameter values near ``p0`` (every tree
-    evaluated by :func:`.exprjson.evaluate`: no code is generated).
+    numerically, at ``n`` random states (:func:`check_points`, drawn afresh in each call)
+    and parameter values near ``p0`` (every tree evaluated by :func:`.exprjson.evaluate`: no
+    code is generated).
 
     Parameters
     ----------
@@ -155,12 +209,12 @@ def affine_matches(trees, D, h, B, i, params, p0, n: int = 4, rtol: float = 1e-8
     """
     from .exprjson import evaluate
 
-    rng = np.random.default_rng(0)
+    points, rng = check_points(n)
     p0 = np.asarray(p0, dtype=float)
     params = list(params)
     names = STATE_NAMES
-    for _ in range(n):
-        values = dict(zip(names, rng.uniform(-1.0, 1.0, 4), strict=True))
+    for x in points:
+        values = dict(zip(names, x, strict=True))
         # near the nominal values; a zero one (e.g. a rotor speed) away from zero, so a
         # term it multiplies is checked too
         p = np.where(p0 != 0, p0 * rng.uniform(0.8, 1.2, p0.shape), rng.uniform(0.5, 1.5))
@@ -476,23 +530,31 @@ class MechanicalSystem:
         """The cached ``(f1, f2, g1, g2)`` when the file is hsmc's, for this model (``key``),
         parses over the allow-list of :mod:`.exprjson`, and agrees numerically with ``D, C,
         G, B`` at a few states and parameter values; otherwise None (derive again)."""
-        from ..files import CACHE_BYTES, read_json
+        from ..files import loads
         from .exprjson import MAX_DEPTH, from_tree
 
-        try:  # a regular file of bounded size and nesting (not a FIFO or /dev/zero)
-            doc = read_json(path, "model cache", CACHE_BYTES, MAX_DEPTH + 8)
-        except ValueError:
+        text = read_cache_text(path)
+        if text is None:
             return None
-        try:
-            if not isinstance(doc, dict) or doc.get("format") != CACHE_FORMAT:
-                return None
+        why = "it is not hsmc's JSON"
+        try:  # bounded nesting and numbers: hsmc.files
+            doc = loads(text, f"model cache {str(path)!r}", MAX_DEPTH + 8)
+            if isinstance(doc, dict) and doc.get("format") != CACHE_FORMAT:
+                return None  # another hsmc's format: replaced without a word
+            why = "it is for another model"
             if doc.get("key") != key or not isinstance(doc.get("exprs"), list):
-                return None
+                raise ValueError
+            why = "it records other parameters than the model's"
+            if doc.get("params") != list(self.params):
+                raise ValueError
+            why = "its trees are not the model's form"
             symbols = {s.name: s for s in (*state_symbols(), *self.param_symbols)}
             exprs = tuple(from_tree(t, symbols) for t in doc["exprs"])
+            why = f"it disagrees with {self.name}'s D, C, G, B at random states"
             if len(exprs) != 4 or not self._affine_matches_model(doc["exprs"]):
-                return None
-        except (ValueError, TypeError, KeyError, RecursionError):
+                raise ValueError
+        except (ValueError, TypeError, KeyError, RecursionError, AttributeError):
+            say_once(f"the model cache file {path} is not used ({why}): derived again")
             return None
         return exprs
 
@@ -500,15 +562,20 @@ class MechanicalSystem:
         from .exprjson import to_tree
 
         try:
-            doc = {"format": CACHE_FORMAT, "key": key, "exprs": [to_tree(e) for e in exprs]}
+            doc = {
+                "format": CACHE_FORMAT,
+                "key": key,
+                "params": list(self.params),
+                "exprs": [to_tree(e) for e in exprs],
+            }
         except ValueError:
             return  # a node outside the allow-list: not cached, derived each time
         write_cache_file(path, doc)
 
-    def _affine_matches_model(self, trees, n: int = 4, rtol: float = 1e-8) -> bool:
+    def _affine_matches_model(self, trees, n: int = 6, rtol: float = 1e-8) -> bool:
         """The cached trees equal ``D^-1 (-C q' - G)`` and ``D^-1 B``, solved numerically
-        from the model's own matrices, at ``n`` seeded random states and parameter values
-        (both sides evaluated by :func:`.exprjson.evaluate`: no code is generated)."""
+        from the model's own matrices, at ``n`` random states and parameter values drawn
+        afresh (both sides evaluated by :func:`.exprjson.evaluate`: no code is generated)."""
         import sympy as sp
 
         from .exprjson import to_tree
@@ -548,7 +615,9 @@ class MechanicalSystem:
     @cached_property
     def affine_kernel(self):
         """Plain-Python ``affine(x1, x2, x3, x4, p)``; numba compiles this same function."""
-        return compile_source(self.affine_source, "affine")
+        fn = compile_source(self.affine_source, "affine")
+        AFFINE_NAMES[fn] = self.name
+        return fn
 
     @property
     def p(self) -> np.ndarray:
@@ -627,7 +696,8 @@ class MechanicalSystem:
         """``d(f1, f2, g1, g2)/d(x1..x4)`` as 16 JSON expression trees (:mod:`.exprjson`) in
         the state and the parameter names, row by row (function, then state).
 
-        Derived by sympy from :attr:`affine_exprs` once and kept in
+        A built-in system's come with its model card (:mod:`.card`, checked there). Any other
+        model's are derived by sympy from :attr:`affine_exprs` once and kept in
         ``$HSMC_CACHE_DIR/jacobian-KEY.json`` (the key: the model's definition); a file is
         used only when it is this format, for this key, parses over the allow-list and agrees
         with central differences of :meth:`affine` at seeded states.
@@ -645,14 +715,18 @@ class MechanicalSystem:
                     return tuple(trees)
         except (OSError, ValueError, UnicodeDecodeError, TypeError, KeyError, RecursionError):
             pass
+        trees = self._derive_jacobian()
+        write_cache_file(path, {"format": JACOBIAN_FORMAT, "key": key, "trees": list(trees)})
+        return trees
+
+    def _derive_jacobian(self) -> tuple:
+        """:attr:`jacobian_trees` derived by sympy now (what a model card ships)."""
         import sympy as sp
 
         from .exprjson import to_tree
 
         J = sp.Matrix(self.affine_exprs).jacobian(state_symbols())
-        trees = tuple(to_tree(e) for e in J)
-        write_cache_file(path, {"format": JACOBIAN_FORMAT, "key": key, "trees": list(trees)})
-        return trees
+        return tuple(to_tree(e) for e in J)
 
     def jacobian(self, x, p: np.ndarray | None = None) -> np.ndarray:
         """``d(f1, f2, g1, g2)/d(x1..x4)`` at state ``x`` (4,), shape (4, 4) (row: function,
