@@ -23,31 +23,103 @@ def test_one_environment_per_system():
     assert env_id("cart-pole") == "hsmc/CartPole-v0"
 
 
-def checked(env):
+def checked(env, skip_render_check=True):
     """Run gymnasium's checker; return the warnings it gave."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=True)
+        check_env(env.unwrapped, skip_render_check=skip_render_check)
     return [str(w.message) for w in caught]
 
 
 @pytest.mark.parametrize("eid", hsmc.envs.ENV_IDS)
-def test_check_env_passes(eid):
-    env = gym.make(eid, t_final=0.05, u_max=5.0, disturbance="paper-sin")
-    # the only advice: a normalized action space (the input has its physical unit)
-    assert all("normalized" in w for w in checked(env)), checked(env)
+def test_check_env_passes_without_warnings(eid):
+    """Normalized actions, both render modes (checked by the checker itself), the TimeLimit
+    of the episode: no warning at all, every warning an error."""
+    env = gym.make(eid, t_final=0.05, normalize_action=True, disturbance="paper-sin",
+                   render_mode="rgb_array", max_episode_steps=50)  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
+    limit = hsmc.envs.TORQUE_LIMIT[systems.get(env.unwrapped.system.name).name]
+    assert env.unwrapped.u_max == limit and env.unwrapped.action_scale == limit
+    # in the input's own unit the action is bounded by the stated limit; gymnasium's only
+    # advice is then to normalize it (not given where the limit is <= 1)
+    plain = gym.make(eid, t_final=0.05)
+    assert plain.action_space.high[0] == limit
+    advice = checked(plain)
+    assert len(advice) == (limit > 1) and all("normalized" in w for w in advice), advice
 
 
-def test_check_env_passes_unbounded_and_by_module_path():
-    env = gym.make("hsmc.envs:hsmc/Pendubot-v0", t_final=0.05)
+def test_registered_time_limit_is_the_episode():
+    env = gym.make("hsmc/Pendubot-v0")
+    assert env.spec.max_episode_steps == 10_000 == env.unwrapped.n_samples
+    assert isinstance(env, gym.wrappers.TimeLimit)
+    # gym.make(max_episode_steps=...) cuts an episode through the TimeLimit convention
+    env = gym.make("hsmc/Furuta-v0", t_final=1.0, max_episode_steps=7)
+    env.reset(seed=1)
+    for k in range(1, 8):
+        _, _, terminated, truncated, info = env.step([0.0])
+        assert not terminated and truncated == (k == 7)
+    assert info["status"] == "running" and info["t"] == pytest.approx(7e-3)
+
+
+def test_check_env_unbounded_and_by_module_path():
+    env = gym.make("hsmc.envs:hsmc/Pendubot-v0", t_final=0.05, u_max=np.inf)
     assert np.isinf(env.action_space.high).all()
     assert all("action space" in w for w in checked(env))
+    with pytest.raises(ValueError, match="finite u_max"):
+        HsmcEnv("pendubot", u_max=np.inf, normalize_action=True)
 
 
 def test_check_env_passes_with_the_board():
     imp = Imperfections(noise_std=1e-3, counts_per_rev=4096, velocity="difference", delay=2,
                         u_max=3.0, tau=0.01)  # fmt: skip
-    check_env(HsmcEnv("pendubot", t_final=0.05, imperfections=imp), skip_render_check=True)
+    env = HsmcEnv("pendubot", t_final=0.05, imperfections=imp, normalize_action=True)
+    assert env.u_max == 3.0  # the board's limit
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+def blue_box(frame):
+    """Bounding box (rows, cols) of the main linkage's pixels (matplotlib's tab:blue)."""
+    blue = np.all(np.abs(frame.astype(int) - [31, 119, 180]) < 30, axis=-1)
+    rows, cols = np.nonzero(blue)
+    return rows.max() - rows.min(), cols.max() - cols.min()
+
+
+def test_rgb_array_frame_draws_the_linkage():
+    env = HsmcEnv("pendubot", t_final=0.05, render_mode="rgb_array")
+    env.reset(options={"x0": [0.0, 0.0, 0.0, 0.0]})
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == (320, 320, 3)
+    height, width = blue_box(frame)
+    assert height > 100 and width < 20  # upright: both links vertical, 2 m tall
+    env.reset(options={"x0": [-np.pi / 2, 0.0, 0.0, 0.0]})  # link 1 horizontal, link 2 on it
+    height, width = blue_box(env.render())
+    assert width > 100 and height < 20
+    env.close()
+    env.close()  # twice is allowed
+
+
+def test_human_render_mode_and_vector_env_with_rendering():
+    env = HsmcEnv("furuta", t_final=0.02, render_mode="human")
+    env.reset(seed=0)
+    assert env.render() is None
+    env.close()
+    make = lambda: gym.make("hsmc/CartPole-v0", t_final=0.01, render_mode="rgb_array",  # noqa: E731
+                            normalize_action=True, max_episode_steps=10)  # fmt: skip
+    vec = gym.vector.SyncVectorEnv([make, make])
+    obs, _ = vec.reset(seed=[0, 1])
+    assert obs.shape == (2, 4) and not np.array_equal(obs[0], obs[1])
+    for _ in range(10):
+        obs, rewards, terminated, truncated, _ = vec.step(np.array([[0.5], [-0.5]]))
+    assert truncated.all() and not terminated.any()
+    frames = vec.render()
+    assert len(frames) == 2 and all(f.shape == (320, 320, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[1])
+    vec.close()
 
 
 def run_policy(env, ctrl, x0, seed=0):
@@ -161,3 +233,57 @@ def test_bad_input_is_refused():
         HsmcEnv("segway")
     with pytest.raises(ValueError, match="control_period"):
         ControllerPolicy(control.get("pfl-smc", systems.get("pendubot")))
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"plant_params": {"theta1": -1}}, r"theta1=-1 \[kg m\^2\] must be > 0"),
+        ({"plant_params": {"theta3": 0.05}}, "not positive definite"),
+        ({"plant_params": {"mass": 1.0}}, "unknown parameter 'mass'"),
+        ({"x0_range": 1e308}, "x0_range .* must not exceed state_bound"),
+        ({"x0_range": "wide"}, "x0_range must be one or 4 finite numbers"),
+        ({"u_max": -1.0}, r"u_max must be one number > 0 \[N m\]"),
+        ({"u_max": 2 + 1j}, "u_max must be real numbers, got complex"),
+        ({"input_weight": np.nan}, "input_weight must be one finite number"),
+        ({"normalize_action": "yes"}, "normalize_action must be True or False"),
+        ({"render_mode": "ansi"}, r"render_mode must be None or one of \['human', 'rgb_array'\]"),
+    ],
+)
+def test_bad_options_are_refused_with_the_reason(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        HsmcEnv("pendubot", t_final=0.01, **kwargs)
+
+
+def test_a_refused_call_changes_no_state():
+    def run(env, refuse):
+        env.reset(seed=5)
+        out = []
+        for k in range(20):
+            if refuse:
+                for bad in ([1 + 2j], ["1"], [np.inf], [1.0, 2.0], None):
+                    with pytest.raises(ValueError, match="action"):
+                        env.step(bad)
+                for opts in ({"x0": [1e9, 0, 0, 0]}, {"x0": [1j, 0, 0, 0]}, {"x9": 1}):
+                    with pytest.raises(ValueError):
+                        env.reset(options=opts)
+                with pytest.raises(ValueError, match="seed"):
+                    env.reset(seed=-3)
+            out.append(env.step([0.3 * np.sin(k)])[0])
+        # the generator too: the next reset draws the same x0
+        return np.array(out), env.reset()[1]["x"]
+
+    imp = Imperfections(noise_std=1e-3, delay=1, seed=2)
+    xs, nxt = run(HsmcEnv("furuta", t_final=0.1, imperfections=imp, u_max=5.0), refuse=False)
+    ys, nyt = run(HsmcEnv("furuta", t_final=0.1, imperfections=imp, u_max=5.0), refuse=True)
+    np.testing.assert_array_equal(xs, ys)
+    np.testing.assert_array_equal(nxt, nyt)
+
+
+def test_normalized_policy_matches_physical():
+    plant = systems.get("pendubot")
+    ctrl = control.get("pfl-smc", plant, switch="sat:0.05")
+    phys = run_policy(HsmcEnv(plant, t_final=0.2), ctrl, X0)
+    norm = run_policy(HsmcEnv(plant, t_final=0.2, normalize_action=True), ctrl, X0)
+    np.testing.assert_allclose(phys[0], norm[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(phys[1], norm[1], rtol=0, atol=1e-12)

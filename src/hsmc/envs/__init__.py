@@ -16,10 +16,12 @@ from __future__ import annotations
 import gymnasium as gym
 
 from .. import systems as _systems
-from .env import HsmcEnv
+from .env import DEFAULT_DT, DEFAULT_T_FINAL, TORQUE_LIMIT, HsmcEnv
 from .policy import ControllerPolicy
 
 NAMESPACE, VERSION = "hsmc", 0
+#: ``t_final / dt`` of the defaults: the registered ids' TimeLimit (10,000 steps of 1 ms)
+MAX_EPISODE_STEPS = round(DEFAULT_T_FINAL / DEFAULT_DT)
 
 
 def env_id(system_name: str) -> str:
@@ -37,11 +39,24 @@ def register_all() -> list[str]:
     for name in _systems.names():
         eid = env_id(name)
         if eid not in gym.registry:
-            gym.register(eid, entry_point="hsmc.envs.env:HsmcEnv", kwargs={"system": name})
+            gym.register(
+                eid,
+                entry_point="hsmc.envs.env:HsmcEnv",
+                kwargs={"system": name},
+                max_episode_steps=MAX_EPISODE_STEPS,
+            )
         ids.append(eid)
     return ids
 
 
 ENV_IDS = register_all()
 
-__all__ = ["ENV_IDS", "ControllerPolicy", "HsmcEnv", "env_id", "register_all"]
+__all__ = [
+    "ENV_IDS",
+    "MAX_EPISODE_STEPS",
+    "TORQUE_LIMIT",
+    "ControllerPolicy",
+    "HsmcEnv",
+    "env_id",
+    "register_all",
+]

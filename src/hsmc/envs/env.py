@@ -8,9 +8,13 @@ hsmc controller driven through this environment reproduces ``hsmc simulate`` exa
 Spaces
     observation: the measured state ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s] (system
     units), ``Box(-inf, inf, (4,), float64)``; exact unless ``imperfections`` say otherwise.
-    action: the input ``u`` [input unit, e.g. N m], ``Box(-u_max, u_max, (1,), float64)``
-    (unbounded when ``u_max`` is None). A finite action beyond ``u_max`` is limited to it
-    by the actuator (``info["saturated"]`` says so); a non-finite action is an error.
+    action: the input ``u`` [input unit, e.g. N m], ``Box(-u_max, u_max, (1,), float64)``,
+    ``u_max`` the actuator's limit: the board's (``imperfections.u_max``), else the one given,
+    else the system's stated default :data:`TORQUE_LIMIT`; ``u_max=math.inf`` for none.
+    With ``normalize_action=True`` the action is ``u / u_max`` in ``Box(-1, 1)``. A finite
+    action beyond the bound is limited to it by the actuator (``info["saturated"]`` says
+    so); a complex, non-numeric or non-finite action is refused (ValueError, no state
+    changed).
 
 Reward, per step of ``control_period`` seconds
     ``r = -(w . x^2 + w_u u^2) * control_period`` with ``x`` the true state after the step,
@@ -20,7 +24,18 @@ Reward, per step of ``control_period`` seconds
 Termination and truncation
     ``terminated`` when a state leaves ``[-state_bound, state_bound]`` or is not finite
     (``info["status"] = "diverged"``, the observation is the last finite one);
-    ``truncated`` at ``t_final``.
+    ``truncated`` at ``t_final``, and the registered ids carry it as
+    ``spec.max_episode_steps`` (``t_final / control_period`` of the defaults: 10,000), so
+    ``gym.make`` wraps them in Gymnasium's ``TimeLimit``. With another ``t_final``, ``dt`` or
+    ``control_period`` give ``max_episode_steps=`` to ``gym.make`` as well: the environment
+    still ends the episode at its own ``t_final`` (``info["status"] = "finished"``).
+
+Rendering (``render_mode``)
+    ``"rgb_array"``: ``render()`` returns the linkage at the current state as an RGB image
+    (``uint8``, 320 x 320 x 3), drawn by :mod:`hsmc.systems.drawing` (the animation's
+    drawing) with matplotlib's Agg canvas; ``"human"``: the same drawing in a pyplot window,
+    updated at ``metadata["render_fps"]`` frames per simulated second (needs an interactive
+    matplotlib backend to show one).
 
 Board imperfections (:class:`hsmc.sim.hardware.Imperfections`), in the kernel's order
     measurement noise (the kernel's counter-based stream of ``reset(seed=...)``, case 0),
@@ -42,15 +57,60 @@ from .. import systems as _systems
 from ..control.interop import plant_kernels
 from ..sim.kernel import CH_TORQUE, normal
 from ..sim.simulate import check_x0, steps
+from ..systems import drawing
+from ..systems.checks import check_physical
+
+#: Default episode: plant step and length [s] (``max_episode_steps`` of the registered ids).
+DEFAULT_DT, DEFAULT_T_FINAL = 1e-3, 10.0
+
+#: Stated actuator limit of each built-in system [its input unit: N m, or N for the
+#: cart-pole and the crane], the action bound when neither ``u_max`` nor a board's limit is
+#: given. Not a hardware datum: twice the largest ``|u|`` of the paper's laws (pfl-smc and
+#: smc-smc, ``switch="sat:0.05"``) from ``control.paper_x0`` over 5 s, rounded up to 1, 2 or 5
+#: times a power of ten (docs/ecosystem.md shows the command), so that the paper's runs are
+#: never limited by it.
+TORQUE_LIMIT = {
+    "pendubot": 50.0,
+    "furuta": 500.0,
+    "quadrotor-stand": 0.2,
+    "acrobot": 2000.0,
+    "cart-pole": 50.0,
+    "inertia-wheel": 2.0,
+    "tora": 5.0,
+    "crane": 20.0,
+}
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+def _real(value, what):
+    """``value`` as a float array; a ValueError for complex or non-numeric input (numpy
+    would drop an imaginary part with a warning)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        kind = "complex" if arr.dtype.kind == "c" else f"of type {arr.dtype}"
+        raise ValueError(f"{what} must be real numbers, got {kind} {value!r}")
+    return arr.astype(float)
 
 
 def _four(value, what, positive=False) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+    rel = "> 0" if positive else ">= 0"
+    try:
+        arr = np.broadcast_to(_real(value, what), (4,)).copy()
+    except ValueError as err:
+        raise ValueError(f"{what} must be one or 4 finite numbers {rel}, got {value!r}") from err
     ok = np.all(np.isfinite(arr)) and (np.all(arr > 0) if positive else np.all(arr >= 0))
     if not ok:
-        rel = "> 0" if positive else ">= 0"
         raise ValueError(f"{what} must be one or 4 finite numbers {rel}, got {value!r}")
     return arr
+
+
+def _number(value, what) -> float:
+    """One finite real number, or a ValueError naming ``what``."""
+    arr = _real(value, what)
+    if arr.size != 1 or not np.isfinite(arr).all():
+        raise ValueError(f"{what} must be one finite number, got {value!r}")
+    return float(arr.reshape(-1)[0])
 
 
 class HsmcEnv(gym.Env):
@@ -68,17 +128,21 @@ class HsmcEnv(gym.Env):
         Episode length [s]: ``truncated`` after ``t_final / control_period`` steps.
     u_max : float, optional
         Actuator limit and action bound [input unit]; default ``imperfections.u_max``, else
-        unbounded.
+        :data:`TORQUE_LIMIT` of the system (required for a system not listed there);
+        ``math.inf`` for an unbounded input.
+    normalize_action : bool
+        The action is ``u / u_max``, in ``[-1, 1]`` (a finite ``u_max`` needed).
     disturbance : str, callable or Disturbance, optional
         ``d1, d2`` added to the plant (:func:`hsmc.sim.disturbance.make`): e.g. the paper's
         ``"paper-sin"`` (Figs. 5-6, 11-12) or ``"paper-varying"`` (Figs. 7-8). Default none.
     plant_params : mapping, optional
-        Plant parameters that differ from the system's nominal values.
+        Plant parameters that differ from the system's nominal values; checked physical
+        (:func:`hsmc.systems.checks.check_physical`).
     imperfections : Imperfections, optional
         The board's measurement and actuator pipeline.
     x0_range : float or 4 floats
         ``reset`` draws ``x0`` uniformly in ``[-x0_range, x0_range]`` (per state) unless
-        ``options={"x0": [...]}`` gives it.
+        ``options={"x0": [...]}`` gives it; at most ``state_bound``.
     state_weights : float or 4 floats
         ``w`` of the reward (>= 0).
     input_weight : float
@@ -87,18 +151,21 @@ class HsmcEnv(gym.Env):
         Termination bound on ``|x_i|`` (default 100, ``simulate``'s ``diverge_bound``).
     divergence_penalty : float
         Reward of the terminating step, negated (>= 0).
+    render_mode : {None, "human", "rgb_array"}
+        See the module docstring.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}
 
     def __init__(
         self,
         system="pendubot",
         *,
-        dt: float = 1e-3,
+        dt: float = DEFAULT_DT,
         control_period: float | None = None,
-        t_final: float = 10.0,
+        t_final: float = DEFAULT_T_FINAL,
         u_max: float | None = None,
+        normalize_action: bool = False,
         disturbance=None,
         plant_params=None,
         imperfections=None,
@@ -109,9 +176,18 @@ class HsmcEnv(gym.Env):
         divergence_penalty: float = 100.0,
         render_mode=None,
     ):
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
         self.system = _systems.get(system) if isinstance(system, str) else system
+        name = self.system.name
+        if render_mode is not None and name not in drawing.SYSTEMS:
+            raise ValueError(
+                f"render_mode={render_mode!r}: no drawing of system {name!r}; drawn: "
+                f"{list(drawing.SYSTEMS)} (use render_mode=None)"
+            )
         self.n_sub, self.n_samples, self.control_period = steps(t_final, dt, control_period)
         self.dt, self.t_final = float(dt), float(t_final)
         self.imperfections = imperfections
@@ -128,19 +204,49 @@ class HsmcEnv(gym.Env):
                     f"u_max = {u_max} differs from imperfections.u_max = {board_max}: give one"
                 )
             u_max = board_max if u_max is None else u_max
-        if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
-            raise ValueError(f"u_max must be a positive finite number or None, got {u_max!r}")
-        self.u_max = math.inf if u_max is None else float(u_max)
-        self.x0_range = _four(x0_range, "x0_range")
-        self.state_weights = _four(state_weights, "state_weights")
+        if u_max is None:
+            if name not in TORQUE_LIMIT:
+                raise ValueError(
+                    f"give u_max [{self.system.input_unit}] for system {name!r}: no stated "
+                    f"limit (stated for {list(TORQUE_LIMIT)}); math.inf for none"
+                )
+            u_max = TORQUE_LIMIT[name]
+        given = _real(u_max, "u_max").reshape(-1)
+        # > 0 fails for NaN too; +inf is allowed (no limit)
+        if given.size != 1 or not given[0] > 0:
+            raise ValueError(
+                f"u_max must be one number > 0 [{self.system.input_unit}] or math.inf, "
+                f"got {u_max!r}"
+            )
+        u_max = float(given[0])
+        if normalize_action not in (True, False):
+            raise ValueError(f"normalize_action must be True or False, got {normalize_action!r}")
+        if normalize_action and math.isinf(u_max):
+            raise ValueError("normalize_action=True needs a finite u_max (the action's scale)")
+        self.u_max, self.normalize_action = float(u_max), bool(normalize_action)
+        #: input per unit of action: u = action_scale * action
+        self.action_scale = self.u_max if self.normalize_action else 1.0
         self.state_bound = _four(state_bound, "state_bound", positive=True)
-        for name, v in (("input_weight", input_weight), ("divergence_penalty", divergence_penalty)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        self.input_weight, self.divergence_penalty = float(input_weight), float(divergence_penalty)
+        self.x0_range = _four(x0_range, "x0_range")
+        if np.any(self.x0_range > self.state_bound):
+            raise ValueError(
+                f"x0_range = {self.x0_range.tolist()} must not exceed state_bound = "
+                f"{self.state_bound.tolist()} (every initial state inside the bounds)"
+            )
+        self.state_weights = _four(state_weights, "state_weights")
+        checked = {}
+        for what, v in (("input_weight", input_weight), ("divergence_penalty", divergence_penalty)):
+            checked[what] = _number(v, what)
+            if not checked[what] >= 0:
+                raise ValueError(f"{what} must be a finite number >= 0, got {v!r}")
+        self.input_weight, self.divergence_penalty = checked.values()
 
         self._k, self.disturbance = plant_kernels(self.system, disturbance)
         self._p = self.system.param_vector(plant_params)
+        self._plant_values = dict(zip(self.system.params, self._p.tolist(), strict=True))
+        if plant_params:
+            # the plant as run: refused when not physical (a negative inertia, D singular)
+            check_physical(self.system.with_params(**self._plant_values))
         imp = imperfections
         self._std = np.zeros(4) if imp is None else imp.std
         self._quantum = 0.0 if imp is None else imp.quantum
@@ -151,8 +257,13 @@ class HsmcEnv(gym.Env):
         self.observation_space = gym.spaces.Box(
             -self.state_bound, self.state_bound, (4,), np.float64
         )
-        self.action_space = gym.spaces.Box(-self.u_max, self.u_max, (1,), np.float64)
+        bound = 1.0 if self.normalize_action else self.u_max
+        self.action_space = gym.spaces.Box(-bound, bound, (1,), np.float64)
         self._x = None
+        self._shown, self._t_shown = None, 0.0  # the state rendered and its time
+        self._canvas = None  # matplotlib's figure, lines and label, made on first render
+        # frames of "human": one each 1 / render_fps simulated seconds
+        self._every = max(1, round(1.0 / (self.metadata["render_fps"] * self.control_period)))
 
     # -- the board's measurement pipeline, as kernel.loop runs it ---------------------
     def _observe(self) -> np.ndarray:
@@ -196,44 +307,83 @@ class HsmcEnv(gym.Env):
     def reset(self, *, seed=None, options=None):
         """Start an episode: ``x0`` from ``options["x0"]`` or drawn in ``+-x0_range``.
 
-        Returns ``(observation, info)``; ``info`` has ``t``, ``x`` (true state).
+        Returns ``(observation, info)``; ``info`` has ``t``, ``x`` (true state). A refused
+        call (unknown option, a bad ``x0`` or ``seed``) raises ValueError and changes nothing.
         """
-        super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"x0"})
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['x0']")
+        x0 = None
         if "x0" in options:
-            self._x = check_x0(options["x0"])
-        else:
-            self._x = self.np_random.uniform(-self.x0_range, self.x0_range)
+            _real(options["x0"], "x0")
+            x0 = check_x0(options["x0"])
+            if not self._inside(x0):
+                raise ValueError(
+                    f"x0 = {x0.tolist()} is outside state_bound = {self.state_bound.tolist()}"
+                )
+        if seed is not None and not (
+            isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
+        ):
+            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        # everything below may still fail (a measurement outside the bounds): keep what to
+        # restore, so that a refused reset changes no state
+        saved = dict(self.__dict__)
+        rng = getattr(self, "_np_random", None)
+        rng_state = None if rng is None else rng.bit_generator.state
+        try:
+            return self._reset(seed, x0)
+        except Exception:
+            self.__dict__.clear()
+            self.__dict__.update(saved)
+            if rng is not None:
+                rng.bit_generator.state = rng_state
+            raise
+
+    def _reset(self, seed, x0):
+        super().reset(seed=None if seed is None else int(seed))
+        if x0 is None:
+            x0 = self.np_random.uniform(-self.x0_range, self.x0_range)
         self._step_count, self._ua, self._first = 0, 0.0, None
         # the noise stream's seed: reset's, else one drawn from the environment's generator
         s = int(seed) if seed is not None else int(self.np_random.integers(2**63))
         self._seed_words = (s & 0xFFFFFFFF, (s >> 32) & 0xFFFFFFFF)
         self._ring = deque(maxlen=self._delay + 1)
-        x0, self._x = self._x, None
+        self._x = None
         self._obs, why = self._observe_if_inside(x0)
         if self._obs is None:
-            self._x = None
             raise ValueError(
                 f"x0 = {x0.tolist()}: {why}, state_bound = {self.state_bound.tolist()}"
             )
+        self._shown, self._t_shown = x0.copy(), 0.0
+        if self.render_mode == "human":
+            self._draw_human()
         return self._obs.copy(), {"t": 0.0, "x": x0.copy()}
 
+    def _command(self, action) -> float:
+        """The commanded input ``u`` of ``action``, or a ValueError (nothing changed)."""
+        try:
+            a = _real(action, "action")
+        except ValueError as err:
+            raise ValueError(f"{err} (the input u, one finite real number)") from None
+        if a.size != 1 or not np.isfinite(a).all():
+            unit = "u / u_max" if self.normalize_action else f"u [{self.system.input_unit}]"
+            raise ValueError(f"action must be one finite number ({unit}), got {action!r}")
+        return float(a.reshape(-1)[0]) * self.action_scale
+
     def step(self, action):
-        """Hold ``action`` (the input) for ``control_period`` seconds.
+        """Hold ``action`` (the input, or ``u / u_max`` when normalized) for
+        ``control_period`` seconds.
 
         Returns ``(observation, reward, terminated, truncated, info)``; ``info`` has ``t``,
-        ``x`` (true state), ``u`` (applied), ``u_command``, ``saturated``, ``status``
-        (``"running"``, ``"diverged"`` or ``"finished"``) and ``reason``.
+        ``x`` (true state), ``u`` (applied) and ``u_command`` [input unit], ``saturated``,
+        ``status`` (``"running"``, ``"diverged"`` or ``"finished"``) and ``reason``. A
+        refused action (complex, non-numeric, not finite, not one number) raises ValueError
+        and changes nothing.
         """
         if self._x is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=float)
-        if a.size != 1 or not np.isfinite(a).all():
-            raise ValueError(f"action must be one finite number (the input u), got {action!r}")
-        uc = float(a.reshape(-1)[0])
+        uc = self._command(action)
         saturated = abs(uc) > self.u_max
         u = math.copysign(self.u_max, uc) if saturated else uc
         k, tc, h = self._step_count, self.control_period, self.dt
@@ -265,12 +415,90 @@ class HsmcEnv(gym.Env):
                 "the observation is the last one inside",
             }
             self._x = None  # the episode is over: reset() before stepping again
+            if self.render_mode == "human":
+                self._draw_human()  # the last state drawn inside the bounds
             return self._obs.copy(), -self.divergence_penalty, True, False, info
         self._obs = y
+        self._shown, self._t_shown = x.copy(), t
         reward = -(float(self.state_weights @ (x * x)) + self.input_weight * u * u) * tc
         truncated = self._step_count >= self.n_samples
         info |= {
             "status": "finished" if truncated else "running",
             "reason": f"t = {t:.6g} s: reached t_final" if truncated else "",
         }
+        if self.render_mode == "human" and (truncated or self._step_count % self._every == 0):
+            self._draw_human()
         return self._obs.copy(), reward, False, truncated, info
+
+    # -- rendering: the drawing of hsmc.systems.drawing (the animation's) -------------
+    def _frame(self, figure_factory):
+        """Draw the state last shown on the figure (made by ``figure_factory`` once)."""
+        if self._canvas is None:
+            fig = figure_factory()
+            ax = fig.add_subplot()
+            still = drawing.shapes(self.system.name, np.zeros((1, 4)), self._plant_values)
+            lines, label = drawing.setup_axes(ax, still, self.system.name)
+            self._canvas = (fig, ax, lines, label)
+        fig, ax, lines, label = self._canvas
+        x = np.zeros(4) if self._shown is None else self._shown
+        polys = drawing.shapes(self.system.name, x[None], self._plant_values)
+        # the view holds the equilibrium's drawing and the current one
+        still = drawing.shapes(self.system.name, np.zeros((1, 4)), self._plant_values)
+        xlim, ylim = drawing.view([*still, *polys])
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        drawing.draw_frame(lines, label, polys, 0, self._t_shown)
+        return fig
+
+    def render(self):
+        """The current frame: an RGB array (``"rgb_array"``), None after drawing it in the
+        window (``"human"``), None without a render mode (Gymnasium's convention: a
+        warning)."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() without a render_mode: give render_mode='rgb_array' or 'human' to "
+                "gym.make or HsmcEnv"
+            )
+            return None
+        if self.render_mode == "human":
+            self._draw_human()
+            return None
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        def agg_figure():
+            fig = Figure(figsize=(4, 4), dpi=80)
+            FigureCanvasAgg(fig)
+            return fig
+
+        fig = self._frame(agg_figure)
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+    def _draw_human(self):
+        import matplotlib.pyplot as plt
+
+        fig = self._frame(lambda: plt.figure(figsize=(4, 4), dpi=80))
+        fig.canvas.draw_idle()
+        if _interactive_backend():
+            plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self):
+        """Close the render window or canvas (closing twice is allowed)."""
+        if self._canvas is not None:
+            fig = self._canvas[0]
+            if self.render_mode == "human":
+                import matplotlib.pyplot as plt
+
+                plt.close(fig)
+            self._canvas = None
+        super().close()
+
+
+def _interactive_backend() -> bool:
+    """Whether matplotlib's backend shows windows (Agg, used headless, does not)."""
+    import matplotlib
+    from matplotlib.backends import BackendFilter, backend_registry
+
+    interactive = backend_registry.list_builtin(BackendFilter.INTERACTIVE)
+    return matplotlib.get_backend().lower() in interactive

@@ -18,8 +18,9 @@ class ControllerPolicy:
     ----------
     controller : hsmc.control.Controller
     env : gymnasium.Env, optional
-        The environment it acts in: gives the hold (``control_period``) and the actuator
-        limit (``u_max``) unless they are given.
+        The environment it acts in: gives the hold (``control_period``), the actuator
+        limit (``u_max``) unless they are given, and the action's scale (an environment
+        with ``normalize_action=True`` gets ``u / u_max``).
     control_period : float, optional
         The hold of each action [s] (required without ``env``).
     u_max : float, optional
@@ -48,6 +49,7 @@ class ControllerPolicy:
         if u_max is None and base is not None and math.isfinite(getattr(base, "u_max", math.inf)):
             u_max = base.u_max
         self.control_period = float(control_period)
+        self.action_scale = float(getattr(base, "action_scale", 1.0))
         self.runtime = RuntimeController(
             controller, u_max=u_max, on_singular=on_singular, wrap=wrap
         )
@@ -59,6 +61,7 @@ class ControllerPolicy:
         self.status = None
 
     def __call__(self, observation) -> np.ndarray:
-        """The action for ``observation``, shape (1,), float64."""
+        """The action for ``observation``, shape (1,), float64 (the input, divided by the
+        environment's ``action_scale``)."""
         u, self.status = self.runtime.step(observation, self.control_period)
-        return np.array([u], dtype=np.float64)
+        return np.array([u / self.action_scale], dtype=np.float64)
