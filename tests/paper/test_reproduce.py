@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from hsmc import paper
 from hsmc.cli import app
-from hsmc.paper import claims, experiments
+from hsmc.paper import claims, experiments, facts
 from hsmc.paper.experiments import REF28, T1, T2
 
 T_SHORT = 5.0  # after both switching times (1.9 s, 3.2 s) and the settling (< 2 s)
@@ -196,7 +196,12 @@ def test_report_design_numbers_come_from_hsmc_design(rep):
     assert x3 == pytest.approx(0.693, abs=5e-4)
 
 
-def test_svg_and_selection(tmp_path):
+def test_svg_and_selection(tmp_path, monkeypatch):
+    def not_asked(*a, **k):
+        raise AssertionError("--only fig14 ran the Remark 4 check")
+
+    # --only runs what it names, nothing else (Remark 4 is 400 states x 5 pole scales)
+    monkeypatch.setattr(facts, "remark4_region", not_asked)
     rep = paper.reproduce(tmp_path, fmt="svg", only=["fig14"], t_final=1.0, progress=False)
     assert sorted(p.name for p in rep.figures) == ["fig14.svg", "fig15.svg"]
     assert "<svg" in rep.figures[0].read_text()[:2000]

@@ -270,7 +270,7 @@ def place(system, poles) -> list:
     """Placements of ``poles`` (10), positive ones first; a ValueError when none is positive."""
     from .. import design
 
-    wanted = design.check_poles(list(poles), 3)
+    wanted = design.check_poles(list(poles), 3, stable=True)
     placements = _placements(system, tuple(wanted))
     good = [p for p in placements if p.positive]
     if not good:

@@ -145,7 +145,7 @@ def design_cmd(
     placements = None
     if poles is not None:
         try:
-            wanted = design.check_poles([_parse_pole(p) for p in poles], 3)
+            wanted = design.check_poles([_parse_pole(p) for p in poles], 3, stable=True)
         except ValueError as e:
             fail(str(e))
         try:

@@ -49,7 +49,10 @@ def _disturbance_help() -> str:
         name + (":" + ",".join(f"{p}=V" for p in params) if params else "")
         for name, params in DISTURBANCES.items()
     )
-    return f"disturbance on the plant input: {forms} (parameters optional) [input unit]"
+    return (
+        f"disturbance d1, d2 added to the plant's accelerations x2', x4' (the paper's (4)): "
+        f"{forms} (parameters optional) [rad/s^2, m/s^2 for a position coordinate]"
+    )
 
 
 SystemArg = Annotated[str, typer.Argument(help=f"the system: {_names(SYSTEMS)}")]

@@ -10,7 +10,7 @@ from rich.markup import escape
 
 from ._app import EXIT_FAILED, app, console, err_console, fail, parse_params, print_json
 from .options import (
-    ControllerOpt,
+    CONTROLLERS,
     DisturbanceOpt,
     DtOpt,
     ParamOpt,
@@ -36,7 +36,8 @@ def reproduce_cmd(
     only: Annotated[
         list[str] | None,
         typer.Option(
-            help="an experiment (fig5-6) or figure (fig5) to run (repeatable; default all)"
+            help="an experiment (fig5-6), a figure (fig5) or remark4 (the Remark 4 check) to "
+            "run, nothing else (repeatable; default all)"
         ),
     ] = None,
     t_final: Annotated[
@@ -128,7 +129,14 @@ def experiments_cmd(
 def animate_cmd(
     system: Annotated[str, typer.Argument(help="a built-in system (hsmc systems)")],
     out: Annotated[str, typer.Option(help="the GIF to write")] = "animation.gif",
-    controller: ControllerOpt = "smc-smc",
+    controller: Annotated[
+        str,
+        typer.Option(
+            metavar="NAME",
+            help=f"the controller: {' | '.join(CONTROLLERS)} (default smc-smc here: the "
+            "README's GIF; every other command defaults to pfl-smc)",
+        ),
+    ] = "smc-smc",
     x0: X0Opt = None,
     t_final: TFinalOpt = 4.0,
     dt: DtOpt = 1e-4,

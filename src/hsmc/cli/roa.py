@@ -174,7 +174,7 @@ def roa_cmd(
             if out:
                 res["dataset"]().to_netcdf(out, engine="scipy")
                 summary["out"] = str(out)
-            _report(summary, json_out)
+            _report(summary, json_out, _units(sysm))
             if out:
                 wrote(out, "samples", json_out=json_out)
             return
@@ -239,40 +239,46 @@ def roa_cmd(
     if out:
         ds.to_netcdf(out, engine="scipy")
         summary["out"] = str(out)
-    _report(summary, json_out)
+    _report(summary, json_out, _units(sysm))
     for path, what in ((plot, "plot"), (out, "map")):
         if path:
             wrote(path, what, json_out=json_out)
 
 
-def _report(summary: dict, json_out: bool):
+def _units(sysm) -> dict:
+    """``x1..x4`` and the coordinates' names -> their units, for the human tables."""
+    names = [f"x{i + 1}" for i in range(4)]
+    return dict(zip(names, sysm.state_units, strict=True)) | dict(
+        zip(sysm.state_names, sysm.state_units, strict=True)
+    )
+
+
+def _report(summary: dict, json_out: bool, units=None):
     if json_out:
         print_json(summary)
         return
     from rich.markup import escape
     from rich.table import Table
 
+    from .format import num, summary_rows
+
     table = Table(
-        show_header=False,
         title=escape(
             f"{summary.get('system')} {summary.get('controller')} ({summary.get('switch', '')})"
         ),
     )
-    for k, v in summary.items():
-        if k in ("system", "controller", "switch", "by_axis") or v is None:
-            continue
-        table.add_row(k, escape(f"{v:.4g}" if isinstance(v, float) else str(v)))
+    table.add_column(escape("quantity [unit]"))
+    table.add_column("value")
+    for label, text in summary_rows(summary, units):
+        table.add_row(escape(label), escape(text))
     console.print(table)
     for name, rows in summary.get("by_axis", {}).items():
         axis = Table(title=f"converged fraction by {name}")
-        for col in (name, "converged", "cases"):
-            axis.add_column(col, justify="right")
+        for col in (f"{name}{f' [{units[name]}]' if units and name in units else ''}",
+                    "converged [fraction]", "cases [count]"):  # fmt: skip
+            axis.add_column(escape(col), justify="right")
         for value, frac, n in rows:
-            axis.add_row(
-                f"{value:.4g}" if isinstance(value, float) else str(value),
-                "-" if frac is None else f"{frac:.3f}",
-                str(n),
-            )
+            axis.add_row(num(value), "-" if frac is None else f"{frac:.3f}", str(n))
         console.print(axis)
 
 
@@ -376,7 +382,7 @@ def sweep_cmd(
     except RuntimeError as e:
         fail(str(e), EXIT_FAILED)
     summary.update(system=system, controller=controller, switch=switch)
-    _report(summary, json_out)
+    _report(summary, json_out, _units(sysm))
     for entry in summary.get("damaged_recomputed", []):
         warn(f"damaged and recomputed: {entry}")
     for entry in summary.get("damaged", []):

@@ -361,17 +361,33 @@ def _run(o: dict):
             f"[bold]{traj.status}[/] ({escape(traj.reason)})"
         )
         console.print(f"  design: {ctrl.design_source}", highlight=False)
+        from .format import num
+
         m = traj.metrics()
-        table = Table(show_header=False)
-        for k in ("settling_time", "max_abs_u", "control_energy", "chattering"):
-            v = m[k]
-            table.add_row(k, "-" if v is None else f"{v:.4g}")
-        table.add_row("iae", ", ".join(f"{v:.4g}" for v in m["iae"]))
-        table.add_row("final_state", ", ".join(f"{v:.3g}" for v in traj.final_state))
+        u_unit, x_units = sysm.input_unit, list(sysm.state_units)
+        table = Table()
+        table.add_column(escape("metric [unit]"))
+        table.add_column("value")
+        for k, unit in (
+            ("settling_time", "s"),
+            ("max_abs_u", u_unit),
+            ("control_energy", f"({u_unit})^2 s"),
+            ("chattering", f"{u_unit}/s"),
+        ):
+            table.add_row(escape(f"{k.replace('_', ' ')} [{unit}]"), num(m[k]))
+        # the integral of |x| dt: rad s for an angle, rad for a rate
+        iae_units = ", ".join(u[:-2] if u.endswith("/s") else f"{u} s" for u in x_units)
+        table.add_row(escape(f"iae of x1..x4 [{iae_units}]"), ", ".join(num(v) for v in m["iae"]))
+        names = [f"x{i + 1}" for i in range(len(traj.final_state))]
+        units = (x_units + x_units[:2])[: len(names)]  # x5, x6: x1d, x1d' in x1's units
+        table.add_row(
+            escape(f"final state {names[0]}..{names[-1]} [{', '.join(units)}]"),
+            ", ".join(num(v, 3) for v in traj.final_state),
+        )
         if near is not None:
             d = near["distance"]
             table.add_row(
-                "closest to singular set",
+                escape("closest to singular set [rad, s]"),
                 "farther than 0.2 rad"
                 if d == float("inf")
                 else f"{d:.3g} rad (x1, x3) at t = {near['t']:.3g} s",

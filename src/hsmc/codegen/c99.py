@@ -697,6 +697,14 @@ def generate(
     period = 1.0 / rate_hz
     mant = "DBL_MANT_DIG" if precision == "double" else "FLT_MANT_DIG"
     need = 53 if precision == "double" else 24
+    # what the user asked for: --fixed is a fixed-point law behind a float interface
+    flag = "fixed" if fixed else precision
+    asked = (
+        f"precision asked at generation: --fixed (32-bit fixed-point law; its interface "
+        f"hsmc_real is float, {need}-bit mantissa)"
+        if fixed
+        else f"precision asked at generation: --{precision} ({need}-bit mantissa)"
+    )
     codes = "\n".join(
         f"#define {n} {v}{' ' * (18 - len(n))}/* {what} */"
         for (n, v), what in zip(
@@ -741,9 +749,9 @@ def generate(
 
 #include <float.h>
 
-/* precision asked at generation: {precision} ({need}-bit mantissa) */
+/* {asked} */
 #if {mant} < {need}
-#error "hsmc: generated with --{precision}, but this compiler's {ctype} has fewer than \
+#error "hsmc: generated with --{flag}, but this compiler's {ctype} has fewer than \
 {need} mantissa bits (avr-gcc: double is 32-bit); regenerate with --float"
 #endif
 

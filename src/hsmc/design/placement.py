@@ -63,10 +63,11 @@ class Placement:
         }
 
 
-def check_poles(poles, n: int, what: str = "poles") -> list[complex]:
+def check_poles(poles, n: int, what: str = "poles", stable: bool = False) -> list[complex]:
     """``n`` finite poles, complex ones in conjugate pairs; a ValueError saying what is wrong.
 
-    A pair is matched up to a relative 1e-9 and then made exactly conjugate.
+    A pair is matched up to a relative 1e-9 and then made exactly conjugate. With
+    ``stable``, each real part must be negative (condition (10): ``A_nominal`` Hurwitz).
     """
     try:
         values = [complex(p) for p in poles]
@@ -77,6 +78,13 @@ def check_poles(poles, n: int, what: str = "poles") -> list[complex]:
     for p in values:
         if not (math.isfinite(p.real) and math.isfinite(p.imag)):
             raise ValueError(f"{what} must be finite, got {p}")
+    unstable = [p for p in values if not p.real < 0]
+    if stable and unstable:
+        shown = ", ".join(f"{p.real:g}" if p.imag == 0 else f"{p:g}" for p in unstable)
+        raise ValueError(
+            f"{what} must have negative real parts ((10): A_nominal Hurwitz), got {shown}; "
+            "e.g. -7 -8 -9"
+        )
     out, rest = [], list(values)
     while rest:
         p = rest.pop(0)

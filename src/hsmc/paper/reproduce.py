@@ -31,13 +31,19 @@ class Reproduction:
         return all(c.holds for c in self.claims)
 
 
+#: ``--only`` name of the Remark 4 check (400 states x 5 pole scales on the batch engine):
+#: run with everything, or when named.
+REMARK4 = "remark4"
+
+
 def select(only=None, t_final=None) -> list:
     """The experiments to run: all, or those whose key or figure is in ``only``; shortened
-    to ``t_final`` seconds if given."""
+    to ``t_final`` seconds if given. ``only`` may also name :data:`REMARK4`."""
     chosen = list(EXPERIMENTS)
     if only:
-        keys = set(only)
+        keys = set(only) - {REMARK4}
         known = {e.key for e in EXPERIMENTS} | {f for e in EXPERIMENTS for f in e.figures}
+        known |= {REMARK4}
         unknown = sorted(keys - known)
         if unknown:
             raise ValueError(f"unknown experiment(s) {unknown}; accepted: {sorted(known)}")
@@ -60,7 +66,8 @@ def reproduce(
         Output folder (created).
     fmt : {"png", "svg", "pdf"}
     only : iterable of str, optional
-        Experiment keys or figure names (default all).
+        Experiment keys or figure names, and ``"remark4"`` for the Remark 4 check (default
+        all); only what is named runs.
     t_final : float, optional
         Shorten every horizon to this many seconds (tests; the claims may then not hold).
     progress : bool
@@ -74,7 +81,9 @@ def reproduce(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chosen = select(only, t_final)
-    n_total = sum(len(e.runs) for e in chosen) + 3  # + the x1d, design and Remark 4 facts
+    with_remark4 = not only or REMARK4 in set(only)
+    # + the design, the x1d facts and (when asked) Remark 4
+    n_total = sum(len(e.runs) for e in chosen) + 2 + with_remark4
     results, written = {}, []
     with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
         done = 0
@@ -93,8 +102,10 @@ def reproduce(
         step()
         init = facts.x1d_initialization()
         step()
-        region = facts.remark4_region()
-        step()
+        region = None
+        if with_remark4:
+            region = facts.remark4_region()
+            step()
     quad = None
     if "fig14-15" in results:
         quad = facts.quadrotor_facts(results["fig14-15"].results[0].traj)
