@@ -159,14 +159,14 @@ def _setup_cached(text: str):
     if spec.controller not in control.names():
         raise ValueError(f"unknown controller {spec.controller!r}; accepted: {control.names()}")
     law = control.REGISTRY[spec.controller]
-    base = systems.get(spec.system)
-    sys_params = {k: v for k, v in spec.params.items() if k in base.params}
+    accepted = systems.parameter_names(spec.system)  # lumped, then physical ones
+    sys_params = {k: v for k, v in spec.params.items() if k in accepted}
     gains = {k: v for k, v in spec.params.items() if k in law.parameters}
     unknown = sorted(set(spec.params) - set(sys_params) - set(gains))
     if unknown:
         raise ValueError(
             f"unknown params {unknown}; accepted: gains {list(law.parameters)}, "
-            f"system parameters {list(base.params)}"
+            f"system parameters {accepted}"
         )
     system = systems.get(spec.system, **sys_params)
     ctrl = control.get(spec.controller, system, switch=spec.switch, **gains)

@@ -24,17 +24,17 @@ def split_params(system_name: str, controller_name: str, params: dict):
     neither, listing what is accepted."""
     from .. import control, systems
 
-    base = systems.get(system_name)
+    accepted = systems.parameter_names(system_name)  # lumped, then physical ones
     if controller_name not in control.names():
         raise ValueError(f"unknown controller {controller_name!r}; accepted: {control.names()}")
     spec = control.REGISTRY[controller_name]
-    sys_params = {k: v for k, v in params.items() if k in base.params}
+    sys_params = {k: v for k, v in params.items() if k in accepted}
     gains = {k: v for k, v in params.items() if k in spec.parameters}
     unknown = sorted(set(params) - set(sys_params) - set(gains))
     if unknown:
         raise ValueError(
             f"unknown --param {unknown} for {system_name} with {controller_name}; accepted: "
-            f"gains {list(spec.parameters)}, system parameters {list(base.params)}"
+            f"gains {list(spec.parameters)}, system parameters {accepted}"
         )
     return sys_params, gains
 

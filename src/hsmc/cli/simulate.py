@@ -360,7 +360,8 @@ def _run(o: dict):
             f"[bold]{escape(o['system'])}[/] with [bold]{escape(ctrl.spec.title)}[/]: "
             f"[bold]{traj.status}[/] ({escape(traj.reason)})"
         )
-        console.print(f"  design: {ctrl.design_source}", highlight=False)
+        console.print(f"  design: {ctrl.design_source}", highlight=False, markup=False)
+        console.print(f"  plant: {getattr(sysm, 'source', '')}", highlight=False, markup=False)
         from .format import num
 
         m = traj.metrics()

@@ -163,6 +163,10 @@ class Controller:
         defaults, self.design_source = (
             plant_defaults(spec, model, gains) if missing_any else ({}, "given")
         )
+        given = [k for k in spec.parameters if k in gains]
+        if missing_any and given and self.design_source != "given":
+            # the user's values are not the defaults': say which ones are theirs
+            self.design_source += f"; given: {', '.join(given)}"
         values = dict(defaults)
         values.update({k: float(v) for k, v in gains.items()})
         missing = [k for k in spec.parameters if k not in values]
@@ -244,10 +248,15 @@ class Controller:
         return new
 
     def describe(self) -> dict:
+        """The law, its options and gains, and where they come from: ``design`` (the gains:
+        the paper's, defaults, placed for this plant or given, and which were given) and
+        ``plant`` (the model's parameters: the paper's table, changed or computed from
+        physical ones)."""
         return {
             "controller": self.spec.name,
             "title": self.spec.title,
             **self.options,
             "design": self.design_source,
+            "plant": getattr(self.model, "source", ""),
             **self.gains,
         }

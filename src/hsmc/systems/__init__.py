@@ -102,9 +102,25 @@ def get(name: str, **params: float) -> MechanicalSystem:
             )
         new = system.with_params(**phys.lumped(**params))
         new.physical = {k: float({**phys.defaults, **params}[k]) for k in phys.units}
-        new.source = "lumped parameters computed from the physical ones given"
+        new.source = (
+            "lumped parameters computed from the physical ones given: "
+            + ", ".join(f"{k}={v:g}" for k, v in new.physical.items())
+        )
         return new
-    return system.with_params(**params)
+    new = system.with_params(**params)
+    changed = ", ".join(f"{k}={float(v):g}" for k, v in params.items())
+    new.source = f"{system.source}, with {changed} given"
+    return new
+
+
+def parameter_names(name: str) -> list[str]:
+    """The parameters ``get(name, ...)`` accepts: the lumped ones, then the physical ones of
+    :data:`PHYSICAL` (pendubot, Furuta) not among them."""
+    if name not in BUILTIN:
+        raise ValueError(f"unknown system {name!r}; accepted: {names()}")
+    lumped = list(_nominal(name).params)
+    phys = PHYSICAL.get(name)
+    return lumped + ([k for k in phys.units if k not in lumped] if phys else [])
 
 
 __all__ = [
@@ -120,6 +136,7 @@ __all__ = [
     "get",
     "inertia_wheel",
     "names",
+    "parameter_names",
     "pendubot",
     "quadrotor_stand",
     "tora",
