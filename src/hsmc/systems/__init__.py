@@ -102,9 +102,8 @@ def get(name: str, **params: float) -> MechanicalSystem:
             )
         new = system.with_params(**phys.lumped(**params))
         new.physical = {k: float({**phys.defaults, **params}[k]) for k in phys.units}
-        new.source = (
-            "lumped parameters computed from the physical ones given: "
-            + ", ".join(f"{k}={v:g}" for k, v in new.physical.items())
+        new.source = "lumped parameters computed from the physical ones given: " + ", ".join(
+            f"{k}={v:g}" for k, v in new.physical.items()
         )
         return new
     new = system.with_params(**params)
