@@ -336,9 +336,11 @@ def plot_roa(ds, system, controller, path=None, markers=None):
     # titles and the status legend after the overlay (which sets its own); keep both legends
     fixed = json.loads(ds.attrs.get("fixed", "{}"))
     sub = ", ".join(f"{k} = {v:g}" for k, v in fixed.items())
+    # the switching function the law really uses (LQR and the switching baseline have none)
+    uses = getattr(getattr(controller, "spec", None), "uses_switch", True)
+    switch = ds.attrs.get("switch", "") if uses else "no switching function"
     axes[0].set_title(
-        f"{system.name}, {controller.name} ({ds.attrs.get('switch', '')}): "
-        f"outcome" + (f" at {sub}" if sub else ""),
+        f"{system.name}, {controller.name} ({switch}): outcome" + (f" at {sub}" if sub else ""),
         fontsize=10,
     )
     axes[1].set_title("settling time of the converged cases", fontsize=10)

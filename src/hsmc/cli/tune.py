@@ -61,7 +61,14 @@ def _write_out(path, res, system, map_points: int, batch_kw: dict) -> dict:
     ev = np.arange(h["objective"].size)
     ok = h["feasible"]
     ax.plot(ev[ok], h["objective"][ok], ".", ms=4, label="candidate")
-    ax.plot(ev[~ok], np.zeros(int(np.sum(~ok))), "x", color="0.6", ms=4, label="violates (10)")
+    ax.plot(
+        ev[~ok],
+        np.zeros(int(np.sum(~ok))),
+        "x",
+        color="0.6",
+        ms=4,
+        label="infeasible: breaks (10)/(45), not simulated (drawn at 0)",
+    )
     best = np.fmax.accumulate(np.where(ok, h["objective"], -np.inf))
     ax.step(ev, best, where="post", color="k", label="best so far")
     ax.set_xlabel("evaluation")

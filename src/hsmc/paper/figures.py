@@ -8,8 +8,13 @@ A run that diverged is drawn up to where it stopped; the axes are scaled to the 
 not (and to the switching baseline up to just after its switch), a triangle on the axis edge
 marks where it leaves the drawn range, and its legend entry says that it diverged and when, so
 nothing is hidden by the scaling. A chattering run (the larger total variation of u) is drawn
-first and lighter, so a smooth run stays visible over its band. Legends sit below the axes,
-never on the data. Every axis has its unit (u in N m: a torque on each system of the paper).
+first and lighter, so a smooth run stays visible over its band; the runs' lines differ in
+style and width too, so runs that overlap exactly all stay visible. A control figure whose
+initial spike dwarfs the rest gets a second panel on the same time axis, scaled to what
+follows the spike. The time axis spans the runs' time exactly. Legends sit just below the
+axes inside the figure, never on the data. Every axis has its unit (u in N m: a torque on
+each system of the paper). A switching baseline that starts in its final phase says so
+instead of "switch at 0 s".
 """
 
 from __future__ import annotations
@@ -69,15 +74,41 @@ def _mark_off_scale(ax, r: RunResult, y: np.ndarray, color: str) -> None:
     )
 
 
+#: Line style and width of the runs, by drawing rank: runs that overlap stay visible.
+_LINES = (("-", 2.4), ("--", 1.4), ("-.", 1.3), (":", 1.6), ("-", 0.9))
+LEGEND_FONTSIZE = 8.5
+
+
+def _line(rank: int) -> dict:
+    ls, lw = _LINES[rank % len(_LINES)]
+    return dict(ls=ls, lw=lw)
+
+
 def _legend_below(fig, ax, ncol: int = 2) -> None:
-    """The figure's legend under the axes (never over the data)."""
+    """The figure's legend just under the axes, inside the figure (never over the data):
+    constrained layout's ``outside lower center``."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=7, frameon=False)
+    fig.legend(
+        handles, labels, loc="outside lower center", ncol=ncol, fontsize=LEGEND_FONTSIZE,
+        frameon=False,
+    )  # fmt: skip
+
+
+def _starts_switched(r: RunResult) -> bool:
+    """The switching baseline already in its final phase at the first sample (no switch)."""
+    return r.switch_time is not None and r.switch_time <= r.traj.t[0]
+
+
+def _span(ax, results) -> None:
+    """The time axis: exactly the runs' time span."""
+    ax.set_xlim(min(r.traj.t[0] for r in results), max(r.traj.t[-1] for r in results))
 
 
 def _label(r: RunResult) -> str:
     text = r.run.label
-    if r.switch_time is not None:
+    if _starts_switched(r):
+        text += ", in its final phase from t = 0 (no switch)"
+    elif r.switch_time is not None:
         text += f", switch at {r.switch_time:.3g} s"
     if not r.traj.ok:
         text += f" ({r.traj.status} at {r.traj.t_event:.3g} s)"
@@ -110,15 +141,15 @@ def states_figure(result: ExperimentResult, title: str):
     import matplotlib.pyplot as plt
 
     e = result.experiment
-    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9, 6.2))
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9, 6.2), layout="constrained")
     labels = _LABELS_DEG if e.degrees else _LABELS
     colors, order = _colors(result), _order(result)
     for i, ax in enumerate(axes.ravel()):
         shown = []
-        for j in order:
+        for rank, j in enumerate(order):
             r = result.results[j]
             y = _state(r, i, e.degrees)
-            ax.plot(r.traj.t, y, label=_label(r), lw=1.1, color=colors[j])
+            ax.plot(r.traj.t, y, label=_label(r), color=colors[j], **_line(rank))
             shown.append(y[_visible(r)])
         _limits(ax, shown)
         for j in order:
@@ -127,21 +158,43 @@ def states_figure(result: ExperimentResult, title: str):
                 _mark_off_scale(ax, r, _state(r, i, e.degrees), colors[j])
         ax.set_ylabel(labels[i])
         ax.grid(alpha=0.3)
+        _span(ax, result.results)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     _legend_below(fig, axes[0, 0])
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return fig
 
 
-def control_figure(result: ExperimentResult, title: str):
-    """``u`` against time for every run; the switching time as a dotted line."""
-    import matplotlib.pyplot as plt
+#: A control figure gets its zoom panel when the peak |u| exceeds this many times the
+#: largest |u| after the initial spike.
+ZOOM_RATIO = 4.0
 
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+
+def _after_spike(result: ExperimentResult) -> float | None:
+    """The time after which every run's ``|u|`` stays below a quarter of the largest peak
+    (None when nothing follows, or when the spike does not dwarf the rest)."""
+    us = [np.abs(np.nan_to_num(r.traj.u, nan=0.0)) for r in result.results]
+    peak = max(float(u.max()) for u in us)
+    if not peak > 0:
+        return None
+    t0 = 0.0
+    for r, u in zip(result.results, us, strict=True):
+        big = np.flatnonzero(u > peak / 4)
+        if big.size:
+            t0 = max(t0, float(r.traj.t[min(big[-1] + 1, r.traj.t.size - 1)]))
+    t_end = max(r.traj.t[-1] for r in result.results)
+    if t0 >= 0.5 * t_end:
+        return None
+    rest = max(
+        float(np.max(u[r.traj.t >= t0], initial=0.0))
+        for r, u in zip(result.results, us, strict=True)
+    )
+    return t0 if peak > ZOOM_RATIO * rest else None
+
+
+def _control_lines(ax, result: ExperimentResult, colors, order, label: bool) -> list:
     shown = []
-    colors, order = _colors(result), _order(result)
     for rank, j in enumerate(order):
         r = result.results[j]
         # the chattering run first and lighter: the smooth ones stay visible over its band
@@ -150,26 +203,54 @@ def control_figure(result: ExperimentResult, title: str):
             r.traj.t,
             r.traj.u,
             where="post",
-            label=_label(r),
-            lw=0.7 if light else 1.1,
+            label=_label(r) if label else None,
             alpha=0.55 if light else 1.0,
             color=colors[j],
             zorder=1 if light else 2 + rank,
+            **_line(rank),
         )
         shown.append(r.traj.u[_visible(r)])
-        if r.switch_time is not None:
+        if r.switch_time is not None and not _starts_switched(r):
             ax.axvline(r.switch_time, ls=":", color=colors[j])
+    return shown
+
+
+def control_figure(result: ExperimentResult, title: str):
+    """``u`` against time for every run; the switching time as a dotted line; below, when
+    the initial spike dwarfs the rest, the same runs scaled to what follows it."""
+    import matplotlib.pyplot as plt
+
+    t_zoom = _after_spike(result)
+    colors, order = _colors(result), _order(result)
+    if t_zoom is None:
+        fig, ax = plt.subplots(figsize=(9, 4.2), layout="constrained")
+        axes = [ax]
+    else:
+        fig, axes = plt.subplots(
+            2, 1, sharex=True, figsize=(9, 6.4), layout="constrained", height_ratios=(1, 1)
+        )
+    ax = axes[0]
+    shown = _control_lines(ax, result, colors, order, label=True)
     _limits(ax, shown)
     for j in order:
         r = result.results[j]
         if not r.traj.ok:
             _mark_off_scale(ax, r, r.traj.u, colors[j])
-    ax.set_xlabel("t [s]")
     ax.set_ylabel(U_LABEL)
-    ax.grid(alpha=0.3)
-    _legend_below(fig, ax)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    if t_zoom is not None:
+        zoom = axes[1]
+        _control_lines(zoom, result, colors, order, label=False)
+        tail = [r.traj.u[(r.traj.t >= t_zoom) & _visible(r)] for r in result.results]
+        _limits(zoom, tail)
+        zoom.axvspan(0.0, t_zoom, color="0.92", zorder=0)
+        zoom.set_ylabel(U_LABEL)
+        zoom.set_title(f"after the initial spike (t >= {t_zoom:.3g} s), rescaled", fontsize=9)
+    for a in axes:
+        a.grid(alpha=0.3)
+        _span(a, result.results)
+    axes[-1].set_xlabel("t [s]")
+    _legend_below(fig, ax)
     return fig
 
 
@@ -180,7 +261,9 @@ def sweep_figure(result: ExperimentResult, title: str):
     groups: dict[str, list[RunResult]] = {}
     for r in result.results:
         groups.setdefault(r.run.disturbance, []).append(r)
-    fig, axes = plt.subplots(4, len(groups), sharex=True, figsize=(10, 8), squeeze=False)
+    fig, axes = plt.subplots(
+        4, len(groups), sharex=True, figsize=(10, 8), squeeze=False, layout="constrained"
+    )
     for j, (dist, runs) in enumerate(groups.items()):
         for i in range(4):
             ax = axes[i, j]
@@ -193,11 +276,11 @@ def sweep_figure(result: ExperimentResult, title: str):
                 )
             ax.set_ylabel(_LABELS[i])
             ax.grid(alpha=0.3)
+            _span(ax, runs)
         axes[0, j].set_title(f"d = {dist}", fontsize=9)
         axes[-1, j].set_xlabel("t [s]")
     _legend_below(fig, axes[0, 0], ncol=4)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
     return fig
 
 
