@@ -76,7 +76,10 @@ def test_the_cli_prints_the_same_message_as_the_page():
     [
         (dict(gains={**BASE.gains, "k": "abc"}), "gain:k", "'abc' is not a number"),
         (dict(x0=("0.4", "nan", "0", "0")), "x0:1", "must be finite"),
-        (dict(poles=(7.0, -8.0, -9.0)), "poles", "no placement of"),
+        # the CLI's (hsmc design --poles 7 -8 -9) message, not a search for a placement
+        (dict(poles=(7.0, -8.0, -9.0)), "poles", "must have negative real parts ((10)"),
+        # sized before the run allocates its delay line (a crash once: MemoryError)
+        (dict(delay="1e9"), "delay", "delay = 1000000000 samples is longer than the run"),
         (dict(mu2="-1"), "mu2", ">= 0"),
         (dict(delay="1.5"), "delay", "whole number"),
         (dict(singular_policy="bound:5"), "singular_policy", "the band must be below"),
@@ -98,10 +101,10 @@ def test_each_bad_field_is_named(changes, key, words):
 
 
 def test_poles_with_no_positive_placement_list_the_real_solutions():
-    plant = systems.get("pendubot")
-    found = design.place(plant, [7.0, -8.0, -9.0])
-    assert not any(p.positive for p in found)
-    text = errors(poles=(7.0, -8.0, -9.0))["poles"]
+    plant = systems.get("crane")  # stable poles, but no placement with alpha, c1, c2 > 0
+    found = design.place(plant, [-7.0, -8.0, -9.0])
+    assert found and not any(p.positive for p in found)
+    text = errors(system="crane", poles=(-7.0, -8.0, -9.0))["poles"]
     for p in found:
         assert f"alpha={p.alpha:.6g}" in text
 

@@ -229,11 +229,19 @@ def build(f: Fields) -> Setup:
     period = None
     if str(f.control_period).strip():
         period = attempt("control_period", lambda: number("control_period", f.control_period))
+    grid = None
     if None not in (t_final, dt) and not errors.get("control_period"):
-        attempt("t_final", lambda: steps(t_final, dt, period))
+        grid = attempt("t_final", lambda: steps(t_final, dt, period))
     dist_text = f.disturbance + (f":{f.disturbance_params}" if f.disturbance_params.strip() else "")
     dist = attempt("disturbance_params", lambda: disturbances.parse(dist_text))
     imp = _imperfections(f, attempt, errors)
+    if imp is not None and grid is not None and imp.delay > grid[1]:
+        # sized before anything is allocated: a delay line longer than the run is no board
+        errors["delay"] = (
+            f"delay = {imp.delay} samples is longer than the run ({grid[1]} samples of "
+            f"{grid[2]:g} s): at most {grid[1]}"
+        )
+        imp = None
 
     law_options = _law_options(f, spec, imp, attempt)
     controller = None

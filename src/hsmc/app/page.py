@@ -2,8 +2,10 @@
 Bokeh plots of what :mod:`hsmc.app.results` computes, recomputed on every change.
 
 One :class:`TuningPage` per browser session. A bad field shows the library's message next
-to it and leaves the last good plots in place; no callback lets an exception reach the
-server (an unexpected one is shown at the top of the page).
+to it and leaves the last good plots in place, marked stale; no callback lets an exception
+reach the server (an unexpected one is shown at the top of the page, and cleared by the next
+good run). The first view builds only what it shows: the ROA map's figure is made with the
+first map.
 """
 
 from __future__ import annotations
@@ -31,6 +33,21 @@ from . import export, fields, results
 STATE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
 ERROR_STYLE = {"color": "#b00020", "font-size": "12px", "margin": "0 10px 6px 10px"}
 TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
+STALE_STYLE = "color:#8d6e00"
+#: The singular policies of ``--singular-policy``: ``stop`` and ``bound:DELTA``.
+SINGULAR_KINDS = ("stop", "bound")
+#: A computation that took longer than this [s] gets a "running" note with its estimate.
+NOTE_AFTER_S = 1.0
+
+#: What the paper's numbered symbols mean, shown beside them (hover and short labels).
+SYMBOLS = {
+    "(10)": "(10): A_nominal Hurwitz, the inner loop's eigenvalues all with negative real parts",
+    "(26)": "(26): the Routh-Hurwitz conditions RH1-RH4 on A_nominal's characteristic "
+    "polynomial (equivalent to (10))",
+    "(45)": "(45): Corollary 1's robust conditions R1-R4, which hold for |d d2/d x3| <= mu2",
+    "mu2": "mu2 [1/s^2]: Corollary 1's bound on |d d2/d x3|, how fast the disturbance d2 "
+    "[rad/s^2] may change with x3 [rad]",
+}
 
 #: The batch engine runs numba's threads: one map at a time across sessions.
 _BATCH_LOCK = threading.Lock()
@@ -78,6 +95,7 @@ class TuningPage:
         return pane
 
     def _text(self, key: str, label: str, value: str, width: int = 150, **kw):
+        """A text field of key ``key`` (its CSS class ``field-KEY``), refreshed on change."""
         w = pn.widgets.TextInput(
             label=label, value=str(value), width=width, css_classes=[f"field-{_css(key)}"], **kw
         )
@@ -103,13 +121,16 @@ class TuningPage:
         )  # fmt: skip
         self.inner.param.watch(self._changed, "value")
         self.poles = [
+            # no fixed bounds: a typed value reaches the library's check (a positive pole
+            # gets (10)'s message beside the field instead of being dropped by the browser)
             pn.widgets.EditableFloatSlider(
-                label=f"pole {i + 1} of A_nominal (10)",
+                label=f"pole {i + 1} of A_nominal [1/s], (10): < 0",
                 start=-30.0,
                 end=-0.5,
                 step=0.1,
                 value=float(p),
-                fixed_end=0.0,
+                fixed_start=None,
+                fixed_end=None,
                 css_classes=[f"field-pole-{i + 1}"],
                 sizing_mode="stretch_width",
             )
@@ -117,6 +138,10 @@ class TuningPage:
         ]
         for w in self.poles:
             w.param.watch(self._changed, "value")
+        self.symbols_note = pn.pane.HTML(
+            "<small>" + "<br>".join(html.escape(SYMBOLS[k]) for k in ("(10)", "(26)", "(45)"))
+            + "</small>", css_classes=["symbols"], sizing_mode="stretch_width",
+        )  # fmt: skip
         self.gains_box = pn.Column(sizing_mode="stretch_width")
         self.gain_inputs: dict[str, pn.widgets.TextInput] = {}
         self.switch = pn.widgets.Select(
@@ -124,26 +149,33 @@ class TuningPage:
             width=150, css_classes=["field-switch"],
         )  # fmt: skip
         self.switch.param.watch(self._changed, "value")
-        self.eps = self._text("eps", "boundary layer eps", f.eps)
-        self.mu2 = self._text("mu2", "mu2 for (45)", f.mu2)
+        self.eps = self._text(
+            "eps", "boundary layer eps [of s]", f.eps,
+            description="width of sat:EPS / tanh:EPS, in the sliding variable's units",
+        )  # fmt: skip
+        self.mu2 = self._text("mu2", "mu2 [1/s^2] for (45)", f.mu2, description=SYMBOLS["mu2"])
         self.disturbance = pn.widgets.Select(
             label="disturbance", options=list(disturbances.NAMED), value=f.disturbance,
             width=150, css_classes=["field-disturbance"],
         )  # fmt: skip
         self.disturbance.param.watch(self._disturbance_changed, "value")
         self.disturbance_params = self._text(
-            "disturbance_params", "parameters k=v,k=v", f.disturbance_params, width=200
-        )
+            "disturbance_params", "parameters k=v,k=v [rad/s^2, s]", f.disturbance_params,
+            width=200, description="d1, d2 are accelerations added to x2', x4' (the paper's "
+            "(4)) [rad/s^2]; times and widths in s, frequencies in rad/s",
+        )  # fmt: skip
         self.x0 = [self._text(f"x0:{i}", f"x{i + 1}(0)", v, width=75) for i, v in enumerate(f.x0)]
         self.t_final = self._text("t_final", "horizon [s]", f.t_final, width=95)
         self.dt = self._text("dt", "RK4 step dt [s]", f.dt, width=95)
         self.control_period = self._text(
             "control_period", "control period [s]", f.control_period, width=95, placeholder="dt"
         )
-        self.u_max = self._text("u_max", "torque limit u_max", f.u_max, placeholder="none")
-        self.noise = self._text("noise", "noise std (1 or 4, x1..x4)", f.noise, width=200)
+        self.u_max = self._text("u_max", "torque limit u_max [N m]", f.u_max, placeholder="none")
+        self.noise = self._text(
+            "noise", "noise std [rad, rad/s] (1 or 4, x1..x4)", f.noise, width=240
+        )
         self.counts_per_rev = self._text(
-            "counts_per_rev", "encoder counts/rev", f.counts_per_rev, placeholder="exact"
+            "counts_per_rev", "encoder [counts/rev]", f.counts_per_rev, placeholder="exact"
         )
         self.velocity = pn.widgets.Select(
             label="velocity", options=list(fields.VELOCITY), value=f.velocity, width=150,
@@ -152,18 +184,29 @@ class TuningPage:
         self.velocity.param.watch(self._changed, "value")
         self.delay = self._text("delay", "delay [samples]", f.delay)
         self.tau = self._text("tau", "actuator lag tau [s]", f.tau)
-        self.seed = self._text("seed", "noise seed", f.seed)
-        self.torque_noise = self._text("torque_noise", "torque noise std", f.torque_noise)
+        self.seed = self._text("seed", "noise seed [integer]", f.seed)
+        self.torque_noise = self._text("torque_noise", "torque noise std [N m]", f.torque_noise)
         self.anti_windup = pn.widgets.Checkbox(
             label="anti-windup (the law knows u_max)", value=f.anti_windup,
             css_classes=["field-anti-windup"],
         )  # fmt: skip
         self.anti_windup.param.watch(self._changed, "value")
-        self.singular_policy = self._text(
-            "singular_policy", "singular policy", f.singular_policy, placeholder="stop"
-        )
-        self.roa_window = self._text("roa_window", "map half-width", "1.0", width=120)
-        self.roa_n = self._text("roa_n", "points per side", "41", width=120)
+        # a choice list (the CLI's --singular-policy stop | bound:DELTA) and DELTA
+        kind, _, delta = str(f.singular_policy).partition(":")
+        self.singular_kind = pn.widgets.Select(
+            label="singular policy", options=list(SINGULAR_KINDS),
+            value=kind if kind in SINGULAR_KINDS else "stop", width=240,
+            css_classes=["field-singular-policy"], description=(
+                "stop: the paper's law, the run stops on the singular set; bound: zeta's "
+                "divisor alpha g2/g1 + 1 kept at least DELTA away from 0"),
+        )  # fmt: skip
+        self.singular_kind.param.watch(self._changed, "value")
+        self.singular_delta = self._text(
+            "singular_delta", "DELTA [-] of bound", delta or "0.05", width=110,
+            description="bound:DELTA keeps |alpha g2/g1 + 1| >= DELTA (dimensionless)",
+        )  # fmt: skip
+        self.roa_window = self._text("roa_window", "map half-width [rad]", "1.0", width=120)
+        self.roa_n = self._text("roa_n", "points per side [count]", "41", width=120)
         self.roa_button = pn.widgets.Button(
             label="Compute the ROA map", color="primary", css_classes=["roa-button"]
         )
@@ -181,7 +224,7 @@ class TuningPage:
             label="beside the design, with their defaults", options=[], value=[],
             css_classes=["field-bench-with"], width=300,
         )  # fmt: skip
-        self.bench_seed = self._text("bench_seed", "benchmark seed", "0", width=120)
+        self.bench_seed = self._text("bench_seed", "benchmark seed [integer]", "0", width=120)
         self.bench_button = pn.widgets.Button(
             label="Run the benchmark", color="primary", css_classes=["bench-button"]
         )
@@ -218,7 +261,7 @@ class TuningPage:
                 title="System and controller", sizing_mode="stretch_width",
             ),
             pn.Card(
-                self.inner, *self.poles, self._error("poles"), self.gains_box,
+                self.inner, *self.poles, self._error("poles"), self.symbols_note, self.gains_box,
                 self._with_error(self.mu2, "mu2"),
                 title="Gains (inner loop: poles, or alpha, c1, c2)", sizing_mode="stretch_width",
             ),
@@ -237,7 +280,9 @@ class TuningPage:
             pn.Card(
                 pn.Row(self._with_error(self.u_max, "u_max"), self._with_error(self.tau, "tau")),
                 self.anti_windup,
-                self._with_error(self.singular_policy, "singular_policy"),
+                pn.Row(self.singular_kind, self.singular_delta),
+                self._error("singular_delta"),
+                self._error("singular_policy"),
                 self._with_error(self.noise, "noise"),
                 pn.Row(self._with_error(self.counts_per_rev, "counts_per_rev"), self.velocity),
                 pn.Row(self._with_error(self.delay, "delay"), self._with_error(self.seed, "seed")),
@@ -259,7 +304,7 @@ class TuningPage:
             ),
             self.progress,
             self.roa_note,
-            pn.pane.Bokeh(self.fig_roa),
+            self.roa_plot,
             sizing_mode="stretch_width",
         )
         main = pn.Column(
@@ -320,6 +365,11 @@ class TuningPage:
         self._draw_overlay(self.fig_singular)
         self.src_roa = ColumnDataSource({"image": [], "x": [], "y": [], "dw": [], "dh": []},
                                         name="roa")  # fmt: skip
+        # the ROA map's figure: made with the first map (the first view does not show it)
+        self.fig_roa = None
+        self.roa_plot = pn.Column(sizing_mode="stretch_width", css_classes=["roa-plot"])
+
+    def _make_roa_figure(self):
         self.fig_roa = figure(
             width=520, height=460, tools=TOOLS, title="outcome from each (x1, x3)",
             x_axis_label="x1 [rad]", y_axis_label="x3 [rad]", match_aspect=True,
@@ -329,6 +379,10 @@ class TuningPage:
                            color_mapper=mapper)  # fmt: skip
         self._draw_overlay(self.fig_roa, path=False)
         self.fig_roa.legend.location = "bottom_left"
+        if self.setup is not None:
+            labels = self.setup.system.state_labels
+            self.fig_roa.xaxis.axis_label, self.fig_roa.yaxis.axis_label = labels[0], labels[2]
+        self.roa_plot.objects = [pn.pane.Bokeh(self.fig_roa)]
 
     def _draw_overlay(self, fig, path=True):
         fig.multi_line("xs", "ys", source=self.src_den, color="#d62728", line_width=2,
@@ -370,8 +424,13 @@ class TuningPage:
             seed=self.seed.value,
             torque_noise=self.torque_noise.value,
             anti_windup=self.anti_windup.value,
-            singular_policy=self.singular_policy.value,
+            singular_policy=self._singular_policy(),
         )
+
+    def _singular_policy(self) -> str:
+        """The CLI's ``--singular-policy`` text of the two widgets."""
+        kind = self.singular_kind.value
+        return "stop" if kind == "stop" else f"bound:{str(self.singular_delta.value).strip()}"
 
     def _gains_for(self, controller: str, f: fields.Fields):
         """Rebuild the gain fields for ``controller`` from ``f.gains``."""
@@ -391,7 +450,8 @@ class TuningPage:
         others = [n for n in results.benchmark_controllers(f.system) if n != controller]
         self.bench_with.options = others
         self.bench_with.value = [n for n in ("lqr",) if n in others]
-        self.anti_windup.disabled = self.singular_policy.disabled = not spec.limits
+        self.anti_windup.disabled = self.singular_kind.disabled = not spec.limits
+        self.singular_delta.disabled = not spec.limits
         self._inner_mode()
 
     def _inner_mode(self):
@@ -416,6 +476,13 @@ class TuningPage:
             self.refresh()
         elif not self._pending:
             self._pending = True
+            last = None if self.result is None else self.result.seconds
+            if last is not None and last > NOTE_AFTER_S:
+                # sent before the run starts: what it will take, from the last one
+                self.status.object = (
+                    f"<div data-run='{self.runs}' data-status='running'><b>running</b>: about "
+                    f"{last:.1f} s (the last run's time)...</div>"
+                )
             self.doc.add_next_tick_callback(self._tick)
 
     def _tick(self):
@@ -463,21 +530,21 @@ class TuningPage:
             for key, message in bad.errors.items():
                 pane = self.errors.get(key) or self.errors["controller"]
                 pane.object = f"<span class='message'>{html.escape(message)}</span>"
-            self.status.object = (
-                f"<div data-run='{self.runs}' data-status='not run'>"
-                "<b style='color:#b00020'>Not run: fix the field marked in red.</b> "
-                "The plots show the last valid design.</div>"
-            )
+            self._stale("fix the field marked in red")
             return
         start = time.perf_counter()
         try:
             traj = results.run(setup)
-        except ValueError as e:  # a combination the simulator refuses, with its reason
-            self.errors["controller"].object = f"<span class='message'>{html.escape(str(e))}</span>"
+        except (ValueError, MemoryError) as e:  # a run the simulator refuses, with its reason
+            why = str(e) if isinstance(e, ValueError) else f"the run needs more memory: {e}"
+            self.errors["controller"].object = f"<span class='message'>{html.escape(why)}</span>"
+            self._stale("the simulator refused this combination")
             return
         result = results.Result(traj, None, None, None, time.perf_counter() - start)
         self.setup, self.result = setup, result
         self.runs += 1
+        self.crash.object = ""  # a good run: an earlier crash report is over
+        self._fresh()
         self._show_placed(setup)
         self._draw(setup, result)
         # the checks and the singular curves follow in the next tick: the plot goes first
@@ -486,6 +553,31 @@ class TuningPage:
             self._assess(run)
         else:
             self.doc.add_next_tick_callback(partial(_guarded(TuningPage._assess), self, run))
+
+    def _stale(self, why: str):
+        """Not run: the status says why and every plot is marked as the last valid design."""
+        self.status.object = (
+            f"<div data-run='{self.runs}' data-status='not run' data-stale='1'>"
+            f"<b style='color:#b00020'>Not run: {html.escape(why)}.</b> "
+            f"<span class='stale' style='{STALE_STYLE}'>The plots and checks are stale: they "
+            "show the last valid design.</span></div>"
+        )
+        for fig, title in self._titles():
+            fig.title.text = f"{title} (stale: the last valid design)"
+            fig.title.text_color = "#8d6e00"
+        self.checks.styles = {"opacity": "0.55"}
+
+    def _fresh(self):
+        for fig, title in self._titles():
+            fig.title.text, fig.title.text_color = title, "#444444"
+        self.checks.styles = {"opacity": "1"}
+
+    def _titles(self):
+        return (
+            (self.fig_states, "states"),
+            (self.fig_u, "control input u"),
+            (self.fig_singular, "singular sets and the trajectory"),
+        )
 
     def _assess(self, run):
         """The design checks and the singular-set view of run ``run`` (skipped when a newer
@@ -543,7 +635,14 @@ class TuningPage:
         self.fig_states.yaxis.axis_label = ", ".join(dict.fromkeys(system.state_units))
         self.fig_u.yaxis.axis_label = f"u [{system.input_unit}]"
         for fig in (self.fig_singular, self.fig_roa):
-            fig.xaxis.axis_label, fig.yaxis.axis_label = labels[0], labels[2]
+            if fig is not None:
+                fig.xaxis.axis_label, fig.yaxis.axis_label = labels[0], labels[2]
+        # the fields in the system's own units
+        for i, (w, unit) in enumerate(zip(self.x0, system.state_units, strict=True)):
+            w.name = f"x{i + 1}(0) [{unit}]"
+        u = system.input_unit
+        self.u_max.name = f"{'force' if u == 'N' else 'torque'} limit u_max [{u}]"
+        self.torque_noise.name = f"input noise std [{u}]"
 
     def _window(self, traj) -> float:
         """Half-width of the (x1, x3) view [rad]: the trajectory and the ROA map in it."""
@@ -563,12 +662,14 @@ class TuningPage:
         board = "ideal loop" if imp is None else "board: " + ", ".join(
             f"{k}={v}" for k, v in imp.describe().items() if k != "seed"
         )  # fmt: skip
+        unit = setup.system.input_unit
         return (
             f"<div data-run='{self.runs}' data-status='{traj.status}'>"
             f"<b style='color:{color}'>{traj.status}</b>: {html.escape(traj.reason)}<br>"
             f"settling time {'-' if st is None else f'{st:.3g} s'} &middot; max |u| "
-            f"{m['max_abs_u']:.4g} &middot; control energy {m['control_energy']:.4g} &middot; "
-            f"chattering (TV of u per s) {m['chattering']:.4g} &middot; {board} &middot; "
+            f"{_num(m['max_abs_u'])} {unit} &middot; control energy "
+            f"{_num(m['control_energy'])} ({unit})^2 s &middot; chattering (TV of u per s) "
+            f"{_num(m['chattering'])} {unit}/s &middot; {board} &middot; "
             f"<span class='elapsed'>simulated in {1e3 * result.seconds:.0f} ms</span></div>"
         )
 
@@ -592,8 +693,10 @@ class TuningPage:
             for z in c.eigenvalues
         )
         a, c1, c2 = setup.inner
+        hover = html.escape(SYMBOLS["(26)"] + "; " + SYMBOLS["(45)"], quote=True)
         rows = "".join(
-            f"<tr><td>{rc.name}/{rr.name}</td><td>{html.escape(rc.expression)}</td>"
+            f"<tr><td title='{hover}'>{rc.name}/{rr.name}</td>"
+            f"<td>{html.escape(rc.expression)}</td>"
             f"<td>{rc.value:.5g}</td>{verdict(rc.passed, rc.name)}"
             f"<td>{rr.relation} {rr.bound:.4g}</td>{verdict(rr.passed, rr.name)}</tr>"
             for rc, rr in zip(c.routh_hurwitz, c.robust, strict=True)
@@ -608,11 +711,15 @@ class TuningPage:
             f"<p data-run='{run}' style='margin:2px'>alpha = {a:.5g}, c1 = {c1:.5g}, "
             f"c2 = {c2:.5g}</p>"
             f"<table class='checks-table' style='font-size:12px;border-collapse:collapse'>"
-            f"<tr><td>(10)</td><td>A_nominal eigenvalues {eig}</td><td></td>"
+            f"<tr><td title='{html.escape(SYMBOLS['(10)'], quote=True)}'>(10)</td>"
+            f"<td>A_nominal eigenvalues {eig}</td><td></td>"
             f"{verdict(c.hurwitz, 'hurwitz')}<td></td><td></td></tr>"
             f"<tr><th></th><th>condition</th><th>value</th><th>(26)</th>"
             f"<th>(45) bound, mu2 = {c.mu2:g}</th><th>(45)</th></tr>{rows}</table>"
-            f"<p style='margin:2px'>largest mu2 that (45) tolerates: {mu}<br>"
+            f"<p class='symbols' style='margin:2px;font-size:11px'>"
+            + "<br>".join(html.escape(SYMBOLS[k]) for k in ("(10)", "(26)", "(45)", "mu2"))
+            + "</p>"
+            f"<p style='margin:2px'>largest mu2 [1/s^2] that (45) tolerates: {mu}<br>"
             f"x0 to the nearest singular set: {dist}{near}<br>"
             f"smallest |alpha g2/g1 + 1| along the trajectory: {md}</p>"
         )
@@ -621,15 +728,18 @@ class TuningPage:
     def _message(self, key, text):
         self.errors[key].object = f"<span class='message'>{html.escape(text)}</span>"
 
-    def _background(self, button, progress, work, done, failed_key):
+    def _background(self, button, progress, work, done, failed_key, note=None, what=""):
         """Run ``work(report)`` in a worker thread, one batch job at a time across sessions
-        (numba's threads); ``report(fraction)`` moves ``progress``. What it returns comes
-        back through the document's ``add_next_tick_callback``, the one thread-safe way into
-        a Bokeh session (inline, without a server session)."""
+        (numba's threads); ``report(fraction)`` moves ``progress`` and, past
+        :data:`NOTE_AFTER_S`, writes ``what`` with the share done and an estimate of the time
+        left into ``note``. What it returns comes back through the document's
+        ``add_next_tick_callback``, the one thread-safe way into a Bokeh session (inline,
+        without a server session)."""
         doc = self.doc
         inline = doc is None or doc.session_context is None
         button.disabled = True
         progress.value, progress.visible = 0, True
+        began = time.perf_counter()
 
         def later(fn, *args):
             call = partial(_guarded(fn), self, *args)
@@ -637,6 +747,13 @@ class TuningPage:
 
         def set_progress(page, fraction):
             progress.value = int(min(100, max(0, 100 * fraction)))
+            elapsed = time.perf_counter() - began
+            if note is not None and elapsed > NOTE_AFTER_S and 0 < fraction < 1:
+                left = elapsed * (1 - fraction) / fraction
+                note.object = (
+                    f"<span class='eta'>{html.escape(what)}: {100 * fraction:.0f}% done in "
+                    f"{elapsed:.1f} s, about {left:.0f} s left</span>"
+                )
 
         def finish(page, outcome, seconds, error):
             button.disabled, progress.visible = False, False
@@ -686,6 +803,8 @@ class TuningPage:
             lambda report: results.roa_map(setup, window, n, report),
             lambda ds, seconds: self._draw_roa(setup, ds, seconds),
             lambda text: "roa_n" if "points" in text else "roa_window",
+            self.roa_note,
+            f"ROA map, {n * n} cases",
         )
 
     @_guarded
@@ -707,6 +826,8 @@ class TuningPage:
             ),  # fmt: skip
             lambda res, seconds: self._draw_bench(res, seconds, quick),
             lambda text: "bench_seed",
+            self.bench_note,
+            "benchmark",
         )
 
     def _draw_bench(self, res, seconds, quick):
@@ -717,6 +838,8 @@ class TuningPage:
         self.src_roa.data = {"image": [], "x": [], "y": [], "dw": [], "dh": []}
 
     def _draw_roa(self, setup, ds, seconds):
+        if self.fig_roa is None:
+            self._make_roa_figure()
         self.roa = (setup, ds)
         status = ds["status"].values  # (x1, x3)
         x1, x3 = ds["x1"].values, ds["x3"].values
@@ -757,6 +880,11 @@ class TuningPage:
         if self.roa is None:
             return io.BytesIO(b"")
         return io.BytesIO(export.roa_png(*self.roa))
+
+
+def _num(v, fmt: str = ".4g") -> str:
+    """A number for the page, ``-`` where the run has none (a run that broke down)."""
+    return "-" if v is None or not np.isfinite(v) else format(v, fmt)
 
 
 def _benchmark_html(res, seconds, quick) -> str:

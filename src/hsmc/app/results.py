@@ -67,7 +67,9 @@ def assess(setup, traj) -> tuple:
     distance = min(s.distance for s in design.nearest_singular(setup.system, alpha, setup.x0))
     # positions move smoothly: 10^4 samples of the run find its closest approach
     stride = max(1, len(traj.t) // 10_000)
-    den, _ = design.singular_terms(setup.system, alpha, traj.x[::stride, :4])
+    x = traj.x[::stride, :4]
+    x = x[np.all(np.isfinite(x), axis=1)]  # a run that blew up: the states it reached
+    den = design.singular_terms(setup.system, alpha, x)[0] if len(x) else np.empty(0)
     finite = np.abs(den[np.isfinite(den)])
     return check, distance, float(finite.min()) if finite.size else None
 

@@ -172,15 +172,15 @@ ZOOM_RATIO = 4.0
 
 
 def _after_spike(result: ExperimentResult) -> float | None:
-    """The time after which every run's ``|u|`` stays below a quarter of the largest peak
-    (None when nothing follows, or when the spike does not dwarf the rest)."""
+    """The time after which every run's ``|u|`` stays below a tenth of the largest peak
+    (None when that is past half the horizon, or when the spike does not dwarf the rest)."""
     us = [np.abs(np.nan_to_num(r.traj.u, nan=0.0)) for r in result.results]
     peak = max(float(u.max()) for u in us)
     if not peak > 0:
         return None
     t0 = 0.0
     for r, u in zip(result.results, us, strict=True):
-        big = np.flatnonzero(u > peak / 4)
+        big = np.flatnonzero(u > peak / 10)
         if big.size:
             t0 = max(t0, float(r.traj.t[min(big[-1] + 1, r.traj.t.size - 1)]))
     t_end = max(r.traj.t[-1] for r in result.results)
@@ -207,7 +207,7 @@ def _control_lines(ax, result: ExperimentResult, colors, order, label: bool) -> 
             alpha=0.55 if light else 1.0,
             color=colors[j],
             zorder=1 if light else 2 + rank,
-            **_line(rank),
+            **(dict(ls="-", lw=0.7) if light else _line(rank)),
         )
         shown.append(r.traj.u[_visible(r)])
         if r.switch_time is not None and not _starts_switched(r):
