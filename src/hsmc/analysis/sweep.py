@@ -40,6 +40,17 @@ GAINS_OFFSET = 4  # law parameters start after [switch kind, eps, singular_tol, 
 MAX_AXIS_VALUES = 100_000
 
 
+#: A sweep without ``--chunk`` has at least this many chunks (so its progress moves as they
+#: finish), of at most :data:`MAX_DEFAULT_CHUNK` cases.
+MIN_CHUNKS, MAX_DEFAULT_CHUNK = 16, 1000
+
+
+def default_chunk(n_cases: int) -> int:
+    """Cases per chunk of a sweep of ``n_cases`` when none is given: ``n_cases / 16`` rounded
+    up, at most 1000 (a function of the sweep alone, so ``--resume`` finds the same chunks)."""
+    return max(1, min(MAX_DEFAULT_CHUNK, -(-int(n_cases) // MIN_CHUNKS)))
+
+
 @dataclass
 class SweepSpec:
     """Everything that defines a sweep (JSON-ready; stored with the results).

@@ -69,7 +69,7 @@ def counts(d: dict) -> str:
 def summary_rows(summary: dict, units=None) -> list[tuple[str, str]]:
     """``(label [unit], value)`` rows of a ``roa`` / ``sweep`` summary: the converged fraction
     with its Wilson interval in one row, ranges and counts as text, units in the labels."""
-    skip = {"system", "controller", "switch", "by_axis", "wilson", "level"}
+    skip = {"system", "controller", "switch", "by_axis", "wilson", "wilson95", "level"}
     rows = []
     for k, v in summary.items():
         if k in skip or v is None:
@@ -77,8 +77,9 @@ def summary_rows(summary: dict, units=None) -> list[tuple[str, str]]:
         label = ROW_LABELS.get(k, k.replace("_", " "))
         if k == "converged_fraction":
             level = summary.get("level", 0.95)
-            if summary.get("wilson") is not None:
-                lo, hi = summary["wilson"]
+            wilson = summary.get("wilson", summary.get("wilson95"))
+            if wilson is not None:
+                lo, hi = wilson
                 rows.append((f"converged fraction [{level:.0%} Wilson]", interval(v, lo, hi)))
             else:
                 rows.append(("converged fraction", f"{v:.3f}"))
@@ -96,7 +97,7 @@ def summary_rows(summary: dict, units=None) -> list[tuple[str, str]]:
         elif isinstance(v, dict):
             text = values(v)
         elif isinstance(v, (list, tuple)):
-            text = ", ".join(num(x) for x in v)
+            text = ", ".join(num(x) for x in v) or "-"
         else:
             text = num(v)
         rows.append((label, text))

@@ -310,7 +310,13 @@ def sweep_cmd(
     switch: SwitchOpt = None,
     disturbance: DisturbanceOpt = "none",
     param: ParamOpt = None,
-    chunk: Annotated[int, typer.Option(help="cases per chunk (one Dask task each)")] = 1000,
+    chunk: Annotated[
+        int | None,
+        typer.Option(
+            help="cases per chunk (one Dask task each; the progress moves as chunks finish) "
+            "[default: cases / 16, at most 1000]"
+        ),
+    ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option(
@@ -331,10 +337,12 @@ def sweep_cmd(
     """Sweep a closed loop over a grid or Monte-Carlo draws of plant mismatch, gains, poles,
     switching function, disturbance and initial state; chunks run on Dask and stream into a
     resumable Zarr store."""
+    from dataclasses import replace
+
     from ..analysis.distributed import run_sweep
     from ..analysis.progress import progress_bar
     from ..analysis.sizes import count_cases
-    from ..analysis.sweep import SweepSpec, parse_axis
+    from ..analysis.sweep import MAX_DEFAULT_CHUNK, SweepSpec, default_chunk, parse_axis
     from .setup import build_setup, switch_or_default
 
     output_dir(out)
@@ -362,8 +370,10 @@ def sweep_cmd(
             t_final=t_final,
             dt=dt,
             control_period=control_period,
-            chunk=chunk,
+            chunk=MAX_DEFAULT_CHUNK if chunk is None else chunk,
         )
+        if chunk is None:
+            spec = replace(spec, chunk=default_chunk(spec.n_cases))
         from ..analysis.sweep import setup
 
         setup(spec)
