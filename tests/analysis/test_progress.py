@@ -43,8 +43,10 @@ def test_cli_sweep_default_chunks(tmp_path):
 
 
 @pytest.mark.slow
-def test_dask_progress_advances_as_chunks_finish(tmp_path):
+def test_dask_progress_advances_as_chunks_finish(tmp_path, capfd):
     seen = []
     run_sweep(spec(default_chunk(20)), tmp_path / "d.zarr", n_workers=2, progress=seen.append)
     assert seen[0] == 0 and seen[-1] == 20
     assert len(seen) == 11 and seen == sorted(seen)  # one step per finished chunk
+    err = capfd.readouterr().err
+    assert "WARNING" not in err and "nanny" not in err.lower(), err  # a quiet shutdown

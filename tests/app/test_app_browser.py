@@ -5,7 +5,9 @@ the design checks, the CLI), not from the page. The tests run in order on one pa
 """
 
 import json
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,3 +193,96 @@ def test_roa_map_on_request(page):
             run = sim.simulate(plant, ctrl, [x1, X0[1], x3, X0[3]], t_final=10.0, dt=1e-4,
                                stop_on_converge=True)  # fmt: skip
             assert status[j, i] == names[run.status], (x1, x3)
+
+
+def shot(page, name, tmp_path):
+    """A screenshot of the whole page: into ``$HSMC_SCREENSHOTS`` (docs/figures when making
+    the docs' pictures), else the test's temporary folder."""
+    folder = Path(os.environ.get("HSMC_SCREENSHOTS") or tmp_path)
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(folder / name), full_page=True)
+    return folder / name
+
+
+def test_first_view_time(browser, page, app_url, capsys):
+    """A new session on the warm server, in a browser that has loaded the page before (its
+    scripts cached), from the request to the first run shown: printed (docs/app.md quotes
+    it), never asserted (a timing)."""
+    times = []
+    context = browser.new_context(viewport={"width": 1500, "height": 1250})
+    for _ in range(4):
+        p = context.new_page()
+        start = time.perf_counter()
+        p.goto(app_url, timeout=120_000, wait_until="commit")
+        p.wait_for_selector(".status [data-run]", timeout=120_000)
+        first = time.perf_counter() - start
+        p.locator(".checks [data-run]").wait_for(timeout=120_000)
+        times.append((first, time.perf_counter() - start))
+        # what the first view does not show is not built: the ROA map's figure
+        assert p.locator(".roa-plot canvas").count() == 0
+        p.close()
+    context.close()
+    times = times[1:]  # the first load fills the browser's cache
+    with capsys.disabled():
+        print("\n[hsmc app] first view (status shown, checks shown): "
+              + ", ".join(f"{a:.2f} s, {b:.2f} s" for a, b in times))  # fmt: skip
+
+
+def test_positive_pole_gets_the_cli_message_and_the_plots_go_stale(page, tmp_path):
+    cli_out = CliRunner().invoke(cli, ["design", "pendubot", "--poles", "3", "-8", "-9"])
+    assert cli_out.exit_code == 2
+    set_field(page, "pole-1", "3", new_run=False)
+    page.locator(".error-poles .message").wait_for()
+    message = error_text(page, "poles")
+    assert (
+        message
+        == "poles must have negative real parts ((10): A_nominal Hurwitz), got 3; e.g. -7 -8 -9"
+    )
+    assert message in " ".join(cli_out.output.split())
+    page.locator(".status [data-stale='1']").wait_for()
+    assert "stale" in page.locator(".status .stale").text_content()
+    title = page.evaluate("() => Bokeh.documents[0].get_model_by_name('trajectory') !== null")
+    assert title
+    shot(page, "app-bad-value.png", tmp_path)
+    before = run_id(page)
+    set_field(page, "pole-1", "-7", new_run=False)
+    wait_run(page, before)
+    assert error_text(page, "poles") == ""
+    assert page.locator(".status [data-stale='1']").count() == 0
+    assert page.locator(".status [data-status='converged']").count() == 1
+    shot(page, "app-good-value.png", tmp_path)
+
+
+def test_singular_policy_is_a_choice_list_and_symbols_are_explained(page):
+    options = page.locator(".field-singular-policy select option").all_text_contents()
+    assert options == ["stop", "bound"]
+    text = page.locator(".symbols small").first.text_content()
+    assert "(10): A_nominal Hurwitz" in text and "(45): Corollary 1" in text
+    labels = page.locator(".field-x0-0 label").text_content()
+    assert labels.strip() == "x1(0) [rad]"
+    before = run_id(page)
+    page.locator(".field-singular-policy select").select_option("bound")
+    wait_run(page, before)
+    set_field(page, "singular-delta", "-1", new_run=False)
+    page.locator(".error-singular-policy .message").wait_for()
+    assert "the band must be > 0" in error_text(page, "singular-policy")
+    page.locator(".field-singular-policy select").select_option("stop")
+    page.locator(".status [data-stale='1']").wait_for(state="detached")
+    assert error_text(page, "singular-policy") == ""
+
+
+def test_huge_values_give_messages_not_crashes(page):
+    before = run_id(page)
+    set_field(page, "gain-k", "1e308", new_run=False)
+    wait_run(page, before)  # it runs: the simulator reports where it broke down
+    assert page.locator(
+        ".status [data-status='singular'], .status [data-status='diverged']"
+    ).count()
+    assert page.locator(".crash pre").count() == 0
+    set_field(page, "delay", "1e9", new_run=False)
+    page.locator(".error-delay .message").wait_for()
+    assert "delay = 1000000000 samples is longer than the run" in error_text(page, "delay")
+    set_field(page, "delay", "0")  # valid again: it runs (k still 1e308)
+    set_field(page, "gain-k", "2.5")
+    assert page.locator(".status [data-status='converged']").count() == 1
+    assert page.locator(".crash pre").count() == 0

@@ -108,3 +108,60 @@ def test_roa_map_inline(page):
     page.roa_n.value = "1"
     page._roa_clicked()
     assert "from 2 to 201" in shown(page.errors["roa_n"])
+
+
+def test_stale_marks_and_a_good_run_clears_the_crash_pane(page):
+    page.crash.object = "<pre>an earlier traceback</pre>"
+    page.poles[0].value = 3.0  # (10) fails: not run, the plots marked stale
+    assert "must have negative real parts ((10): A_nominal Hurwitz), got 3" in shown(
+        page.errors["poles"]
+    )
+    assert "data-stale='1'" in page.status.object
+    assert page.fig_states.title.text == "states (stale: the last valid design)"
+    page.poles[0].value = -7.0
+    assert "data-stale" not in page.status.object and page.fig_states.title.text == "states"
+    assert shown(page.crash) == ""  # the good run cleared it
+
+
+def test_huge_gain_and_delay_give_messages(page):
+    runs = page.runs
+    page.gain_inputs["k"].value = "1e308"  # runs, and breaks down: reported, no crash
+    assert page.runs == runs + 1 and page.result.trajectory.status in ("singular", "diverged")
+    assert "max |u|" in page.status.object and shown(page.crash) == ""
+    page.delay.value = "1e9"
+    assert "at most 100000" in shown(page.errors["delay"]) and page.runs == runs + 1
+    page.delay.value = "0"
+    page.gain_inputs["k"].value = "2.5"
+    assert page.result.trajectory.status == "converged" and shown(page.crash) == ""
+
+
+def test_singular_policy_choice_and_units_in_labels(page):
+    assert page.singular_kind.options == ["stop", "bound"]
+    page.singular_kind.value = "bound"
+    assert page.setup.controller.options["singular_policy"] == "bound:0.05"
+    page.singular_kind.value = "stop"
+    assert [w.name for w in page.x0] == ["x1(0) [rad]", "x2(0) [rad/s]", "x3(0) [rad]",
+                                         "x4(0) [rad/s]"]  # fmt: skip
+    assert page.u_max.name == "torque limit u_max [N m]"
+    assert "[1/s^2]" in page.mu2.name
+
+
+def test_roa_progress_reports_an_estimate(page, monkeypatch):
+    from hsmc.app import page as page_module
+    from hsmc.app import results
+
+    page.roa_n.value = "5"  # (a refresh: before the clock below)
+    ticks = iter([0.0, 0.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0])
+    monkeypatch.setattr(page_module.time, "perf_counter", lambda: next(ticks, 3.0))
+    notes = []
+
+    def fake_map(setup, window, n, report):
+        report(0.25)  # 3 s for a quarter: about 9 s left
+        notes.append(shown(page.roa_note))
+        raise ValueError("stopped here")
+
+    monkeypatch.setattr(results, "roa_map", fake_map)
+    page._roa_clicked()
+    assert notes == [
+        "<span class='eta'>ROA map, 25 cases: 25% done in 3.0 s, about 9 s left</span>"
+    ]

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
 import socket
@@ -465,9 +466,13 @@ def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progres
     cluster = None
     if scheduler is None:
         workers = n_workers or os.cpu_count() or 1
+        # silence_logs: the nannies' shutdown warnings (a worker killed after its grace
+        # period at exit) are not the user's business; a failed chunk raises through its
+        # future all the same
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )  # fmt: skip
         client = Client(cluster)
     else:
         try:

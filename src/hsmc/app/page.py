@@ -84,9 +84,14 @@ class TuningPage:
         self.errors: dict[str, pn.pane.HTML] = {}
         self._make_widgets()
         self._make_plots()
+        self._deferred = []
         self.layout = self._make_layout()
         self._gains_for(self.f.controller, self.f)
         self.refresh()
+        if self.doc is None or self.doc.session_context is None:
+            self._fill()
+        else:  # the first view without what it does not need: the rest once it is shown
+            pn.state.onload(partial(_guarded(TuningPage._fill), self))
 
     # ------------------------------------------------------------------ widgets
     def _error(self, key: str) -> pn.pane.HTML:
@@ -254,6 +259,19 @@ class TuningPage:
     def _with_error(self, widget, key):
         return pn.Column(widget, self._error(key), margin=0)
 
+    def _later(self, *body, title: str):
+        """A card whose body reaches the browser after the first view (:meth:`_fill`): the
+        widgets exist (the page reads them), only their browser models wait."""
+        card = pn.Card(title=title, sizing_mode="stretch_width", css_classes=["later"])
+        self._deferred.append((card, list(body)))
+        return card
+
+    def _fill(self):
+        """The cards of :meth:`_later`, filled once the first view is shown."""
+        for card, body in self._deferred:
+            card.objects = body
+        self._deferred = []
+
     def _make_layout(self):
         side = pn.Column(
             pn.Card(
@@ -277,7 +295,7 @@ class TuningPage:
                        self._with_error(self.control_period, "control_period")),
                 title="Initial state (x1..x4) and horizon", sizing_mode="stretch_width",
             ),
-            pn.Card(
+            self._later(
                 pn.Row(self._with_error(self.u_max, "u_max"), self._with_error(self.tau, "tau")),
                 self.anti_windup,
                 pn.Row(self.singular_kind, self.singular_delta),
@@ -288,11 +306,10 @@ class TuningPage:
                 pn.Row(self._with_error(self.delay, "delay"), self._with_error(self.seed, "seed")),
                 self._with_error(self.torque_noise, "torque_noise"),
                 self._error("velocity"),
-                title="Torque limit and the board's imperfections", sizing_mode="stretch_width",
+                title="Torque limit and the board's imperfections",
             ),
-            pn.Card(
-                self.download_gains, self.download_figures, self.download_roa,
-                title="Export", sizing_mode="stretch_width",
+            self._later(
+                self.download_gains, self.download_figures, self.download_roa, title="Export",
             ),
             width=400,
         )  # fmt: skip
@@ -317,8 +334,8 @@ class TuningPage:
                 pn.Column(self.checks, width=470),
                 pn.pane.Bokeh(self.fig_singular),
             ),
-            pn.Card(roa, title="Region of attraction (on request)", sizing_mode="stretch_width"),
-            pn.Card(
+            self._later(roa, title="Region of attraction (on request)"),
+            self._later(
                 pn.Row(
                     self.bench_with,
                     self._with_error(self.bench_seed, "bench_seed"),
@@ -327,7 +344,6 @@ class TuningPage:
                 self.bench_progress,
                 self.bench_note,
                 title="Benchmark scores (on request; docs/benchmark.md)",
-                sizing_mode="stretch_width",
             ),
             sizing_mode="stretch_width",
         )
