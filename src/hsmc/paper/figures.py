@@ -207,7 +207,7 @@ def _control_lines(ax, result: ExperimentResult, colors, order, label: bool) -> 
             alpha=0.55 if light else 1.0,
             color=colors[j],
             zorder=1 if light else 2 + rank,
-            **(dict(ls="-", lw=0.7) if light else _line(rank)),
+            **(dict(ls="-", lw=0.7 if light else 1.1) if light or len(order) == 1 else _line(rank)),
         )
         shown.append(r.traj.u[_visible(r)])
         if r.switch_time is not None and not _starts_switched(r):
