@@ -67,6 +67,8 @@ def test_describe_says_where_every_value_came_from():
     assert control.get("lqr", systems.get("pendubot")).describe()["design"] == (
         "defaults of lqr for pendubot"
     )
+    inner = control.get("pfl-smc", systems.get("pendubot"), alpha=0.6, c1=7.5, c2=5.6)
+    assert inner.describe()["design"] == "defaults of pfl-smc for pendubot; given: alpha, c1, c2"
     every = dict.fromkeys(control.REGISTRY["lqr"].parameters, 1.0)
     assert control.get("lqr", systems.get("pendubot"), **every).describe()["design"] == "given"
     plant = systems.get("pendubot", **PHYS)

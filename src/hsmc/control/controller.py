@@ -164,8 +164,10 @@ class Controller:
             plant_defaults(spec, model, gains) if missing_any else ({}, "given")
         )
         given = [k for k in spec.parameters if k in gains]
-        if missing_any and given and self.design_source != "given":
+        if missing_any and given:
             # the user's values are not the defaults': say which ones are theirs
+            if self.design_source == "given":  # some given, the others defaults all the same
+                self.design_source = f"defaults of {spec.name} for {model.name}"
             self.design_source += f"; given: {', '.join(given)}"
         values = dict(defaults)
         values.update({k: float(v) for k, v in gains.items()})
