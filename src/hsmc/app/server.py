@@ -81,8 +81,9 @@ def screenshot(path, width: int = 1500, height: int = 1250, requests: bool = Tru
     try:
         with chromium() as browser:
             page = browser.new_page(viewport={"width": width, "height": height})
-            page.goto(url)
-            page.wait_for_selector(".status [data-run]", timeout=60_000)
+            # the first view, then the cards that follow it (a busy machine: generous limits)
+            page.goto(url, timeout=120_000, wait_until="commit")
+            page.wait_for_selector(".status [data-run]", timeout=120_000)
             if requests:
                 page.locator(".roa-button button").click()
                 page.wait_for_selector(".roa-done", timeout=300_000)
