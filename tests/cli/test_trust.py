@@ -49,7 +49,8 @@ def test_overwrite_replaces_an_hsmc_store_but_not_a_file_put_inside_it(tmp_path)
     first = run(*SWEEP, "--out", store, *SERIAL)
     assert first.exit_code == 0, first.output
     again = run(*SWEEP, "--out", store, "--overwrite", *SERIAL)
-    assert again.exit_code == 0 and json.loads(again.stdout)["chunks_run"] == 1
+    out = json.loads(again.stdout)
+    assert again.exit_code == 0 and out["chunks_run"] == out["n_chunks"]  # all run again
     (store / "notes.txt").write_text("mine")
     res = run(*SWEEP, "--out", store, "--overwrite", *SERIAL)
     assert res.exit_code == 2 and "notes.txt" in res.stderr

@@ -87,7 +87,8 @@ def test_robust_margin_failure_exits_1():
     "args, code, words",
     [
         (["quadrotor-stand", "--poles", "-7", "-8", "-9"], 1, "eigenvalue 0 for every design"),
-        (["pendubot", "--poles", "1", "2", "3"], 1, "positive"),
+        # unstable poles are bad input, refused with (10)'s reason before any placement
+        (["pendubot", "--poles", "1", "2", "3"], 2, "must have negative real parts ((10)"),
         (["pendubot", "--poles", "-4+2j", "-4", "-10"], 2, "conjugate"),
         (["pendubot", "--poles", "-7", "x", "-9"], 2, "not a number"),
         (["pendubot", "--alpha", "1"], 2, "all of --alpha"),
