@@ -143,6 +143,9 @@ def test_singular_policy_choice_and_units_in_labels(page):
     assert [w.name for w in page.x0] == ["x1(0) [rad]", "x2(0) [rad/s]", "x3(0) [rad]",
                                          "x4(0) [rad/s]"]  # fmt: skip
     assert page.u_max.name == "torque limit u_max [N m]"
+    labels = {k: w.name for k, w in page.gain_inputs.items()}
+    assert labels == {"alpha": "alpha [-]", "c1": "c1 [1/s]", "c2": "c2 [1/s]", "k": "k [1/s]",
+                      "eta": "eta [rad/s^2]", "k1": "k1 [1/s^2]", "k2": "k2 [1/s]"}  # fmt: skip
     assert "[1/s^2]" in page.mu2.name
 
 

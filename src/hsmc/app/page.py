@@ -65,6 +65,26 @@ def _guarded(method):
     return wrapped
 
 
+def gain_unit(name: str, system) -> str | None:
+    """The unit of a gain of the paper's laws on ``system`` (docs/method.md: ``e'' + k2 e' +
+    k1 e = 0``; ``S = alpha s1 + s2``, ``s1 = c1 x3 + x4``, ``s2 = c2 x5 + x6``; ``S' = -k S -
+    eta sgn(S)``; Theorem 2's ``s = c_outer e + e'``), None for one it does not name (LQR's
+    weights...)."""
+    u1, u3 = system.state_units[0], system.state_units[2]
+    rates = {"c1", "c2", "k", "k2", "c_outer", "k_outer"}
+    if name in rates:
+        return "1/s"
+    if name == "k1":
+        return "1/s^2"
+    if name == "alpha":
+        return "-" if u1 == u3 else f"{u1}/{u3}"
+    if name in ("eta", "eta_outer", "D1"):
+        return f"{u1}/s^2"
+    if name == "D2":
+        return f"{u3}/s^2"
+    return None
+
+
 def _css(key: str) -> str:
     return key.replace(":", "-").replace("_", "-")
 
@@ -452,9 +472,15 @@ class TuningPage:
         """Rebuild the gain fields for ``controller`` from ``f.gains``."""
         spec = control.REGISTRY[controller]
         self.gain_inputs = {}
+        system = systems.get(f.system)
         for name in spec.parameters:
-            self.gain_inputs[name] = self._text(f"gain:{name}", name, f.gains.get(name, ""),
-                                                width=110)  # fmt: skip
+            unit = gain_unit(name, system)
+            label = name if unit is None else f"{name} [{unit}]"
+            self.gain_inputs[name] = self._text(
+                f"gain:{name}", label, f.gains.get(name, ""), width=110,
+                description=f"gain {name} of {spec.title}" + (
+                    "" if unit else " (a weight without a unit of its own; docs/method.md)"),
+            )  # fmt: skip
         self.errors = {k: v for k, v in self.errors.items() if not k.startswith("gain:")}
         rows = [self._with_error(self.gain_inputs[n], f"gain:{n}") for n in spec.parameters]
         self.gains_box.objects = [pn.FlexBox(*rows)]
