@@ -77,3 +77,16 @@ def test_describe_says_where_every_value_came_from():
     changed = systems.get("pendubot", theta3=0.012)
     assert changed.source == "paper Table I (lumped theta1..theta5), with theta3=0.012 given"
     assert control.get("pfl-smc", changed, k=3.0).describe()["plant"] == changed.source
+
+
+def test_plant_param_takes_physical_parameters_too():
+    def final(params):
+        a = [x for k, v in params.items() for x in ("--plant-param", f"{k}={v}")]
+        res = runner.invoke(app, ["simulate", "pendubot", "--t-final", "0.5", *a, "--json"])
+        assert res.exit_code == 0, res.output
+        return json.loads(res.stdout)["final_state"]
+
+    # the true plant from its links, the controller on the nominal model: as the lumped set
+    np.testing.assert_allclose(final(PHYS), final(LUMPED), rtol=0, atol=1e-12)
+    res = runner.invoke(app, ["simulate", "pendubot", "--plant-param", "m1=1"])
+    assert res.exit_code == 2 and "--plant-param: physical parametrization needs all" in res.output

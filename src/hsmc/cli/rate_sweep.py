@@ -84,7 +84,7 @@ def rate_sweep_cmd(
         )
     plant = parse_params(plant_param, "--plant-param")
     sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
-    check_plant_params(sysm, plant)
+    lumped_plant = check_plant_params(sysm, plant)
     imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
     try:
         rows = hardware.rate_sweep(
@@ -96,7 +96,7 @@ def rate_sweep_cmd(
             dt_max=dt_max,
             imperfections=imp,
             tail=tail,
-            plant_params=plant or None,
+            plant_params=lumped_plant or None,
         )
     except ValueError as e:
         fail(str(e))

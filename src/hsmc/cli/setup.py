@@ -102,16 +102,24 @@ def build_setup(
     return system, ctrl
 
 
-def check_plant_params(system, plant_params: dict) -> None:
-    """The true plant (``--plant-param``) checked as :func:`build_setup` checks the model."""
+def check_plant_params(system, plant_params: dict) -> dict:
+    """The true plant (``--plant-param``) checked as :func:`build_setup` checks the model;
+    returns its lumped parameters to run: those given, or (the pendubot's and Furuta's
+    physical ones, all of them, as ``--param`` takes them) the lumped ones they map to."""
+    from .. import systems
     from ..systems.checks import check_physical
 
     if not plant_params:
-        return
+        return plant_params
     try:
+        phys = systems.PHYSICAL.get(system.name)
+        if phys is not None and set(plant_params) & (set(phys.units) - set(system.params)):
+            true = systems.get(system.name, **plant_params)  # the map and its checks
+            plant_params = dict(true.params)
         check_physical(system.with_params(**plant_params))
     except ValueError as e:
         fail(f"--plant-param: {e}")
+    return plant_params
 
 
 def imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed):

@@ -283,7 +283,7 @@ def _run(o: dict):
         anti_windup=o["anti_windup"],
         singular_policy=o["singular_policy"],
     )
-    check_plant_params(sysm, plant)
+    lumped_plant = check_plant_params(sysm, plant)
     x0 = o["x0"]
     if x0 is None:
         x0 = control.paper_x0(o["system"], ctrl.name)
@@ -304,7 +304,7 @@ def _run(o: dict):
             disturbance=dist,
             method=o["method"],
             imperfections=imp,
-            plant_params=plant or None,
+            plant_params=lumped_plant or None,
             record_every=o["record_every"],
         )
     except ValueError as e:
