@@ -293,7 +293,7 @@ def test_overflowing_disturbance_is_reported_not_a_typeerror():
 
 
 def test_report_formats_none_as_a_dash():
-    from hsmc.cli._app import num
+    from hsmc.cli.format import num
 
     assert num(None) == "-" and num(1.23456) == "1.235" and num(2.0, ".2f") == "2.00"
 

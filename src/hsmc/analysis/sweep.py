@@ -40,6 +40,17 @@ GAINS_OFFSET = 4  # law parameters start after [switch kind, eps, singular_tol, 
 MAX_AXIS_VALUES = 100_000
 
 
+#: A sweep without ``--chunk`` has at least this many chunks (so its progress moves as they
+#: finish), of at most :data:`MAX_DEFAULT_CHUNK` cases.
+MIN_CHUNKS, MAX_DEFAULT_CHUNK = 16, 1000
+
+
+def default_chunk(n_cases: int) -> int:
+    """Cases per chunk of a sweep of ``n_cases`` when none is given: ``n_cases / 16`` rounded
+    up, at most 1000 (a function of the sweep alone, so ``--resume`` finds the same chunks)."""
+    return max(1, min(MAX_DEFAULT_CHUNK, -(-int(n_cases) // MIN_CHUNKS)))
+
+
 @dataclass
 class SweepSpec:
     """Everything that defines a sweep (JSON-ready; stored with the results).
@@ -159,14 +170,14 @@ def _setup_cached(text: str):
     if spec.controller not in control.names():
         raise ValueError(f"unknown controller {spec.controller!r}; accepted: {control.names()}")
     law = control.REGISTRY[spec.controller]
-    base = systems.get(spec.system)
-    sys_params = {k: v for k, v in spec.params.items() if k in base.params}
+    accepted = systems.parameter_names(spec.system)  # lumped, then physical ones
+    sys_params = {k: v for k, v in spec.params.items() if k in accepted}
     gains = {k: v for k, v in spec.params.items() if k in law.parameters}
     unknown = sorted(set(spec.params) - set(sys_params) - set(gains))
     if unknown:
         raise ValueError(
             f"unknown params {unknown}; accepted: gains {list(law.parameters)}, "
-            f"system parameters {list(base.params)}"
+            f"system parameters {accepted}"
         )
     system = systems.get(spec.system, **sys_params)
     ctrl = control.get(spec.controller, system, switch=spec.switch, **gains)

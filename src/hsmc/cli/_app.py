@@ -147,12 +147,6 @@ def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, 
     return out
 
 
-def num(value, spec: str = ".4g") -> str:
-    """``value`` formatted by ``spec`` for a report; None (a metric a run did not reach, a
-    non-finite number in JSON) is ``"-"``, never a TypeError."""
-    return "-" if value is None else format(value, spec)
-
-
 def jsonable(obj):
     """``obj`` with non-finite floats as None and tuples as lists (for ``json.dumps``)."""
     if isinstance(obj, float):

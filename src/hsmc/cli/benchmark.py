@@ -7,7 +7,8 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from ._app import app, console, err_console, fail, num, print_json
+from ._app import app, console, err_console, fail, print_json
+from .format import num
 from .paths import results_dir
 
 #: What ``--out DIR`` writes.

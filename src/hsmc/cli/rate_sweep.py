@@ -8,7 +8,8 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, console, fail, num, parse_params, print_json, wrote
+from ._app import app, console, fail, parse_params, print_json, wrote
+from .format import num
 from .options import (
     ControllerOpt,
     CountsOpt,
@@ -86,7 +87,7 @@ def rate_sweep_cmd(
         )
     plant = parse_params(plant_param, "--plant-param")
     sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
-    check_plant_params(sysm, plant)
+    lumped_plant = check_plant_params(sysm, plant)
     imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
     try:
         rows = hardware.rate_sweep(
@@ -98,7 +99,7 @@ def rate_sweep_cmd(
             dt_max=dt_max,
             imperfections=imp,
             tail=tail,
-            plant_params=plant or None,
+            plant_params=lumped_plant or None,
         )
     except ValueError as e:
         fail(str(e))

@@ -176,7 +176,7 @@ def roa_cmd(
             if out:
                 res["dataset"]().to_netcdf(out, engine="scipy")
                 summary["out"] = str(out)
-            _report(summary, json_out)
+            _report(summary, json_out, _units(sysm))
             if out:
                 wrote(out, "samples", json_out=json_out)
             return
@@ -241,40 +241,46 @@ def roa_cmd(
     if out:
         ds.to_netcdf(out, engine="scipy")
         summary["out"] = str(out)
-    _report(summary, json_out)
+    _report(summary, json_out, _units(sysm))
     for path, what in ((plot, "plot"), (out, "map")):
         if path:
             wrote(path, what, json_out=json_out)
 
 
-def _report(summary: dict, json_out: bool):
+def _units(sysm) -> dict:
+    """``x1..x4`` and the coordinates' names -> their units, for the human tables."""
+    names = [f"x{i + 1}" for i in range(4)]
+    return dict(zip(names, sysm.state_units, strict=True)) | dict(
+        zip(sysm.state_names, sysm.state_units, strict=True)
+    )
+
+
+def _report(summary: dict, json_out: bool, units=None):
     if json_out:
         print_json(summary)
         return
     from rich.markup import escape
     from rich.table import Table
 
+    from .format import num, summary_rows
+
     table = Table(
-        show_header=False,
         title=escape(
             f"{summary.get('system')} {summary.get('controller')} ({summary.get('switch', '')})"
         ),
     )
-    for k, v in summary.items():
-        if k in ("system", "controller", "switch", "by_axis") or v is None:
-            continue
-        table.add_row(k, escape(f"{v:.4g}" if isinstance(v, float) else str(v)))
+    table.add_column(escape("quantity [unit]"))
+    table.add_column("value")
+    for label, text in summary_rows(summary, units):
+        table.add_row(escape(label), escape(text))
     console.print(table)
     for name, rows in summary.get("by_axis", {}).items():
         axis = Table(title=f"converged fraction by {name}")
-        for col in (name, "converged", "cases"):
-            axis.add_column(col, justify="right")
+        for col in (f"{name}{f' [{units[name]}]' if units and name in units else ''}",
+                    "converged [fraction]", "cases [count]"):  # fmt: skip
+            axis.add_column(escape(col), justify="right")
         for value, frac, n in rows:
-            axis.add_row(
-                f"{value:.4g}" if isinstance(value, float) else str(value),
-                "-" if frac is None else f"{frac:.3f}",
-                str(n),
-            )
+            axis.add_row(num(value), "-" if frac is None else f"{frac:.3f}", str(n))
         console.print(axis)
 
 
@@ -306,7 +312,13 @@ def sweep_cmd(
     switch: SwitchOpt = None,
     disturbance: DisturbanceOpt = "none",
     param: ParamOpt = None,
-    chunk: Annotated[int, typer.Option(help="cases per chunk (one Dask task each)")] = 1000,
+    chunk: Annotated[
+        int | None,
+        typer.Option(
+            help="cases per chunk (one Dask task each; the progress moves as chunks finish) "
+            "[default: cases / 16, at most 1000]"
+        ),
+    ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option(
@@ -327,13 +339,15 @@ def sweep_cmd(
     """Sweep a closed loop over a grid or Monte-Carlo draws of plant mismatch, gains, poles,
     switching function, disturbance and initial state; chunks run on Dask and stream into a
     resumable Zarr store."""
+    from dataclasses import replace
+
     from ._app import require_extra
 
     require_extra("dask", "hsmc sweep", None if scheduler != "serial" else ("zarr",))
     from ..analysis.distributed import run_sweep
     from ..analysis.progress import progress_bar
     from ..analysis.sizes import count_cases
-    from ..analysis.sweep import SweepSpec, parse_axis
+    from ..analysis.sweep import MAX_DEFAULT_CHUNK, SweepSpec, default_chunk, parse_axis
     from .setup import build_setup, check_workers, switch_or_default
 
     output_dir(out)
@@ -362,8 +376,10 @@ def sweep_cmd(
             t_final=t_final,
             dt=dt,
             control_period=control_period,
-            chunk=chunk,
+            chunk=MAX_DEFAULT_CHUNK if chunk is None else chunk,
         )
+        if chunk is None:
+            spec = replace(spec, chunk=default_chunk(spec.n_cases))
         from ..analysis.sweep import setup
 
         setup(spec)
@@ -382,7 +398,7 @@ def sweep_cmd(
     except RuntimeError as e:
         fail(str(e), EXIT_FAILED)
     summary.update(system=system, controller=controller, switch=switch)
-    _report(summary, json_out)
+    _report(summary, json_out, _units(sysm))
     for name in summary.get("recreated_arrays", []):
         warn(f"the store had no {name} array: made again, its chunks recomputed")
     for entry in summary.get("damaged_recomputed", []):

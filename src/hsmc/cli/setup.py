@@ -24,17 +24,17 @@ def split_params(system_name: str, controller_name: str, params: dict):
     neither, listing what is accepted."""
     from .. import control, systems
 
-    base = systems.get(system_name)
+    accepted = systems.parameter_names(system_name)  # lumped, then physical ones
     if controller_name not in control.names():
         raise ValueError(f"unknown controller {controller_name!r}; accepted: {control.names()}")
     spec = control.REGISTRY[controller_name]
-    sys_params = {k: v for k, v in params.items() if k in base.params}
+    sys_params = {k: v for k, v in params.items() if k in accepted}
     gains = {k: v for k, v in params.items() if k in spec.parameters}
     unknown = sorted(set(params) - set(sys_params) - set(gains))
     if unknown:
         raise ValueError(
             f"unknown --param {unknown} for {system_name} with {controller_name}; accepted: "
-            f"gains {list(spec.parameters)}, system parameters {list(base.params)}"
+            f"gains {list(spec.parameters)}, system parameters {accepted}"
         )
     return sys_params, gains
 
@@ -154,16 +154,24 @@ def check_workers(workers: int | None) -> None:
         )
 
 
-def check_plant_params(system, plant_params: dict) -> None:
-    """The true plant (``--plant-param``) checked as :func:`build_setup` checks the model."""
+def check_plant_params(system, plant_params: dict) -> dict:
+    """The true plant (``--plant-param``) checked as :func:`build_setup` checks the model;
+    returns its lumped parameters to run: those given, or (the pendubot's and Furuta's
+    physical ones, all of them, as ``--param`` takes them) the lumped ones they map to."""
+    from .. import systems
     from ..systems.checks import check_physical
 
     if not plant_params:
-        return
+        return plant_params
     try:
+        phys = systems.PHYSICAL.get(system.name)
+        if phys is not None and set(plant_params) & (set(phys.units) - set(system.params)):
+            true = systems.get(system.name, **plant_params)  # the map and its checks
+            plant_params = dict(true.params)
         check_physical(system.with_params(**plant_params))
     except ValueError as e:
         fail(f"--plant-param: {e}")
+    return plant_params
 
 
 def imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed):

@@ -51,6 +51,14 @@ def header(
     ctype = "float" if precision == "float" else "double"
     mant = "DBL_MANT_DIG" if precision == "double" else "FLT_MANT_DIG"
     need = 53 if precision == "double" else 24
+    # what the user asked for: --fixed is a fixed-point law behind a float interface
+    flag = "fixed" if fixed else precision
+    asked = (
+        f"precision asked at generation: --fixed (32-bit fixed-point law; its interface "
+        f"hsmc_real is float, {need}-bit mantissa)"
+        if fixed
+        else f"precision asked at generation: --{precision} ({need}-bit mantissa)"
+    )
     codes = "\n".join(
         f"#define {n} {v}{' ' * (18 - len(n))}/* {what} */"
         for (n, v), what in zip(
@@ -99,9 +107,9 @@ def header(
 
 #include <float.h>
 
-/* precision asked at generation: {precision} ({need}-bit mantissa) */
+/* {asked} */
 #if {mant} < {need}
-#error "hsmc: generated with --{precision}, but this compiler's {ctype} has fewer than \
+#error "hsmc: generated with --{flag}, but this compiler's {ctype} has fewer than \
 {need} mantissa bits (avr-gcc: double is 32-bit); regenerate with --float"
 #endif
 
