@@ -43,7 +43,7 @@ def test_a_changed_file_or_other_values_are_derived(tmp_path, monkeypatch):
     good = derived._shipped(pend)
     assert good is not None
     doc = json.loads((folder / "pendubot.json").read_text())
-    doc["jacobian"][0] = ["float", "1.5"]  # a wrong entry
+    doc["entries"][0] = ["float", "1.5"]  # a wrong entry
     text = json.dumps(doc) + "\n"
     (folder / "pendubot.json").write_text(text)
     assert derived._shipped(pend) is None  # not the pinned file
@@ -52,4 +52,4 @@ def test_a_changed_file_or_other_values_are_derived(tmp_path, monkeypatch):
     # another parameter value: not the shipped results (derived, then cached)
     other = pend.with_params(theta1=0.04)
     assert derived._shipped(other) is None
-    assert derived.derived(pend).jacobian == good.jacobian  # derived again: the same trees
+    assert derived.derived(pend).entries == good.entries  # derived again: the same trees

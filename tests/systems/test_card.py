@@ -174,6 +174,7 @@ def _vanishing_term(seed: int = 1) -> str:
         "g",  # issue 27: params.g changed to 5.0
         "vanishing-term",  # issue 27: an extra term zero at the fixed check points
         "affine",
+        "jacobian",  # the linearization's entries, shipped in the card
         "source-number",
         "source-payload",
         "source-attribute",
@@ -198,6 +199,9 @@ def test_tampered_card_is_refused_said_and_runs_nothing(
             doc["affine_source"] = "\n".join(src) + "\n"
         elif edit == "affine":
             doc["affine"][0] = _scale_first_number(doc["affine"][0])
+        elif edit == "jacobian":
+            k = next(i for i, t in enumerate(doc["jacobian"]) if _scale_first_number(t))
+            doc["jacobian"][k] = _scale_first_number(doc["jacobian"][k])
         elif edit == "source-number":
             doc["affine_source"] = doc["affine_source"].replace("2*", "3*", 1)
         elif edit == "source-payload":
