@@ -1,0 +1,64 @@
+"""The generated estimators on the paper's board (ATmega2560, simavr), sample by sample.
+
+:func:`run_estimator` builds ``avr/est_main.c`` around the C of
+:mod:`hsmc.codegen.estimators_c` and runs it in simavr through the same driver as the law's
+benchmark (:func:`hsmc.codegen.avr.run`): each sample's angles and input go in, the four
+outputs come back exactly (9 digits of a float) with the cycles of the estimator's call.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from .avr import AVR_FLAGS, _asset, run
+
+
+def compile_estimator(c_source: str, work_dir, n_steps: int) -> Path:
+    """Build the estimator firmware for ``n_steps`` samples in ``work_dir``; its ELF."""
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "hsmc_estimator.h").write_text(c_source)
+    main = work / "est_main.c"
+    main.write_text(_asset("est_main.c"))
+    elf = work / "est.elf"
+    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={int(n_steps)}UL", "-I", str(work)]
+    cmd += ["-o", str(elf), str(main), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if res.returncode != 0 or res.stderr.strip():
+        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
+    return elf
+
+
+def run_estimator(c_source: str, q, u_prev, work_dir):
+    """The estimator of ``c_source`` on the simulated chip at each sample.
+
+    Parameters
+    ----------
+    q : array (n, 2)
+        The measured angles x1, x3 at each sample [rad] (sent as 9-digit floats).
+    u_prev : array (n,)
+        The input sent over the period before each sample.
+
+    Returns
+    -------
+    cycles : ndarray (n,)
+        Cycles of each ``hsmc_estimate`` call (between its two GPIOR0 marks, one cycle of
+        the mark included).
+    y : ndarray (n, 4), float32
+        The estimator's outputs x1..x4 at each sample, as the chip computed them.
+    """
+    q = np.asarray(q, float).reshape(-1, 2)
+    u_prev = np.asarray(u_prev, float).reshape(-1)
+    if len(u_prev) != len(q):
+        raise ValueError(f"u_prev has {len(u_prev)} samples, q has {len(q)}")
+    work = Path(work_dir)
+    elf = compile_estimator(c_source, work, len(q))
+    feed = iter(np.column_stack([q[:, 0], u_prev, q[:, 1], np.zeros(len(q))]))
+    events = run(elf, work, lambda kind, c, v: next(feed) if kind == "R" else None)
+    begin = np.array([e[1] for e in events if e[0] == "B"])
+    end = np.array([e[1] for e in events if e[0] == "E"])
+    y = np.array([e[2] for e in events if e[0] == "W"], np.float32).reshape(-1, 4)
+    return end - begin, y
