@@ -518,6 +518,7 @@ def pins_in_the_loop(
     work_dir,
     interval_us: float = 50.0,
     after_stop: float = 0.1,
+    zeroed_at_equilibrium: bool = False,
 ) -> PinsResult:
     """The sketch on the simulated chip with its real sensor path, around ``system``.
 
@@ -540,6 +541,11 @@ def pins_in_the_loop(
     after_stop : float
         Simulated time [s] the run goes on after the sketch's safe stop (the plant then
         moves with the motor off), before it ends early.
+    zeroed_at_equilibrium : bool
+        The encoders were zeroed at the equilibrium and the links then moved to ``x0``: the
+        pins start at ``x0``'s positions and the sketch's counts are preset to them (before
+        its setup reads them), so it sees ``x0``; False: the counts start at 0 whatever
+        ``x0`` (the sketch reads ``x0`` as the equilibrium).
     """
     from ..sim import compose, disturbance
 
@@ -555,6 +561,9 @@ def pins_in_the_loop(
         raise ValueError(f"PWM pin {pins.pwm}: the harness reads Timer2's pins {sorted(MEGA_PWM)}")
     cmd += [str(v) for v in MEGA_PWM[pins.pwm]]
     cmd += [str(v) for v in _sketch_symbols(elf, ("count1", "count2", "overruns"))]
+    if zeroed_at_equilibrium:
+        n0 = quadrature_position(np.asarray(x0, float)[[0, 2]], pins.counts_per_rev)
+        cmd += [str(int(v)) for v in n0]
     dist = disturbance.make(None)
     spec = controller.spec
     k = compose.build(system.affine_kernel, spec.law, spec.advance, dist.kernel, True)

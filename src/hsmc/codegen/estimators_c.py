@@ -177,12 +177,16 @@ def trace(est: Estimator, h: float, model=None, quantum=(0.0, 0.0), wraps=(0.0, 
         # order of operations (and its operation count)
         par = [math.copysign(1.0, v) * _lit(abs(v)) if v != 0.0 else 0.0 for v in par]
     w1, w3 = (float(w) for w in wraps)
+    # h as a literal: Levant's differentiator multiplies by it; the differences divide by it,
+    # printed as a product with the literal 1/h (a float division costs three products on
+    # the ATmega2560; 1/h is exact at the usual rates, 1 kHz: 1000)
+    h_arg = _lit(h) if est.code == EST_LEVANT else 1 / _lit(1.0 / h)
     samples = []
     with _stand_ins(w1, w3):
         for k in (0, 1):
             E = list(E_SYMS)
             out = est_mod.estimate(
-                est.code, par, E, k, Y1, sp.S.Zero, Y3, sp.S.Zero, U_PREV, _lit(h), w1, w3
+                est.code, par, E, k, Y1, sp.S.Zero, Y3, sp.S.Zero, U_PREV, h_arg, w1, w3
             )
             samples.append((tuple(sp.sympify(v) for v in out), tuple(sp.sympify(v) for v in E)))
     return TracedEstimator(est, float(h), samples[0], samples[1], (w1, w3))

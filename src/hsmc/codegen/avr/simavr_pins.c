@@ -23,7 +23,12 @@
  *        ADDR_COUNT1 ADDR_COUNT2 ADDR_OVERRUNS
  * (pins as port letter and bit, e.g. E4; TCCR and OCR the data addresses of the PWM pin's
  * timer control and compare registers, COM the bit that connects its output; then the
- * data addresses of the sketch's count1, count2 (int32) and overruns (uint16)). Exit status 3 when MAX_CYCLES passed (the
+ * data addresses of the sketch's count1, count2 (int32) and overruns (uint16)); optionally
+ * N1_0 N2_0: the encoders' positions at power-up, counted from the equilibrium (the
+ * encoders were zeroed there and the links then moved): the pins start there and, at the
+ * pauses until the sketch's first GPIOR0 mark (the C runtime clears the counts, setup then
+ * reads them), the sketch's counts are set to the x2 decoding's floor((n + 1) / 2) of the
+ * pins' positions. Exit status 3 when MAX_CYCLES passed (the
  * normal end: a sketch loops forever), 4 when the firmware crashed or stopped. */
 #include <stdint.h>
 #include <stdio.h>
@@ -53,6 +58,14 @@ static long read_i32(avr_t *avr, unsigned long a)
 {
     return (long)(int32_t)((uint32_t)avr->data[a] | ((uint32_t)avr->data[a + 1] << 8) |
                            ((uint32_t)avr->data[a + 2] << 16) | ((uint32_t)avr->data[a + 3] << 24));
+}
+static void write_i32(avr_t *avr, unsigned long a, long v)
+{
+    const uint32_t u = (uint32_t)(int32_t)v;
+    avr->data[a] = u & 0xFF;
+    avr->data[a + 1] = (u >> 8) & 0xFF;
+    avr->data[a + 2] = (u >> 16) & 0xFF;
+    avr->data[a + 3] = (u >> 24) & 0xFF;
 }
 static unsigned long long seg_start = 0;
 
@@ -119,10 +132,13 @@ static void on_dir(struct avr_irq_t *irq, uint32_t value, void *param)
     dir_level = value != 0;
 }
 
+static int marked = 0; /* the sketch's loop has started (its first GPIOR0 mark) */
+
 static void on_mark(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
 {
     (void)param;
     avr->data[addr] = v;
+    marked = 1;
     printf("M %llu %u\n", (unsigned long long)avr->cycle, v);
 }
 
@@ -132,9 +148,12 @@ int main(int argc, char **argv)
     avr_t *avr;
     unsigned long long max_cycles, interval, next_pause;
     int state, i;
-    if (argc != 18) {
+    long n0[2] = {0, 0};
+    int preset = 0;
+    if (argc != 18 && argc != 20) {
         fprintf(stderr,
-                "usage: %s ELF MCU FREQ MAX_CYCLES INTERVAL A1 B1 A2 B2 PWM DIR TCCR COM OCR C1 C2 OVER\n",
+                "usage: %s ELF MCU FREQ MAX_CYCLES INTERVAL A1 B1 A2 B2 PWM DIR TCCR COM OCR C1 C2 OVER"
+                " [N1_0 N2_0]\n",
                 argv[0]);
         return 2;
     }
@@ -159,6 +178,11 @@ int main(int argc, char **argv)
     addr_c1 = strtoul(argv[15], NULL, 0);
     addr_c2 = strtoul(argv[16], NULL, 0);
     addr_over = strtoul(argv[17], NULL, 0);
+    if (argc == 20) {
+        n0[0] = strtol(argv[18], NULL, 0);
+        n0[1] = strtol(argv[19], NULL, 0);
+        preset = 1;
+    }
     avr->log = 0;
     the_avr = avr;
     for (i = 0; i < 2; i++) {
@@ -168,7 +192,7 @@ int main(int argc, char **argv)
         enc[i].bit_a = argv[6 + 2 * i][1] - '0';
         enc[i].port_b = argv[7 + 2 * i][0];
         enc[i].bit_b = argv[7 + 2 * i][1] - '0';
-        enc[i].pos = enc[i].target = 0;
+        enc[i].pos = enc[i].target = n0[i];
         enc[i].next_edge = ~0ULL;
         set_pins(&enc[i]);
     }
@@ -194,6 +218,12 @@ int main(int argc, char **argv)
         if (avr->cycle >= next_pause) {
             long n[2];
             account(avr->cycle);
+            if (preset && !marked) { /* until the loop starts: the counts the pins stand at */
+                for (i = 0; i < 2; i++) {
+                    const long n = enc[i].pos;
+                    write_i32(avr, i ? addr_c2 : addr_c1, n >= 0 ? (n + 1) / 2 : -((-n) / 2));
+                }
+            }
             printf("P %llu %.6f %ld %ld %u\n", (unsigned long long)avr->cycle, high_sum,
                    read_i32(avr, addr_c1), read_i32(avr, addr_c2),
                    (unsigned)(avr->data[addr_over] | (avr->data[addr_over + 1] << 8)));

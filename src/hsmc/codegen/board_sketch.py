@@ -1,0 +1,92 @@
+"""The encoder sketch set from a board record (:mod:`hsmc.sim.board`): what is simulated is
+what is flashed.
+
+:func:`settings` reads the record the simulator runs (``hsmc simulate --board``): the
+encoders' counts per revolution (the sketch's x2 decoding: half as many lines), the
+controller rate, the actuator limit (the driver's full scale ``U_FULL``, told to the law),
+the command resolution (the sketch's 255 duty steps) and the estimator, whose C is traced
+from the simulator's own function (:mod:`hsmc.codegen.estimators_c`) with the parameters
+the simulator designs for the same model, period and encoder steps. What the sketch cannot
+carry is refused with the value and what is accepted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from ..sim.board import BoardRecord, load
+from ..sim.simulate import revolute_of
+from .arduino import Pins, sketch
+from .build import _sketch_ident
+from .build import write as write_c
+from .estimators_c import estimator_source
+
+#: The sketch's duty steps (analogWrite's 8 bits).
+SKETCH_PWM_STEPS = 255
+
+
+@dataclass(frozen=True)
+class BoardSketch:
+    """The sketch's settings from a board: its wiring, rate, limit and estimator C."""
+
+    board: BoardRecord
+    pins: Pins
+    rate_hz: float
+    u_max: float
+    estimator_c: str
+
+
+def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
+    """The encoder sketch's settings from ``board`` (a :class:`BoardRecord`, a preset name or
+    a file) for ``controller`` on ``system``; ``pins``: the wiring apart from the counts and
+    the full scale, which the board sets."""
+    rec = load(board)
+    where = f"board {rec.name!r}"
+    if rec.sensor != "encoder":
+        raise ValueError(
+            f"{where}: the generated encoder sketch reads quadrature encoders; sensors.kind is "
+            f"{rec.sensor!r} (accepted: 'encoder'; the stand sketch has its own IMU path)"
+        )
+    c1, c3 = rec.counts_per_rev
+    if c1 != c3 or c1 is None or int(c1) % 2:
+        raise ValueError(
+            f"{where}: the sketch decodes both encoders x2 (every edge of channel A): "
+            "counts_per_rev must be one even number for both angles, got "
+            f"{list(rec.counts_per_rev)}"
+        )
+    if rec.u_max is None:
+        raise ValueError(
+            f"{where}: the sketch needs actuator.u_max (the torque at full duty), got none"
+        )
+    if rec.pwm_steps not in (None, SKETCH_PWM_STEPS):
+        raise ValueError(
+            f"{where}: the sketch drives {SKETCH_PWM_STEPS} duty steps; actuator.pwm_steps is "
+            f"{rec.pwm_steps!r} (accepted: {SKETCH_PWM_STEPS} or absent)"
+        )
+    if rec.predictor:
+        raise ValueError(f"{where}: predictor = true is not generated in C (accepted: false)")
+    q = 2.0 * math.pi / int(c1)
+    wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
+    src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
+    p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
+    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src)
+
+
+def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
+    """The C files of ``gen`` and the sketch with ``bs``'s settings (as
+    :func:`hsmc.codegen.build.write`); ``gen`` must run at the board's rate."""
+    if abs(gen.rate_hz - bs.rate_hz) > 1e-9 * bs.rate_hz:
+        raise ValueError(
+            f"the controller was generated at {gen.rate_hz:g} Hz, the board runs at "
+            f"{bs.rate_hz:g} Hz"
+        )
+    out = Path(out_dir)
+    paths = write_c(gen, out, sketch_name="")
+    ident = _sketch_ident(out, sketch_name)
+    if ident:
+        path = out / f"{ident}.ino"
+        path.write_text(sketch(gen, ident, bs.pins, estimator=bs.estimator_c))
+        paths.append(path)
+    return paths

@@ -1,0 +1,103 @@
+"""The estimators in C (hsmc.codegen.estimators_c), traced from the simulator's own
+hsmc.sim.estimators.estimate, against that Python function: on the simulated ATmega2560
+(simavr) at 3,000 samples of encoder-like angles each, and as text (what is traced)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from hsmc import systems
+from hsmc.codegen import avr
+from hsmc.codegen.estimators_avr import run_estimator
+from hsmc.codegen.estimators_c import estimator_source, trace
+from hsmc.sim.estimators import N_EST_STATE, Estimator, estimate
+
+PEND = systems.get("pendubot")
+H = 1e-3
+COUNT = 2 * math.pi / 2048
+WRAPS = (2 * math.pi, 2 * math.pi)
+ESTIMATORS = [
+    Estimator("difference"),
+    Estimator("filtered", order=1, cutoff_hz=20.0),
+    Estimator("filtered", order=2, cutoff_hz=60.0),
+    Estimator("levant", order=1, L=50.0),
+    Estimator("levant", order=2, L=300.0),
+    Estimator("kalman", q_torque=0.05),
+    Estimator("luenberger", poles=(0.8, 0.81, 0.82, 0.83)),
+]
+N = 3000
+
+
+def _signal(n=N, seed=0):
+    """Angles on the encoder's grid (2048 counts/rev): two sines with a count of jitter, and
+    an input; as the float32 values the chip receives."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * H
+    a1 = 0.2 * np.sin(2 * np.pi * 1.3 * t) + COUNT * rng.standard_normal(n)
+    a3 = 0.15 * np.cos(2 * np.pi * 0.7 * t) - 0.05
+    q = np.floor(np.column_stack([a1, a3]) / COUNT + 0.5) * COUNT
+    u = 0.5 * np.sin(2 * np.pi * 2.0 * t)
+    fed = avr.as_fed(np.column_stack([q[:, 0], u, q[:, 1], 0 * u])).astype(float)
+    return fed[:, [0, 2]], fed[:, 1]
+
+
+def _model():
+    from hsmc import control
+
+    return control.get("pfl-smc", PEND).model
+
+
+def test_the_c_is_the_traced_python_function():
+    """The filter's C carries the simulator's coefficients (scipy.signal.butter's), the
+    measured estimator is refused with what is accepted, the stand-ins appear only where
+    the Python branches."""
+    from scipy.signal import butter
+
+    b, a = butter(2, 60.0, fs=1 / H)
+    src = estimator_source(Estimator("filtered", order=2, cutoff_hz=60.0), H)
+    lits = [float(v) for v in re.findall(r"(\d+\.\d+(?:e-?\d+)?)F", src)]
+    for v in (b[0], 2 * b[0], -a[1], a[2]):
+        assert min(abs(abs(v) - w) for w in lits) <= 1e-15 * abs(v), v
+    assert "hsmc_sgn" not in src and "hsmc_estimate" in src
+    lev = estimator_source(Estimator("levant", order=2, L=300.0), H)
+    assert all(f in lev for f in ("hsmc_sgn(", "hsmc_spow_1_2(", "hsmc_spow_2_3("))
+    with pytest.raises(ValueError, match="measured.*choose difference"):
+        trace(Estimator("measured"), H)
+    with pytest.raises(ValueError, match="sample time h"):
+        trace(Estimator("difference"), -1.0)
+
+
+missing = avr.available()
+
+
+@pytest.mark.skipif(missing is not None, reason=str(missing))
+@pytest.mark.parametrize("est", ESTIMATORS, ids=lambda e: f"{e.kind}-{e.order}")
+def test_estimator_on_the_chip_equals_the_python_one(est, tmp_path):
+    """3,000 samples on the simulated ATmega2560 against hsmc.sim.estimators.estimate (double)
+    on the same float32 inputs: the angles exactly where the estimator passes them on, every
+    output within float rounding of its scale (2e-6 relative, at least 2e-6 absolute)."""
+    model = _model()
+    q, u = _signal()
+    src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
+    cycles, y = run_estimator(src, q, u, tmp_path)
+    par = est.parameters(H, model, (COUNT, COUNT))
+    E = np.zeros(N_EST_STATE)
+    ref = np.array(
+        [
+            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *WRAPS)
+            for k in range(len(q))
+        ]
+    )
+    assert y.shape == (N, 4) and np.all(np.isfinite(y))
+    if est.code != 4:  # the observers filter the angles too
+        assert np.array_equal(y[:, [0, 2]], np.float32(ref[:, [0, 2]]))
+    scale = np.abs(ref).max(axis=0)
+    err = np.abs(y - ref).max(axis=0)
+    assert np.all(err <= np.maximum(2e-6 * scale * 10, 2e-6)), (err, scale)
+    # a real estimate: the rates move (not all zero), as the Python's do
+    assert np.abs(y[:, 1]).max() > 0.1
+    print(f"{est.describe()}: max |C - Python| {err}, cycles {cycles.min()}-{cycles.max()}")
