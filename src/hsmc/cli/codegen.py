@@ -45,7 +45,9 @@ def codegen_cmd(
     switch: Annotated[
         str | None, typer.Option(help="sgn | sat:EPS | tanh:EPS (default sgn, or --gains')")
     ] = None,
-    rate: Annotated[float, typer.Option(help="controller rate [Hz]")] = 1000.0,
+    rate: Annotated[
+        float | None, typer.Option(help="controller rate [Hz] (default 1000, or --board's)")
+    ] = None,
     double: Annotated[
         bool | None,
         typer.Option(
@@ -79,8 +81,33 @@ def codegen_cmd(
     singular_policy: SingularPolicyOpt = None,
     gains: GainsOpt = None,
     overwrite: OverwriteOpt = False,
+    board: Annotated[
+        str | None,
+        typer.Option(
+            metavar="NAME|FILE",
+            help="take the sketch's settings from a board record: a preset (pendubot-2048) or "
+            "a TOML / JSON file (docs/hardware.md): encoder counts, rate, u_max (the driver's "
+            "full scale, the C's clamp) and the estimator, its C traced from the simulator's",
+        ),
+    ] = None,
 ):
     """Write portable C99 for a controller (and an Arduino sketch calling it at --rate)."""
+    rec = None
+    if board is not None:
+        from ..sim.board import load
+
+        clash = [f for f, v in (("--rate", rate), ("--u-max", u_max)) if v is not None]
+        if clash:
+            fail(f"--board {board} sets the rate and the actuator: give {', '.join(clash)} in "
+                 "the board file instead")  # fmt: skip
+        try:
+            rec = load(board)
+        except ValueError as e:
+            fail(f"--board: {e}")
+        if not sketch:
+            fail("--board sets the sketch's settings: drop --no-sketch")
+        rate, u_max = rec.rate_hz, rec.u_max
+    rate = 1000.0 if rate is None else rate
     if controller not in (None, "pfl-smc", "smc-smc"):
         fail(f"codegen supports --controller pfl-smc or smc-smc, got {controller!r}")
     if not (math.isfinite(rate) and rate > 0):
@@ -95,7 +122,7 @@ def codegen_cmd(
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
         fail(f"--u-max must be a positive finite number, got {u_max}")
     output_dir(out)  # before any work: an existing file or a read-only folder is refused
-    _, ctrl = build_setup(
+    sysm, ctrl = build_setup(
         system,
         controller,
         parse_params(param),
@@ -131,9 +158,25 @@ def codegen_cmd(
         except ValueError as e2:
             fail(str(e2))
     sketch_name = None if sketch else ""
+    bs = None
+    if rec is not None:
+        from ..codegen import board_sketch
+
+        try:
+            bs = board_sketch.settings(rec, sysm, ctrl)
+        except ValueError as e:
+            fail(f"--board: {e}")
+        if not anti_windup and u_max is not None:
+            warn(
+                f"the law is not told the board's u_max = {u_max:g} (--anti-windup tells it; "
+                "--fixed has none): the C clamps |u| <= u_max after the law"
+            )
     # the folder may be the user's: none of the files written may be there already
     results_dir(out, [*file_names(gen, out, sketch_name), *([LIBRARY] if check else [])], overwrite)
-    paths = codegen.write(gen, out, sketch_name=sketch_name)
+    if bs is not None:
+        paths = board_sketch.write(gen, out, bs, sketch_name=sketch_name)
+    else:
+        paths = codegen.write(gen, out, sketch_name=sketch_name)
     cycles, fraction, why = None, None, None
     if target == "atmega2560" and precision != "double":
         why = codegen.avr.available()
@@ -180,6 +223,13 @@ def codegen_cmd(
         "period_fraction": fraction,
         "cycles_skipped": why,
         "fixed_bounds": None if gen.fixed_bounds is None else asdict(gen.fixed_bounds),
+        "board": None
+        if bs is None
+        else {
+            "name": rec.name,
+            "counts_per_rev": 2 * bs.pins.counts_per_rev,
+            "estimator": rec.estimator.describe(),
+        },
     }
     if json_out:
         print_json(summary)
