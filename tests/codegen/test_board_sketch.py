@@ -150,18 +150,20 @@ def runs(board_elf):
 @pytest.mark.slow
 @pytest.mark.skipif(missing is not None, reason=str(missing))
 def test_the_chip_as_hsmc_simulates_the_sketch_with_its_computation_delay(runs):
-    """Every start: no overrun, the work within the period. Where hsmc's simulation of the
-    board with one period of measurement delay (the sketch's 0.78 ms rounded up: a bound
-    on the chip's lag) holds within 3 counts, the chip holds too, its amplitude within 1.5
-    counts; where it falls, the chip falls (safe stop); where it ends outside the band,
-    nothing is claimed. Without the delay hsmc holds every start."""
+    """Every start: no overrun, the work within the period; hsmc's simulation of the board
+    with one period of measurement delay (the sketch's 0.78 ms rounded up) falls exactly
+    where the chip falls (safe stop), and where it holds within 3 counts the chip's
+    amplitude is within a count of its (within 1.1 counts where it ends just outside the
+    band). Without the delay hsmc holds every start."""
     for r in runs:
         assert r["overruns"] == 0 and r["work"] < avr.F_CPU // 1000
         assert _held(r["sim"])
-        if _held(r["sim_delayed"]):
-            assert _held(r["chip"]) and np.all(np.abs(r["chip"] - r["sim_delayed"]) <= 1.5), r
-        if np.all(np.isinf(r["sim_delayed"])):
-            assert r["stop"] is not None, r
+        fell = bool(np.all(np.isinf(r["sim_delayed"])))
+        assert (r["stop"] is not None) == fell, r
+        if fell:
+            continue
+        d = np.abs(r["chip"] - r["sim_delayed"])
+        assert np.all(d <= (1.0 if _held(r["sim_delayed"]) else 1.1)), r
     assert sum(r["stop"] is not None for r in runs) >= 1  # the delay matters: a start falls
 
 
