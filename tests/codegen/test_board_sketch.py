@@ -112,6 +112,28 @@ def _tail(t, x, window=2.0):
     return np.abs(x[tail][:, [0, 2]]).max(axis=0) / COUNT
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(missing is not None, reason=str(missing))
+def test_encoders_zeroed_at_the_upright_read_the_start_state(board_elf):
+    """``zeroed_at_equilibrium``: from (0.052, 0, -0.061, 0) the sketch's counts are the x2
+    decoding of the start's quadrature positions (17 and -20 counts) from the first
+    pauses on, and follow the edges fed after; without it they start at 0."""
+    ctrl, bs, elf, work = board_elf
+    x0 = [0.052, 0.0, -0.061, 0.0]
+    res = avr.pins_in_the_loop(
+        PEND, ctrl, x0, elf=elf, pins=bs.pins, t_final=0.05, work_dir=work,
+        zeroed_at_equilibrium=True,
+    )  # fmt: skip
+    n0 = avr.quadrature_position(np.array([x0[0], x0[2]]), bs.pins.counts_per_rev)
+    want = np.floor((n0 + 1) / 2).astype(int)
+    assert list(want) == [17, -20] and np.array_equal(res.counts[0], want)
+    fed = np.floor((res.position + 1) / 2).astype(int)
+    assert np.mean(np.all(res.counts[1:] == fed[:-1], axis=1)) >= 0.99
+    plain = avr.pins_in_the_loop(PEND, ctrl, x0, elf=elf, pins=bs.pins, t_final=0.01,
+                                 work_dir=work)  # fmt: skip
+    assert np.all(np.abs(plain.counts[-1]) <= 1)
+
+
 def _held(amplitude) -> bool:
     return bool(np.all(np.asarray(amplitude) <= 3.0))
 

@@ -12,8 +12,9 @@
   step, write) does not finish within the period counts an overrun (``overruns``, printed
   only once the loop has stopped, never inside it).
 - **Estimator seam**: ``estimate(q, dt, y)`` turns the measured angles into the state the
-  law takes; today the backward difference of two readings, the one function a filter or
-  an observer replaces.
+  law takes: the backward difference of two readings, or (``hsmc codegen --board``,
+  :mod:`hsmc.codegen.board_sketch`) the board's estimator, its C traced from the
+  simulator's (:mod:`hsmc.codegen.estimators_c`), fed the input last sent.
 - ``-DHSMC_TRACE``: GPIOR0 marks around each period's work (1, 2) and at a safe stop
   (16 + code), for the simulator (:func:`hsmc.codegen.avr.pins_in_the_loop`).
 - **Safe stop**: on any code other than ``HSMC_OK`` the driver gets duty 0 and the loop
