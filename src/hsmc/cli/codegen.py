@@ -8,6 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from ._app import app, console, fail, parse_params, print_json, warn
@@ -189,6 +190,12 @@ def codegen_cmd(
 
             with tempfile.TemporaryDirectory() as work:  # the firmware build: not in --out
                 c = codegen.avr.measure_cycles(gen, states, work)
+                if bs is not None:
+                    # the board's estimator too: the step the sketch takes is both
+                    from ..codegen.estimators_avr import estimator_cycles
+
+                    e = estimator_cycles(bs.estimator_c, Path(work) / "estimator")
+                    c = np.array([c.min() + e.min(), c.max() + e.max()])
             cycles = {"min": int(c.min()), "max": int(c.max())}
             fraction = c.max() / codegen.avr.F_CPU * rate
     if fraction is not None and fraction > 0.5:
@@ -239,6 +246,14 @@ def codegen_cmd(
         f"{rate:g} Hz, switch {gen.switch}",
         highlight=False,
     )
+    if bs is not None:
+        d = rec.estimator.describe()
+        what = ", ".join(f"{k}={v}" for k, v in d.items() if k != "kind")
+        console.print(
+            f"  board {rec.name}: {2 * bs.pins.counts_per_rev} counts/rev, u_max {u_max:g}, "
+            f"estimator {d['kind']}{f' ({what})' if what else ''} (cycles below include it)",
+            highlight=False,
+        )
     for p in paths:
         console.print(f"  wrote {p}", highlight=False)
     if compiled:

@@ -62,3 +62,16 @@ def run_estimator(c_source: str, q, u_prev, work_dir):
     end = np.array([e[1] for e in events if e[0] == "E"])
     y = np.array([e[2] for e in events if e[0] == "W"], np.float32).reshape(-1, 4)
     return end - begin, y
+
+
+def estimator_cycles(c_source: str, work_dir, n: int = 200, counts_per_rev: int = 2048):
+    """The estimator's cycles at its ``n`` samples on the chip (the first, its set-up, left
+    out): a slow sine of 0.1 rad on the encoder grid with a count of seeded jitter, a small
+    input (what a balancing pendubot sees)."""
+    rng = np.random.default_rng(0)
+    q = 2.0 * np.pi / counts_per_rev
+    t = np.arange(n + 1) * 1e-3
+    a = np.column_stack([0.1 * np.sin(2 * np.pi * t), -0.1 * np.cos(2 * np.pi * t)])
+    a = np.floor((a + q * rng.standard_normal(a.shape)) / q + 0.5) * q
+    cycles, _ = run_estimator(c_source, a, 0.2 * np.sin(6 * t), work_dir)
+    return cycles[1:]
