@@ -79,7 +79,8 @@ missing = avr.available()
 def test_estimator_on_the_chip_equals_the_python_one(est, tmp_path):
     """3,000 samples on the simulated ATmega2560 against hsmc.sim.estimators.estimate (double)
     on the same float32 inputs: the angles exactly where the estimator passes them on, every
-    output within float rounding of its scale (2e-6 relative, at least 2e-6 absolute)."""
+    output within float rounding of its scale (2e-5 of the output's largest value: float's
+    1.2e-7 over the recursion's few hundred roundings; at least 2e-6 absolute)."""
     model = _model()
     q, u = _signal()
     src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
@@ -97,7 +98,51 @@ def test_estimator_on_the_chip_equals_the_python_one(est, tmp_path):
         assert np.array_equal(y[:, [0, 2]], np.float32(ref[:, [0, 2]]))
     scale = np.abs(ref).max(axis=0)
     err = np.abs(y - ref).max(axis=0)
-    assert np.all(err <= np.maximum(2e-6 * scale * 10, 2e-6)), (err, scale)
+    assert np.all(err <= np.maximum(2e-5 * scale, 2e-6)), (err, scale)
     # a real estimate: the rates move (not all zero), as the Python's do
     assert np.abs(y[:, 1]).max() > 0.1
     print(f"{est.describe()}: max |C - Python| {err}, cycles {cycles.min()}-{cycles.max()}")
+
+
+@pytest.mark.parametrize("est", ESTIMATORS, ids=lambda e: f"{e.kind}-{e.order}")
+def test_estimator_c_compiles_warning_free_and_runs_on_the_host(est, tmp_path):
+    """Each estimator's C under the library's strict flags (-Werror), as C99, run on the host
+    (float) over 500 samples: the Python function's outputs within float rounding."""
+    import subprocess
+
+    from hsmc.codegen.build import STRICT_FLAGS, compiler
+
+    model = _model()
+    q, u = _signal(500)
+    src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
+    main = tmp_path / "main.c"
+    main.write_text(
+        "#include <math.h>\n#include <stdio.h>\ntypedef float hsmc_real;\n"
+        + src
+        + "int main(void)\n{\n    float q[2], u;\n    hsmc_real y[4];\n"
+        '    while (scanf("%f %f %f", &q[0], &u, &q[1]) == 3) {\n'
+        "        hsmc_estimate(q, u, y);\n"
+        '        printf("%.9g %.9g %.9g %.9g\\n", y[0], y[1], y[2], y[3]);\n    }\n'
+        "    return 0;\n}\n"
+    )
+    exe = tmp_path / "est"
+    flags = [f for f in STRICT_FLAGS if f not in ("-fPIC", "-shared")]
+    res = subprocess.run([compiler(), *flags, "-o", str(exe), str(main), "-lm"],
+                         capture_output=True, text=True, check=False)  # fmt: skip
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    feed = "\n".join(
+        f"{a:.9g} {b:.9g} {c:.9g}" for a, b, c in zip(q[:, 0], u, q[:, 1], strict=True)
+    )
+    out = subprocess.run([str(exe)], input=feed + "\n", capture_output=True, text=True, check=True)
+    y = np.array([[float(v) for v in line.split()] for line in out.stdout.splitlines()])
+    par = est.parameters(H, model, (COUNT, COUNT))
+    E = np.zeros(N_EST_STATE)
+    ref = np.array(
+        [
+            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *WRAPS)
+            for k in range(len(q))
+        ]
+    )
+    scale = np.abs(ref).max(axis=0)
+    assert y.shape == (500, 4)
+    assert np.all(np.abs(y - ref).max(axis=0) <= np.maximum(2e-5 * scale, 2e-6))
