@@ -79,7 +79,9 @@ def test_the_cli_prints_the_same_message_as_the_page():
         # the CLI's (hsmc design --poles 7 -8 -9) message, not a search for a placement
         (dict(poles=(7.0, -8.0, -9.0)), "poles", "must have negative real parts ((10)"),
         # sized before the run allocates its delay line (a crash once: MemoryError)
-        (dict(delay="1e9"), "delay", "delay = 1000000000 samples is longer than the run"),
+        # sized before the run allocates its delay line: the shared bound of Imperfections
+        (dict(delay="1e9"), "delay", "delay must be a whole number of samples in [0, 1,000,000]"),
+        (dict(delay="200000"), "delay", "delay = 200000 samples is longer than the run"),
         (dict(mu2="-1"), "mu2", ">= 0"),
         (dict(delay="1.5"), "delay", "whole number"),
         (dict(singular_policy="bound:5"), "singular_policy", "the band must be below"),

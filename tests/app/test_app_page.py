@@ -129,7 +129,9 @@ def test_huge_gain_and_delay_give_messages(page):
     assert page.runs == runs + 1 and page.result.trajectory.status in ("singular", "diverged")
     assert "max |u|" in page.status.object and shown(page.crash) == ""
     page.delay.value = "1e9"
-    assert "at most 100000" in shown(page.errors["delay"]) and page.runs == runs + 1
+    assert "in [0, 1,000,000]" in shown(page.errors["delay"]) and page.runs == runs + 1
+    page.delay.value = "200000"  # below the bound but longer than the run
+    assert "longer than the run" in shown(page.errors["delay"]) and page.runs == runs + 1
     page.delay.value = "0"
     page.gain_inputs["k"].value = "2.5"
     assert page.result.trajectory.status == "converged" and shown(page.crash) == ""

@@ -311,7 +311,8 @@ def test_resume_remakes_a_removed_array_and_recomputes(tmp_path):
     again = run(*sweep, "--out", store, "--resume", *flags)
     assert again.exit_code == 0, again.output  # KeyError: 'metrics' on today's main
     a, b = json.loads(first.stdout), json.loads(again.stdout)
-    assert b["recreated_arrays"] == ["metrics"] and b["chunks_run"] == 1
+    # every chunk lost its metrics: every one is recomputed
+    assert b["recreated_arrays"] == ["metrics"] and b["chunks_run"] == a["chunks_run"] >= 1
     assert b["counts"] == a["counts"] and b["complete"]
     assert "no metrics array" in one_line(again.stderr)
 
