@@ -15,7 +15,12 @@ score is the fraction of successes over all its runs:
 
 ``model``
     each physical parameter of the plant (not ``g``) scaled by each of ``model_factors``,
-    the controller keeping the nominal values;
+    the controller keeping the nominal values; and what a real joint has and the model
+    lacks (:mod:`hsmc.systems.losses`, in the plant only): the motor's rotor inertia
+    reflected to the actuated joint, each of ``rotor_inertia`` times that joint's inertia
+    ``D[j, j]`` at the equilibrium [kg m^2], viscous friction of each of ``viscous`` times
+    the torque scale [N m s/rad] and Coulomb friction of each of ``coulomb`` times the
+    torque scale [N m] on both joints;
 ``measurement_noise``
     Gaussian noise of each std in ``angle_noise`` [rad] on the measured angles, and of each
     std in ``velocity_noise`` [rad/s] on the measured velocities, ``repetitions`` seeded
@@ -35,9 +40,20 @@ score is the fraction of successes over all its runs:
     acceleration the scale's torque gives ``x1``), ``repetitions`` draws;
 ``torque_limit``
     the actuator saturated at each fraction in ``torque_limit`` of the controller's own
-    nominal peak ``|u|`` (over the nominal runs);
+    nominal peak ``|u|`` (over the nominal runs), the law told the limit (a law with limits
+    of its own, ``spec.limits``: ``u_max`` and its anti-windup; the others are limited by
+    the actuator alone);
 ``sample_rate``
-    the controller period set to each value in ``control_periods`` [s] (zero-order hold).
+    the controller period set to each value in ``control_periods`` [s] (zero-order hold);
+``board``
+    each board of ``boards`` (default every preset shipped, :func:`hsmc.sim.board.presets`)
+    with its whole pipeline (sensors, estimator, rate, delay, limit, PWM steps, lag) and
+    the law told its ``u_max`` as in ``torque_limit``; ``repetitions`` noise draws on a
+    board with noise.
+
+With ``Protocol.predictor`` the ``delay`` and ``board`` runs carry the delayed estimate
+over the delay on the law's model (``Imperfections.predictor``: any law, the same way); a
+board whose record asks for the predictor has it either way.
 
 Beside the categories: the converged fraction over ``roa_samples`` seeded states uniform in
 the system's 4-D box (:data:`ROA_BOX`, nominal loop) with its 95% Wilson interval, and the
@@ -62,6 +78,7 @@ CATEGORIES = (
     "perturbation",
     "torque_limit",
     "sample_rate",
+    "board",
 )
 
 #: Torque scale per system [N m] for torque noise and pulses: about the nominal peak |u| of
@@ -104,6 +121,16 @@ class Protocol:
     n_pulses: int = 2
     torque_limit: tuple = (0.25, 0.5, 0.75, 1.0)
     control_periods: tuple = (0.001, 0.002, 0.005, 0.01, 0.02)
+    #: the rotor's reflected inertia, fractions of the actuated joint's D[j, j](0)
+    rotor_inertia: tuple = (0.05, 0.1, 0.25)
+    #: viscous friction on both joints [N m s/rad per torque-scale N m]
+    viscous: tuple = (0.01, 0.05, 0.1)
+    #: Coulomb friction on both joints [fractions of the torque scale]
+    coulomb: tuple = (0.01, 0.05, 0.1)
+    #: board presets or files of the ``board`` category; None: every preset shipped
+    boards: tuple | None = None
+    #: compensate the delay with the model-based predictor (delay and board categories)
+    predictor: bool = False
     roa_samples: int = 1000
     #: None: the system's box in :data:`ROA_BOX`
     roa_box: tuple | None = None
@@ -128,6 +155,9 @@ QUICK = replace(
     pulse_amplitude=(1.0,),
     torque_limit=(0.5,),
     control_periods=(0.01,),
+    rotor_inertia=(0.25,),
+    viscous=(0.1,),
+    coulomb=(0.1,),
     roa_samples=100,
 )
 
@@ -381,6 +411,33 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
             detail=details,
         )
     )
+    losses, details, values = [], [], []
+    if protocol.rotor_inertia:
+        from ..systems.losses import actuated_joint
+
+        j = actuated_joint(system)
+        d_jj = float(system.inertia(np.zeros(4))[j, j])
+    for key, factors, unit in (
+        ("rotor_inertia", protocol.rotor_inertia, None),
+        ("viscous", protocol.viscous, scale),
+        ("coulomb", protocol.coulomb, scale),
+    ):
+        for f in factors:
+            v = f * (d_jj if unit is None else unit)
+            names = ("rotor_inertia",) if key == "rotor_inertia" else _LOSS_PAIRS[key]
+            losses += [dict.fromkeys(names, v)] * n
+            details += [key] * n
+            values += [v] * n
+    if losses:
+        plan.append(
+            dict(
+                category="model",
+                x0=np.tile(x0, (len(losses) // n, 1)),
+                losses=losses,
+                value=np.array(values),
+                detail=details,
+            )
+        )
     for kind, stds in (("angles", protocol.angle_noise), ("velocities", protocol.velocity_noise)):
         for k, s in enumerate(stds):
             std = (s, 0.0, s, 0.0) if kind == "angles" else (0.0, s, 0.0, s)
@@ -407,7 +464,8 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
         plan.append(dict(category="responsiveness", x0=x0, imperfections=dict(tau=tau), value=tau))
     for d in protocol.delay:
         samples = int(round(d / protocol.control_period))
-        plan.append(dict(category="delay", x0=x0, imperfections=dict(delay=samples), value=d))
+        imp = dict(delay=samples, predictor=bool(protocol.predictor))
+        plan.append(dict(category="delay", x0=x0, imperfections=imp, value=d))
     g1_0 = abs(float(system.affine(np.zeros(4))[2]))
     for k, a in enumerate(protocol.pulse_amplitude):
         rng = np.random.default_rng(_seed(seed, 3, 0, k))
@@ -429,7 +487,62 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
         plan.append(dict(category="torque_limit", x0=x0, u_max_fraction=frac, value=frac))
     for period in protocol.control_periods:
         plan.append(dict(category="sample_rate", x0=x0, control_period=period, value=period))
+    for k, rec in enumerate(boards(protocol)):
+        imp = rec.imperfections()
+        noisy = bool(np.any(imp.std > 0)) or imp.torque_noise_std > 0
+        imp = replace(
+            imp, seed=_seed(seed, 4, 0, k), predictor=bool(imp.predictor or protocol.predictor)
+        )
+        plan.append(
+            dict(
+                category="board",
+                x0=xr if noisy else x0,
+                imperfections=imp,
+                control_period=rec.period,
+                u_max_told=rec.u_max,
+                value=float(k),
+                detail=rec.name,
+            )
+        )
     return plan
+
+
+#: The friction parameters of :mod:`hsmc.systems.losses` each ``model`` value sets.
+_LOSS_PAIRS = {"viscous": ("b1", "b2"), "coulomb": ("fc1", "fc2")}
+
+
+def boards(protocol: Protocol) -> list:
+    """The board records of the ``board`` category: ``protocol.boards`` (preset names or
+    files) or every preset shipped."""
+    from ..sim.board import load, presets
+
+    return [load(b) for b in (presets() if protocol.boards is None else protocol.boards)]
+
+
+def told(controller, u_max):
+    """``controller`` told the actuator's limit ``u_max`` (None: as it is): a law with
+    limits of its own (``spec.limits``) gets ``u_max`` and its anti-windup, the others are
+    returned as they are (the actuator alone limits them)."""
+    if u_max is None or not controller.spec.limits:
+        return controller
+    from ..control import Controller
+
+    opts = {**controller.options, "u_max": float(u_max), "anti_windup": True}
+    return Controller(controller.spec, controller.model, **opts, **controller.gains)
+
+
+_LOSSES: dict = {}
+
+
+def losses_plant(system):
+    """The system with the rotor's inertia and joint friction (:mod:`hsmc.systems.losses`),
+    made once per model and parameter values in a process."""
+    from ..systems.losses import with_joint_losses
+
+    key = (system.model_key, tuple(system.p))
+    if key not in _LOSSES:
+        _LOSSES[key] = with_joint_losses(system)
+    return _LOSSES[key]
 
 
 def batch(system, controller, x0, **kw):
@@ -492,6 +605,7 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
     BenchmarkResult
     """
     from .. import systems
+    from ..control import Controller
     from ..sim.imperfections import Imperfections
     from ..sim.kernel import M_TV_U, STATUS_NAMES
     from .stats import wilson_interval
@@ -570,17 +684,27 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
             kw = dict(base)
             if "control_period" in e:
                 kw["control_period"] = e["control_period"]
-            imp = dict(e.get("imperfections", {}))
+            imp = e.get("imperfections", {})
+            law, plant = told(ctrl, e.get("u_max_told")), system
             if "u_max_fraction" in e:
                 if not peak > 0:
                     raise ValueError(f"{name}: nominal peak |u| is {peak}, no torque limit")
-                imp["u_max"] = e["u_max_fraction"] * peak
+                imp = dict(imp, u_max=e["u_max_fraction"] * peak)
+                law = told(ctrl, imp["u_max"])
             if imp:
-                kw["imperfections"] = Imperfections(**imp)
+                kw["imperfections"] = (
+                    imp if isinstance(imp, Imperfections) else Imperfections(**imp)
+                )
             for key in ("plant_params", "disturbance", "dp"):
                 if key in e:
                     kw[key] = e[key]
-            res = batch(system, ctrl, e["x0"], **kw)
+            if "losses" in e:
+                # the plant with the losses; the law on the same system with them at 0:
+                # the nominal model
+                plant = losses_plant(system)
+                law = Controller(law.spec, plant, **law.options, **law.gains)
+                kw["plant_params"] = np.array([plant.param_vector(d) for d in e["losses"]])
+            res = batch(plant, law, e["x0"], **kw)
             ok = band(res)
             hits[e["category"]].append(ok)
             record(name, e["category"], e["value"], e.get("detail", ""), res, ok)
@@ -685,4 +809,7 @@ __all__ = [
     "plot",
     "run_benchmark",
     "success",
+    "boards",
+    "told",
+    "losses_plant",
 ]
