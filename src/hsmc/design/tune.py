@@ -17,6 +17,18 @@ Objectives (maximized, each a fraction in [0, 1]):
 
 The best design is re-measured on a fresh sample (another seed, more states), so the number
 reported is not the one the search overfitted. Everything is deterministic given ``seed``.
+
+Under a board (``board=``: a :class:`hsmc.sim.board.BoardRecord`, a preset name or a file)
+every candidate runs the board's whole pipeline at its rate (sensors, estimator, delay,
+limit, PWM steps, lag: ``run_batch(..., imperfections=...)``), the law told the board's
+``u_max`` with its anti-windup (``analysis.benchmark.told``), and the estimator's parameter
+is searched with the gains (:data:`ESTIMATOR_SEARCH`: the filter's cutoff, Levant's ``L``,
+the Kalman filter's ``q_torque``, as ``est.NAME``). With an encoder the state never
+settles below the kernel's ``converge_tol``, so a run counts when it ends balanced by the
+benchmark's test (:func:`hsmc.analysis.benchmark.success`: not diverged, final angles
+within 0.05 rad of an upright, velocities within 0.5 rad/s); the robustness objective is
+the benchmark's quick protocol with this board (the candidate's estimator) as its
+``board`` category.
 """
 
 from __future__ import annotations
@@ -55,6 +67,13 @@ BOUNDS = {
     "p2": (0.5, 100.0),
     "p3": (0.5, 100.0),
 }
+#: The estimator's parameter searched with a board, per estimator kind (``est.NAME``).
+ESTIMATOR_SEARCH = {"filtered": "cutoff_hz", "levant": "L", "kalman": "q_torque"}
+#: Search bounds of the estimator's parameters (the cutoff also below 0.45 x the rate).
+ESTIMATOR_BOUNDS = {"cutoff_hz": (2.0, 450.0), "L": (1.0, 1e5), "q_torque": (1e-4, 10.0)}
+#: The prefix of an estimator's parameter among the searched names.
+EST = "est."
+
 #: How the inner loop (alpha, c1, c2) is searched: through the eigenvalues of A_nominal
 #: (:func:`hsmc.design.place`: (10) holds by construction) or directly (most candidates
 #: near the paper's design then violate (10) and are rejected unsimulated).
@@ -110,6 +129,8 @@ class TuneResult:
     history: dict
     seconds: float
     settings: dict = field(default_factory=dict)
+    #: the board the search ran under, with the best estimator (None: no board)
+    board: object = None
 
     @property
     def gains(self) -> dict:
@@ -140,6 +161,7 @@ class TuneResult:
             "searched": list(self.names),
             "seconds": self.seconds,
             "settings": self.settings,
+            **({"board": self.board.describe()} if self.board is not None else {}),
         }
 
     def history_dataset(self):
@@ -246,9 +268,38 @@ def _fractions_task(system_name, system_params, law, candidates, x0, batch_kw):
     return converged_fractions(system, ctrls, x0, batch_kw)
 
 
-def _robustness(system, controllers, seed):
-    from ..analysis.benchmark import run_benchmark
+def board_fractions(system, candidates, x0, batch_kw) -> np.ndarray:
+    """Balanced fraction of each ``(controller, board)`` candidate over ``x0`` under its
+    board's pipeline (module docstring): one ``run_batch`` call per distinct board, its
+    candidates' cases together."""
+    from ..analysis.benchmark import batch, success
 
+    out = np.zeros(len(candidates))
+    groups: dict = {}
+    for i, (_, rec) in enumerate(candidates):
+        groups.setdefault(rec, []).append(i)
+    n = len(x0)
+    for rec, idx in groups.items():
+        ctrls = [candidates[i][0] for i in idx]
+        kw = dict(batch_kw, imperfections=rec.imperfections(), control_period=rec.period)
+        X = np.tile(x0, (len(ctrls), 1))
+        G = np.repeat(np.stack([c.gains_vector for c in ctrls]), n, axis=0)
+        res = batch(system, ctrls[0], X, gains=G, **kw)
+        out[idx] = success(system, res).reshape(len(ctrls), n).mean(axis=1)
+    return out
+
+
+def _robustness(system, controllers, seed):
+    from dataclasses import replace
+
+    from ..analysis.benchmark import QUICK, run_benchmark
+
+    if controllers and isinstance(controllers[0], tuple):  # under a board: one each
+        out = []
+        for c, rec in controllers:
+            res = run_benchmark(system, [c], seed=seed, protocol=replace(QUICK, boards=(rec,)))
+            out.append(float(res.robustness[res.controllers[0]]))
+        return np.array(out)
     res = run_benchmark(system, list(controllers), quick=True, seed=seed)
     rob = res.robustness
     names = list(rob) if isinstance(rob, dict) else None
@@ -304,6 +355,8 @@ class _Evaluator:
             self.cluster.close()
 
     def roa(self, ctrls) -> np.ndarray:
+        if ctrls and isinstance(ctrls[0], tuple):
+            return board_fractions(self.system, ctrls, self.x0, self.batch_kw)
         if self.client is None or len(ctrls) < 2:
             return converged_fractions(self.system, ctrls, self.x0, self.batch_kw)
         c0 = ctrls[0]
@@ -379,6 +432,7 @@ def tune(
     scheduler: str | None = SERIAL,
     n_workers: int | None = None,
     progress=None,
+    board=None,
     **batch_kw,
 ) -> TuneResult:
     """Search ``controller``'s gains for the best objective (see the module docstring).
@@ -419,6 +473,10 @@ def tune(
         split over the workers.
     progress : callable, optional
         ``progress(n_evaluations_done)``.
+    board : BoardRecord or str, optional
+        Tune under this board's pipeline (module docstring): the law told its ``u_max``,
+        the estimator's parameter (:data:`ESTIMATOR_SEARCH`) searched too (``search``
+        may name it as ``est.NAME``); ``control_period`` comes from the board.
     **batch_kw
         ``t_final`` (default 5 s), ``dt`` (1e-3 s), ``control_period``, ``disturbance``:
         as :func:`hsmc.analysis.roa.roa_sample`.
@@ -431,7 +489,7 @@ def tune(
 
     from ..analysis.roa import ROA_DEFAULTS, roa_sample
 
-    start = time.perf_counter()
+    t_start = time.perf_counter()
     if inner not in INNER:
         raise ValueError(f"unknown inner search {inner!r}; accepted: {list(INNER)}")
     if objective not in OBJECTIVES:
@@ -455,12 +513,48 @@ def tune(
     box = dict(DEFAULT_BOX if box is None else box)
     _box_check(box)
     kw = {**ROA_DEFAULTS, **batch_kw}
+    rec, est_name, bounds = None, None, dict(BOUNDS)
+    if board is not None:
+        from ..analysis.benchmark import told
+        from ..sim.board import load
+
+        rec = load(board)
+        clash = sorted({"control_period", "imperfections"} & set(batch_kw))
+        if clash:
+            raise ValueError(
+                f"board {rec.name!r} sets the pipeline and the controller rate: give neither "
+                f"{' nor '.join(clash)} with it (edit the board instead)"
+            )
+        if scheduler not in (None, SERIAL):
+            raise ValueError("a board's search runs serially (scheduler 'serial')")
+        controller = told(controller, rec.u_max)
+        field_ = ESTIMATOR_SEARCH.get(rec.estimator.kind)
+        if field_ is not None:
+            est_name = EST + field_
+            lo, hi = ESTIMATOR_BOUNDS[field_]
+            if field_ == "cutoff_hz":
+                hi = min(hi, 0.45 * rec.rate_hz)
+            bounds[est_name] = (lo, hi)
     smooth = controller.switch.kind != "sgn"
     default = SEARCH.get(controller.name, ())
     names = tuple(search) if search else default + (("eps",) if smooth else ())
+    if est_name is not None and not search:
+        names += (est_name,)
+    bad_est = [n for n in names if n.startswith(EST) and n != est_name]
+    if bad_est:
+        raise ValueError(
+            f"cannot search {bad_est}: "
+            + (
+                f"the board's estimator ({rec.estimator.kind}) has {est_name}"
+                if est_name
+                else "no board, or its estimator has no parameter to search"
+            )
+        )
     if inner == "poles" and {"alpha", "c1", "c2"} & set(names):
         names = POLES + tuple(n for n in names if n not in ("alpha", "c1", "c2"))
-    unknown = [n for n in names if n not in controller.gains and n not in ("eps", *POLES)]
+    unknown = [
+        n for n in names if n not in controller.gains and n not in ("eps", *POLES) and n != est_name
+    ]
     if unknown:
         raise ValueError(
             f"cannot search {unknown} of {controller.name}; accepted: "
@@ -468,9 +562,9 @@ def tune(
         )
     if "eps" in names and not smooth:
         raise ValueError("eps is the boundary layer of sat/tanh; the switch is sgn")
-    missing = [n for n in names if n not in BOUNDS]
+    missing = [n for n in names if n not in bounds]
     if missing:
-        raise ValueError(f"no search bounds for {missing}; searchable: {sorted(BOUNDS)}")
+        raise ValueError(f"no search bounds for {missing}; searchable: {sorted(bounds)}")
 
     if inner == "poles" and "p1" in names:
         from . import check
@@ -487,17 +581,37 @@ def tune(
     def current(n):
         if n in POLES:
             return speeds[n]
+        if n == est_name:
+            return getattr(rec.estimator, n[len(EST) :])
         return controller.switch.eps if n == "eps" else controller.gains[n]
 
     start_values = []
     for n in names:
-        lo, hi = BOUNDS[n]
+        lo, hi = bounds[n]
         v = current(n)
         if not lo <= v <= hi:
             raise ValueError(f"starting {n} = {v:g} is outside the search bounds [{lo}, {hi}]")
         start_values.append(v)
-    lo_b = [math.log10(BOUNDS[n][0]) for n in names]
-    hi_b = [math.log10(BOUNDS[n][1]) for n in names]
+    lo_b = [math.log10(bounds[n][0]) for n in names]
+    hi_b = [math.log10(bounds[n][1]) for n in names]
+    law_names = tuple(n for n in names if n != est_name)
+
+    def make(values):
+        """The candidate: a controller, or under a board (controller, board)."""
+        vals = dict(zip(names, values, strict=True))
+        ctrl = _candidate(controller, law_names, [vals[n] for n in law_names])
+        if rec is None:
+            return ctrl
+        if est_name is None:
+            return ctrl, rec
+        from dataclasses import replace
+
+        # 6 digits, as eps: what the board's file keeps
+        est = replace(rec.estimator, **{est_name[len(EST) :]: float(f"{vals[est_name]:.6g}")})
+        return ctrl, replace(rec, estimator=est)
+
+    def law_of(cand):
+        return cand[0] if isinstance(cand, tuple) else cand
 
     if constraint_violation(controller, mu2) > 0:
         raise ValueError(
@@ -505,9 +619,13 @@ def tune(
             f"((10)/(26){', (45) for mu2 = ' + format(mu2, 'g') if mu2 else ''}); "
             "start from a design that satisfies them"
         )
-    # the tuning sample: roa_sample's seeded draw, which also scores the starting design
-    before_sample = roa_sample(system, controller, box, n_samples, seed, **kw)
-    x0 = before_sample["x0"]
+    if rec is None:
+        # the tuning sample: roa_sample's seeded draw, which also scores the starting design
+        before_sample = roa_sample(system, controller, box, n_samples, seed, **kw)
+        x0 = before_sample["x0"]
+    else:
+        x0 = _draw(box, n_samples, seed)
+    start = controller if rec is None else (controller, rec)
     evaluator = _Evaluator(system, objective, x0, seed, weight, kw, scheduler, n_workers)
     derived = tuple(n for n in ("alpha", "c1", "c2") if n not in names and n in controller.gains)
     hist = {k: [] for k in ("generation", "objective", "loss", "feasible", *names, *derived)}
@@ -520,16 +638,16 @@ def tune(
         for n, v in zip(names, values, strict=True):
             hist[n].append(v)
         for n in derived:
-            hist[n].append(math.nan if ctrl is None else ctrl.gains[n])
+            hist[n].append(math.nan if ctrl is None else law_of(ctrl).gains[n])
 
     try:
         obj_before = (
             before_sample["converged_fraction"]
-            if objective == "roa"
-            else float(evaluator([controller])[0])
+            if objective == "roa" and rec is None
+            else float(evaluator([start])[0])
         )
-        record(0, start_values, obj_before, -obj_before, controller)
-        best_ctrl, best_obj = controller, obj_before
+        record(0, start_values, obj_before, -obj_before, start)
+        best_ctrl, best_obj = start, obj_before
         opts = {
             "bounds": [lo_b, hi_b],
             "seed": int(seed) + 1,  # cma's seed 0 would mean "from the clock"
@@ -556,8 +674,8 @@ def tune(
             feasible = []
             for i, vals in enumerate(values):
                 try:
-                    cand = _candidate(controller, names, vals)
-                    viol = constraint_violation(cand, mu2)
+                    cand = make(vals)
+                    viol = constraint_violation(law_of(cand), mu2)
                 except ValueError:  # e.g. a singular band wider than |d(0)|
                     cand, viol = None, 10.0
                 cands[i] = cand
@@ -581,7 +699,21 @@ def tune(
         evaluator.close()
 
     fresh_seed = int(seed) + 1
-    if objective == "roa":
+    if objective == "roa" and rec is not None:
+        from ..analysis.stats import wilson_interval
+
+        fx0 = _draw(box, fresh_samples, fresh_seed)
+        fb, fa = board_fractions(system, [start, best_ctrl], fx0, kw)
+        k_b, k_a = round(fb * fresh_samples), round(fa * fresh_samples)
+        fresh = {
+            "seed": fresh_seed,
+            "n": fresh_samples,
+            "before": float(fb),
+            "after": float(fa),
+            "wilson_before": list(wilson_interval(k_b, fresh_samples)),
+            "wilson_after": list(wilson_interval(k_a, fresh_samples)),
+        }
+    elif objective == "roa":
         fb = roa_sample(system, controller, box, fresh_samples, fresh_seed, **kw)
         fa = roa_sample(system, best_ctrl, box, fresh_samples, fresh_seed, **kw)
         fresh = {
@@ -597,7 +729,7 @@ def tune(
         if objective == "weighted":
             fx0 = roa_sample(system, controller, box, fresh_samples, fresh_seed, **kw)["x0"]
             fresh_eval.x0 = fx0
-        fb, fa = fresh_eval([controller, best_ctrl])
+        fb, fa = fresh_eval([start, best_ctrl])
         fresh = {"seed": fresh_seed, "n": fresh_samples, "before": float(fb), "after": float(fa)}
     history = {k: np.asarray(v, dtype=bool if k == "feasible" else float) for k, v in hist.items()}
     history["generation"] = history["generation"].astype(np.int64)
@@ -613,18 +745,34 @@ def tune(
         "weight": weight if objective == "weighted" else None,
         "sigma0": sigma0,
         "popsize": es.popsize,
-        "bounds": {n: list(BOUNDS[n]) for n in names},
+        "bounds": {n: list(bounds[n]) for n in names},
+        "board": None if rec is None else rec.name,
         **{k: v for k, v in kw.items() if isinstance(v, int | float | str)},
     }
+    best_board = best_ctrl[1] if isinstance(best_ctrl, tuple) else None
     return TuneResult(
         before=controller,
-        after=best_ctrl,
+        after=law_of(best_ctrl),
         objective=objective,
         objective_before=float(obj_before),
         objective_after=float(best_obj),
         fresh=fresh,
         names=names,
         history=history,
-        seconds=time.perf_counter() - start,
+        seconds=time.perf_counter() - t_start,
         settings=settings,
+        board=best_board,
     )
+
+
+def _draw(box: dict, n: int, seed: int) -> np.ndarray:
+    """The initial states of :func:`hsmc.analysis.roa.roa_sample` for ``box``, ``n`` and
+    ``seed`` (the same draws, coordinate by coordinate), without running them."""
+    from ..analysis.roa import STATE
+
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros((n, 4))
+    for i, name in enumerate(STATE):
+        if name in box:
+            x0[:, i] = rng.uniform(*box[name], n)
+    return x0
