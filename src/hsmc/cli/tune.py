@@ -141,6 +141,14 @@ def _register():
         ] = None,
         overwrite: Annotated[bool, typer.Option(help="replace hsmc's files in --out")] = False,
         map_points: Annotated[int, typer.Option(help="points per axis of the ROA maps")] = 61,
+        board: Annotated[
+            str | None,
+            typer.Option(
+                help="tune under a board: a preset (ideal, pendubot-2048, stand-imu) or a TOML "
+                "/ JSON board file (docs/hardware.md): its pipeline at its rate, the law told "
+                "its u_max, the estimator's parameter searched with the gains (docs/tuning.md)"
+            ),
+        ] = None,
         progress: ProgressOpt = True,
         json_out: JsonOpt = False,
     ):
@@ -156,6 +164,20 @@ def _register():
 
         if map_points < 2:
             fail(f"--map-points must be at least 2, got {map_points}")
+        if board is not None:
+            from ..sim.board import load
+
+            if u_max is not None or anti_windup:
+                fail(
+                    f"--board {board} sets the actuator's limit and tells the law: give "
+                    "neither --u-max nor --anti-windup with it (edit the board instead)"
+                )
+            if out is not None:
+                fail("--out draws the nominal ROA maps; it is not available with --board")
+            try:
+                board = load(board)
+            except ValueError as e:
+                fail(f"--board: {e}")
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         sysm, ctrl = build_setup(
             system,
@@ -196,6 +218,7 @@ def _register():
                     scheduler=scheduler,
                     n_workers=workers,
                     progress=bar,
+                    board=board,
                     **kw,
                 )
         except ValueError as e:
@@ -236,6 +259,10 @@ def _report(s: dict, console) -> None:
         b = s["gains_before"].get(k)
         table.add_row(k, "-" if b is None else f"{b:.5g}", f"{v:.5g}")
     console.print(table)
+    if s.get("board"):
+        b = s["board"]
+        est = ", ".join(f"{k}={v}" for k, v in b["estimator"].items())
+        console.print(f"  board {b['name']}: estimator {est}", highlight=False)
     for k, v in (s.get("out") or {}).items():
         console.print(f"  {k}: {v}", highlight=False)
 
