@@ -29,6 +29,7 @@ TINY = replace(
     roa_samples=6,
     delay=(0.002,),
     control_periods=(0.002,),
+    boards=("ideal", "pendubot-2048"),
 )
 
 
@@ -86,7 +87,7 @@ def tiny():
     if not HAS_IMPERFECTIONS:
         pytest.skip("run_batch(..., imperfections=...) has not landed")
     plant = systems.get("pendubot")
-    return plant, bm.run_benchmark(plant, ["lqr"], seed=1, protocol=TINY)
+    return plant, bm.run_benchmark(plant, ["lqr", "pfl-smc"], seed=1, protocol=TINY)
 
 
 @needs_imperfections
@@ -101,7 +102,7 @@ def test_scores_are_the_fractions_of_the_recorded_runs(tiny):
         assert sel.sum() > 0
         assert res.scores["lqr"][c] == pytest.approx(ok[sel].mean())
     assert res.robustness["lqr"] == pytest.approx(np.mean(list(res.scores["lqr"].values())))
-    roa = ok[cat == "roa"]
+    roa = ok[(cat == "roa") & (ctrl == "lqr")]
     assert roa.size == TINY.roa_samples and res.roa_fraction["lqr"] == pytest.approx(roa.mean())
     lo, hi = res.roa_wilson["lqr"]
     assert lo <= res.roa_fraction["lqr"] <= hi
@@ -139,6 +140,103 @@ def test_a_model_run_equals_simulate_with_the_scaled_plant(tiny):
         disturbance=disturbances.pulses([TINY.pulse_width]),
     )
     np.testing.assert_allclose(o["final"][idx], traj.x[-1, :4], rtol=1e-9, atol=1e-12)
+
+
+def _run(res, controller, category, detail):
+    o = res.outcomes
+    return [
+        i
+        for i, (c, k, d) in enumerate(zip(o["controller"], o["category"], o["detail"], strict=True))
+        if c == controller and k == category and d == detail
+    ]
+
+
+CALM = dict(stop_on_converge=True, disturbance=disturbances.pulses([TINY.pulse_width]))
+
+
+@needs_imperfections
+@pytest.mark.parametrize("detail", ["rotor_inertia", "viscous", "coulomb"])
+def test_a_joint_loss_run_is_the_lossy_plant_under_the_nominal_law(tiny, detail):
+    """The lossy plant (hsmc.systems.losses) with the law on the same system, losses at 0:
+    simulate gives the recorded final state, and the losses changed it."""
+    from hsmc.control import Controller
+    from hsmc.systems.losses import with_joint_losses
+
+    plant, res = tiny
+    lossy = with_joint_losses(plant)
+    d_jj = plant.params["theta1"] + plant.params["theta2"] + 2 * plant.params["theta3"]
+    value = {"rotor_inertia": 0.25 * d_jj, "viscous": 0.1, "coulomb": 0.1}[detail]
+    names = {"rotor_inertia": ["rotor_inertia"], "viscous": ["b1", "b2"]}.get(
+        detail, ["fc1", "fc2"]
+    )
+    x0 = bm.initial_states(TINY, 1)
+    for ctrl in bm.resolve(plant, ["lqr", "pfl-smc"]):
+        idx = _run(res, ctrl.name, "model", detail)
+        assert len(idx) == TINY.n_states
+        np.testing.assert_allclose(res.outcomes["value"][idx[0]], value, rtol=1e-12)
+        law = Controller(ctrl.spec, lossy, **ctrl.options, **ctrl.gains)
+        for i, x in zip(idx, x0, strict=True):
+            kw = dict(t_final=TINY.t_final, dt=TINY.dt, **CALM)
+            traj = sim.simulate(lossy, law, x, plant_params=dict.fromkeys(names, value), **kw)
+            np.testing.assert_allclose(
+                res.outcomes["final"][i], traj.x[-1, :4], rtol=1e-9, atol=1e-12
+            )
+            nominal = sim.simulate(plant, ctrl, x, **kw)
+            assert np.max(np.abs(nominal.x[-1, :4] - traj.x[-1, :4])) > 1e-6
+
+
+@needs_imperfections
+def test_the_torque_limit_is_told_to_a_law_with_limits(tiny):
+    """pfl-smc's torque_limit run is simulate with the law given u_max and its anti-windup;
+    LQR (no limits of its own) is limited by the actuator alone."""
+    from hsmc.sim.imperfections import Imperfections
+
+    plant, res = tiny
+    x0 = bm.initial_states(TINY, 1)
+    for ctrl in bm.resolve(plant, ["pfl-smc", "lqr"]):
+        nom = [i for i in _run(res, ctrl.name, "nominal", "")]
+        peak = max(
+            sim.simulate(plant, ctrl, x, t_final=TINY.t_final, dt=TINY.dt, **CALM).metrics()[
+                "max_abs_u"
+            ]
+            for x in x0
+        )
+        assert len(nom) == TINY.n_states
+        u_max = TINY.torque_limit[0] * peak
+        law = bm.told(ctrl, u_max)
+        if ctrl.spec.limits:
+            assert law.u_max == pytest.approx(u_max) and law.anti_windup
+        else:
+            assert law is ctrl
+        idx = _run(res, ctrl.name, "torque_limit", "")
+        for i, x in zip(idx, x0, strict=True):
+            traj = sim.simulate(
+                plant, law, x, t_final=TINY.t_final, dt=TINY.dt,
+                imperfections=Imperfections(u_max=u_max), **CALM,
+            )  # fmt: skip
+            np.testing.assert_allclose(
+                res.outcomes["final"][i], traj.x[-1, :4], rtol=1e-9, atol=1e-12
+            )
+
+
+@needs_imperfections
+def test_a_board_run_is_simulate_on_the_board(tiny):
+    """The board category's pendubot-2048 runs: simulate(board=...) with the law told the
+    board's 3 N m, the same final state; each board listed is run."""
+    plant, res = tiny
+    x0 = bm.initial_states(TINY, 1)
+    for ctrl in bm.resolve(plant, ["pfl-smc", "lqr"]):
+        assert len(_run(res, ctrl.name, "board", "ideal")) == TINY.n_states
+        idx = _run(res, ctrl.name, "board", "pendubot-2048")
+        assert len(idx) == TINY.n_states
+        law = bm.told(ctrl, 3.0)
+        for i, x in zip(idx, x0, strict=True):
+            traj = sim.simulate(
+                plant, law, x, t_final=TINY.t_final, dt=TINY.dt, board="pendubot-2048", **CALM
+            )
+            np.testing.assert_allclose(
+                res.outcomes["final"][i], traj.x[-1, :4], rtol=1e-9, atol=1e-12
+            )
 
 
 @needs_imperfections
@@ -202,5 +300,6 @@ def test_cli_json_and_out(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     js = json.loads(res.stdout)
     assert js["categories"] == list(bm.CATEGORIES) and list(js["controllers"]) == ["lqr"]
+    assert "board" in js["categories"] and len(bm.CATEGORIES) == 9
     for name in ("benchmark.nc", "benchmark.md", "benchmark.png", "benchmark.json"):
         assert (tmp_path / name).exists()
