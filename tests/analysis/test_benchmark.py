@@ -291,6 +291,7 @@ def test_cli_json_and_out(tmp_path, monkeypatch):
             "--controllers",
             "lqr",
             "--quick",
+            "--predictor",
             "--json",
             "--no-progress",
             "--out",
@@ -301,5 +302,6 @@ def test_cli_json_and_out(tmp_path, monkeypatch):
     js = json.loads(res.stdout)
     assert js["categories"] == list(bm.CATEGORIES) and list(js["controllers"]) == ["lqr"]
     assert "board" in js["categories"] and len(bm.CATEGORIES) == 9
+    assert js["protocol"]["predictor"] is True
     for name in ("benchmark.nc", "benchmark.md", "benchmark.png", "benchmark.json"):
         assert (tmp_path / name).exists()

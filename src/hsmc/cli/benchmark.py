@@ -42,13 +42,21 @@ def benchmark_cmd(
             help="add the design of a gains FILE (as `hsmc tune --out` writes; repeatable)",
         ),
     ] = None,
+    predictor: Annotated[
+        bool,
+        typer.Option(
+            help="carry the delayed estimate over the delay on the law's model in the delay "
+            "and board categories (every law the same way)"
+        ),
+    ] = False,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ):
     """Robustness benchmark of stabilization at the upright, one factor at a time.
 
     Per controller: the success fraction in each category (model, measurement_noise,
-    torque_noise, responsiveness, delay, perturbation, torque_limit, sample_rate), their mean
+    torque_noise, responsiveness, delay, perturbation, torque_limit, sample_rate, board: each
+    shipped board preset's whole pipeline), their mean
     (robustness), the converged fraction over a 4-D box of initial states with its 95% Wilson
     interval, and the nominal metrics. The protocol is in docs/benchmark.md.
     """
@@ -73,10 +81,14 @@ def benchmark_cmd(
 
             ctrls += [build_setup(system, None, {}, None, gains_file=f)[1] for f in gains]
         protocol = bm.QUICK if quick else bm.FULL
+        if predictor:
+            from dataclasses import replace
+
+            protocol = replace(protocol, predictor=True)
         total = bm.count_runs(plant, protocol) * len(ctrls)
         with progress_bar(total, f"benchmark {system}", unit="runs", enabled=progress) as bar:
             res = bm.run_benchmark(
-                plant, ctrls, quick=quick, seed=seed, progress=lambda done, _n: bar(done)
+                plant, ctrls, seed=seed, protocol=protocol, progress=lambda done, _n: bar(done)
             )
     except ValueError as e:
         fail(str(e))
