@@ -143,3 +143,81 @@ def test_dask_scheduler_gives_the_serial_search(result):
         np.testing.assert_array_equal(res.history[k], v)
     with pytest.raises(ValueError, match="give 'serial', 'local' or tcp://HOST:PORT"):
         tune(PENDUBOT, ctrl, scheduler="cluster9", **SMALL)
+
+
+@pytest.fixture(scope="module")
+def on_board():
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
+    return tune(PENDUBOT, ctrl, seed=3, board="pendubot-2048", **SMALL)
+
+
+def test_a_board_search_runs_the_board_and_searches_its_filter(on_board):
+    """Every candidate carries the board's filter cutoff (within its bounds); the law is
+    told the board's 3 N m; the reported objective is the balanced fraction of the best
+    design re-run one state at a time by simulate(board=...) on roa_sample's states."""
+    from types import SimpleNamespace
+
+    from hsmc.analysis.benchmark import success
+    from hsmc.design.tune import _draw
+    from hsmc.sim import simulate
+    from hsmc.sim.kernel import DIVERGED, FINISHED, SINGULAR
+
+    res = on_board
+    assert res.names[-1] == "est.cutoff_hz" and res.settings["board"] == "pendubot-2048"
+    cut = res.history["est.cutoff_hz"]
+    assert cut[0] == 60.0 and np.all((cut >= 2.0) & (cut <= 450.0)) and np.ptp(cut) > 1.0
+    assert res.after.u_max == 3.0 and res.after.anti_windup
+    best = int(np.nanargmax(res.history["objective"]))
+    assert res.board.estimator.cutoff_hz == pytest.approx(cut[best], rel=1e-5)
+    # roa_sample's draw, the same states
+    x0 = _draw(DEFAULT_BOX, 30, 3)
+    np.testing.assert_array_equal(x0, roa_sample(PENDUBOT, res.before, DEFAULT_BOX, 30, 3,
+                                                 t_final=0.01)["x0"])  # fmt: skip
+    finals = [
+        simulate(
+            PENDUBOT, res.after, x, t_final=2.0, dt=1e-3, board=res.board, stop_on_converge=True
+        )  # fmt: skip
+        for x in x0
+    ]
+    code = {"diverged": DIVERGED, "singular": SINGULAR}
+    status = np.array([code.get(t.status, FINISHED) for t in finals])
+    fake = SimpleNamespace(final=np.array([t.x[-1] for t in finals]), status=status)
+    assert np.mean(success(PENDUBOT, fake)) == pytest.approx(res.objective_after)
+    doc = res.to_json()
+    assert doc["board"]["estimator"]["cutoff_hz"] == res.board.estimator.cutoff_hz
+
+
+def test_lqr_is_tuned_under_the_board_by_the_same_procedure():
+    res = tune(PENDUBOT, control.get("lqr", PENDUBOT), seed=3, board="pendubot-2048", **SMALL)
+    assert res.names == ("q1", "q2", "q3", "q4", "r", "est.cutoff_hz")
+    assert res.history["objective"].size == SMALL["budget"] + 1
+    assert res.objective_after >= res.objective_before
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(search=("k", "est.L")), r"cannot search \['est.L'\]: the board's estimator"),
+        (dict(control_period=2e-3), "give neither control_period"),
+        (dict(scheduler="local"), "runs serially"),
+    ],
+)
+def test_board_bad_input_is_named(kw, match):
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
+    with pytest.raises(ValueError, match=match):
+        tune(PENDUBOT, ctrl, board="pendubot-2048", **{**SMALL, **kw})
+
+
+def test_cli_board():
+    runner = CliRunner()
+    base = ["tune", "pendubot", "--board", "pendubot-2048", "--no-progress"]
+    r = runner.invoke(app, [*base, "--u-max", "2"])
+    assert r.exit_code == 2 and "neither --u-max" in r.output
+    r = runner.invoke(app, ["tune", "pendubot", "--board", "nope"])
+    assert r.exit_code == 2 and "neither a preset" in r.output
+    args = [*base, "--controller", "lqr", "--budget", "4", "--samples", "10"]
+    r = runner.invoke(app, [*args, "--fresh-samples", "10", "--popsize", "4", "--t-final", "1",
+                            "--json"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["board"]["name"] == "pendubot-2048" and "est.cutoff_hz" in out["searched"]
