@@ -29,6 +29,8 @@ import argparse
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from hsmc import systems
 from hsmc.analysis import benchmark as bm
 from hsmc.analysis.stats import wilson_interval
@@ -102,6 +104,30 @@ def main():
         print(f"| {label} | {'yes' if pred else 'no'} | {frac:.3f} [{lo:.3f}, {hi:.3f}] | "
               + " | ".join(f"{sc[c]:.2f}" for c in cats)
               + f" | {res.robustness[name]:.3f} |")  # fmt: skip
+    splits = ("scaled", "rotor_inertia", "viscous", "coulomb", "ideal", BOARD, "stand-imu")
+    print("\nthe model and board categories by what varied (success fraction; no predictor)\n")
+    print("| design | " + " | ".join(splits) + " |")
+    print("|---|" + "---:|" * len(splits))
+    for label, pred, _, _, res, name in rows:
+        if pred:
+            continue
+        o = res.outcomes
+        cells = []
+        for sp in splits:
+            sel = [
+                ok
+                for c, k, d, ok in zip(
+                    o["controller"], o["category"], o["detail"], o["success"], strict=True
+                )  # fmt: skip
+                if c == name
+                and (
+                    (k == "model" and d == sp)
+                    or (k == "model" and sp == "scaled" and d not in splits)
+                    or (k == "board" and d == sp)
+                )
+            ]
+            cells.append(f"{np.mean(sel):.2f}")
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
