@@ -34,18 +34,11 @@ import numpy as np
 from hsmc import systems
 from hsmc.analysis import benchmark as bm
 from hsmc.analysis.stats import wilson_interval
-from hsmc.control import Controller
 from hsmc.design.tune import _draw, board_fractions, tune
 from hsmc.sim.board import load
 
 PEND = systems.get("pendubot")
 BOARD = "pendubot-2048"
-
-
-def unlimited(ctrl):
-    """The design without a limit of its own (the benchmark tells it where one is known)."""
-    opts = {**ctrl.options, "u_max": None, "anti_windup": False}
-    return Controller(ctrl.spec, ctrl.model, **opts, **ctrl.gains)
 
 
 def designs(args) -> list:
@@ -60,7 +53,7 @@ def designs(args) -> list:
         print(f"# {label}: {res.gains}, {res.board.estimator.describe()}, tuning sample "
               f"{res.objective_before:.3f} -> {res.objective_after:.3f}, "
               f"{time.perf_counter() - t:.0f} s")  # fmt: skip
-        out.append((label, unlimited(res.after), res.board))
+        out.append((label, bm.untold(res.after), res.board))
     lqr = bm.resolve(PEND, ["lqr"])[0]
     out.append(("LQR default", lqr, rec))
     t = time.perf_counter()

@@ -221,3 +221,21 @@ def test_cli_board():
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["board"]["name"] == "pendubot-2048" and "est.cutoff_hz" in out["searched"]
+
+
+def test_robustness_under_a_board_is_the_benchmark_with_that_board():
+    """The robustness objective under pendubot-2048 is run_benchmark's quick protocol with
+    the board (the candidate's filter) as its board category, the design without a limit
+    of its own (the categories tell it theirs)."""
+    from dataclasses import replace
+
+    from hsmc.analysis.benchmark import QUICK, run_benchmark
+    from hsmc.sim.board import load
+
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
+    res = tune(PENDUBOT, ctrl, objective="robustness", seed=5, budget=2, popsize=2,
+               search=("k",), board="pendubot-2048")  # fmt: skip
+    protocol = replace(QUICK, boards=(load("pendubot-2048"),))
+    ref = run_benchmark(PENDUBOT, [ctrl], seed=5, protocol=protocol)
+    assert res.objective_before == pytest.approx(ref.robustness["pfl-smc"])
+    assert ref.scores["pfl-smc"]["board"] > 0

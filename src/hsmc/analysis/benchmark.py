@@ -531,6 +531,17 @@ def told(controller, u_max):
     return Controller(controller.spec, controller.model, **opts, **controller.gains)
 
 
+def untold(controller):
+    """``controller`` without a limit of its own (no ``u_max``, no anti-windup): how the
+    benchmark takes a design tuned under a board, whose categories tell it the limits."""
+    if controller.u_max is None and not controller.anti_windup:
+        return controller
+    from ..control import Controller
+
+    opts = {**controller.options, "u_max": None, "anti_windup": False}
+    return Controller(controller.spec, controller.model, **opts, **controller.gains)
+
+
 _LOSSES: dict = {}
 
 
@@ -811,5 +822,6 @@ __all__ = [
     "success",
     "boards",
     "told",
+    "untold",
     "losses_plant",
 ]

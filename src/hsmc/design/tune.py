@@ -292,12 +292,14 @@ def board_fractions(system, candidates, x0, batch_kw) -> np.ndarray:
 def _robustness(system, controllers, seed):
     from dataclasses import replace
 
-    from ..analysis.benchmark import QUICK, run_benchmark
+    from ..analysis.benchmark import QUICK, run_benchmark, untold
 
     if controllers and isinstance(controllers[0], tuple):  # under a board: one each
         out = []
         for c, rec in controllers:
-            res = run_benchmark(system, [c], seed=seed, protocol=replace(QUICK, boards=(rec,)))
+            # the categories tell the law the limits they know (the board's among them)
+            protocol = replace(QUICK, boards=(rec,))
+            res = run_benchmark(system, [untold(c)], seed=seed, protocol=protocol)
             out.append(float(res.robustness[res.controllers[0]]))
         return np.array(out)
     res = run_benchmark(system, list(controllers), quick=True, seed=seed)
@@ -602,7 +604,7 @@ def tune(
         ctrl = _candidate(controller, law_names, [vals[n] for n in law_names])
         if rec is None:
             return ctrl
-        if est_name is None:
+        if est_name not in vals:  # no parameter to search, or not asked for
             return ctrl, rec
         from dataclasses import replace
 
