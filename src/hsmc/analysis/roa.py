@@ -11,6 +11,11 @@ Two views, both on the batch engine (:func:`hsmc.sim.batch.run_batch`, each case
 
 The internal state starts with no tracking error (``x5 = x1``, ``x6 = x2``, docs/method.md).
 Sizes are checked before anything is allocated (:mod:`.sizes`).
+
+With ``board=`` (a :class:`hsmc.sim.board.BoardRecord`, a preset name or a file) every case
+runs the board's loop at its rate and is judged as ``simulate(..., board=...)`` judges a run:
+to its end, ``converged`` when both angles stayed within the board's resolution band over
+the last ``band_time`` seconds (:func:`board_status`); each case equals that single run.
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ import math
 import numpy as np
 
 from ..sim.batch import run_batch
-from ..sim.kernel import CONVERGED, STATUS_NAMES
+from ..sim.board import load as load_board
+from ..sim.kernel import CONVERGED, FINISHED, M_LAST_ABOVE, STATUS_NAMES
 from .sizes import check_memory, count_cases
 from .stats import wilson_interval
 
@@ -92,8 +98,88 @@ def _batch_kw(kw):
     return out
 
 
+#: What a board sets in the batch: given with ``board=`` these are refused.
+BOARD_SETS = ("imperfections", "control_period", "settle_tol", "stop_on_converge")
+
+
+def board_batch_kw(board, batch_kw: dict, band_time: float = 2.0):
+    """``(record, batch keywords)`` that run the board's loop in :func:`run_batch` as
+    ``simulate(..., board=...)`` runs it: its pipeline at its rate, every case to the end
+    (the band is judged on the last ``band_time`` seconds), the settling band the board's
+    resolution band (so that the batch's last time outside it is the band test's).
+
+    Raises ValueError for keywords the board sets, a horizon shorter than ``band_time``, or
+    a board whose bands on x1 and x3 differ (the batch keeps one band for both angles)."""
+    rec = load_board(board)
+    clash = [k for k in BOARD_SETS if batch_kw.get(k) is not None]
+    if clash:
+        raise ValueError(
+            f"board {rec.name!r} sets the pipeline, the controller rate and the band test: "
+            f"give none of {clash} with it (edit the board instead)"
+        )
+    if not (isinstance(band_time, int | float) and math.isfinite(band_time) and band_time > 0):
+        raise ValueError(f"band_time must be a positive number of seconds, got {band_time!r}")
+    kw = _batch_kw(batch_kw)
+    if kw["t_final"] < band_time:
+        raise ValueError(
+            f"t_final = {kw['t_final']:g} s is shorter than the board's band window "
+            f"({band_time:g} s): give t_final >= {band_time:g} s"
+        )
+    b1, b3 = rec.band
+    if not math.isclose(b1, b3, rel_tol=1e-12):
+        raise ValueError(
+            f"board {rec.name!r} has different resolution bands on x1 ({b1:.4g} rad) and x3 "
+            f"({b3:.4g} rad): the batch judges one band for both; give both angles the same "
+            "encoder counts (or run the cases one at a time with simulate(board=...))"
+        )
+    kw.update(
+        imperfections=rec.imperfections(),
+        control_period=rec.period,
+        settle_tol=b1,
+        stop_on_converge=False,
+    )
+    return rec, kw
+
+
+def board_status(res, rec, band_time: float = 2.0) -> np.ndarray:
+    """The status of each case of a batch run with :func:`board_batch_kw`, as
+    ``simulate(..., board=rec)`` gives it: a case that reached its end finished or converged
+    is ``converged`` when no sample of its last ``band_time`` seconds left the band (the
+    batch's last time outside the band, ``M_LAST_ABOVE``, is before that window), else it
+    keeps its status; diverged and singular cases keep theirs."""
+    last_out = res.metrics_vector[:, M_LAST_ABOVE]
+    ended = (res.status == FINISHED) | (res.status == CONVERGED)
+    held = ended & (last_out < res.t_end - band_time - 1e-12)
+    return np.where(held, CONVERGED, res.status)
+
+
+def _run(system, controller, x0, progress, board, band_time, batch_kw):
+    """The batch of the ROA tools, with the board's loop and its judgement when given."""
+    if board is None:
+        return run_batch(system, controller, x0, progress=progress, **_batch_kw(batch_kw))
+    rec, kw = board_batch_kw(board, batch_kw, band_time)
+    res = run_batch(system, controller, x0, progress=progress, **kw)
+    res.status = board_status(res, rec, band_time)
+    b1, b3 = rec.band
+    res.info.update(
+        board=rec.name, band_x1=b1, band_x3=b3, band_over_s=float(band_time),
+        band_rule=rec.band_rule, board_u_max=0.0 if rec.u_max is None else rec.u_max,
+        law_u_max=0.0 if controller.u_max is None else controller.u_max,
+        law_anti_windup=int(controller.anti_windup),
+    )  # fmt: skip
+    return res
+
+
 def roa_grid(
-    system, controller, grid: dict, fixed: dict | None = None, *, progress=None, **batch_kw
+    system,
+    controller,
+    grid: dict,
+    fixed: dict | None = None,
+    *,
+    progress=None,
+    board=None,
+    band_time: float = 2.0,
+    **batch_kw,
 ):
     """Labelled map of the outcome over a grid of two initial-state coordinates.
 
@@ -108,6 +194,13 @@ def roa_grid(
         Values of the other two coordinates (default 0).
     progress : callable, optional
         ``progress(n_done)``.
+    board : BoardRecord or str, optional
+        Run the board's loop (module docstring, :func:`board_batch_kw`); the controller is
+        used as given: build it with the board's ``u_max`` (and ``anti_windup=True``) to tell
+        the law its limit. Its noise, if any, is case ``i``'s stream (``run_batch``).
+        ``settling_time`` is then the time the angles entered the board's band for good.
+    band_time : float
+        The board's band window [s] (default 2, as ``simulate``).
     **batch_kw
         ``t_final`` (default 5 s), ``dt`` (default 1e-3 s), ``control_period``,
         ``disturbance``, ``plant_params``, tolerances: as :func:`hsmc.sim.batch.run_batch`.
@@ -145,8 +238,7 @@ def roa_grid(
         x0[:, STATE.index(name)] = float(value)
     x0[:, STATE.index(names[0])] = A.ravel()
     x0[:, STATE.index(names[1])] = B.ravel()
-    kw = _batch_kw(batch_kw)
-    res = run_batch(system, controller, x0, progress=progress, **kw)
+    res = _run(system, controller, x0, progress, board, band_time, batch_kw)
     shape = A.shape
     dims = tuple(names)
     coords = {n: (n, axes[n], {"units": _unit(system, n)}) for n in names}
@@ -199,6 +291,8 @@ def roa_sample(
     *,
     progress=None,
     level: float = 0.95,
+    board=None,
+    band_time: float = 2.0,
     **batch_kw,
 ) -> dict:
     """Converged fraction over ``n`` initial states drawn uniformly from a 4-D box.
@@ -213,6 +307,9 @@ def roa_sample(
         Seed of ``numpy.random.default_rng``; in the result.
     level : float
         Confidence level of the Wilson interval.
+    board, band_time
+        As :func:`roa_grid`: case ``i`` equals ``simulate(system, controller, x0[i],
+        board=board, t_final=..., dt=...)`` (for a board with noise: its stream ``i``).
     **batch_kw
         As :func:`roa_grid`.
 
@@ -237,7 +334,7 @@ def roa_sample(
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise ValueError(f"box {name}: need finite lo < hi, got {(lo, hi)}")
             x0[:, i] = rng.uniform(lo, hi, n)
-    res = run_batch(system, controller, x0, progress=progress, **_batch_kw(batch_kw))
+    res = _run(system, controller, x0, progress, board, band_time, batch_kw)
     k = int(np.sum(res.status == CONVERGED))
     return {
         "n": n,
