@@ -4,7 +4,8 @@ Every command module imports its common options from here (``Annotated`` aliases
 so ``--x0``, ``--param``, ``--switch`` ... read the same everywhere. The accepted names are
 written out here (importing the registries would load numba and sympy for ``--help``);
 ``tests/cli/test_options.py`` checks them against ``hsmc.control.names()``,
-``hsmc.systems.names()`` and ``hsmc.sim.disturbance.NAMED``: add a new name here too.
+``hsmc.systems.names()``, ``hsmc.sim.disturbance.NAMED`` and ``hsmc.sim.estimators.KINDS``:
+add a new name here too.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ DISTURBANCES = {
     "constant": ("d1", "d2"),
     "pulses": ("width", "time", "a1", "a2"),
 }
+#: Estimators of the rates x2, x4 (``hsmc.sim.estimators.KINDS``: what a board's
+#: ``[estimator] kind`` and ``--velocity`` accept).
+ESTIMATORS = ("measured", "difference", "filtered", "levant", "kalman", "luenberger")
 
 
 def _names(names) -> str:
@@ -111,11 +115,24 @@ CountsOpt = Annotated[
     typer.Option(help="encoder counts per revolution of the angles x1, x3 (quantization)"),
 ]
 VelocityOpt = Annotated[
-    str, typer.Option(help="measured | difference (x2, x4 from the measured angles)")
+    str,
+    typer.Option(
+        help=f"estimator of the rates x2, x4: {_names(ESTIMATORS)} (measured: the rates as "
+        "sensed; the others from the measured angles, with their default parameters: "
+        "set them in a --board file's [estimator]; docs/hardware.md)"
+    ),
 ]
 DelayOpt = Annotated[int, typer.Option(help="measurement delay [controller samples]")]
+#: The one meaning of ``--u-max`` (docs/hardware.md, "--u-max"): the actuator saturates at
+#: it and the law is told it, its anti-windup acting (``LimitAntiWindupOpt`` turns that off).
 UMaxOpt = Annotated[
-    float | None, typer.Option(help="actuator limit |u| <= U_MAX [input unit: N m for a torque]")
+    float | None,
+    typer.Option(
+        "--u-max",
+        help="the actuator's limit |u| <= U_MAX [input unit: N m for a torque]: the actuator "
+        "saturates there and the law is told it, its anti-windup acting (laws without a "
+        "limit of their own, lqr and switching: the actuator alone); see --no-anti-windup",
+    ),
 ]
 TauOpt = Annotated[float, typer.Option(help="first-order actuator lag time constant [s]")]
 NoiseSeedOpt = Annotated[int, typer.Option("--seed", help="seed of the measurement noise")]
@@ -137,8 +154,10 @@ __all__ = [
     "CountsOpt",
     "DelayOpt",
     "DisturbanceOpt",
+    "ESTIMATORS",
     "DtOpt",
     "JsonOpt",
+    "LimitAntiWindupOpt",
     "NoiseOpt",
     "NoiseSeedOpt",
     "OverwriteOpt",
@@ -184,4 +203,15 @@ GainsOpt = Annotated[
 ControlUMaxOpt = Annotated[
     float | None,
     typer.Option("--u-max", help="actuator limit |u| <= U_MAX: the law never commands beyond it"),
+]
+#: The anti-windup beside ``UMaxOpt`` (simulate, roa, rate-sweep): on by default, so that
+#: a limit given is a limit the law knows.
+LimitAntiWindupOpt = Annotated[
+    bool,
+    typer.Option(
+        "--anti-windup/--no-anti-windup",
+        help="with --u-max or a --board's limit: the law is told the limit and conditions its "
+        "desired trajectory on the saturated input (docs/design.md); --no-anti-windup: the "
+        "law is not told, the actuator alone saturates",
+    ),
 ]

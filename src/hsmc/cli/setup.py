@@ -93,6 +93,8 @@ def build_setup(
         merged.update({k: v for k, v in options.items() if v not in (None, False)})
         if not spec.limits and "u_max" in options:
             merged.pop("u_max", None)  # the board's limit alone (the law has none of its own)
+            if options.get("u_max") is not None:  # nor an anti-windup to act with it
+                merged.pop("anti_windup", None)
         system = systems.get(system_name, **sys_params)
         if sys_params:
             check_physical(system)
@@ -139,6 +141,31 @@ def _same_plant(gains_file, file_params: dict, system, given: dict) -> None:
         text + ": give --param NAME=VALUE for the plant the gains were made for, or gains "
         "made for this plant"
     )
+
+
+def law_limit(u_max: float | None, anti_windup: bool, *, asked: bool = False) -> dict:
+    """The options of :func:`build_setup` that tell the law the actuator's limit: the one
+    meaning of ``--u-max`` (docs/hardware.md): ``{"u_max": U, "anti_windup": True}`` with a
+    limit and the anti-windup on (the default), else the law is not told (``None, False``).
+
+    ``asked``: ``--anti-windup`` was given on the command line; without any limit that is
+    refused (exit 2) rather than ignored."""
+    if u_max is None:
+        if anti_windup and asked:
+            fail(
+                "--anti-windup needs an actuator limit: give --u-max U [input unit] or a "
+                "--board whose [actuator] has u_max"
+            )
+        return {"u_max": None, "anti_windup": False}
+    if not anti_windup:
+        return {"u_max": None, "anti_windup": False}
+    return {"u_max": float(u_max), "anti_windup": True}
+
+
+def given_on_command_line(ctx, name: str) -> bool:
+    """Whether option ``name`` of the running command was typed (not its default)."""
+    source = ctx.get_parameter_source(name) if ctx is not None else None
+    return getattr(source, "name", None) == "COMMANDLINE"
 
 
 def check_workers(workers: int | None) -> None:
