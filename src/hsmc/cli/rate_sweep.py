@@ -14,6 +14,7 @@ from .options import (
     CountsOpt,
     DelayOpt,
     JsonOpt,
+    LimitAntiWindupOpt,
     NoiseOpt,
     NoiseSeedOpt,
     OverwriteOpt,
@@ -32,6 +33,7 @@ from .paths import FIGURE_SUFFIXES, output_file
 
 @app.command("rate-sweep")
 def rate_sweep_cmd(
+    ctx: typer.Context,
     system: SystemArg,
     controller: ControllerOpt = "pfl-smc",
     rates: Annotated[
@@ -50,6 +52,7 @@ def rate_sweep_cmd(
     velocity: VelocityOpt = "measured",
     delay: DelayOpt = 0,
     u_max: UMaxOpt = None,
+    anti_windup: LimitAntiWindupOpt = True,
     tau: TauOpt = 0.0,
     seed: NoiseSeedOpt = 0,
     plot: PlotOpt = None,
@@ -61,7 +64,13 @@ def rate_sweep_cmd(
     status, settling, chattering, offsets and ripple per rate."""
     from .. import control
     from ..sim import hardware
-    from .setup import build_setup, check_plant_params, imperfections
+    from .setup import (
+        build_setup,
+        check_plant_params,
+        given_on_command_line,
+        imperfections,
+        law_limit,
+    )
 
     plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     try:
@@ -85,9 +94,16 @@ def rate_sweep_cmd(
             f"{steps:.3g} plant steps; give a larger --dt-max or a shorter horizon"
         )
     plant = parse_params(plant_param, "--plant-param")
-    sysm, ctrl = build_setup(system, controller, parse_params(param), switch)
-    check_plant_params(sysm, plant)
     imp = imperfections(noise, counts_per_rev, velocity, delay, u_max, tau, seed)
+    asked = given_on_command_line(ctx, "anti_windup")
+    sysm, ctrl = build_setup(
+        system,
+        controller,
+        parse_params(param),
+        switch,
+        **law_limit(u_max, anti_windup, asked=asked),
+    )
+    check_plant_params(sysm, plant)
     try:
         rows = hardware.rate_sweep(
             sysm,
@@ -124,6 +140,11 @@ def rate_sweep_cmd(
                 "controller": controller,
                 "switch": str(ctrl.switch),
                 "imperfections": imp.describe() if imp else None,
+                "limit": {
+                    "actuator_u_max": u_max,
+                    "law_u_max": ctrl.u_max,
+                    "anti_windup": ctrl.anti_windup,
+                },  # fmt: skip
                 **verdict,
                 "rows": rows,
             }

@@ -8,14 +8,13 @@ import typer
 
 from ._app import EXIT_FAILED, app, console, fail, parse_params, print_json, warn, wrote
 from .options import (
-    AntiWindupOpt,
     ControllerOpt,
     ControlPeriodOpt,
-    ControlUMaxOpt,
     DisturbanceOpt,
     DtOpt,
     GainsOpt,
     JsonOpt,
+    LimitAntiWindupOpt,
     OverwriteOpt,
     ParamOpt,
     PlotOpt,
@@ -25,6 +24,7 @@ from .options import (
     SwitchOpt,
     SystemArg,
     TFinalOpt,
+    UMaxOpt,
     X0Opt,
 )
 from .paths import FIGURE_SUFFIXES, distinct, output_dir, output_file
@@ -62,8 +62,32 @@ def _paper_markers(system_name: str, grid_names) -> dict:
     return out
 
 
+#: The options of ``roa`` a board sets (``--board``): given with it they are refused.
+ROA_BOARD_SETS = {"control_period": "--control-period", "u_max": "--u-max"}
+
+
+def _roa_board(board, given: dict):
+    """The ``--board`` record of ``roa`` (None without one), or exit 2: a bad board, or
+    options the board sets given beside it (as ``simulate`` refuses them)."""
+    from ..sim.board import load
+
+    if board is None:
+        return None
+    clash = [flag for name, flag in ROA_BOARD_SETS.items() if given.get(name) is not None]
+    if clash:
+        fail(
+            f"--board {board} sets the sensors, the estimator, the rate and the actuator: "
+            f"give {', '.join(clash)} in the board file instead"
+        )
+    try:
+        return load(board)
+    except ValueError as e:
+        fail(f"--board: {e}")
+
+
 @app.command("roa")
 def roa_cmd(
+    ctx: typer.Context,
     system: SystemArg,
     controller: ControllerOpt = None,
     grid: Annotated[
@@ -98,10 +122,21 @@ def roa_cmd(
     overwrite: OverwriteOpt = False,
     progress: ProgressOpt = True,
     json_out: JsonOpt = False,
-    u_max: ControlUMaxOpt = None,
-    anti_windup: AntiWindupOpt = False,
+    u_max: UMaxOpt = None,
+    anti_windup: LimitAntiWindupOpt = True,
     singular_policy: SingularPolicyOpt = None,
     gains: GainsOpt = None,
+    board: Annotated[
+        str | None,
+        typer.Option(
+            metavar="NAME|FILE",
+            help="run every case through the board's loop: a preset (ideal, pendubot-2048, "
+            "stand-imu) or a TOML / JSON board file (docs/hardware.md): its sensors, "
+            "estimator, rate, delay and actuator; the law is told its u_max (anti-windup on). "
+            "Each case runs to --t-final (>= 2 s) and is converged when both angles stayed "
+            "within the board's resolution band over the last 2 s, as simulate --board says",
+        ),
+    ] = None,
 ):
     """Region of attraction: a labelled map over two initial-state coordinates (converged /
     diverged / singular / finished, settling time), or the converged fraction of random
@@ -112,7 +147,7 @@ def roa_cmd(
     from ..analysis.roa import parse_range, plot_roa, roa_grid, roa_sample
     from ..analysis.sizes import check_memory, count_cases
     from ..sim import disturbance as disturbances
-    from .setup import build_setup
+    from .setup import build_setup, given_on_command_line, law_limit
 
     out = output_file(out, "--out", (".nc",), overwrite=overwrite)
     plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
@@ -120,6 +155,8 @@ def roa_cmd(
     if samples < 0:
         fail(f"--samples must be >= 0, got {samples}")
     params = parse_params(param)
+    rec = _roa_board(board, {"control_period": control_period, "u_max": u_max})
+    limit = rec.u_max if rec is not None else u_max  # the actuator's: the law is told it
     sysm, ctrl = build_setup(
         system,
         controller,
@@ -127,15 +164,17 @@ def roa_cmd(
         switch,
         gains_file=gains,
         default_switch=ROA_SWITCH,
-        u_max=u_max if anti_windup else None,  # else the board alone saturates the law
-        anti_windup=anti_windup,
+        **law_limit(limit, anti_windup, asked=given_on_command_line(ctx, "anti_windup")),
         singular_policy=singular_policy,
     )
     controller = ctrl.name
     try:
         dist = disturbances.parse(disturbance)
         kw = dict(t_final=t_final, dt=dt, control_period=control_period, disturbance=dist)
-        if u_max is not None:  # the actuator saturates (the law, if it can, knows it too)
+        if rec is not None:
+            kw.pop("control_period")
+            kw["board"] = rec
+        elif u_max is not None:  # the actuator saturates at it
             from ..sim.imperfections import Imperfections
 
             kw["imperfections"] = Imperfections(u_max=u_max)
@@ -172,6 +211,7 @@ def roa_cmd(
                 control_period=control_period,
                 disturbance=disturbance,
                 param=params,
+                **_limits(rec, limit),
             )
             if out:
                 res["dataset"]().to_netcdf(out, engine="scipy")
@@ -230,6 +270,7 @@ def roa_cmd(
         "control_period": control_period,
         "disturbance": disturbance,
         "param": params,
+        **_limits(rec, limit),
         "counts": counts,
         "converged_fraction": counts["converged"] / status.size,
         "paper_x0_cells": at,
@@ -245,6 +286,17 @@ def roa_cmd(
     for path, what in ((plot, "plot"), (out, "map")):
         if path:
             wrote(path, what, json_out=json_out)
+
+
+def _limits(rec, limit) -> dict:
+    """The actuator's limit of a run and its board (with the band it is judged by)."""
+    out = {"actuator_u_max": limit}
+    if rec is not None:
+        b1, b3 = rec.band
+        out["control_period"] = rec.period
+        out["board"] = rec.describe()
+        out["band"] = {"x1": b1, "x3": b3, "over_s": 2.0, "rule": rec.band_rule}
+    return out
 
 
 def _report(summary: dict, json_out: bool):

@@ -8,7 +8,6 @@ import typer
 
 from ._app import EXIT_FAILED, app, console, err_console, fail, num, print_json, wrote
 from .options import (
-    AntiWindupOpt,
     ControllerOpt,
     ControlPeriodOpt,
     CountsOpt,
@@ -17,6 +16,7 @@ from .options import (
     DtOpt,
     GainsOpt,
     JsonOpt,
+    LimitAntiWindupOpt,
     NoiseOpt,
     NoiseSeedOpt,
     OverwriteOpt,
@@ -308,7 +308,7 @@ def simulate_cmd(
     u_max: UMaxOpt = None,
     tau: TauOpt = 0.0,
     seed: NoiseSeedOpt = 0,
-    anti_windup: AntiWindupOpt = False,
+    anti_windup: LimitAntiWindupOpt = True,
     singular_policy: SingularPolicyOpt = None,
     gains: GainsOpt = None,
     record_every: Annotated[
@@ -341,6 +341,10 @@ def simulate_cmd(
     result holds every input under "inputs": `hsmc simulate --from RESULT.json` reruns it.
     """
     given = dict(locals())
+    # --anti-windup typed without a limit is refused (it is the default with one)
+    given["anti_windup_asked"] = (
+        getattr(ctx.get_parameter_source("anti_windup"), "name", None) == "COMMANDLINE"
+    )
     if from_ is not None:
         for name, value in _load_inputs(from_, ctx).items():
             source = ctx.get_parameter_source(name)
@@ -358,7 +362,7 @@ def _run(o: dict):
     from ..sim import disturbance as disturbances
     from ..sim import simulate as run_simulation
     from ._app import parse_params
-    from .setup import check_plant_params, imperfections, warn_singular_approach
+    from .setup import check_plant_params, imperfections, law_limit, warn_singular_approach
 
     plot = output_file(o["plot"], "--plot", FIGURE_SUFFIXES, overwrite=o["overwrite"])
     rec = _board(o)
@@ -369,18 +373,19 @@ def _run(o: dict):
         )  # fmt: skip
     else:
         imp = None
-        o["anti_windup"] = rec.u_max is not None  # the law is told the board's limit
     params = parse_params(o["param"])
     plant = parse_params(o["plant_param"], "--plant-param")
+    # the actuator's limit (--u-max or the board's) is told to the law, its anti-windup on
+    limit = rec.u_max if rec is not None else o["u_max"]
+    told = law_limit(limit, o["anti_windup"], asked=o.get("anti_windup_asked", False))
+    o["anti_windup"] = told["anti_windup"]
     sysm, ctrl = build_setup(
         o["system"],
         o["controller"],
         params,
         o["switch"],
         gains_file=o["gains"],
-        # the board saturates the paper's law; the anti-windup needs the law to know u_max
-        u_max=(rec.u_max if rec is not None else o["u_max"]) if o["anti_windup"] else None,
-        anti_windup=o["anti_windup"],
+        **told,
         singular_policy=o["singular_policy"],
     )
     check_plant_params(sysm, plant)
@@ -413,6 +418,8 @@ def _run(o: dict):
     near = warn_singular_approach(sysm, ctrl, traj)
     summary = traj.summary()
     summary["gains"] = ctrl.gains
+    summary["limit"] = {"actuator_u_max": limit, "law_u_max": ctrl.u_max,
+                        "anti_windup": ctrl.anti_windup}  # fmt: skip
     summary["disturbance"] = dist.describe()
     if imp is not None:
         summary["imperfections"] = imp.describe()
