@@ -30,14 +30,15 @@ def test_sample_under_the_board_equals_simulate_case_for_case(sample):
     for i, x0 in enumerate(sample["x0"]):
         # the batch's settling band is the board's: the single run is asked for the same
         traj = simulate(PENDUBOT, CTRL, x0, board=BOARD, settle_tol=band, **KW)
-        assert traj.status == ("finished", "converged", "diverged", "singular")[
-            int(sample["status"][i])
-        ], (i, traj.reason)
+        assert (
+            traj.status
+            == ("finished", "converged", "diverged", "singular")[int(sample["status"][i])]
+        ), (i, traj.reason)
         assert sample["t_end"][i] == pytest.approx(traj.t_event, abs=1e-12)
         st = traj.settling_time
-        assert (st is None and np.isnan(sample["settling_time"][i])) or sample[
-            "settling_time"
-        ][i] == pytest.approx(st, abs=1e-12)
+        assert (st is None and np.isnan(sample["settling_time"][i])) or sample["settling_time"][
+            i
+        ] == pytest.approx(st, abs=1e-12)
     # a sample that tells the outcomes apart: held within the band, and not
     statuses = set(sample["status"].tolist())
     assert 1 in statuses and len(statuses) > 1, sample["counts"]

@@ -22,13 +22,15 @@ BOX = ["--box", "x1=-0.6:0.6", "--box", "x2=-0.5:0.5", "--box", "x3=-0.6:0.6"]
 
 def test_simulate_saturated_with_and_without_anti_windup():
     args = ["simulate", "pendubot", "--switch", "sat:0.05", "--u-max", "2.6", "--t-final", "3"]
-    without = runner.invoke(app, [*args, "--json"])
+    without = runner.invoke(app, [*args, "--no-anti-windup", "--json"])
     assert without.exit_code == 1
     assert json.loads(without.stdout)["status"] == "diverged"
-    with_aw = runner.invoke(app, [*args, "--anti-windup", "--json"])
-    assert with_aw.exit_code == 0, with_aw.output
-    out = json.loads(with_aw.stdout)
-    assert out["status"] == "converged" and out["max_abs_u"] <= 2.6 + 1e-12
+    # --u-max alone tells the law the limit: its anti-windup acts (docs/hardware.md)
+    for extra in ([], ["--anti-windup"]):
+        with_aw = runner.invoke(app, [*args, *extra, "--json"])
+        assert with_aw.exit_code == 0, with_aw.output
+        out = json.loads(with_aw.stdout)
+        assert out["status"] == "converged" and out["max_abs_u"] <= 2.6 + 1e-12
 
 
 def test_anti_windup_without_limit_is_bad_input():

@@ -208,7 +208,7 @@ def roa_cmd(
                 **ctrl.options,
                 t_final=t_final,
                 dt=dt,
-                control_period=control_period,
+                control_period=rec.period if rec is not None else control_period,
                 disturbance=disturbance,
                 param=params,
                 **_limits(rec, limit),
@@ -267,7 +267,7 @@ def roa_cmd(
         "fixed": fix,
         "t_final": t_final,
         "dt": dt,
-        "control_period": control_period,
+        "control_period": rec.period if rec is not None else control_period,
         "disturbance": disturbance,
         "param": params,
         **_limits(rec, limit),
@@ -293,7 +293,6 @@ def _limits(rec, limit) -> dict:
     out = {"actuator_u_max": limit}
     if rec is not None:
         b1, b3 = rec.band
-        out["control_period"] = rec.period
         out["board"] = rec.describe()
         out["band"] = {"x1": b1, "x3": b3, "over_s": 2.0, "rule": rec.band_rule}
     return out

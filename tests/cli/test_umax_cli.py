@@ -1,0 +1,132 @@
+"""Issue 21.4 on the command line: one meaning of --u-max (the actuator's limit, told to the
+law with its anti-windup acting) in simulate, roa and rate-sweep; roa --board; --velocity's
+help names every estimator."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from hsmc import control, systems
+from hsmc.analysis.roa import roa_sample
+from hsmc.cli import app
+from hsmc.cli import options as opts
+from hsmc.sim.estimators import KINDS
+from hsmc.sim.imperfections import Imperfections
+
+runner = CliRunner()
+WIDE = {"terminal_width": 400, "max_content_width": 400}
+PENDUBOT = systems.get("pendubot")
+BOX = ["--box", "x1=-0.6:0.6", "--box", "x2=-0.5:0.5", "--box", "x3=-0.6:0.6"]
+
+
+def said(result) -> str:
+    return " ".join(result.output.split())
+
+
+def test_velocity_help_names_every_estimator():
+    assert opts.ESTIMATORS == tuple(KINDS)
+    for cmd in ("simulate", "rate-sweep"):
+        text = " ".join(runner.invoke(app, [cmd, "--help"], **WIDE).stdout.split())
+        assert "estimator of the rates x2, x4: " + " | ".join(KINDS) in text, cmd
+
+
+def test_u_max_help_says_one_meaning():
+    for cmd in ("simulate", "roa", "rate-sweep"):
+        text = " ".join(runner.invoke(app, [cmd, "--help"], **WIDE).stdout.split())
+        assert "the actuator's limit |u| <= U_MAX" in text and "the law is told it" in text
+        assert "--no-anti-windup" in text, cmd
+
+
+def test_simulate_u_max_tells_the_law():
+    args = ["simulate", "pendubot", "--switch", "sat:0.05", "--u-max", "2.6", "--t-final", "1"]
+    out = json.loads(runner.invoke(app, [*args, "--json"]).stdout)
+    assert out["limit"] == {"actuator_u_max": 2.6, "law_u_max": 2.6, "anti_windup": True}
+    assert out["imperfections"]["u_max"] == 2.6  # and the actuator saturates there
+    r = runner.invoke(app, [*args, "--no-anti-windup", "--json"])
+    out = json.loads(r.stdout)
+    assert out["limit"] == {"actuator_u_max": 2.6, "law_u_max": None, "anti_windup": False}
+    # a law without a limit of its own: the actuator alone (no refusal)
+    r = runner.invoke(app, [*args[:2], "--controller", "lqr", *args[4:], "--json"])
+    assert r.exit_code in (0, 1), r.output
+    assert json.loads(r.stdout)["limit"]["law_u_max"] is None
+
+
+def test_rate_sweep_u_max_tells_the_law():
+    args = ["rate-sweep", "pendubot", "--switch", "sat:0.05", "--rates", "1000"]
+    args += ["--u-max", "2.6", "--t-final", "3", "--json"]
+    told = json.loads(runner.invoke(app, args).stdout)
+    assert told["limit"] == {"actuator_u_max": 2.6, "law_u_max": 2.6, "anti_windup": True}
+    untold = json.loads(runner.invoke(app, [*args, "--no-anti-windup"]).stdout)
+    assert untold["limit"]["law_u_max"] is None
+    # as simulate (tests/cli/test_limits_cli.py): the law that knows converges, the other not
+    assert told["rows"][0]["status"] == "converged"
+    assert untold["rows"][0]["status"] == "diverged"
+
+
+def test_roa_u_max_tells_the_law():
+    args = ["roa", "pendubot", "--samples", "40", *BOX, "--u-max", "2.6", "--json"]
+    r = runner.invoke(app, [*args, "--no-progress"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["u_max"] == 2.6 and out["anti_windup"] and out["actuator_u_max"] == 2.6
+    # the same sample from the library, the law built with the limit and its anti-windup
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05", u_max=2.6, anti_windup=True)
+    box = {"x1": (-0.6, 0.6), "x2": (-0.5, 0.5), "x3": (-0.6, 0.6)}
+    ref = roa_sample(PENDUBOT, ctrl, box, 40, 0, imperfections=Imperfections(u_max=2.6))
+    assert out["counts"] == ref["counts"]
+    r = runner.invoke(app, [*args, "--no-anti-windup", "--no-progress"])
+    out = json.loads(r.stdout)
+    assert out["u_max"] is None and not out["anti_windup"] and out["actuator_u_max"] == 2.6
+
+
+def test_anti_windup_without_a_limit_is_refused():
+    for cmd in (["roa", "pendubot", "--samples", "4", *BOX], ["rate-sweep", "pendubot"]):
+        r = runner.invoke(app, [*cmd, "--anti-windup"])
+        assert r.exit_code == 2 and "--anti-windup needs an actuator limit" in said(r), cmd
+
+
+def test_roa_board_equals_the_library():
+    box = ["--box", "x1=-0.1:0.1", "--box", "x2=-0.3:0.3", "--box", "x3=-0.1:0.1"]
+    r = runner.invoke(
+        app,
+        ["roa", "pendubot", "--board", "pendubot-2048", "--samples", "8", "--seed", "3", *box]
+        + ["--json", "--no-progress"],
+    )
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["board"]["name"] == "pendubot-2048" and out["control_period"] == 1e-3
+    assert out["u_max"] == 3.0 and out["anti_windup"]  # the law told the board's limit
+    assert out["band"]["x1"] == pytest.approx(3 * 2 * 3.141592653589793 / 2048)
+    # tests/analysis/test_roa_board.py: each case of this equals simulate(board=...)
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05", u_max=3.0, anti_windup=True)
+    ref = roa_sample(
+        PENDUBOT,
+        ctrl,
+        {"x1": (-0.1, 0.1), "x2": (-0.3, 0.3), "x3": (-0.1, 0.1)},
+        8,
+        3,
+        board="pendubot-2048",
+    )
+    assert out["counts"] == ref["counts"] and ref["counts"]["converged"] >= 1
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--u-max", "2"], "give --u-max in the board file instead"),
+        (["--control-period", "0.002"], "give --control-period in the board file instead"),
+        (["--t-final", "1"], "shorter than the board's band window"),
+    ],
+)
+def test_roa_board_refuses_what_it_sets(extra, match):
+    r = runner.invoke(
+        app,
+        ["roa", "pendubot", "--board", "pendubot-2048", "--samples", "4", *BOX, *extra],
+    )
+    assert r.exit_code == 2 and match in said(r), r.output
+
+
+def test_roa_bad_board():
+    r = runner.invoke(app, ["roa", "pendubot", "--board", "nope", "--samples", "4", *BOX])
+    assert r.exit_code == 2 and "neither a preset" in said(r)
