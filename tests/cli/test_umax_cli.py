@@ -52,6 +52,16 @@ def test_simulate_u_max_tells_the_law():
     assert json.loads(r.stdout)["limit"]["law_u_max"] is None
 
 
+def test_a_board_limit_with_a_law_without_one():
+    # lqr has no limit of its own: the board's actuator alone saturates (once refused, exit 2)
+    args = ["simulate", "pendubot", "--controller", "lqr", "--board", "pendubot-2048"]
+    r = runner.invoke(app, [*args, "--t-final", "3", "--json"])
+    assert r.exit_code in (0, 1), r.output
+    out = json.loads(r.stdout)
+    assert out["limit"] == {"actuator_u_max": 3.0, "law_u_max": None, "anti_windup": False}
+    assert out["max_abs_u"] <= 3.0 + 1e-12
+
+
 def test_rate_sweep_u_max_tells_the_law():
     args = ["rate-sweep", "pendubot", "--switch", "sat:0.05", "--rates", "1000"]
     args += ["--u-max", "2.6", "--t-final", "3", "--json"]
