@@ -140,3 +140,14 @@ def test_roa_board_refuses_what_it_sets(extra, match):
 def test_roa_bad_board():
     r = runner.invoke(app, ["roa", "pendubot", "--board", "nope", "--samples", "4", *BOX])
     assert r.exit_code == 2 and "neither a preset" in said(r)
+
+
+def test_simulate_from_reruns_the_limit_as_it_ran(tmp_path):
+    args = ["simulate", "pendubot", "--switch", "sat:0.05", "--u-max", "2.6", "--t-final", "1"]
+    for extra, law in (([], 2.6), (["--no-anti-windup"], None)):
+        first = runner.invoke(app, [*args, *extra, "--json"])
+        path = tmp_path / "run.json"
+        path.write_text(first.stdout)
+        again = json.loads(runner.invoke(app, ["simulate", "--from", str(path), "--json"]).stdout)
+        assert again["limit"]["law_u_max"] == law
+        assert again["final_state"] == json.loads(first.stdout)["final_state"]
