@@ -98,11 +98,13 @@ def _batch_kw(kw):
     return out
 
 
+#: The final window of a board's band test [s] (``simulate``'s ``band_time`` default).
+BAND_TIME = 2.0
 #: What a board sets in the batch: given with ``board=`` these are refused.
 BOARD_SETS = ("imperfections", "control_period", "settle_tol", "stop_on_converge")
 
 
-def board_batch_kw(board, batch_kw: dict, band_time: float = 2.0):
+def board_batch_kw(board, batch_kw: dict, band_time: float = BAND_TIME):
     """``(record, batch keywords)`` that run the board's loop in :func:`run_batch` as
     ``simulate(..., board=...)`` runs it: its pipeline at its rate, every case to the end
     (the band is judged on the last ``band_time`` seconds), the settling band the board's
@@ -141,7 +143,7 @@ def board_batch_kw(board, batch_kw: dict, band_time: float = 2.0):
     return rec, kw
 
 
-def board_status(res, rec, band_time: float = 2.0) -> np.ndarray:
+def board_status(res, rec, band_time: float = BAND_TIME) -> np.ndarray:
     """The status of each case of a batch run with :func:`board_batch_kw`, as
     ``simulate(..., board=rec)`` gives it: a case that reached its end finished or converged
     is ``converged`` when no sample of its last ``band_time`` seconds left the band (the
@@ -178,7 +180,7 @@ def roa_grid(
     *,
     progress=None,
     board=None,
-    band_time: float = 2.0,
+    band_time: float = BAND_TIME,
     **batch_kw,
 ):
     """Labelled map of the outcome over a grid of two initial-state coordinates.
@@ -292,7 +294,7 @@ def roa_sample(
     progress=None,
     level: float = 0.95,
     board=None,
-    band_time: float = 2.0,
+    band_time: float = BAND_TIME,
     **batch_kw,
 ) -> dict:
     """Converged fraction over ``n`` initial states drawn uniformly from a 4-D box.

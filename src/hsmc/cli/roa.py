@@ -290,11 +290,13 @@ def roa_cmd(
 
 def _limits(rec, limit) -> dict:
     """The actuator's limit of a run and its board (with the band it is judged by)."""
+    from ..analysis.roa import BAND_TIME
+
     out = {"actuator_u_max": limit}
     if rec is not None:
         b1, b3 = rec.band
         out["board"] = rec.describe()
-        out["band"] = {"x1": b1, "x3": b3, "over_s": 2.0, "rule": rec.band_rule}
+        out["band"] = {"x1": b1, "x3": b3, "over_s": BAND_TIME, "rule": rec.band_rule}
     return out
 
 
@@ -314,6 +316,13 @@ def _report(summary: dict, json_out: bool):
     for k, v in summary.items():
         if k in ("system", "controller", "switch", "by_axis") or v is None:
             continue
+        if k == "board":  # the whole record is in --json; here what it is
+            v = f"{v['name']} ({v['rate_hz']:g} Hz, estimator {v['estimator']['kind']})"
+        if k == "band":
+            v = (
+                f"|x1| <= {v['x1']:.3g}, |x3| <= {v['x3']:.3g} rad over the last "
+                f"{v['over_s']:g} s ({v['rule']})"
+            )
         table.add_row(k, escape(f"{v:.4g}" if isinstance(v, float) else str(v)))
     console.print(table)
     for name, rows in summary.get("by_axis", {}).items():
