@@ -59,3 +59,16 @@ def test_what_the_board_sets_is_refused():
     uneven = BoardRecord(sensor="encoder", counts_per_rev=(2048, 1024))
     with pytest.raises(ValueError, match="different resolution bands"):
         roa_grid(PENDUBOT, CTRL, {"x1": (-0.1, 0.1, 2), "x3": (-0.1, 0.1, 2)}, board=uneven)
+
+
+def test_map_under_the_board_equals_simulate_cell_for_cell():
+    grid = {"x1": (-0.06, 0.06, 2), "x2": (-0.3, 0.3, 2)}
+    ds = roa_grid(PENDUBOT, CTRL, grid, {"x3": 0.02, "x4": 0.0}, board=BOARD, **KW)
+    names = ("finished", "converged", "diverged", "singular")
+    for a in ds["x1"].values:
+        for b in ds["x2"].values:
+            traj = simulate(PENDUBOT, CTRL, [a, b, 0.02, 0.0], board=BOARD, **KW)
+            cell = ds.sel(x1=a, x2=b)
+            assert names[int(cell["status"])] == traj.status, (a, b, traj.reason)
+            assert float(cell["t_end"]) == pytest.approx(traj.t_event, abs=1e-12)
+    assert ds.attrs["board"] == "pendubot-2048" and ds.attrs["law_anti_windup"] == 1
