@@ -144,7 +144,7 @@ def rate_sweep_cmd(
                     "actuator_u_max": u_max,
                     "law_u_max": ctrl.u_max,
                     "anti_windup": ctrl.anti_windup,
-                },  # fmt: skip
+                },
                 **verdict,
                 "rows": rows,
             }

@@ -32,7 +32,10 @@ from .options import (
     X0Opt,
 )
 from .paths import FIGURE_SUFFIXES, output_file
-from .setup import build_setup  # noqa: F401  (re-exported: commands of other modules use it)
+from .setup import (
+    build_setup,  # noqa: F401  (re-exported: commands of other modules use it)
+    given_on_command_line,
+)
 
 
 @app.command("systems")
@@ -342,9 +345,7 @@ def simulate_cmd(
     """
     given = dict(locals())
     # --anti-windup typed without a limit is refused (it is the default with one)
-    given["anti_windup_asked"] = (
-        getattr(ctx.get_parameter_source("anti_windup"), "name", None) == "COMMANDLINE"
-    )
+    given["anti_windup_asked"] = given_on_command_line(ctx, "anti_windup")
     if from_ is not None:
         for name, value in _load_inputs(from_, ctx).items():
             source = ctx.get_parameter_source(name)
