@@ -197,7 +197,8 @@ def test_simulate_cli_imperfections_equal_the_library():
     imp = Imperfections((1e-4, 1e-3, 1e-4, 1e-3), 8192, "measured", 1, 5.0, 1e-3, 4)
     ref = simulate(
         plant,
-        control.get("pfl-smc", plant),
+        # --u-max is the actuator's limit told to the law, its anti-windup on (hardware.md)
+        control.get("pfl-smc", plant, u_max=5.0, anti_windup=True),
         control.paper_x0("pendubot"),
         t_final=1.0,
         control_period=2e-3,
