@@ -1,6 +1,7 @@
 """Gymnasium environments: the checker, seeded resets, reward, termination, the board, and an
 hsmc controller as the policy reproducing ``hsmc simulate``."""
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -10,14 +11,16 @@ from gymnasium.utils.env_checker import check_env
 
 import hsmc.envs
 from hsmc import control, sim, systems
-from hsmc.envs import ControllerPolicy, HsmcEnv, env_id
+from hsmc.envs import ControllerPolicy, HsmcEnv, board_env_id, env_id
+from hsmc.sim.board import load as load_board
 from hsmc.sim.hardware import Imperfections
 
 X0 = [0.4, 0.2, -0.55, 0.2]
 
 
 def test_one_environment_per_system():
-    assert hsmc.envs.register_all() == [env_id(n) for n in systems.names()]
+    boards = [board_env_id(n, b) for b, n in hsmc.envs.BOARD_SYSTEMS.items()]
+    assert hsmc.envs.register_all() == [env_id(n) for n in systems.names()] + boards
     for eid in ("hsmc/Pendubot-v0", "hsmc/Furuta-v0", "hsmc/QuadrotorStand-v0"):
         assert eid in gym.registry
     assert env_id("cart-pole") == "hsmc/CartPole-v0"
@@ -41,7 +44,8 @@ def test_check_env_passes_without_warnings(eid):
         warnings.simplefilter("error")
         check_env(env.unwrapped)
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
-    limit = hsmc.envs.TORQUE_LIMIT[systems.get(env.unwrapped.system.name).name]
+    board = env.unwrapped.board  # a board's limit where it has one, else the stated one
+    limit = getattr(board, "u_max", None) or hsmc.envs.TORQUE_LIMIT[env.unwrapped.system.name]
     assert env.unwrapped.u_max == limit and env.unwrapped.action_scale == limit
     # in the input's own unit the action is bounded by the stated limit; gymnasium's only
     # advice is then to normalize it (not given where the limit is <= 1)
@@ -291,3 +295,89 @@ def test_normalized_policy_matches_physical():
     norm = run_policy(HsmcEnv(plant, t_final=0.2, normalize_action=True), ctrl, X0)
     np.testing.assert_allclose(phys[0], norm[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(phys[1], norm[1], rtol=0, atol=1e-12)
+
+
+def board_run(system, board, x0, t_final):
+    """The law told the board's limit, run through the board's environment and by
+    ``simulate(..., board=...)``: ``(xs, us, observations, trajectory)``."""
+    plant = systems.get(system)
+    rec = load_board(board)
+    ctrl = control.get("pfl-smc", plant, switch="sat:0.05", u_max=rec.u_max,
+                       anti_windup=rec.u_max is not None)  # fmt: skip
+    env = HsmcEnv(plant, board=board, t_final=t_final)
+    policy = ControllerPolicy(ctrl, env)
+    obs, info = env.reset(seed=rec.seed, options={"x0": x0})
+    policy.reset(info["x"])
+    xs, us, ys = [info["x"]], [], [obs]
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        xs.append(info["x"])
+        us.append(info["u"])
+        ys.append(obs)
+        if terminated or truncated:
+            break
+    traj = sim.simulate(plant, ctrl, x0, t_final=t_final, dt=1e-3, board=board)
+    return np.array(xs), np.array(us), np.array(ys), traj
+
+
+def test_pendubot_board_matches_simulate_with_the_board():
+    """pendubot-2048: encoder counts, the filtered difference, 1 kHz, +-3 N m in 255 PWM
+    steps: the environment's states, inputs and observations are simulate's."""
+    env = HsmcEnv("pendubot", board="pendubot-2048")
+    assert env.control_period == 1e-3 and env.u_max == 3.0
+    assert env.action_space.high.tolist() == [3.0]
+    xs, us, ys, traj = board_run("pendubot", "pendubot-2048", [0.0, 0.3, 0.0, 0.0], 1.0)
+    assert len(us) == 1000 and traj.status == "finished"
+    np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(us, traj.u[:-1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ys, traj.y, rtol=0, atol=1e-12)
+    # what the board delivers: whole PWM steps of 3/255 N m; angles in whole counts
+    np.testing.assert_allclose(us / (3.0 / 255), np.round(us / (3.0 / 255)), atol=1e-9)
+    count = 2 * np.pi / 2048
+    np.testing.assert_allclose(ys[:, 0] / count, np.round(ys[:, 0] / count), atol=1e-9)
+    # rates from the filter, not from the plant
+    assert np.max(np.abs(ys[:, 1] - xs[:, 1])) > 1e-3
+
+
+@pytest.mark.parametrize("predictor", [False, True])
+def test_imu_board_with_delay_and_predictor_matches_simulate(predictor):
+    """stand-imu: the IMU's noise and gyro bias, 2 samples of delay, and (edited board) the
+    predictor carrying the estimate over the delay: simulate's numbers; the observation is
+    the estimate of two samples before (or its prediction)."""
+    rec = dataclasses.replace(load_board("stand-imu"), predictor=predictor)
+    x0 = control.paper_x0("quadrotor-stand")
+    xs, us, ys, traj = board_run("quadrotor-stand", rec, x0, 0.5)
+    assert len(us) == 500
+    np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(us, traj.u[:-1], rtol=0, atol=1e-12)
+    if not predictor:
+        np.testing.assert_allclose(ys[2:], traj.y[:-2], rtol=0, atol=1e-12)
+        # noise and the bias: the measured rate is off the true one by 3.5e-3 on average
+        assert abs(np.mean(ys[2:, 1] - xs[:-2, 1]) - 3.5e-3) < 1e-3
+    else:
+        assert np.max(np.abs(ys[2:] - traj.y[:-2])) > 1e-6
+
+
+def test_board_environment_ids_and_checker():
+    assert board_env_id("pendubot", "pendubot-2048") == "hsmc/Pendubot-2048-v0"
+    assert board_env_id("quadrotor-stand", "stand-imu") == "hsmc/QuadrotorStand-StandImu-v0"
+    env = gym.make("hsmc/Pendubot-2048-v0", t_final=0.05, normalize_action=True)
+    assert env.spec.max_episode_steps == 10_000 and env.unwrapped.board.name == "pendubot-2048"
+    assert checked(env) == []
+    env = gym.make("hsmc/QuadrotorStand-StandImu-v0", t_final=0.05)
+    assert env.unwrapped.control_period == 1e-3
+    assert checked(env) == []
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"board": "no-such-board"}, "neither a preset"),
+        ({"board": "pendubot-2048", "control_period": 2e-3}, "neither imperfections nor"),
+        ({"board": "pendubot-2048", "imperfections": Imperfections()}, "neither imperfections"),
+        ({"board": "pendubot-2048", "u_max": 5.0}, "differs from the board's 3.0"),
+    ],
+)
+def test_bad_board_options_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        HsmcEnv("pendubot", **kwargs)

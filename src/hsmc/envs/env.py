@@ -37,12 +37,20 @@ Rendering (``render_mode``)
     updated at ``metadata["render_fps"]`` frames per simulated second (needs an interactive
     matplotlib backend to show one).
 
-Board imperfections (:class:`hsmc.sim.hardware.Imperfections`), in the kernel's order
-    measurement noise (the kernel's counter-based stream of ``reset(seed=...)``, case 0),
-    encoder quantization of ``x1, x3``, velocities by backward difference, a delay of whole
-    samples; the actuator limit, torque noise and first-order lag. With
-    ``reset(seed=imperfections.seed, options={"x0": ...})`` the noise equals
-    ``simulate(..., imperfections=...)``'s.
+The board (``board=``: a preset name, a file or a :class:`hsmc.sim.board.BoardRecord`)
+    The environment runs the board's loop as ``simulate(..., board=...)`` runs it: the
+    control period is the board's rate (``1 / rate_hz``), the action bound its actuator's
+    limit, and each step runs the kernel's pipeline (:mod:`hsmc.sim.closed_loop`) in its
+    order: the sensors' noise (the kernel's counter-based stream of ``reset(seed=...)``,
+    case 0) and bias, the encoder's count of ``x1, x3``, the board's estimator of the rates
+    (:func:`hsmc.sim.estimators.estimate`, designed for the system's nominal model), the
+    delay of whole samples and, when the board says so, the predictor over it (the model's
+    RK4 step with the inputs sent since); the actuator's limit, its command resolution
+    (PWM steps), torque noise and first-order lag. The observation is what the law would
+    see. With ``reset(seed=board.seed, options={"x0": ...})`` a policy that runs the law
+    (:class:`hsmc.envs.ControllerPolicy`) gives ``simulate``'s numbers sample for sample.
+    ``imperfections=`` (:class:`hsmc.sim.hardware.Imperfections`) runs the same pipeline
+    at the given ``control_period``.
 """
 
 from __future__ import annotations
@@ -55,8 +63,11 @@ import numpy as np
 
 from .. import systems as _systems
 from ..interop import plant_kernels
-from ..sim.kernel import CH_TORQUE, normal
-from ..sim.simulate import check_x0, steps
+from ..sim import board as boards
+from ..sim.estimators import N_EST_STATE, estimate
+from ..sim.imperfections import Imperfections
+from ..sim.kernel import CH_TORQUE, TWO_PI, normal
+from ..sim.simulate import check_x0, revolute_of, steps
 from ..systems import drawing
 from ..systems.checks import check_physical
 
@@ -139,7 +150,12 @@ class HsmcEnv(gym.Env):
         Plant parameters that differ from the system's nominal values; checked physical
         (:func:`hsmc.systems.checks.check_physical`).
     imperfections : Imperfections, optional
-        The board's measurement and actuator pipeline.
+        A measurement and actuator pipeline at ``control_period`` (module docstring).
+    board : str, Path or BoardRecord, optional
+        The board's loop (module docstring): a preset (:func:`hsmc.sim.board.presets`),
+        a ``.toml``/``.json`` file or a record; it sets the pipeline, the control period
+        and the actuator's limit, so neither ``imperfections`` nor ``control_period`` may
+        be given with it, nor a ``u_max`` other than the board's.
     x0_range : float or 4 floats
         ``reset`` draws ``x0`` uniformly in ``[-x0_range, x0_range]`` (per state) unless
         ``options={"x0": [...]}`` gives it; at most ``state_bound``.
@@ -169,6 +185,7 @@ class HsmcEnv(gym.Env):
         disturbance=None,
         plant_params=None,
         imperfections=None,
+        board=None,
         x0_range=0.1,
         state_weights=(1.0, 0.1, 1.0, 0.1),
         input_weight: float = 1e-3,
@@ -188,21 +205,26 @@ class HsmcEnv(gym.Env):
                 f"render_mode={render_mode!r}: no drawing of system {name!r}; drawn: "
                 f"{list(drawing.SYSTEMS)} (use render_mode=None)"
             )
+        self.board = None if board is None else boards.load(board)
+        if self.board is not None:
+            if imperfections is not None or control_period is not None:
+                raise ValueError(
+                    f"board {self.board.name!r} sets the pipeline and the control period: give "
+                    "neither imperfections nor control_period with it (edit the board instead)"
+                )
+            imperfections, control_period = self.board.imperfections(), self.board.period
         self.n_sub, self.n_samples, self.control_period = steps(t_final, dt, control_period)
         self.dt, self.t_final = float(dt), float(t_final)
+        if imperfections is not None and not isinstance(imperfections, Imperfections):
+            raise ValueError(
+                f"imperfections must be an Imperfections, got {type(imperfections).__name__}"
+            )
         self.imperfections = imperfections
         if imperfections is not None:
-            from ..sim.hardware import Imperfections
-
-            if not isinstance(imperfections, Imperfections):
-                raise ValueError(
-                    f"imperfections must be an Imperfections, got {type(imperfections).__name__}"
-                )
             board_max = imperfections.u_max
             if u_max is not None and board_max is not None and float(u_max) != board_max:
-                raise ValueError(
-                    f"u_max = {u_max} differs from imperfections.u_max = {board_max}: give one"
-                )
+                where = "the board's" if self.board is not None else "imperfections.u_max"
+                raise ValueError(f"u_max = {u_max} differs from {where} {board_max}: give one")
             u_max = board_max if u_max is None else u_max
         if u_max is None:
             if name not in TORQUE_LIMIT:
@@ -247,13 +269,13 @@ class HsmcEnv(gym.Env):
         if plant_params:
             # the plant as run: refused when not physical (a negative inertia, D singular)
             check_physical(self.system.with_params(**self._plant_values))
-        imp = imperfections
-        self._std = np.zeros(4) if imp is None else imp.std
-        self._quantum = 0.0 if imp is None else imp.quantum
-        self._difference = imp is not None and imp.velocity == "difference"
-        self._delay = 0 if imp is None else int(imp.delay)
-        self._tau = 0.0 if imp is None else float(imp.tau)
-        self._torque_std = float(getattr(imp, "torque_noise_std", 0.0) or 0.0)
+        # the kernel's pipeline record (sim.kernel.Board): the estimator designed for the
+        # nominal model at the control period, as simulate designs it for the law's model
+        imp = Imperfections() if imperfections is None else imperfections
+        self._board = imp.board(self.control_period, self.system)
+        self._p_model = self.system.param_vector(None)
+        rev = revolute_of(self.system)
+        self._wraps = tuple(TWO_PI if r else 0.0 for r in rev)
         self.observation_space = gym.spaces.Box(
             -self.state_bound, self.state_bound, (4,), np.float64
         )
@@ -267,26 +289,32 @@ class HsmcEnv(gym.Env):
 
     # -- the board's measurement pipeline, as kernel.loop runs it ---------------------
     def _observe(self) -> np.ndarray:
-        """Measure the state at the current sample; what the law sees (after the delay)."""
-        k, x, tc = self._step_count, self._x, self.control_period
+        """Measure the state at the current sample and estimate it; what the law sees
+        (after the delay, carried over it by the predictor when the board has one)."""
+        k, x, tc, b = self._step_count, self._x, self.control_period, self._board
         # the kernel's counter-based draws of case 0 (sim.kernel.normal): simulate's numbers
-        lo, hi, std = *self._seed_words, self._std
-        noise = [std[c] * normal(lo, hi, 0, k, c) if std[c] > 0 else 0.0 for c in range(4)]
+        lo, hi, std, bias = *self._seed_words, b.noise_std, b.bias
+        n = [std[c] * normal(lo, hi, 0, k, c) if std[c] > 0 else 0.0 for c in range(4)]
         quantize = self._k.quantize
-        y1 = quantize(x[0] + noise[0], self._quantum)
-        y3 = quantize(x[2] + noise[2], self._quantum)
-        if self._difference:
-            prev = self._ring[-1] if k > 0 else None
-            y2 = (y1 - prev[0]) / tc if k > 0 else 0.0
-            y4 = (y3 - prev[2]) / tc if k > 0 else 0.0
-        else:
-            y2, y4 = x[1] + noise[1], x[3] + noise[3]
-        y = np.array([y1, y2, y3, y4], dtype=np.float64)
-        self._ring.append(y)
+        y = estimate(
+            b.estimator, b.est_par, self._E, k,
+            quantize(x[0] + n[0] + bias[0], b.quantum), x[1] + n[1] + bias[1],
+            quantize(x[2] + n[2] + bias[2], b.quantum3), x[3] + n[3] + bias[3],
+            self._u_sent, tc, *self._wraps,
+        )  # fmt: skip
+        self._ring.append(np.array(y, dtype=np.float64))
         if k == 0:
-            self._first = y
-        # the measurement of `delay` samples ago; the first one until there is one
-        return (self._ring[0] if k >= self._delay else self._first).copy()
+            self._first = self._ring[-1]
+        # the estimate of `delay` samples ago; the first one until there is one
+        v = self._ring[0] if k >= b.delay else self._first
+        if b.predict and b.delay > 0:
+            # carried over the delay on the model with the inputs sent since
+            kd = max(k - b.delay, 0)
+            v1, v2, v3, v4 = v
+            for u in list(self._sent)[len(self._sent) - (k - kd) :]:
+                v1, v2, v3, v4 = self._k.model_step(v1, v2, v3, v4, u, tc, self._p_model)
+            v = np.array([v1, v2, v3, v4])
+        return np.array(v, dtype=np.float64)
 
     def _inside(self, v) -> bool:
         return bool(np.all(np.isfinite(v)) and np.all(np.abs(v) <= self.state_bound))
@@ -344,11 +372,13 @@ class HsmcEnv(gym.Env):
         super().reset(seed=None if seed is None else int(seed))
         if x0 is None:
             x0 = self.np_random.uniform(-self.x0_range, self.x0_range)
-        self._step_count, self._ua, self._first = 0, 0.0, None
+        self._step_count, self._ua, self._first, self._u_sent = 0, 0.0, None, 0.0
+        self._E = np.zeros(N_EST_STATE)  # the estimator's state
+        self._sent = deque(maxlen=max(self._board.delay, 1))  # inputs sent (the predictor's)
         # the noise stream's seed: reset's, else one drawn from the environment's generator
         s = int(seed) if seed is not None else int(self.np_random.integers(2**63))
         self._seed_words = (s & 0xFFFFFFFF, (s >> 32) & 0xFFFFFFFF)
-        self._ring = deque(maxlen=self._delay + 1)
+        self._ring = deque(maxlen=self._board.delay + 1)
         self._x = None
         self._obs, why = self._observe_if_inside(x0)
         if self._obs is None:
@@ -386,18 +416,21 @@ class HsmcEnv(gym.Env):
         uc = self._command(action)
         saturated = abs(uc) > self.u_max
         u = math.copysign(self.u_max, uc) if saturated else uc
+        u = float(self._k.quantize(u, self._board.u_step))  # the command's resolution (PWM)
         k, tc, h = self._step_count, self.control_period, self.dt
-        if self._torque_std > 0.0:
-            u += self._torque_std * normal(*self._seed_words, 0, k, CH_TORQUE)
+        sent = u  # what the estimator and the predictor know was sent (no torque noise)
+        if self._board.torque_std > 0.0:
+            u += self._board.torque_std * normal(*self._seed_words, 0, k, CH_TORQUE)
+        tau = self._board.tau
         t = k * tc
         x1, x2, x3, x4 = map(float, self._x)
         p, dp, rk4 = self._p, self.disturbance.dp, self._k.rk4
-        if self._tau > 0.0:
+        if tau > 0.0:
             # the lag with the command held, exact at the RK4 stage times (as kernel.loop)
-            ah = math.exp(-0.5 * h / self._tau)
+            ah = math.exp(-0.5 * h / tau)
             a2 = ah * ah
         for q in range(self.n_sub):
-            if self._tau > 0.0:
+            if tau > 0.0:
                 ua, u1 = self._ua, u + (self._ua - u) * a2
                 x1, x2, x3, x4 = rk4(t + q * h, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1, h, p, dp)
                 self._ua = u1
@@ -405,6 +438,8 @@ class HsmcEnv(gym.Env):
                 x1, x2, x3, x4 = rk4(t + q * h, x1, x2, x3, x4, u, u, u, h, p, dp)
         x = np.array([x1, x2, x3, x4])
         self._step_count += 1
+        self._u_sent = sent
+        self._sent.append(sent)
         t = self._step_count * tc
         info = {"t": t, "u": u, "u_command": uc, "saturated": saturated, "x": x.copy()}
         y, why = self._observe_if_inside(x)
