@@ -79,7 +79,8 @@ def test_the_cli_prints_the_same_message_as_the_page():
         # the CLI's (hsmc design --poles 7 -8 -9) message, not a search for a placement
         (dict(poles=(7.0, -8.0, -9.0)), "poles", "must have negative real parts ((10)"),
         # sized before the run allocates its delay line (a crash once: MemoryError)
-        (dict(delay="1e9"), "delay", "delay = 1000000000 samples is longer than the run"),
+        (dict(delay="1e9"), "delay", "in [0, 1,000,000], got 1,000,000,000"),
+        (dict(delay="200000"), "delay", "delay = 200000 samples is longer than the run"),
         (dict(mu2="-1"), "mu2", ">= 0"),
         (dict(delay="1.5"), "delay", "whole number"),
         (dict(singular_policy="bound:5"), "singular_policy", "the band must be below"),
@@ -180,3 +181,41 @@ def test_app_command_rejects_bad_options(tmp_path):
     out = CliRunner().invoke(cli, ["app", "--screenshot", str(tmp_path / "page.png")])
     assert out.exit_code == 2 and "does not overwrite" in out.output
     assert (tmp_path / "page.png").read_bytes() == b"mine"
+
+
+def test_a_board_sets_the_pipeline_rate_and_the_laws_limit():
+    """``board``: the record in the options, no imperfections, the law told its limit with
+    the anti-windup (``hsmc simulate --board``); a field the board sets is refused on
+    ``board``, as an unknown board."""
+    setup = fields.build(dataclasses.replace(fields.defaults(), board="pendubot-2048"))
+    rec = setup.options["board"]
+    assert rec.name == "pendubot-2048" and setup.options["imperfections"] is None
+    assert setup.controller.options["u_max"] == 3.0 and setup.controller.options["anti_windup"]
+    assert (
+        fields.build(
+            dataclasses.replace(
+                fields.defaults("quadrotor-stand"), board="stand-imu", inner="alpha, c1, c2"
+            )
+        )
+        .options["board"]
+        .delay_s
+        == 0.002
+    )
+    assert (
+        fields.build(dataclasses.replace(fields.defaults(), board="pendubot-2048", seed="5"))
+        .options["board"]
+        .seed
+        == 5
+    )
+    for changes, words in (
+        (
+            dict(board="pendubot-2048", counts_per_rev="4096", tau="0.01"),
+            "clear counts_per_rev, tau",
+        ),
+        (dict(board="pendubot-2048", control_period="2e-3"), "clear control_period"),
+        (dict(board="no-such"), "neither a preset"),
+        (dict(board="pendubot-2048", dt="3e-4"), "whole multiple"),
+    ):
+        with pytest.raises(fields.Invalid) as err:
+            fields.build(dataclasses.replace(fields.defaults(), **changes))
+        assert words in err.value.errors["board" if "dt" not in changes else "dt"], changes

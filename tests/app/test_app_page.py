@@ -128,7 +128,9 @@ def test_huge_gain_and_delay_give_messages(page):
     page.gain_inputs["k"].value = "1e308"  # runs, and breaks down: reported, no crash
     assert page.runs == runs + 1 and page.result.trajectory.status in ("singular", "diverged")
     assert "max |u|" in page.status.object and shown(page.crash) == ""
-    page.delay.value = "1e9"
+    page.delay.value = "1e9"  # refused by the library before anything is allocated
+    assert "in [0, 1,000,000], got 1,000,000,000" in shown(page.errors["delay"])
+    page.delay.value = "200000"  # allowed, but longer than the run: the page's own check
     assert "at most 100000" in shown(page.errors["delay"]) and page.runs == runs + 1
     page.delay.value = "0"
     page.gain_inputs["k"].value = "2.5"
@@ -168,3 +170,52 @@ def test_roa_progress_reports_an_estimate(page, monkeypatch):
     assert notes == [
         "<span class='eta'>ROA map, 25 cases: 25% done in 3.0 s, about 9 s left</span>"
     ]
+
+
+def test_a_board_choice_runs_the_boards_loop(page):
+    """pendubot-2048 on the page: the run is ``simulate(..., board=...)`` of the law told the
+    board's limit (what ``hsmc simulate --board`` runs), its status and band shown."""
+    import numpy as np
+
+    from hsmc import sim
+
+    assert page.board.options == ["none", "ideal", "pendubot-2048", "stand-imu"]
+    for w, v in zip(page.x0, ("0", "0.3", "0", "0"), strict=True):
+        w.value = v
+    page.t_final.value = "3"
+    page.board.value = "pendubot-2048"
+    setup = page.setup
+    assert setup.options["board"].name == "pendubot-2048"
+    assert setup.options["imperfections"] is None and setup.options["control_period"] is None
+    plant = systems.get("pendubot")
+    gains = {k: setup.controller.gains[k] for k in control.REGISTRY["pfl-smc"].parameters}
+    told = control.get(
+        "pfl-smc", plant, switch=str(setup.controller.switch), u_max=3.0, anti_windup=True, **gains
+    )
+    want = sim.simulate(plant, told, [0, 0.3, 0, 0], t_final=3.0, dt=1e-4, board="pendubot-2048")
+    traj = page.result.trajectory
+    assert traj.status == want.status and traj.reason == want.reason
+    np.testing.assert_allclose(traj.x, want.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.u, want.u, rtol=0, atol=1e-12)
+    # PWM steps of 3/255 N m: the board's actuator ran
+    np.testing.assert_allclose(traj.u / (3 / 255), np.round(traj.u / (3 / 255)), atol=1e-9)
+    status = shown(page.status)
+    band = want.info["band"]
+    assert (
+        "board <b class='board'>pendubot-2048</b> (1000 Hz, estimator filtered, limit 3)" in status
+    )
+    assert "band |x1| ≤ 0.0092, |x3| ≤ 0.0092 rad (3 counts of 2048, 2048 counts/rev)" in status
+    assert f"max |x1| = {band['amplitude'][0]:.3g}" in status
+    assert ("held" if band["held"] else "not held") + "</span>" in status
+    assert f">{want.status}</b>: {want.reason}" in status
+    # a field the board sets, changed beside it: refused on the board's field, not run
+    runs = page.runs
+    page.u_max.value = "2.6"
+    assert page.runs == runs
+    assert "clear u_max (or choose no board)" in shown(page.errors["board"])
+    page.u_max.value = ""
+    page.board.value = "none"
+    assert page.setup.options["board"] is None
+    for w, v in zip(page.x0, ("0.4", "0.2", "-0.55", "0.2"), strict=True):
+        w.value = v
+    page.t_final.value = "10"

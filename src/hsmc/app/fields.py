@@ -59,6 +59,12 @@ class Fields:
         then knows ``u_max``).
     singular_policy : str
         ``stop`` (the paper's law) or ``bound:DELTA`` (``--singular-policy``).
+    board : str
+        A board preset (:func:`hsmc.sim.board.presets`, the CLI's ``--board``), or empty for
+        none: the board sets the sensors, the estimator, the rate and the actuator, so the
+        imperfection fields and ``control_period`` must then keep their defaults, and the
+        law is told the board's limit (with the anti-windup) as ``hsmc simulate --board``
+        does.
     """
 
     system: str = "pendubot"
@@ -85,6 +91,7 @@ class Fields:
     torque_noise: str = "0"
     anti_windup: bool = False
     singular_policy: str = "stop"
+    board: str = ""
 
 
 def defaults(system: str = "pendubot", controller: str = "pfl-smc", base: Fields | None = None):
@@ -134,7 +141,8 @@ class Setup:
     x0 : ndarray, shape (4,)
     options : dict
         Keyword arguments of :func:`hsmc.sim.simulate` (``t_final``, ``dt``,
-        ``control_period``, ``disturbance``, ``imperfections``).
+        ``control_period``, ``disturbance``, ``imperfections``, ``board``: a
+        :class:`hsmc.sim.board.BoardRecord` or None).
     mu2 : float
     inner : tuple of 3 float or None
         ``(alpha, c1, c2)`` when the controller has the paper's inner loop.
@@ -229,12 +237,16 @@ def build(f: Fields) -> Setup:
     period = None
     if str(f.control_period).strip():
         period = attempt("control_period", lambda: number("control_period", f.control_period))
+    board = _board(f, attempt)
     grid = None
     if None not in (t_final, dt) and not errors.get("control_period"):
-        grid = attempt("t_final", lambda: steps(t_final, dt, period))
+        rate = period if board is None else board.period
+        grid = attempt("dt" if board is not None else "t_final", lambda: steps(t_final, dt, rate))
     dist_text = f.disturbance + (f":{f.disturbance_params}" if f.disturbance_params.strip() else "")
     dist = attempt("disturbance_params", lambda: disturbances.parse(dist_text))
     imp = _imperfections(f, attempt, errors)
+    if board is not None:
+        imp = None  # the board's pipeline (refused above beside the fields that set one)
     if imp is not None and grid is not None and imp.delay > grid[1]:
         # sized before anything is allocated: a delay line longer than the run is no board
         errors["delay"] = (
@@ -243,7 +255,7 @@ def build(f: Fields) -> Setup:
         )
         imp = None
 
-    law_options = _law_options(f, spec, imp, attempt)
+    law_options = _law_options(f, spec, imp, attempt, board)
     controller = None
     if not any(k.startswith("gain:") or k in ("poles", "singular_policy") for k in errors):
         controller = attempt(
@@ -263,7 +275,7 @@ def build(f: Fields) -> Setup:
         if errors:
             raise Invalid(errors)
     options = dict(t_final=t_final, dt=dt, control_period=period, disturbance=dist,
-                   imperfections=imp)  # fmt: skip
+                   imperfections=imp, board=board)  # fmt: skip
     return Setup(system, controller, check_x0(x0), options, mu2, inner, placements)
 
 
@@ -325,9 +337,35 @@ def _imperfections(f: Fields, attempt, errors: dict):
     return from_options(**values)
 
 
-def _law_options(f: Fields, spec, imp, attempt) -> dict:
+def _board(f: Fields, attempt):
+    """The board preset chosen (None for none), or None with the error on ``board``: an
+    unknown name, or fields the board sets changed from their defaults (as ``hsmc simulate
+    --board`` refuses the options it sets)."""
+    from ..sim.board import load
+
+    name = str(f.board).strip()
+    if not name:
+        return None
+    blank = Fields()
+    clash = [k for k in ("control_period", *IMPERFECTION_FIELDS) if k != "seed"
+             and str(getattr(f, k)).strip() != str(getattr(blank, k))]  # fmt: skip
+    if clash:
+        return attempt("board", lambda: _raise(
+            f"board {name!r} sets the sensors, the estimator, the rate and the actuator: "
+            f"clear {', '.join(clash)} (or choose no board)"))  # fmt: skip
+    rec = attempt("board", lambda: load(name))
+    seed = str(f.seed).strip()
+    if rec is not None and seed not in ("", "0"):
+        # another draw of the board's noise, as the CLI's --seed
+        value = attempt("seed", lambda: number("seed", seed, integer=True))
+        rec = None if value is None else replace(rec, seed=value)
+    return rec
+
+
+def _law_options(f: Fields, spec, imp, attempt, board=None) -> dict:
     """The controller's own options, as ``hsmc simulate`` sets them: the board's torque
-    limit saturates the paper's law; with the anti-windup the law knows ``u_max`` too."""
+    limit saturates the paper's law; with the anti-windup the law knows ``u_max`` too (a
+    board's limit always: ``hsmc simulate --board``)."""
     from ..control.controller import parse_singular_policy
 
     if not spec.limits:
@@ -335,7 +373,13 @@ def _law_options(f: Fields, spec, imp, attempt) -> dict:
     policy = str(f.singular_policy).strip() or "stop"
     attempt("singular_policy", lambda: parse_singular_policy(policy))
     out = {"singular_policy": policy}
-    if f.anti_windup:
+    if board is not None:
+        if board.u_max is not None:
+            out.update(u_max=board.u_max, anti_windup=True)
+        elif f.anti_windup:
+            why = f"the anti-windup needs a torque limit: board {board.name!r} has none"
+            attempt("u_max", lambda: _raise(why))
+    elif f.anti_windup:
         if imp is None or imp.u_max is None:
             attempt("u_max", lambda: _raise("the anti-windup needs a torque limit u_max"))
         else:

@@ -27,6 +27,7 @@ from bokeh.plotting import figure
 from .. import control, systems
 from ..analysis.roa import STATUS_COLORS
 from ..sim import disturbance as disturbances
+from ..sim.board import presets as board_presets
 from ..sim.kernel import STATUS_NAMES
 from . import export, fields, results
 
@@ -36,6 +37,8 @@ TOOLS = "pan,wheel_zoom,box_zoom,reset,save"
 STALE_STYLE = "color:#8d6e00"
 #: The singular policies of ``--singular-policy``: ``stop`` and ``bound:DELTA``.
 SINGULAR_KINDS = ("stop", "bound")
+#: The board choice of "no board": the imperfection fields below run instead.
+NO_BOARD = "none"
 #: A computation that took longer than this [s] gets a "running" note with its estimate.
 NOTE_AFTER_S = 1.0
 
@@ -211,6 +214,12 @@ class TuningPage:
         self.tau = self._text("tau", "actuator lag tau [s]", f.tau)
         self.seed = self._text("seed", "noise seed [integer]", f.seed)
         self.torque_noise = self._text("torque_noise", "torque noise std [N m]", f.torque_noise)
+        # a shipped board (hsmc simulate --board NAME): its pipeline, rate and limit
+        self.board = pn.widgets.Select(
+            label="board", options=[NO_BOARD, *board_presets()], value=f.board or NO_BOARD,
+            width=150, css_classes=["field-board"],
+        )  # fmt: skip
+        self.board.param.watch(self._changed, "value")
         self.anti_windup = pn.widgets.Checkbox(
             label="anti-windup (the law knows u_max)", value=f.anti_windup,
             css_classes=["field-anti-windup"],
@@ -316,6 +325,7 @@ class TuningPage:
                 title="Initial state (x1..x4) and horizon", sizing_mode="stretch_width",
             ),
             self._later(
+                self._with_error(self.board, "board"),
                 pn.Row(self._with_error(self.u_max, "u_max"), self._with_error(self.tau, "tau")),
                 self.anti_windup,
                 pn.Row(self.singular_kind, self.singular_delta),
@@ -461,6 +471,7 @@ class TuningPage:
             torque_noise=self.torque_noise.value,
             anti_windup=self.anti_windup.value,
             singular_policy=self._singular_policy(),
+            board="" if self.board.value == NO_BOARD else self.board.value,
         )
 
     def _singular_policy(self) -> str:
@@ -700,10 +711,13 @@ class TuningPage:
         m = traj.metrics()
         color = {"converged": "#2e7d32", "finished": "#8d6e00"}.get(traj.status, "#b00020")
         st = m["settling_time"]
-        imp = setup.options["imperfections"]
-        board = "ideal loop" if imp is None else "board: " + ", ".join(
-            f"{k}={v}" for k, v in imp.describe().items() if k != "seed"
-        )  # fmt: skip
+        imp, rec = setup.options["imperfections"], setup.options.get("board")
+        if rec is not None:
+            board = _board_html(rec, traj.info.get("band"))
+        else:
+            board = "ideal loop" if imp is None else "board: " + ", ".join(
+                f"{k}={v}" for k, v in imp.describe().items() if k != "seed"
+            )  # fmt: skip
         unit = setup.system.input_unit
         return (
             f"<div data-run='{self.runs}' data-status='{traj.status}'>"
@@ -922,6 +936,27 @@ class TuningPage:
         if self.roa is None:
             return io.BytesIO(b"")
         return io.BytesIO(export.roa_png(*self.roa))
+
+
+def _board_html(rec, band) -> str:
+    """The board's line of the status: its name, rate, estimator, and the resolution band
+    with the residual amplitude over the last seconds (``simulate``'s ``info["band"]``;
+    absent for a run that stopped early)."""
+    b1, b3 = rec.band
+    text = (
+        f"board <b class='board'>{html.escape(rec.name)}</b> ({rec.rate_hz:g} Hz, estimator "
+        f"{html.escape(rec.estimator.kind)}"
+        + ("" if rec.u_max is None else f", limit {rec.u_max:g}")
+        + f"): band |x1| &le; {b1:.3g}, |x3| &le; {b3:.3g} rad ({html.escape(rec.band_rule)})"
+    )
+    if band is None:
+        return text + ", not tested (the run did not reach its end)"
+    a1, a3 = band["amplitude"]
+    verdict = "held" if band["held"] else "not held"
+    return (
+        text + f"; over the last {band['over_s']:g} s max |x1| = {a1:.3g}, |x3| = {a3:.3g} "
+        f"rad: <span class='band' data-held='{str(band['held']).lower()}'>{verdict}</span>"
+    )
 
 
 def _num(v, fmt: str = ".4g") -> str:

@@ -147,6 +147,12 @@ def roa_map(setup, window: float, n: int, progress=None):
     if not (isinstance(n, int) and 2 <= n <= 201):
         raise ValueError(f"points per side must be a whole number from 2 to 201, got {n!r}")
     total = n * n
+    options = dict(setup.options)
+    board = options.pop("board", None)
+    if board is not None:
+        # the batch engine runs the board's pipeline at its rate (no resolution band: a
+        # case is converged within converge_tol, as every map's)
+        options.update(imperfections=board.imperfections(), control_period=board.period)
     return roa_grid(
         setup.system,
         setup.controller,
@@ -154,7 +160,7 @@ def roa_map(setup, window: float, n: int, progress=None):
         {"x2": float(setup.x0[1]), "x4": float(setup.x0[3])},
         progress=None if progress is None else (lambda done: progress(done / total)),
         block=max(64, total // 20),
-        **setup.options,
+        **options,
     )
 
 
