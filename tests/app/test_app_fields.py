@@ -219,3 +219,24 @@ def test_a_board_sets_the_pipeline_rate_and_the_laws_limit():
         with pytest.raises(fields.Invalid) as err:
             fields.build(dataclasses.replace(fields.defaults(), **changes))
         assert words in err.value.errors["board" if "dt" not in changes else "dt"], changes
+
+
+def test_the_pages_board_run_is_hsmc_simulate_board():
+    """The page's pendubot-2048 run and ``hsmc simulate --board pendubot-2048`` with the same
+    gains and switch: the same status, reason, band and final state."""
+    import json
+
+    f = dataclasses.replace(fields.defaults(), board="pendubot-2048", t_final="3")
+    setup = fields.build(f)
+    traj = results.run(setup)
+    g = setup.controller.gains
+    args = ["simulate", "pendubot", "--board", "pendubot-2048", "--switch", "sat:0.05",
+            "--t-final", "3", "--json"]  # fmt: skip
+    for k in ("alpha", "c1", "c2"):
+        args += ["--param", f"{k}={g[k]!r}"]
+    out = CliRunner().invoke(cli, args)
+    assert out.exit_code == 0, out.output
+    d = json.loads(out.stdout)
+    assert (d["status"], d["reason"]) == (traj.status, traj.reason)
+    assert d["band"] == traj.info["band"]
+    np.testing.assert_allclose(d["final_state"], traj.x[-1], rtol=0, atol=1e-12)
