@@ -3,6 +3,8 @@
 import re
 from pathlib import Path
 
+import numpy as np
+
 DOC = Path(__file__).parents[2] / "docs" / "ecosystem.md"
 
 
@@ -27,9 +29,14 @@ def test_gymnasium_example_matches_simulate():
     assert ns["terminated"] is False and ns["truncated"] is True
 
 
-def test_python_control_example_matches_simulate():
+def test_board_example_matches_simulate_with_the_board():
     ns = run(blocks()[2])
-    import numpy as np
+    assert ns["gap"] < 1e-12 and ns["traj"].status == "converged"
+    counts = np.array(ns["seen"])[:, 0] / (2 * np.pi / 2048)
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-9)
 
+
+def test_python_control_example_matches_simulate():
+    ns = run(blocks()[3])
     assert np.max(np.abs(ns["resp"].states.T - ns["traj"].x)) < 1e-6
     assert np.all(ns["K"].shape == (1, 4))
