@@ -279,10 +279,48 @@ def test_huge_values_give_messages_not_crashes(page):
         ".status [data-status='singular'], .status [data-status='diverged']"
     ).count()
     assert page.locator(".crash pre").count() == 0
-    set_field(page, "delay", "1e9", new_run=False)
+    set_field(page, "delay", "1e9", new_run=False)  # the library's refusal, before allocating
     page.locator(".error-delay .message").wait_for()
-    assert "delay = 1000000000 samples is longer than the run" in error_text(page, "delay")
+    assert "in [0, 1,000,000], got 1,000,000,000" in error_text(page, "delay")
+    set_field(page, "delay", "200000", new_run=False)  # longer than the run: the page's check
+    page.locator(".error-delay .message:has-text('at most 100000')").wait_for()
+    assert "delay = 200000 samples is longer than the run" in error_text(page, "delay")
     set_field(page, "delay", "0")  # valid again: it runs (k still 1e308)
     set_field(page, "gain-k", "2.5")
     assert page.locator(".status [data-status='converged']").count() == 1
     assert page.locator(".crash pre").count() == 0
+
+
+def test_board_choice_shows_the_boards_run(page):
+    """pendubot-2048 chosen: the run is the library's ``simulate(..., board=...)`` of the law
+    told the board's limit (``hsmc simulate --board``), with the band shown; a field the board
+    sets is refused on the board's field; "none" goes back to the ideal loop."""
+    options = page.locator(".field-board select option").all_text_contents()
+    assert options == ["none", "ideal", "pendubot-2048", "stand-imu"]
+    p1 = float(page.locator(".field-pole-1 input").input_value())
+    plant = systems.get("pendubot")
+    chosen = [p for p in design.place(plant, [p1, -8.0, -9.0]) if p.positive][0]
+    ctrl = control.get("pfl-smc", plant, switch="sat:0.05", alpha=chosen.alpha, c1=chosen.c1,
+                       c2=chosen.c2, u_max=3.0, anti_windup=True)  # fmt: skip
+    want = sim.simulate(plant, ctrl, X0, t_final=10.0, dt=1e-4, board="pendubot-2048")
+    before = run_id(page)
+    page.locator(".field-board select").select_option("pendubot-2048")
+    wait_run(page, before)
+    status = page.locator(".status [data-run]")
+    assert status.get_attribute("data-status") == want.status
+    assert page.locator(".status .board").text_content() == "pendubot-2048"
+    band = want.info["band"]
+    held = page.locator(".status .band")
+    assert held.get_attribute("data-held") == str(band["held"]).lower()
+    text = " ".join(status.text_content().split())
+    assert want.reason in text and "band |x1| ≤ 0.0092, |x3| ≤ 0.0092 rad" in text
+    data = page.evaluate(JS_TRAJECTORY)
+    assert max(data["x3"]) == pytest.approx(want.x[:, 2].max(), abs=1e-12)
+    set_field(page, "u-max", "2.6", new_run=False)
+    page.locator(".error-board .message").wait_for()
+    assert "clear u_max (or choose no board)" in error_text(page, "board")
+    set_field(page, "u-max", "")  # the board's run again
+    before = run_id(page)
+    page.locator(".field-board select").select_option("none")
+    wait_run(page, before)
+    assert page.locator(".status .board").count() == 0
