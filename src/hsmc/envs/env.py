@@ -7,10 +7,12 @@ hsmc controller driven through this environment reproduces ``hsmc simulate`` exa
 
 Spaces
     observation: the measured state ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s] (system
-    units), ``Box(-inf, inf, (4,), float64)``; exact unless ``imperfections`` say otherwise.
+    units), ``Box(-state_bound, state_bound, (4,), float64)``; exact unless a ``board`` or
+    ``imperfections`` say otherwise (what the law sees: the estimate after the delay).
     action: the input ``u`` [input unit, e.g. N m], ``Box(-u_max, u_max, (1,), float64)``,
-    ``u_max`` the actuator's limit: the board's (``imperfections.u_max``), else the one given,
-    else the system's stated default :data:`TORQUE_LIMIT`; ``u_max=math.inf`` for none.
+    ``u_max`` the actuator's limit: the board's (``board.u_max``, ``imperfections.u_max``),
+    else the one given, else the system's stated default :data:`TORQUE_LIMIT` (also for a
+    board without a limit: a bounded action space); ``u_max=math.inf`` for none.
     With ``normalize_action=True`` the action is ``u / u_max`` in ``Box(-1, 1)``. A finite
     action beyond the bound is limited to it by the actuator (``info["saturated"]`` says
     so); a complex, non-numeric or non-finite action is refused (ValueError, no state
@@ -138,7 +140,8 @@ class HsmcEnv(gym.Env):
     t_final : float
         Episode length [s]: ``truncated`` after ``t_final / control_period`` steps.
     u_max : float, optional
-        Actuator limit and action bound [input unit]; default ``imperfections.u_max``, else
+        Actuator limit and action bound [input unit]; default the board's limit
+        (``board.u_max`` or ``imperfections.u_max``), else
         :data:`TORQUE_LIMIT` of the system (required for a system not listed there);
         ``math.inf`` for an unbounded input.
     normalize_action : bool
@@ -272,7 +275,7 @@ class HsmcEnv(gym.Env):
         # the kernel's pipeline record (sim.kernel.Board): the estimator designed for the
         # nominal model at the control period, as simulate designs it for the law's model
         imp = Imperfections() if imperfections is None else imperfections
-        self._board = imp.board(self.control_period, self.system)
+        self._pipeline = imp.board(self.control_period, self.system)
         self._p_model = self.system.param_vector(None)
         rev = revolute_of(self.system)
         self._wraps = tuple(TWO_PI if r else 0.0 for r in rev)
@@ -291,7 +294,7 @@ class HsmcEnv(gym.Env):
     def _observe(self) -> np.ndarray:
         """Measure the state at the current sample and estimate it; what the law sees
         (after the delay, carried over it by the predictor when the board has one)."""
-        k, x, tc, b = self._step_count, self._x, self.control_period, self._board
+        k, x, tc, b = self._step_count, self._x, self.control_period, self._pipeline
         # the kernel's counter-based draws of case 0 (sim.kernel.normal): simulate's numbers
         lo, hi, std, bias = *self._seed_words, b.noise_std, b.bias
         n = [std[c] * normal(lo, hi, 0, k, c) if std[c] > 0 else 0.0 for c in range(4)]
@@ -374,11 +377,11 @@ class HsmcEnv(gym.Env):
             x0 = self.np_random.uniform(-self.x0_range, self.x0_range)
         self._step_count, self._ua, self._first, self._u_sent = 0, 0.0, None, 0.0
         self._E = np.zeros(N_EST_STATE)  # the estimator's state
-        self._sent = deque(maxlen=max(self._board.delay, 1))  # inputs sent (the predictor's)
+        self._sent = deque(maxlen=max(self._pipeline.delay, 1))  # inputs sent (the predictor's)
         # the noise stream's seed: reset's, else one drawn from the environment's generator
         s = int(seed) if seed is not None else int(self.np_random.integers(2**63))
         self._seed_words = (s & 0xFFFFFFFF, (s >> 32) & 0xFFFFFFFF)
-        self._ring = deque(maxlen=self._board.delay + 1)
+        self._ring = deque(maxlen=self._pipeline.delay + 1)
         self._x = None
         self._obs, why = self._observe_if_inside(x0)
         if self._obs is None:
@@ -416,12 +419,12 @@ class HsmcEnv(gym.Env):
         uc = self._command(action)
         saturated = abs(uc) > self.u_max
         u = math.copysign(self.u_max, uc) if saturated else uc
-        u = float(self._k.quantize(u, self._board.u_step))  # the command's resolution (PWM)
+        u = float(self._k.quantize(u, self._pipeline.u_step))  # the command's resolution (PWM)
         k, tc, h = self._step_count, self.control_period, self.dt
         sent = u  # what the estimator and the predictor know was sent (no torque noise)
-        if self._board.torque_std > 0.0:
-            u += self._board.torque_std * normal(*self._seed_words, 0, k, CH_TORQUE)
-        tau = self._board.tau
+        if self._pipeline.torque_std > 0.0:
+            u += self._pipeline.torque_std * normal(*self._seed_words, 0, k, CH_TORQUE)
+        tau = self._pipeline.tau
         t = k * tc
         x1, x2, x3, x4 = map(float, self._x)
         p, dp, rk4 = self._p, self.disturbance.dp, self._k.rk4
