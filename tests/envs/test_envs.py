@@ -381,3 +381,15 @@ def test_board_environment_ids_and_checker():
 def test_bad_board_options_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         HsmcEnv("pendubot", **kwargs)
+
+
+@pytest.mark.parametrize("kind", ["difference", "levant", "kalman", "luenberger"])
+def test_every_estimator_on_the_board_matches_simulate(kind):
+    """pendubot-2048 with each other estimator (the observers driven by the input sent, PWM
+    steps included): the environment's states and observations are simulate's."""
+    from hsmc.sim.estimators import Estimator
+
+    rec = dataclasses.replace(load_board("pendubot-2048"), estimator=Estimator(kind=kind))
+    xs, us, ys, traj = board_run("pendubot", rec, [0.0, 0.3, 0.0, 0.0], 0.3)
+    np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ys, traj.y, rtol=0, atol=1e-12)
