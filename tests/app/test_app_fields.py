@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from hsmc import control, design, systems
+from hsmc import control, design, sim, systems
 from hsmc.app import export, fields, results
 from hsmc.cli import app as cli
 from hsmc.control.gains_file import load_gains
@@ -240,3 +240,24 @@ def test_the_pages_board_run_is_hsmc_simulate_board():
     assert (d["status"], d["reason"]) == (traj.status, traj.reason)
     assert d["band"] == traj.info["band"]
     np.testing.assert_allclose(d["final_state"], traj.x[-1], rtol=0, atol=1e-12)
+
+
+def test_roa_map_runs_the_boards_pipeline():
+    """The page's ROA map with a board: each cell the library's run of the board's pipeline
+    at its rate (``imperfections``, ``control_period``), not the ideal loop's."""
+    f = dataclasses.replace(fields.defaults(), board="pendubot-2048", t_final="2")
+    setup = fields.build(f)
+    rec = setup.options["board"]
+    ds = results.roa_map(setup, 0.3, 2)
+    names = {v: k for k, v in sim.STATUS_NAMES.items()}
+    ideal_ends = []
+    for i, x1 in enumerate((-0.3, 0.3)):
+        for j, x3 in enumerate((-0.3, 0.3)):
+            x0 = [x1, setup.x0[1], x3, setup.x0[3]]
+            kw = dict(t_final=2.0, dt=1e-4, stop_on_converge=True)
+            pipeline = dict(imperfections=rec.imperfections(), control_period=rec.period)
+            run = sim.simulate(setup.system, setup.controller, x0, **kw, **pipeline)
+            assert ds["status"].values[i, j] == names[run.status], (x1, x3)
+            assert ds["t_end"].values[i, j] == pytest.approx(run.t[-1], abs=1e-9)
+            ideal_ends.append(sim.simulate(setup.system, setup.controller, x0, **kw).t[-1])
+    assert not np.allclose(ds["t_end"].values.ravel(), ideal_ends)  # the board ran
