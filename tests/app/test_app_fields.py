@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from hsmc import control, design, systems
+from hsmc import control, design, sim, systems
 from hsmc.app import export, fields, results
 from hsmc.cli import app as cli
 from hsmc.control.gains_file import load_gains
@@ -79,8 +79,7 @@ def test_the_cli_prints_the_same_message_as_the_page():
         # the CLI's (hsmc design --poles 7 -8 -9) message, not a search for a placement
         (dict(poles=(7.0, -8.0, -9.0)), "poles", "must have negative real parts ((10)"),
         # sized before the run allocates its delay line (a crash once: MemoryError)
-        # sized before the run allocates its delay line: the shared bound of Imperfections
-        (dict(delay="1e9"), "delay", "delay must be a whole number of samples in [0, 1,000,000]"),
+        (dict(delay="1e9"), "delay", "in [0, 1,000,000], got 1,000,000,000"),
         (dict(delay="200000"), "delay", "delay = 200000 samples is longer than the run"),
         (dict(mu2="-1"), "mu2", ">= 0"),
         (dict(delay="1.5"), "delay", "whole number"),
@@ -182,3 +181,83 @@ def test_app_command_rejects_bad_options(tmp_path):
     out = CliRunner().invoke(cli, ["app", "--screenshot", str(tmp_path / "page.png")])
     assert out.exit_code == 2 and "does not overwrite" in out.output
     assert (tmp_path / "page.png").read_bytes() == b"mine"
+
+
+def test_a_board_sets_the_pipeline_rate_and_the_laws_limit():
+    """``board``: the record in the options, no imperfections, the law told its limit with
+    the anti-windup (``hsmc simulate --board``); a field the board sets is refused on
+    ``board``, as an unknown board."""
+    setup = fields.build(dataclasses.replace(fields.defaults(), board="pendubot-2048"))
+    rec = setup.options["board"]
+    assert rec.name == "pendubot-2048" and setup.options["imperfections"] is None
+    assert setup.controller.options["u_max"] == 3.0 and setup.controller.options["anti_windup"]
+    assert (
+        fields.build(
+            dataclasses.replace(
+                fields.defaults("quadrotor-stand"), board="stand-imu", inner="alpha, c1, c2"
+            )
+        )
+        .options["board"]
+        .delay_s
+        == 0.002
+    )
+    assert (
+        fields.build(dataclasses.replace(fields.defaults(), board="pendubot-2048", seed="5"))
+        .options["board"]
+        .seed
+        == 5
+    )
+    for changes, words in (
+        (
+            dict(board="pendubot-2048", counts_per_rev="4096", tau="0.01"),
+            "clear counts_per_rev, tau",
+        ),
+        (dict(board="pendubot-2048", control_period="2e-3"), "clear control_period"),
+        (dict(board="no-such"), "neither a preset"),
+        (dict(board="pendubot-2048", dt="3e-4"), "whole multiple"),
+    ):
+        with pytest.raises(fields.Invalid) as err:
+            fields.build(dataclasses.replace(fields.defaults(), **changes))
+        assert words in err.value.errors["board" if "dt" not in changes else "dt"], changes
+
+
+def test_the_pages_board_run_is_hsmc_simulate_board():
+    """The page's pendubot-2048 run and ``hsmc simulate --board pendubot-2048`` with the same
+    gains and switch: the same status, reason, band and final state."""
+    import json
+
+    f = dataclasses.replace(fields.defaults(), board="pendubot-2048", t_final="3")
+    setup = fields.build(f)
+    traj = results.run(setup)
+    g = setup.controller.gains
+    args = ["simulate", "pendubot", "--board", "pendubot-2048", "--switch", "sat:0.05",
+            "--t-final", "3", "--json"]  # fmt: skip
+    for k in ("alpha", "c1", "c2"):
+        args += ["--param", f"{k}={g[k]!r}"]
+    out = CliRunner().invoke(cli, args)
+    assert out.exit_code == 0, out.output
+    d = json.loads(out.stdout)
+    assert (d["status"], d["reason"]) == (traj.status, traj.reason)
+    assert d["band"] == traj.info["band"]
+    np.testing.assert_allclose(d["final_state"], traj.x[-1], rtol=0, atol=1e-12)
+
+
+def test_roa_map_runs_the_boards_pipeline():
+    """The page's ROA map with a board: each cell the library's run of the board's pipeline
+    at its rate (``imperfections``, ``control_period``), not the ideal loop's."""
+    f = dataclasses.replace(fields.defaults(), board="pendubot-2048", t_final="2")
+    setup = fields.build(f)
+    rec = setup.options["board"]
+    ds = results.roa_map(setup, 0.3, 2)
+    names = {v: k for k, v in sim.STATUS_NAMES.items()}
+    ideal_ends = []
+    for i, x1 in enumerate((-0.3, 0.3)):
+        for j, x3 in enumerate((-0.3, 0.3)):
+            x0 = [x1, setup.x0[1], x3, setup.x0[3]]
+            kw = dict(t_final=2.0, dt=1e-4, stop_on_converge=True)
+            pipeline = dict(imperfections=rec.imperfections(), control_period=rec.period)
+            run = sim.simulate(setup.system, setup.controller, x0, **kw, **pipeline)
+            assert ds["status"].values[i, j] == names[run.status], (x1, x3)
+            assert ds["t_end"].values[i, j] == pytest.approx(run.t[-1], abs=1e-9)
+            ideal_ends.append(sim.simulate(setup.system, setup.controller, x0, **kw).t[-1])
+    assert not np.allclose(ds["t_end"].values.ravel(), ideal_ends)  # the board ran
