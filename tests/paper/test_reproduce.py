@@ -285,7 +285,10 @@ def test_cli_experiments_and_reproduce(tmp_path):
     # --check-claims: exit 1 exactly when one of the paper's claims does not hold
     saved = json.loads((tmp_path / "claims.json").read_text())
     assert res.exit_code == (0 if all(c["holds"] for c in saved) else 1), res.output
-    assert "holds" in res.stdout and (tmp_path / "fig4.png").exists()
+    # each claim printed with its three-way verdict (holds, does not hold, undecided)
+    verdicts = ("holds", "does not hold", "undecided")
+    assert sum(res.stdout.count(w) for w in verdicts) >= len(saved), res.stdout
+    assert (tmp_path / "fig4.png").exists()
     # without it a claim that fails is reported, and the reproduction itself succeeded
     out2 = tmp_path / "plain"
     res = runner.invoke(
