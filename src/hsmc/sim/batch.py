@@ -318,6 +318,9 @@ def run_batch(
     )
     G = _rows(gv if gains is None else gains, n, gv.size, "gains")
     DP = _rows(dist.dp if dp is None else dp, n, dist.dp.size, "dp")
+    # the rows the one built-in piece reads (kind first): one shared row stays one row
+    KDP = dist.kernel_dp(DP[:1] if DP.strides[0] == 0 else DP)
+    DP = np.broadcast_to(KDP, (n, KDP.shape[1]))
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
@@ -325,7 +328,7 @@ def run_batch(
         system.affine_kernel,
         controller.spec.law,
         controller.spec.advance,
-        dist.kernel,
+        dist.piece,
         use_jit,
         parallel,
     )
@@ -358,7 +361,7 @@ def run_batch(
             )
     if groups is not None:
         kernels = build(
-            system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, True
+            system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece, True
         )
         if kernels.run_batch_lanes in _NO_LANES:
             groups = None
@@ -415,7 +418,7 @@ def run_batch(
         if progress is not None:
             progress(b)
     kernels = build(
-        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, use_jit
+        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece, use_jit
     )
     if kernels.jit:
         kernel_cache.seal(kernels.module)

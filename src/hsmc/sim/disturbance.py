@@ -1,7 +1,10 @@
 """Additive disturbances ``d1(x, t), d2(x, t)`` of (4), as named, compilable kernels.
 
 Every kernel is ``kernel(t, x1, x2, x3, x4, dp) -> (d1, d2)`` with its parameters in the
-vector ``dp``; numba compiles the same function the plain path runs. Any Python callable
+vector ``dp``; numba compiles the same function the plain path runs. The simulation paths
+compile one function for them all, :func:`builtin`, which selects the disturbance by an
+integer kind carried in its vector (:meth:`Disturbance.kernel_dp`): a system and a law need
+one compiled module whatever the built-in disturbance. Any Python callable
 ``d(x, t) -> (d1, d2)`` is accepted too; it runs on the plain path only.
 """
 
@@ -13,35 +16,68 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..jit import register_jitable
 
+
+@register_jitable
 def _none(t, x1, x2, x3, x4, dp):
     return 0.0, 0.0
 
 
+@register_jitable
 def _paper_sin(t, x1, x2, x3, x4, dp):
     d = dp[0] * np.sin(x3)
     return d, d
 
 
+@register_jitable
 def _paper_varying(t, x1, x2, x3, x4, dp):
     d = dp[0] * np.sin(2.0 * np.pi * dp[1] * t) * np.sin(x3)
     return d, d
 
 
+@register_jitable
 def _constant(t, x1, x2, x3, x4, dp):
     return dp[0], dp[1]
 
 
+@register_jitable
 def _pulses(t, x1, x2, x3, x4, dp):
     # dp = [width, t_1, a1_1, a2_1, t_2, a1_2, a2_2, ...]: Gaussian bumps in time
     d1, d2 = 0.0, 0.0
     w = dp[0]
-    for j in range((dp.shape[0] - 1) // 3):
+    for j in range((len(dp) - 1) // 3):  # len: dp may be a tuple (the lanes of run_batch)
         z = (t - dp[1 + 3 * j]) / w
         e = np.exp(-0.5 * z * z)
         d1 += dp[2 + 3 * j] * e
         d2 += dp[3 + 3 * j] * e
     return d1, d2
+
+
+#: The built-in kinds in the order of their integer code in :func:`builtin`.
+KINDS = ("none", "paper-sin", "paper-varying", "constant", "pulses")
+#: Length of the vector :func:`builtin` reads at least (the kind and three parameters):
+#: shorter ones are padded with zeros, so every kind's constant indices are in range when the
+#: vector is a tuple, and the kinds with fewer parameters share one tuple type.
+KERNEL_DP_MIN = 4
+
+
+def builtin(t, x1, x2, x3, x4, dp):
+    """Every built-in disturbance as one kernel: ``dp = [kind, *parameters]`` with ``kind``
+    the index in :data:`KINDS` (as a float; :meth:`Disturbance.kernel_dp` builds it), the
+    parameters those of that kind's own kernel, which runs on ``dp[1:]`` (the same
+    operations, so the same bits)."""
+    kind = dp[0]
+    q = dp[1:]
+    if kind == 1.0:
+        return _paper_sin(t, x1, x2, x3, x4, q)
+    if kind == 2.0:
+        return _paper_varying(t, x1, x2, x3, x4, q)
+    if kind == 3.0:
+        return _constant(t, x1, x2, x3, x4, q)
+    if kind == 4.0:
+        return _pulses(t, x1, x2, x3, x4, q)
+    return _none(t, x1, x2, x3, x4, q)
 
 
 def _pulses_bound(dp):
@@ -155,6 +191,9 @@ NAMED = {
 }
 
 
+_KIND_OF = {NAMED[k].kernel: i for i, k in enumerate(KINDS)}
+
+
 @dataclass(frozen=True)
 class Disturbance:
     """A disturbance ready for simulation: a kernel and its parameter vector.
@@ -170,6 +209,34 @@ class Disturbance:
     @property
     def compilable(self) -> bool:
         return self.callable is None
+
+    @property
+    def kind(self) -> int | None:
+        """Index of this disturbance's kernel in :data:`KINDS`, or None (a user's callable or
+        kernel): then :attr:`piece` is its own kernel."""
+        return _KIND_OF.get(self.kernel)
+
+    @property
+    def piece(self) -> Callable:
+        """The disturbance piece the simulation kernels are built with: :func:`builtin` for
+        every built-in kind (one compiled module per system and law), else :attr:`kernel`.
+        Its parameters: :meth:`kernel_dp`."""
+        return self.kernel if self.kind is None else builtin
+
+    def kernel_dp(self, dp=None) -> np.ndarray:
+        """The parameter vector(s) :attr:`piece` reads: ``dp`` (default :attr:`dp`; shape
+        (n_d,) or (n, n_d)) behind a column of the kind and padded with zeros to
+        :data:`KERNEL_DP_MIN` entries for a built-in kind, else ``dp`` itself."""
+        dp = self.dp if dp is None else np.asarray(dp, dtype=float)
+        kind = self.kind
+        if kind is None:
+            return dp
+        lead = dp.shape[:-1]
+        width = max(KERNEL_DP_MIN, dp.shape[-1] + 1)
+        out = np.zeros((*lead, width))
+        out[..., 0] = kind
+        out[..., 1 : 1 + dp.shape[-1]] = dp
+        return out
 
     def __call__(self, t: float, x) -> tuple[float, float]:
         """``(d1, d2)`` at time ``t`` [s] and plant state ``x`` of shape (4,)."""

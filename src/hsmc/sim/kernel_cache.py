@@ -233,7 +233,9 @@ def _label(affine, law, disturbance) -> str:
     if name is None:
         name = getattr(law, "__module__", "law").rsplit(".", 1)[-1].replace("_", "-")
     dist = getattr(disturbance, "__name__", "").strip("_").replace("_", "-")
-    return f"{system} {name}" + (f" ({dist} disturbance)" if dist and dist != "none" else "")
+    # ``builtin`` is every built-in disturbance at once (its kind is a run-time argument)
+    named = dist and dist not in ("none", "builtin")
+    return f"{system} {name}" + (f" ({dist} disturbance)" if named else "")
 
 
 def _times_file() -> Path:

@@ -289,7 +289,8 @@ def simulate(
             f"imperfections must be an Imperfections, got {type(imperfections).__name__}"
         )
     n_rec_max = record_rows(n_samples, record_every, max_record_bytes)
-    pieces = (system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel)
+    # every built-in disturbance through one compiled piece, its kind in the vector
+    pieces = (system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece)
     # the ahead-of-time compiled loop when there is one (the same numbers), else numba's
     loop = kernel_cache.load_loop(*pieces) if use_jit else None
     k = None if loop is not None else build(*pieces, use_jit)
@@ -307,7 +308,7 @@ def simulate(
     X, Y = np.empty((n_rec_max, 6)), np.empty((n_rec_max, 4))
     rec = Record(True, int(record_every), T, X, Y, U, Uc, s, S)
     out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
-    par = Params(p_plant, p_model, controller.gains_vector, dist.dp)
+    par = Params(p_plant, p_model, controller.gains_vector, dist.kernel_dp())
     status, code, _, n_rec = (loop or k.loop)(z0, 0, run, par, board, out, rec)
     if k is not None and k.jit:
         kernel_cache.seal(k.module)
