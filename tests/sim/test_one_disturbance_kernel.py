@@ -34,7 +34,8 @@ def test_the_kinds_are_the_named_disturbances_in_order():
         assert dist.kind == i and dist.piece is D.builtin
         kdp = dist.kernel_dp()
         assert kdp[0] == i and np.array_equal(kdp[1 : 1 + dist.dp.size], dist.dp)
-        assert kdp.size == max(D.KERNEL_DP_MIN, dist.dp.size + 1)
+        width = D.NONE_WIDTH if name == "none" else max(D.KERNEL_DP_MIN, dist.dp.size + 1)
+        assert kdp.size == width
     rows = D.pulses_dp(np.random.default_rng(0), 3, 2, 1.0, (0.0, 1.0), 0.05)
     k = D.pulses(rows[0]).kernel_dp(rows)
     assert k.shape == (3, 8) and np.all(k[:, 0] == 4.0) and np.array_equal(k[:, 1:], rows)

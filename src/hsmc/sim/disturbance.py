@@ -56,10 +56,14 @@ def _pulses(t, x1, x2, x3, x4, dp):
 
 #: The built-in kinds in the order of their integer code in :func:`builtin`.
 KINDS = ("none", "paper-sin", "paper-varying", "constant", "pulses")
-#: Length of the vector :func:`builtin` reads at least (the kind and three parameters):
-#: shorter ones are padded with zeros, so every kind's constant indices are in range when the
-#: vector is a tuple, and the kinds with fewer parameters share one tuple type.
+#: Length of the vector :func:`builtin` reads for every kind but ``none`` at least (the kind
+#: and three parameters): shorter ones are padded with zeros, so every kind's constant
+#: indices are in range when the vector is a tuple, and the kinds with fewer parameters
+#: share one tuple type.
 KERNEL_DP_MIN = 4
+#: Length of ``none``'s vector (``[0, 0, 0]``), no other kind's: :func:`builtin` tells it
+#: by its length alone.
+NONE_WIDTH = 3
 
 
 def builtin(t, x1, x2, x3, x4, dp):
@@ -67,17 +71,23 @@ def builtin(t, x1, x2, x3, x4, dp):
     the index in :data:`KINDS` (as a float; :meth:`Disturbance.kernel_dp` builds it), the
     parameters those of that kind's own kernel, which runs on ``dp[1:]`` (the same
     operations, so the same bits)."""
+    if len(dp) == NONE_WIDTH:
+        # ``none``, the only kind with this width: the lanes of run_batch pass the vector as
+        # a tuple, whose length is a constant, so their loops keep no trace of the others
+        return 0.0, 0.0
     kind = dp[0]
     q = dp[1:]
-    if kind == 1.0:
-        return _paper_sin(t, x1, x2, x3, x4, q)
-    if kind == 2.0:
-        return _paper_varying(t, x1, x2, x3, x4, q)
-    if kind == 3.0:
-        return _constant(t, x1, x2, x3, x4, q)
-    if kind == 4.0:
-        return _pulses(t, x1, x2, x3, x4, q)
-    return _none(t, x1, x2, x3, x4, q)
+    # every other kind evaluated, then one selected: a branch on the kind inside the lane
+    # loops of run_batch kept them from vectorizing (3.6x slower); what depends on t alone
+    # is hoisted out of them, and the pulses' loop is empty for the other kinds
+    a1, _ = _paper_sin(t, x1, x2, x3, x4, q)
+    b1, _ = _paper_varying(t, x1, x2, x3, x4, q)
+    c1, c2 = _constant(t, x1, x2, x3, x4, q)
+    e1, e2 = _pulses(t, x1, x2, x3, x4, q)
+    d = a1 if kind == 1.0 else b1  # d1 = d2 for these two
+    d1 = d if kind <= 2.0 else (c1 if kind == 3.0 else (e1 if kind == 4.0 else 0.0))
+    d2 = d if kind <= 2.0 else (c2 if kind == 3.0 else (e2 if kind == 4.0 else 0.0))
+    return d1, d2
 
 
 def _pulses_bound(dp):
@@ -226,13 +236,14 @@ class Disturbance:
     def kernel_dp(self, dp=None) -> np.ndarray:
         """The parameter vector(s) :attr:`piece` reads: ``dp`` (default :attr:`dp`; shape
         (n_d,) or (n, n_d)) behind a column of the kind and padded with zeros to
-        :data:`KERNEL_DP_MIN` entries for a built-in kind, else ``dp`` itself."""
+        :data:`KERNEL_DP_MIN` entries for a built-in kind (``none``: :data:`NONE_WIDTH`),
+        else ``dp`` itself."""
         dp = self.dp if dp is None else np.asarray(dp, dtype=float)
         kind = self.kind
         if kind is None:
             return dp
         lead = dp.shape[:-1]
-        width = max(KERNEL_DP_MIN, dp.shape[-1] + 1)
+        width = NONE_WIDTH if kind == 0 else max(KERNEL_DP_MIN, dp.shape[-1] + 1)
         out = np.zeros((*lead, width))
         out[..., 0] = kind
         out[..., 1 : 1 + dp.shape[-1]] = dp
