@@ -32,7 +32,8 @@ def warmup_cmd(
     disturbance: Annotated[
         list[str] | None,
         typer.Option(
-            help=f"disturbance (repeatable; default: none); one of {', '.join(DISTURBANCES)}",
+            help="disturbance (repeatable; default: none; the built-in ones share one "
+            f"kernel, compiled once for all); one of {', '.join(DISTURBANCES)}",
             show_default=False,
         ),
     ] = None,

@@ -1,7 +1,9 @@
 """Compiled closed loops cached on disk across processes, verified before use.
 
 numba cannot cache closures, so each (system, law, advance, disturbance) combination gets
-one generated, importable module: the text of the closed-loop template
+one generated, importable module (the simulation paths pass every built-in disturbance as
+one piece, :func:`hsmc.sim.disturbance.builtin`, its kind a run-time entry of ``dp``: one
+module per system and law): the text of the closed-loop template
 (:mod:`hsmc.sim.closed_loop`, verbatim), then the system's generated affine form, imports of
 the law, advance and disturbance functions from their modules, and their compilation with
 ``numba.njit(cache=True)`` for the entry points (``loop``, ``run_batch``). numba stores the
