@@ -203,18 +203,34 @@ def test_lanes_group_cases_by_parameters_and_keep_the_actuator_limit():
                   imperfections=Imperfections(noise_std=1e-3))  # fmt: skip
 
 
+def _ramp_by_shape(t, x1, x2, x3, x4, dp):
+    # a user's kernel that reads dp.shape: the lanes (tuples) cannot compile it
+    d = 0.0
+    for j in range(dp.shape[0]):
+        d += dp[j] * t
+    return d, d
+
+
 def test_a_piece_that_needs_arrays_runs_one_case_at_a_time():
-    """The pulses disturbance reads ``dp.shape``: the lanes (tuples) cannot compile it, the
-    batch runs it case by case instead, with the same numbers as asked for explicitly."""
+    """A disturbance kernel that reads ``dp.shape``: the lanes (tuples) cannot compile it,
+    the batch runs it case by case instead, with the same numbers as asked for explicitly.
+    The built-in pulses (one piece with every built-in kind) run in lanes, with the bits of
+    one case at a time."""
     from hsmc.sim import disturbance
 
     ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
     x0 = np.array([[0.4, 0.2, -0.55, 0.2], [0.3, 0.0, -0.4, 0.0]])
+    ramp = disturbance.Disturbance("ramp", _ramp_by_shape, np.array([0.1, 0.05]))
+    args = dict(t_final=0.5, dt=1e-3, disturbance=ramp)
+    auto = run_batch(PEND, ctrl, x0, **args)
+    one = run_batch(PEND, ctrl, x0, vector=False, **args)
+    assert not auto.info["vector"]
+    np.testing.assert_array_equal(auto.final, one.final)
     dp = disturbance.pulses_dp(np.random.default_rng(1), 1, 1, 0.5, (0.1, 0.4), 0.02)[0]
     args = dict(t_final=0.5, dt=1e-3, disturbance="pulses", dp=dp)
     auto = run_batch(PEND, ctrl, x0, **args)
     one = run_batch(PEND, ctrl, x0, vector=False, **args)
-    assert not auto.info["vector"]
+    assert auto.info["vector"] and not one.info["vector"]
     np.testing.assert_array_equal(auto.final, one.final)
 
 

@@ -202,7 +202,7 @@ def test_a_second_process_loads_the_compiled_loop_from_the_cache():
         "p = systems.get('pendubot'); c = control.get('pfl-smc', p, switch='sat:0.05');"
         "sim.simulate(p, c, [0.4, 0.2, -0.55, 0.2], t_final=0.01, dt=1e-3);"
         "k = build(p.affine_kernel, c.spec.law, c.spec.advance,"
-        " sim.disturbance.make(None).kernel, True);"
+        " sim.disturbance.make(None).piece, True);"
         "s = k.loop.stats; print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))"
     )
     # HSMC_AOT=0: the numba loop, not an ahead-of-time one another test may have built
