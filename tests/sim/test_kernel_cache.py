@@ -32,7 +32,8 @@ RUN = dict(t_final=1.5, dt=1e-3, control_period=2e-3, disturbance="paper-sin",
 
 
 def _pieces(dist="paper-sin"):
-    return (PEND.affine_kernel, CTRL.spec.law, CTRL.spec.advance, make(dist).kernel)
+    # the piece simulate builds with (every built-in disturbance is one)
+    return (PEND.affine_kernel, CTRL.spec.law, CTRL.spec.advance, make(dist).piece)
 
 
 @pytest.fixture
@@ -53,7 +54,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     loop = kernel_cache.load_loop(*_pieces())  # from an empty cache: numba compiles too
     assert loop is not None, "numba.pycc could not build the extension"
     err = capfd.readouterr().err
-    notice = "hsmc: compiling the pendubot pfl-smc (paper-sin disturbance) kernel once, about "
+    notice = "hsmc: compiling the pendubot pfl-smc kernel once, about "
     assert err.count(notice) == 1 and err.count("\n") == 1, err  # one line for both parts
     times = json.loads((cache / "compile-times.json").read_text())
     assert times["jit+aot"] > 0

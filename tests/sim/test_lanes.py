@@ -214,8 +214,8 @@ def _ramp_by_shape(t, x1, x2, x3, x4, dp):
 def test_a_piece_that_needs_arrays_runs_one_case_at_a_time():
     """A disturbance kernel that reads ``dp.shape``: the lanes (tuples) cannot compile it,
     the batch runs it case by case instead, with the same numbers as asked for explicitly.
-    The built-in pulses (one piece with every built-in kind) run in lanes, with the bits of
-    one case at a time."""
+    The built-in pulses (one piece with every built-in kind) run in lanes when asked (not by
+    default: a compilation per pulse count), with the bits of one case at a time."""
     from hsmc.sim import disturbance
 
     ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
@@ -229,9 +229,9 @@ def test_a_piece_that_needs_arrays_runs_one_case_at_a_time():
     dp = disturbance.pulses_dp(np.random.default_rng(1), 1, 1, 0.5, (0.1, 0.4), 0.02)[0]
     args = dict(t_final=0.5, dt=1e-3, disturbance="pulses", dp=dp)
     auto = run_batch(PEND, ctrl, x0, **args)
-    one = run_batch(PEND, ctrl, x0, vector=False, **args)
-    assert auto.info["vector"] and not one.info["vector"]
-    np.testing.assert_array_equal(auto.final, one.final)
+    lanes = run_batch(PEND, ctrl, x0, vector=True, **args)
+    assert not auto.info["vector"] and lanes.info["vector"]
+    np.testing.assert_array_equal(auto.final, lanes.final)
 
 
 def test_the_small_angle_shortcut_gives_the_full_paths_bits():

@@ -9,7 +9,8 @@ from hsmc import control, systems
 from hsmc.jit import numba as load_numba
 from hsmc.sim import disturbance as D
 from hsmc.sim import kernel_cache, simulate
-from hsmc.sim.batch import run_batch
+from hsmc.sim.batch import build_batch, run_batch
+from hsmc.sim.compose import build
 
 PEND = systems.get("pendubot")
 CTRL = control.get("pfl-smc", PEND, switch="sat:0.05")
@@ -69,7 +70,18 @@ def test_the_one_piece_gives_each_kinds_bits(dist):
         assert any(one(t, 0.0, 0.0, 0.0, 0.0, kdp) != (0.0, 0.0) for t in pts[:, 0])
 
 
-def test_one_compiled_module_for_every_kind(tmp_path, monkeypatch):
+@pytest.fixture
+def fresh_build():
+    """``compose.build`` and ``build_batch`` forget the kernels of earlier tests (and this
+    test's, after it): the modules are loaded from the cache folder the test names."""
+    for f in (build, build_batch):
+        f.cache_clear()
+    yield
+    for f in (build, build_batch):
+        f.cache_clear()
+
+
+def test_one_compiled_module_for_every_kind(tmp_path, monkeypatch, fresh_build):
     """``simulate`` and ``run_batch`` (lanes and one case at a time) of every kind load the
     same cached module; the batch gives ``simulate``'s final states."""
     monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
@@ -80,12 +92,13 @@ def test_one_compiled_module_for_every_kind(tmp_path, monkeypatch):
     for dist in CASES:
         tr = simulate(PEND, CTRL, X0, disturbance=dist, stop_on_converge=False, **kw)
         assert tr.info["disturbance"] == dist.name
-        for vector in (True, False):
+        for vector in (True, False, None):
             b = run_batch(PEND, CTRL, np.vstack([X0, x0]), disturbance=dist, vector=vector,
                           stop_on_converge=False, **kw)  # fmt: skip
-            assert b.info["vector"] is vector
+            assert b.info["vector"] is (vector if vector is not None else dist.name != "pulses")
             np.testing.assert_array_equal(b.final[0], tr.x[-1])
     assert len(list((tmp_path / "kernels").glob("hsmc_loop_*.py"))) == 1
+    assert len(kernel_cache._LOADED) == 1
 
 
 @pytest.mark.slow

@@ -348,7 +348,10 @@ def run_batch(
     M = new_metrics(n)
     H = np.zeros((n, N_HW))
     groups = None
-    if vector is not False:
+    # not chosen for the pulses: the lanes take the vector as a tuple, a type per pulse count
+    # and so a compilation per count (hsmc benchmark: 25 entry points against 15); one case
+    # at a time takes any width in one
+    if vector or (vector is None and dist.kind != disturbances.KINDS.index("pulses")):
         groups = _lane_groups(
             (plant_params, model_params, gains, dp), (P_plant, P_model, G, DP), n, use_jit,
             board,
