@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hsmc import control, systems
-from hsmc.sim import kernel_cache, simulate
+from hsmc.sim import compose, kernel_cache, simulate
 from hsmc.sim.disturbance import make
 from hsmc.sim.estimators import Estimator
 from hsmc.sim.imperfections import Imperfections
@@ -66,6 +66,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     assert files and set(kernel_cache._manifest(cache, stem)) == {f.name for f in files}
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
     monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    compose.build.cache_clear()  # the board's run built its pieces in this process already
     monkeypatch.setenv("HSMC_AOT", "0")
     jit = simulate(PEND, TOLD, X0, **RUN)  # numba's loop, from its disk cache
     module = kernel_cache._LOADED[stem]
