@@ -51,22 +51,28 @@ def available() -> str | None:
     return None
 
 
-def build_driver(work_dir) -> Path:
-    """Compile ``simavr_driver.c`` for the host into ``work_dir`` (once) and return its path."""
+def _build_harness(work_dir, source: str, exe_name: str) -> Path:
+    """Compile the harness ``source`` (an asset of ``codegen/avr``) against libsimavr for the
+    host into ``work_dir/exe_name`` (once) and return its path."""
     from .build import compiler
 
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
-    exe = work / "hsmc_simavr"
+    exe = work / exe_name
     if exe.exists():
         return exe
-    src = work / "simavr_driver.c"
-    src.write_text(_asset("simavr_driver.c"))
-    cmd = [compiler(), "-O2", "-o", str(exe), str(src), "-I/usr/include/simavr", "-lsimavr"]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    src = work / source
+    src.write_text(_asset(source))
+    cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
+    res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
     return exe
+
+
+def build_driver(work_dir) -> Path:
+    """Compile ``simavr_driver.c`` for the host into ``work_dir`` (once) and return its path."""
+    return _build_harness(work_dir, "simavr_driver.c", "hsmc_simavr")
 
 
 def compile_firmware(
@@ -414,20 +420,7 @@ MEGA_PINS = {
 
 def build_pins_driver(work_dir) -> Path:
     """Compile ``simavr_pins.c`` (the encoder and motor pins' harness) into ``work_dir``."""
-    from .build import compiler
-
-    work = Path(work_dir)
-    work.mkdir(parents=True, exist_ok=True)
-    exe = work / "hsmc_simavr_pins"
-    if exe.exists():
-        return exe
-    src = work / "simavr_pins.c"
-    src.write_text(_asset("simavr_pins.c"))
-    cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
-    res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
-    return exe
+    return _build_harness(work_dir, "simavr_pins.c", "hsmc_simavr_pins")
 
 
 #: The compare units behind the Mega's Timer2 PWM pins (phase-correct, duty OCR / 255 in the
@@ -643,20 +636,7 @@ ACC_LSB, GYRO_LSB = 16384.0, 65.5
 
 def build_imu_driver(work_dir) -> Path:
     """Compile ``simavr_imu.c`` (the IMU and ESC harness) into ``work_dir`` (once)."""
-    from .build import compiler
-
-    work = Path(work_dir)
-    work.mkdir(parents=True, exist_ok=True)
-    exe = work / "hsmc_simavr_imu"
-    if exe.exists():
-        return exe
-    src = work / "simavr_imu.c"
-    src.write_text(_asset("simavr_imu.c"))
-    cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
-    res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr}")
-    return exe
+    return _build_harness(work_dir, "simavr_imu.c", "hsmc_simavr_imu")
 
 
 def imu_raw(x) -> list[int]:
