@@ -69,6 +69,18 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from .. import control, systems
+from ..control import Controller
+from ..design.defaults import OUTER
+from ..sim import disturbance as disturbances
+from ..sim.batch import run_batch
+from ..sim.board import load as load_board
+from ..sim.board import presets
+from ..sim.imperfections import Imperfections
+from ..sim.kernel import DIVERGED, M_TV_U, SINGULAR, STATUS_NAMES
+from ..systems.losses import actuated_joint, with_joint_losses
+from .stats import wilson_interval
+
 CATEGORIES = (
     "model",
     "measurement_noise",
@@ -321,7 +333,6 @@ def success(system, res, angle_band: float = FULL.angle_band, velocity_band=FULL
     the upright in a revolute coordinate (``system.revolute``, default both), and within
     ``velocity_band`` [rad/s] in each velocity.
     """
-    from ..sim.kernel import DIVERGED, SINGULAR
 
     revolute = getattr(system, "revolute", (True, True))
     x = np.array(res.final[:, :4], dtype=float)
@@ -338,7 +349,6 @@ def success(system, res, angle_band: float = FULL.angle_band, velocity_band=FULL
 def resolve(system, controllers) -> list:
     """Controller objects from names or Controller objects (a name takes the system's
     defaults, laws with a switching function :data:`DEFAULT_SWITCH`)."""
-    from .. import control
 
     if isinstance(controllers, str):
         controllers = [controllers]
@@ -362,8 +372,6 @@ def default_controllers(system) -> list[str]:
     """Every registered controller that has defaults for ``system``: its own, or the defaults
     that belong to any plant (``hsmc.design.defaults``: both theorems placed for the plant,
     LQR's weights), where they can be built for it."""
-    from .. import control
-    from ..design.defaults import OUTER
 
     out = []
     for n, spec in control.REGISTRY.items():
@@ -388,7 +396,6 @@ def physical_parameters(system) -> list[str]:
 def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
     """The runs of every category: one ``run_batch`` call each (an entry), controller-free
     except ``torque_limit`` (its ``u_max`` is a fraction of the controller's own peak)."""
-    from ..sim import disturbance as disturbances
 
     n = x0.shape[0]
     reps = protocol.repetitions
@@ -414,8 +421,6 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
     )
     losses, details, values = [], [], []
     if protocol.rotor_inertia:
-        from ..systems.losses import actuated_joint
-
         j = actuated_joint(system)
         d_jj = float(system.inertia(np.zeros(4))[j, j])
     for key, factors, unit in (
@@ -515,9 +520,8 @@ _LOSS_PAIRS = {"viscous": ("b1", "b2"), "coulomb": ("fc1", "fc2")}
 def boards(protocol: Protocol) -> list:
     """The board records of the ``board`` category: ``protocol.boards`` (preset names or
     files) or every preset shipped."""
-    from ..sim.board import load, presets
 
-    return [load(b) for b in (presets() if protocol.boards is None else protocol.boards)]
+    return [load_board(b) for b in (presets() if protocol.boards is None else protocol.boards)]
 
 
 def told(controller, u_max):
@@ -526,7 +530,6 @@ def told(controller, u_max):
     returned as they are (the actuator alone limits them)."""
     if u_max is None or not controller.spec.limits:
         return controller
-    from ..control import Controller
 
     opts = {**controller.options, "u_max": float(u_max), "anti_windup": True}
     return Controller(controller.spec, controller.model, **opts, **controller.gains)
@@ -537,7 +540,6 @@ def untold(controller):
     benchmark takes a design tuned under a board, whose categories tell it the limits."""
     if controller.u_max is None and not controller.anti_windup:
         return controller
-    from ..control import Controller
 
     opts = {**controller.options, "u_max": None, "anti_windup": False}
     return Controller(controller.spec, controller.model, **opts, **controller.gains)
@@ -549,7 +551,6 @@ _LOSSES: dict = {}
 def losses_plant(system):
     """The system with the rotor's inertia and joint friction (:mod:`hsmc.systems.losses`),
     made once per model and parameter values in a process."""
-    from ..systems.losses import with_joint_losses
 
     key = (system.model_key, tuple(system.p))
     if key not in _LOSSES:
@@ -561,8 +562,6 @@ def batch(system, controller, x0, **kw):
     """:func:`hsmc.sim.batch.run_batch` with every per-case input given as a full (n, k)
     array: the engine then sees one array layout in every call and compiles each law once
     (shared rows and per-case rows reach it with different read-only flags)."""
-    from ..sim import disturbance as disturbances
-    from ..sim.batch import run_batch
 
     x0 = np.asarray(x0, dtype=float)
     n = x0.shape[0]
@@ -616,11 +615,6 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
     -------
     BenchmarkResult
     """
-    from .. import systems
-    from ..control import Controller
-    from ..sim.imperfections import Imperfections
-    from ..sim.kernel import M_TV_U, STATUS_NAMES
-    from .stats import wilson_interval
 
     start = time.perf_counter()
     if isinstance(system, str):
@@ -645,8 +639,6 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         done += k
         if progress is not None:
             progress(done, total)
-
-    from ..sim import disturbance as disturbances
 
     # why: every run uses the pulses kernel (none = no pulse), so each law compiles once
     calm = disturbances.pulses([protocol.pulse_width])
