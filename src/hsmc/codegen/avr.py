@@ -418,6 +418,22 @@ MEGA_PINS = {
 }
 
 
+def _periods(marks) -> tuple:
+    """What the firmware's marks say (``(cycle, value)``: 1 a period's work begins, 2 it ends,
+    16 + code the sketch stopped): ``(work cycles of each period, the cycle each began, the
+    stop code or None, the time of the stop [s] or None)``."""
+    starts = [c for c, v in marks if v == 1]
+    ends = [c for c, v in marks if v == 2]
+    m = min(len(starts), len(ends))
+    stops = [(c, v - 16) for c, v in marks if v >= 16]
+    return (
+        np.array(ends[:m]) - np.array(starts[:m]),
+        np.array(starts[:m]),
+        stops[0][1] if stops else None,
+        stops[0][0] / F_CPU if stops else None,
+    )
+
+
 def build_pins_driver(work_dir) -> Path:
     """Compile ``simavr_pins.c`` (the encoder and motor pins' harness) into ``work_dir``."""
     return _build_harness(work_dir, "simavr_pins.c", "hsmc_simavr_pins")
@@ -609,19 +625,12 @@ def pins_in_the_loop(
     if rc != 3 and not ran_away:
         what = {4: "crashed or stopped"}.get(rc, "failed")
         raise RuntimeError(f"simavr run of {elf} {what} (rc {rc}): {err.strip()}")
-    starts = [c for c, v in marks if v == 1]
-    ends = [c for c, v in marks if v == 2]
-    m = min(len(starts), len(ends))
-    stops = [(c, v - 16) for c, v in marks if v >= 16]
     return PinsResult(
         np.array(ts),
         np.array(xs).reshape(-1, 4),
         np.array(us),
         np.array(ns).reshape(-1, 2),
-        np.array(ends[:m]) - np.array(starts[:m]),
-        np.array(starts[:m]),
-        stops[0][1] if stops else None,
-        stops[0][0] / F_CPU if stops else None,
+        *_periods(marks),
         np.array(counts).reshape(-1, 2),
         over[0],
     )
@@ -762,10 +771,6 @@ def imu_in_the_loop(
         proc.stdout.close()
     if rc != 3:
         raise RuntimeError(f"simavr run of {elf} failed (rc {rc}): {err.strip()}")
-    starts = [c for c, v in marks if v == 1]
-    ends = [c for c, v in marks if v == 2]
-    m = min(len(starts), len(ends))
-    stops = [(c, v - 16) for c, v in marks if v >= 16]
     return StandResult(
         np.array(ts),
         np.array(xs).reshape(-1, 4),
@@ -773,8 +778,5 @@ def imu_in_the_loop(
         np.array(up),
         np.array(pulses).reshape(-1, 4),
         reads[0],
-        np.array(ends[:m]) - np.array(starts[:m]),
-        np.array(starts[:m]),
-        stops[0][1] if stops else None,
-        stops[0][0] / F_CPU if stops else None,
+        *_periods(marks),
     )

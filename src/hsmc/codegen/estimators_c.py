@@ -41,40 +41,28 @@ Y1, Y3, U_PREV = sp.symbols("q1 q3 u_prev", real=True)
 E_SYMS = tuple(sp.Symbol(f"hsmc_est_E[{i}]", real=True) for i in range(N_EST_STATE))
 
 
-class hsmc_sgn(sp.Function):  # noqa: N801  (printed as the C function of that name)
+class _SignedPower(sp.Function):
+    """``signed_power(e, p)`` for one ``p``, printed as the C function of the class's name."""
+
+    nargs = 1
+
+    @classmethod
+    def eval(cls, e):
+        if e.is_zero:  # 0 at 0, as signed_power: the first sample's state prints as numbers
+            return sp.S.Zero
+        return None
+
+
+class hsmc_sgn(_SignedPower):  # noqa: N801  (printed as the C function of that name)
     """``signed_power(e, 0)``: the sign of ``e`` (0 at 0)."""
 
-    nargs = 1
 
-    @classmethod
-    def eval(cls, e):
-        if e.is_zero:  # 0 at 0, as signed_power: the first sample's state prints as numbers
-            return sp.S.Zero
-        return None
-
-
-class hsmc_spow_1_2(sp.Function):  # noqa: N801
+class hsmc_spow_1_2(_SignedPower):  # noqa: N801
     """``signed_power(e, 1/2)``."""
 
-    nargs = 1
 
-    @classmethod
-    def eval(cls, e):
-        if e.is_zero:  # 0 at 0, as signed_power: the first sample's state prints as numbers
-            return sp.S.Zero
-        return None
-
-
-class hsmc_spow_2_3(sp.Function):  # noqa: N801
+class hsmc_spow_2_3(_SignedPower):  # noqa: N801
     """``signed_power(e, 2/3)``."""
-
-    nargs = 1
-
-    @classmethod
-    def eval(cls, e):
-        if e.is_zero:  # 0 at 0, as signed_power: the first sample's state prints as numbers
-            return sp.S.Zero
-        return None
 
 
 class hsmc_offset1(sp.Function):  # noqa: N801

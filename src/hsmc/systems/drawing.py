@@ -21,16 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-SYSTEMS = (
-    "pendubot",
-    "furuta",
-    "quadrotor-stand",
-    "acrobot",
-    "cart-pole",
-    "inertia-wheel",
-    "tora",
-    "crane",
-)
+from . import BUILTIN
+
+#: The systems drawn: the built-in ones (:func:`hsmc.systems.names`).
+SYSTEMS = tuple(BUILTIN)
 
 
 def _polar_up(length, angle):
