@@ -151,3 +151,92 @@ def test_simulate_from_reruns_the_limit_as_it_ran(tmp_path):
         again = json.loads(runner.invoke(app, ["simulate", "--from", str(path), "--json"]).stdout)
         assert again["limit"]["law_u_max"] == law
         assert again["final_state"] == json.loads(first.stdout)["final_state"]
+
+
+TUNE_SMALL = ["--budget", "4", "--samples", "10", "--fresh-samples", "10", "--popsize", "4"]
+#: Each command with a limit of 2.6 N m, run short, and where its --json says what the law
+#: was told: ``(actuator's limit, law's u_max, anti-windup)``.
+FIVE = {
+    "simulate": (["simulate", "pendubot", "--switch", "sat:0.05", "--t-final", "0.2"], "limit"),
+    "roa": (["roa", "pendubot", "--samples", "4", *BOX, "--t-final", "0.2"], None),
+    "rate-sweep": (
+        ["rate-sweep", "pendubot", "--rates", "1000", "--t-final", "0.2", "--tail", "0.1"],
+        "limit",
+    ),
+    "tune": (["tune", "pendubot", *TUNE_SMALL, "--t-final", "0.2"], "limit"),
+    "codegen": (["codegen", "pendubot", "--no-check", "--no-sketch"], "limit"),
+}
+
+
+def _told(name, args, tmp_path, extra):
+    args = [*args, "--u-max", "2.6", *extra, "--json"]
+    if name == "codegen":
+        args += ["--out", str(tmp_path / f"c{len(extra)}")]
+    if name in ("roa", "tune"):
+        args.append("--no-progress")
+    r = runner.invoke(app, args)
+    assert r.exit_code in (0, 1), (name, r.output)
+    out = json.loads(r.stdout)
+    if FIVE[name][1] is None:  # roa: beside the law's own options
+        return out["actuator_u_max"], out["u_max"], out["anti_windup"]
+    lim = out[FIVE[name][1]]
+    return lim["actuator_u_max"], lim["law_u_max"], lim["anti_windup"]
+
+
+@pytest.mark.parametrize("name", list(FIVE))
+def test_u_max_is_told_to_the_law_in_every_command(name, tmp_path):
+    """--u-max 2.6 in each of the five commands: the actuator's limit told to the law (its
+    anti-windup on); --no-anti-windup keeps it from the law, the actuator still at 2.6."""
+    args = FIVE[name][0]
+    assert _told(name, args, tmp_path, []) == (2.6, 2.6, True)
+    assert _told(name, args, tmp_path, ["--no-anti-windup"]) == (2.6, None, False)
+    text = " ".join(runner.invoke(app, [args[0], "--help"], **WIDE).stdout.split())
+    assert "the actuator's limit |u| <= U_MAX" in text and "the law is told it" in text
+    assert "--no-anti-windup" in text
+    if name == "codegen":  # the C itself: the law's conditioning of zeta, and the clamp
+        told, untold = ((tmp_path / d / "hsmc_controller.c").read_text() for d in ("c0", "c1"))
+        assert "zeta = zeta + " in told and "/* anti-windup */" in told
+        assert "/* anti-windup */" not in untold and "no anti-windup" in untold
+        for d in ("c0", "c1"):
+            assert "#define HSMC_U_MAX 2.6" in (tmp_path / d / "hsmc_controller.h").read_text()
+
+
+def test_tune_and_codegen_take_a_board_limit_as_simulate_does(tmp_path):
+    """A board's u_max (pendubot-2048: 3 N m) is told to the law in tune and codegen as in
+    simulate --board; --no-anti-windup keeps it from the law; --u-max beside it is refused."""
+    board = ["--board", "pendubot-2048"]
+    tune = ["tune", "pendubot", *board, *TUNE_SMALL, "--t-final", "1", "--json", "--no-progress"]
+    code = ["codegen", "pendubot", *board, "--no-check", "--json"]
+    for extra, law in (([], (3.0, True)), (["--no-anti-windup"], (None, False))):
+        out = json.loads(runner.invoke(app, [*tune, *extra]).stdout)
+        assert (out["limit"]["law_u_max"], out["limit"]["anti_windup"]) == law
+        assert (out["options"]["u_max"], out["options"]["anti_windup"]) == law
+        r = runner.invoke(app, [*code, *extra, "--out", str(tmp_path / f"b{len(extra)}")])
+        assert r.exit_code == 0, r.output
+        out = json.loads(r.stdout[r.stdout.index("{") :])
+        assert out["limit"] == {"actuator_u_max": 3.0, "law_u_max": law[0], "anti_windup": law[1]}
+    for cmd in (tune, code):
+        r = runner.invoke(app, [*cmd, "--u-max", "2", "--out", str(tmp_path / "x")])
+        assert r.exit_code == 2 and "--u-max" in said(r), r.output
+
+
+@pytest.mark.parametrize("extra", [["--fixed"], ["--target", "atmega2560"]])
+def test_codegen_fixed_refuses_a_limit_told_to_the_law(extra, tmp_path):
+    """--fixed (also the default of --target atmega2560) has no anti-windup yet: a limit told
+    to the law is refused saying how; --no-anti-windup gives the law the C clamps after."""
+    args = ["codegen", "pendubot", *extra, "--u-max", "3", "--no-check", "--no-sketch"]
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "a")])
+    assert r.exit_code == 2, r.output
+    assert "--fixed law" in said(r) and "give --no-anti-windup" in said(r)
+    assert not (tmp_path / "a" / "hsmc_controller.c").exists()
+    r = runner.invoke(app, [*args, "--no-anti-windup", "--out", str(tmp_path / "b"), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout[r.stdout.index("{") :])
+    assert out["precision"] == "fixed" and out["limit"]["law_u_max"] is None
+    assert "#define HSMC_U_MAX 3.0" in (tmp_path / "b" / "hsmc_controller.h").read_text()
+
+
+def test_anti_windup_without_a_limit_is_refused_in_tune_and_codegen(tmp_path):
+    for cmd in (["tune", "pendubot"], ["codegen", "pendubot", "--out", str(tmp_path)]):
+        r = runner.invoke(app, [*cmd, "--anti-windup"])
+        assert r.exit_code == 2 and "--anti-windup needs an actuator limit" in said(r), cmd

@@ -213,7 +213,9 @@ def test_cli_board():
     runner = CliRunner()
     base = ["tune", "pendubot", "--board", "pendubot-2048", "--no-progress"]
     r = runner.invoke(app, [*base, "--u-max", "2"])
-    assert r.exit_code == 2 and "neither --u-max" in r.output
+    assert r.exit_code == 2 and "give --u-max in the board file instead" in " ".join(
+        r.output.split()
+    )
     r = runner.invoke(app, ["tune", "pendubot", "--board", "nope"])
     assert r.exit_code == 2 and "neither a preset" in r.output
     args = [*base, "--controller", "lqr", "--budget", "4", "--samples", "10"]

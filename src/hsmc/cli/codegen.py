@@ -1,5 +1,10 @@
 """``hsmc codegen``: C99 + Arduino sketch for a design (``hsmc rate-sweep`` is in
-:mod:`.rate_sweep`)."""
+:mod:`.rate_sweep`).
+
+``--u-max`` means what it means in every command (docs/hardware.md, "One meaning of
+--u-max"): the actuator's limit, which the C clamps at, told to the law with its
+anti-windup (``--no-anti-windup``: the C clamps after a law that does not know it).
+"""
 
 from __future__ import annotations
 
@@ -16,10 +21,10 @@ from ._app import app, console, fail, parse_params, print_json, warn
 # the options codegen shares with simulate and rate-sweep live in .options (re-exported here
 # for code that imported them from this module)
 from .options import (  # noqa: F401
-    AntiWindupOpt,
     CountsOpt,
     DelayOpt,
     GainsOpt,
+    LimitAntiWindupOpt,
     NoiseOpt,
     OverwriteOpt,
     PlantParamOpt,
@@ -34,6 +39,7 @@ from .setup import imperfections  # noqa: F401
 
 @app.command("codegen")
 def codegen_cmd(
+    ctx: typer.Context,
     system: Annotated[str, typer.Argument(help="a built-in system (hsmc systems)")],
     out: Annotated[Path, typer.Option(help="output folder (the sketch is named after it)")],
     controller: Annotated[
@@ -71,14 +77,12 @@ def codegen_cmd(
     strict: Annotated[
         bool, typer.Option(help="refuse (exit 1) when a step takes more than half the period")
     ] = False,
-    u_max: Annotated[
-        float | None, typer.Option(help="actuator limit: the C clamps |u| <= U_MAX")
-    ] = None,
+    u_max: UMaxOpt = None,
     check: Annotated[
         bool, typer.Option(help="compile with -Wall -Wextra -std=c99 -pedantic -Werror")
     ] = True,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
-    anti_windup: AntiWindupOpt = False,
+    anti_windup: LimitAntiWindupOpt = True,
     singular_policy: SingularPolicyOpt = None,
     gains: GainsOpt = None,
     overwrite: OverwriteOpt = False,
@@ -88,7 +92,8 @@ def codegen_cmd(
             metavar="NAME|FILE",
             help="take the sketch's settings from a board record: a preset (pendubot-2048) or "
             "a TOML / JSON file (docs/hardware.md): encoder counts, rate, u_max (the driver's "
-            "full scale, the C's clamp) and the estimator, its C traced from the simulator's",
+            "full scale, the C's clamp, told to the law as --u-max is) and the estimator, its "
+            "C traced from the simulator's",
         ),
     ] = None,
 ):
@@ -116,21 +121,23 @@ def codegen_cmd(
     from .. import codegen
     from ..codegen.build import LIBRARY, file_names
     from .paths import output_dir, results_dir
-    from .setup import build_setup
+    from .setup import build_setup, given_on_command_line, law_limit
 
     if target not in ("atmega2560", "host"):
         fail(f"--target must be atmega2560 or host, got {target!r}")
     if u_max is not None and not (math.isfinite(u_max) and u_max > 0):
         fail(f"--u-max must be a positive finite number, got {u_max}")
     output_dir(out)  # before any work: an existing file or a read-only folder is refused
+    # the actuator's limit (--u-max or the board's): the C clamps at it and the law is told
+    # it, its anti-windup on (conditioning zeta on the clamped u), as in simulate
+    told = law_limit(u_max, anti_windup, asked=given_on_command_line(ctx, "anti_windup"))
     sysm, ctrl = build_setup(
         system,
         controller,
         parse_params(param),
         switch,
         gains_file=gains,
-        u_max=u_max if anti_windup else None,  # the law conditions zeta on the clamped u
-        anti_windup=anti_windup,
+        **told,
         singular_policy=singular_policy,
     )
     if ctrl.name not in ("pfl-smc", "smc-smc"):
@@ -141,6 +148,14 @@ def codegen_cmd(
         precision = "fixed"
     else:
         precision = "double" if double in (None, True) else "float"
+    if precision == "fixed" and ctrl.anti_windup:
+        where = f"--board {board}'s u_max" if rec is not None else "--u-max"
+        why = " (the default of --target atmega2560)" if by_default else ""
+        fail(
+            f"the law is told the limit ({where} = {u_max:g}) with its anti-windup, which the "
+            f"--fixed law{why} does not have: give --no-anti-windup (the C clamps "
+            "|u| <= u_max after the law) or --float"
+        )
     if target == "atmega2560" and precision == "double":
         warn(
             "avr-gcc's double is 32-bit; the --double header refuses to compile there "
@@ -167,11 +182,6 @@ def codegen_cmd(
             bs = board_sketch.settings(rec, sysm, ctrl)
         except ValueError as e:
             fail(f"--board: {e}")
-        if not anti_windup and u_max is not None:
-            warn(
-                f"the law is not told the board's u_max = {u_max:g} (--anti-windup tells it; "
-                "--fixed has none): the C clamps |u| <= u_max after the law"
-            )
     # the folder may be the user's: none of the files written may be there already
     results_dir(out, [*file_names(gen, out, sketch_name), *([LIBRARY] if check else [])], overwrite)
     if bs is not None:
@@ -225,6 +235,11 @@ def codegen_cmd(
         "compiled": compiled,
         "target": target,
         "u_max": u_max,
+        "limit": {
+            "actuator_u_max": u_max,
+            "law_u_max": ctrl.u_max,
+            "anti_windup": ctrl.anti_windup,
+        },
         "operations": gen.counts,
         "cycles_per_step": cycles,
         "period_fraction": fraction,

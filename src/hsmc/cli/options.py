@@ -126,14 +126,17 @@ VelocityOpt = Annotated[
     ),
 ]
 DelayOpt = Annotated[int, typer.Option(help="measurement delay [controller samples]")]
-#: The one meaning of ``--u-max`` (docs/hardware.md, "--u-max"): the actuator saturates at
-#: it and the law is told it, its anti-windup acting (``LimitAntiWindupOpt`` turns that off).
+#: The one meaning of ``--u-max`` in every command (simulate, roa, rate-sweep, tune, codegen;
+#: docs/hardware.md, "One meaning of --u-max"): the actuator saturates at it (codegen: the C
+#: clamps there) and the law is told it, its anti-windup acting (``LimitAntiWindupOpt``
+#: turns that off); :func:`hsmc.cli.setup.law_limit` builds the law's options from both.
 UMaxOpt = Annotated[
     float | None,
     typer.Option(
         "--u-max",
         help="the actuator's limit |u| <= U_MAX [input unit: N m for a torque]: the actuator "
-        "saturates there and the law is told it, its anti-windup acting (laws without a "
+        "saturates there (codegen: the C clamps there) and the law is told it, its "
+        "anti-windup acting (laws without a "
         "limit of their own, lqr and switching: the actuator alone); see --no-anti-windup",
     ),
 ]
@@ -178,16 +181,7 @@ __all__ = [
     "X0Opt",
 ]
 
-#: The law's own torque limit, anti-windup, singular policy and gains file (simulate, roa,
-#: tune, codegen, benchmark).
-AntiWindupOpt = Annotated[
-    bool,
-    typer.Option(
-        "--anti-windup",
-        help="condition the desired trajectory on the saturated input (needs --u-max; "
-        "docs/design.md)",
-    ),
-]
+#: The law's singular policy and gains file (simulate, roa, tune, codegen, benchmark).
 SingularPolicyOpt = Annotated[
     str | None,
     typer.Option(
@@ -203,12 +197,8 @@ GainsOpt = Annotated[
         "plant they were made for (another plant is refused)",
     ),
 ]
-ControlUMaxOpt = Annotated[
-    float | None,
-    typer.Option("--u-max", help="actuator limit |u| <= U_MAX: the law never commands beyond it"),
-]
-#: The anti-windup beside ``UMaxOpt`` (simulate, roa, rate-sweep): on by default, so that
-#: a limit given is a limit the law knows.
+#: The anti-windup beside ``UMaxOpt`` (simulate, roa, rate-sweep, tune, codegen): on by
+#: default, so that a limit given is a limit the law knows.
 LimitAntiWindupOpt = Annotated[
     bool,
     typer.Option(

@@ -1,7 +1,8 @@
 """``hsmc tune``: gains that maximize the region of attraction or the robustness score.
 
-Also the options of the actuator limit, the anti-windup, the singular policy and the gains
-file, which ``simulate``, ``roa`` and ``tune`` share.
+``--u-max`` means what it means in every command (docs/hardware.md, "One meaning of
+--u-max"): the actuator saturates at it and the law is told it, its anti-windup acting;
+``--no-anti-windup`` keeps it from the law. A ``--board``'s ``u_max`` means the same.
 """
 
 from __future__ import annotations
@@ -11,12 +12,11 @@ from typing import Annotated
 import typer
 
 from .options import (
-    AntiWindupOpt,
     ControllerOpt,
-    ControlUMaxOpt,
     DtOpt,
     GainsOpt,
     JsonOpt,
+    LimitAntiWindupOpt,
     ParamOpt,
     ProgressOpt,
     SeedOpt,
@@ -24,6 +24,7 @@ from .options import (
     SwitchOpt,
     SystemArg,
     TFinalOpt,
+    UMaxOpt,
 )
 
 #: Files ``hsmc tune --out DIR`` writes.
@@ -98,6 +99,7 @@ def _register():
 
     @app.command("tune")
     def tune_cmd(
+        ctx: typer.Context,
         system: SystemArg,
         controller: ControllerOpt = None,
         objective: Annotated[str, typer.Option(help="roa | robustness | weighted")] = "roa",
@@ -137,8 +139,8 @@ def _register():
         switch: SwitchOpt = None,
         param: ParamOpt = None,
         gains: GainsOpt = None,
-        u_max: ControlUMaxOpt = None,
-        anti_windup: AntiWindupOpt = False,
+        u_max: UMaxOpt = None,
+        anti_windup: LimitAntiWindupOpt = True,
         singular_policy: SingularPolicyOpt = None,
         t_final: TFinalOpt = 5.0,
         dt: DtOpt = 1e-3,
@@ -153,7 +155,8 @@ def _register():
             typer.Option(
                 help="tune under a board: a preset (ideal, pendubot-2048, stand-imu) or a TOML "
                 "/ JSON board file (docs/hardware.md): its pipeline at its rate, the law told "
-                "its u_max, the estimator's parameter searched with the gains (docs/tuning.md)"
+                "its u_max (anti-windup on; --no-anti-windup: the actuator alone), the "
+                "estimator's parameter searched with the gains (docs/tuning.md)"
             ),
         ] = None,
         progress: ProgressOpt = True,
@@ -168,7 +171,7 @@ def _register():
         from ..tune import tune
         from .paths import results_dir
         from .roa import _split
-        from .setup import build_setup, check_workers
+        from .setup import build_setup, check_workers, given_on_command_line, law_limit
 
         check_workers(workers)
         if map_points < 2:
@@ -190,10 +193,10 @@ def _register():
         if board is not None:
             from ..sim.board import load
 
-            if u_max is not None or anti_windup:
+            if u_max is not None:  # as simulate --board refuses what the board sets
                 fail(
-                    f"--board {board} sets the actuator's limit and tells the law: give "
-                    "neither --u-max nor --anti-windup with it (edit the board instead)"
+                    f"--board {board} sets the sensors, the estimator, the rate and the "
+                    "actuator: give --u-max in the board file instead"
                 )
             if out is not None:
                 fail("--out draws the nominal ROA maps; it is not available with --board")
@@ -202,6 +205,9 @@ def _register():
             except ValueError as e:
                 fail(f"--board: {e}")
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
+        # the actuator's limit (--u-max or the board's) is told to the law, its anti-windup on
+        limit = board.u_max if board is not None else u_max
+        told = law_limit(limit, anti_windup, asked=given_on_command_line(ctx, "anti_windup"))
         sysm, ctrl = build_setup(
             system,
             controller,
@@ -209,12 +215,11 @@ def _register():
             switch,
             gains_file=gains,
             default_switch="sat:0.05",
-            u_max=u_max if anti_windup else None,  # else the board alone saturates the law
-            anti_windup=anti_windup,
+            **told,
             singular_policy=singular_policy,
         )
         kw = dict(t_final=t_final, dt=dt)
-        if u_max is not None:  # the actuator saturates (the law, if it can, knows it too)
+        if board is None and u_max is not None:  # the actuator saturates there
             from ..sim.imperfections import Imperfections
 
             kw["imperfections"] = Imperfections(u_max=u_max)
@@ -242,6 +247,7 @@ def _register():
                     n_workers=workers,
                     progress=bar,
                     board=board,
+                    tell_limit=told["anti_windup"],  # under the board: its u_max, or not
                     **kw,
                 )
         except ValueError as e:
@@ -249,6 +255,8 @@ def _register():
         except (RuntimeError, ImportError) as e:
             fail(str(e), EXIT_FAILED)
         summary = res.to_json()
+        summary["limit"] = {"actuator_u_max": limit, "law_u_max": res.after.u_max,
+                            "anti_windup": res.after.anti_windup}  # fmt: skip
         if path is not None:
             summary["out"] = _write_out(path, res, sysm, map_points, kw)
         if json_out:

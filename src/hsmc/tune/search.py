@@ -21,9 +21,10 @@ reported is not the one the search overfitted. Everything is deterministic given
 Under a board (``board=``: a :class:`hsmc.sim.board.BoardRecord`, a preset name or a file)
 every candidate runs the board's whole pipeline at its rate (sensors, estimator, delay,
 limit, PWM steps, lag: ``run_batch(..., imperfections=...)``), the law told the board's
-``u_max`` with its anti-windup (``analysis.benchmark.told``), and the estimator's parameter
-is searched with the gains (:data:`ESTIMATOR_SEARCH`: the filter's cutoff, Levant's ``L``,
-the Kalman filter's ``q_torque``, as ``est.NAME``). With an encoder the state never
+``u_max`` with its anti-windup (``analysis.benchmark.told``; ``tell_limit=False``: not),
+and the estimator's parameter is searched with the gains (:data:`ESTIMATOR_SEARCH`: the
+filter's cutoff, Levant's ``L``, the Kalman filter's ``q_torque``, as ``est.NAME``). With
+an encoder the state never
 settles below the kernel's ``converge_tol``, so a run counts when it ends balanced by the
 benchmark's test (:func:`hsmc.analysis.benchmark.success`: not diverged, final angles
 within 0.05 rad of an upright, velocities within 0.5 rad/s); the robustness objective is
@@ -431,6 +432,7 @@ def tune(
     n_workers: int | None = None,
     progress=None,
     board=None,
+    tell_limit: bool = True,
     **batch_kw,
 ) -> TuneResult:
     """Search ``controller``'s gains for the best objective (see the module docstring).
@@ -475,6 +477,10 @@ def tune(
         Tune under this board's pipeline (module docstring): the law told its ``u_max``,
         the estimator's parameter (:data:`ESTIMATOR_SEARCH`) searched too (``search``
         may name it as ``est.NAME``); ``control_period`` comes from the board.
+    tell_limit : bool
+        Under a board: tell the law the board's ``u_max`` with its anti-windup (default,
+        as ``simulate --board`` does); False: the board's actuator alone saturates the law
+        as given (``hsmc tune --board ... --no-anti-windup``). Without a board: unused.
     **batch_kw
         ``t_final`` (default 5 s), ``dt`` (1e-3 s), ``control_period``, ``disturbance``:
         as :func:`hsmc.analysis.roa.roa_sample`.
@@ -522,7 +528,8 @@ def tune(
             )
         if scheduler not in (None, SERIAL):
             raise ValueError("a board's search runs serially (scheduler 'serial')")
-        controller = told(controller, rec.u_max)
+        if tell_limit:
+            controller = told(controller, rec.u_max)
         field_ = ESTIMATOR_SEARCH.get(rec.estimator.kind)
         if field_ is not None:
             est_name = EST + field_
