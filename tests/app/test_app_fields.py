@@ -159,11 +159,37 @@ def test_gains_file_rebuilds_the_same_controller(tmp_path):
     np.testing.assert_array_equal(again.gains_vector, setup.controller.gains_vector)
 
 
-def test_anti_windup_needs_the_torque_limit():
-    assert "u_max" in errors(anti_windup=True)["u_max"]
-    setup = fields.build(dataclasses.replace(BASE, u_max="2.6", anti_windup=True))
-    assert setup.controller.u_max == 2.6 and setup.controller.anti_windup
-    assert setup.options["imperfections"].u_max == 2.6  # the board saturates too
+def test_the_anti_windup_is_on_whenever_a_limit_is_given():
+    """As the CLI's --u-max (cli.setup.law_limit): on by default, a limit given is told to
+    the law with its anti-windup; off, the actuator alone saturates; without a limit the
+    box has nothing to act on (no error, the law has no limit)."""
+    from hsmc.cli.setup import law_limit
+
+    assert fields.Fields().anti_windup is True and BASE.anti_windup is True
+    assert not fields.limit_given(BASE) and fields.build(BASE).controller.u_max is None
+    for on in (True, False):
+        setup = fields.build(dataclasses.replace(BASE, u_max="2.6", anti_windup=on))
+        assert fields.limit_given(dataclasses.replace(BASE, u_max="2.6"))
+        want = law_limit(2.6, on)  # what simulate --u-max 2.6 [--no-anti-windup] builds
+        assert (setup.controller.u_max, setup.controller.anti_windup) == (
+            want["u_max"],
+            want["anti_windup"],
+        )
+        assert setup.options["imperfections"].u_max == 2.6  # the actuator saturates either way
+        ref = control.get(
+            "pfl-smc", systems.get("pendubot"), switch="sat:0.05", **want,
+            **{k: setup.controller.gains[k] for k in control.REGISTRY["pfl-smc"].parameters},
+        )  # fmt: skip
+        np.testing.assert_array_equal(ref.gains_vector, setup.controller.gains_vector)
+    # a board's limit the same (simulate --board [--no-anti-windup]); a board without one
+    on = fields.build(dataclasses.replace(BASE, board="pendubot-2048"))
+    off = fields.build(dataclasses.replace(BASE, board="pendubot-2048", anti_windup=False))
+    assert (on.controller.u_max, on.controller.anti_windup) == (3.0, True)
+    assert (off.controller.u_max, off.controller.anti_windup) == (None, False)
+    assert off.options["board"].u_max == 3.0  # its actuator still saturates at 3 N m
+    assert fields.limit_given(dataclasses.replace(BASE, board="pendubot-2048"))
+    assert not fields.limit_given(dataclasses.replace(BASE, board="ideal"))
+    assert fields.build(dataclasses.replace(BASE, board="ideal")).controller.u_max is None
 
 
 def test_figures_png_is_a_png():

@@ -83,6 +83,33 @@ def test_torque_limit_runs_the_board_loop(page):
     assert page.setup.options["imperfections"] is None
 
 
+def test_the_anti_windup_box_is_on_whenever_a_limit_is_given(page):
+    """The box defaults to on (the CLI's --u-max): greyed out without a limit, acting as
+    soon as one is typed (the law told it), and unticked the law is not told (the actuator
+    alone saturates: simulate --u-max 2.6 --no-anti-windup)."""
+    assert page.anti_windup.value is True and page.anti_windup.disabled  # no limit yet
+    assert page.setup.controller.u_max is None
+    page.u_max.value = "2.6"
+    assert not page.anti_windup.disabled
+    assert page.setup.controller.u_max == 2.6 and page.setup.controller.anti_windup
+    told = page.result.trajectory
+    page.anti_windup.value = False
+    assert page.setup.controller.u_max is None and not page.setup.controller.anti_windup
+    assert page.setup.options["imperfections"].u_max == 2.6
+    # the paper's x(0) needs 2.99 N m: the law that is told 2.6 never asks beyond it, the
+    # other is clipped (docs/hardware.md, "Actuator limits")
+    untold = page.result.trajectory
+    assert abs(told.u_command).max() <= 2.6 + 1e-12 < abs(untold.u_command).max()
+    page.anti_windup.value = True
+    page.u_max.value = ""
+    assert page.anti_windup.disabled and page.setup.controller.u_max is None
+    page.controller.value = "lqr"  # a law without a limit of its own: nothing to tell
+    page.u_max.value = "2.6"
+    assert page.anti_windup.disabled
+    page.u_max.value = ""
+    page.controller.value = "pfl-smc"
+
+
 @pytest.mark.slow
 def test_benchmark_scores_on_request(page):
     from hsmc.analysis.benchmark import run_benchmark

@@ -55,16 +55,19 @@ class Fields:
         ``--velocity``, ``--delay`` [samples], ``--u-max`` (the torque limit; empty: none),
         ``--tau`` [s], ``--seed``, ``--torque-noise`` [input unit].
     anti_windup : bool
-        The law's conditioning anti-windup on the torque limit (``--anti-windup``; the law
-        then knows ``u_max``).
+        Whether the law is told the torque limit (``u_max`` or the board's) and conditions
+        its desired trajectory on it: on by default, as the CLI's ``--u-max`` and
+        ``--board`` (docs/hardware.md, "One meaning of --u-max"); off: the actuator alone
+        saturates (``--no-anti-windup``). Without any limit there is nothing to tell and it
+        does nothing (the page greys the box out, :func:`limit_given`).
     singular_policy : str
         ``stop`` (the paper's law) or ``bound:DELTA`` (``--singular-policy``).
     board : str
         A board preset (:func:`hsmc.sim.board.presets`, the CLI's ``--board``), or empty for
         none: the board sets the sensors, the estimator, the rate and the actuator, so the
         imperfection fields and ``control_period`` must then keep their defaults, and the
-        law is told the board's limit (with the anti-windup) as ``hsmc simulate --board``
-        does.
+        law is told the board's limit (with the anti-windup, unless ``anti_windup`` is off)
+        as ``hsmc simulate --board`` does.
     """
 
     system: str = "pendubot"
@@ -89,7 +92,7 @@ class Fields:
     tau: str = "0"
     seed: str = "0"
     torque_noise: str = "0"
-    anti_windup: bool = False
+    anti_windup: bool = True
     singular_policy: str = "stop"
     board: str = ""
 
@@ -362,10 +365,27 @@ def _board(f: Fields, attempt):
     return rec
 
 
+def limit_given(f: Fields) -> bool:
+    """Whether the fields give a torque limit the law could be told: ``u_max`` typed, or a
+    board whose actuator has one (what the anti-windup box acts on)."""
+    from ..sim.board import load
+
+    if str(f.u_max).strip():
+        return True
+    name = str(f.board).strip()
+    if not name:
+        return False
+    try:
+        return load(name).u_max is not None
+    except ValueError:
+        return False  # the board's own error is shown on its field
+
+
 def _law_options(f: Fields, spec, imp, attempt, board=None) -> dict:
-    """The controller's own options, as ``hsmc simulate`` sets them: the board's torque
-    limit saturates the paper's law; with the anti-windup the law knows ``u_max`` too (a
-    board's limit always: ``hsmc simulate --board``)."""
+    """The controller's own options, as ``hsmc simulate`` sets them: the actuator's limit
+    (``u_max``, or the board's) saturates the law and, with ``anti_windup`` (the default,
+    the CLI's), the law is told it and conditions zeta on it; without a limit there is
+    nothing to tell."""
     from ..control.controller import parse_singular_policy
 
     if not spec.limits:
@@ -373,17 +393,9 @@ def _law_options(f: Fields, spec, imp, attempt, board=None) -> dict:
     policy = str(f.singular_policy).strip() or "stop"
     attempt("singular_policy", lambda: parse_singular_policy(policy))
     out = {"singular_policy": policy}
-    if board is not None:
-        if board.u_max is not None:
-            out.update(u_max=board.u_max, anti_windup=True)
-        elif f.anti_windup:
-            why = f"the anti-windup needs a torque limit: board {board.name!r} has none"
-            attempt("u_max", lambda: _raise(why))
-    elif f.anti_windup:
-        if imp is None or imp.u_max is None:
-            attempt("u_max", lambda: _raise("the anti-windup needs a torque limit u_max"))
-        else:
-            out.update(u_max=imp.u_max, anti_windup=True)
+    limit = board.u_max if board is not None else None if imp is None else imp.u_max
+    if limit is not None and f.anti_windup:
+        out.update(u_max=limit, anti_windup=True)
     return out
 
 

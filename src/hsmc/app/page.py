@@ -220,8 +220,9 @@ class TuningPage:
             width=150, css_classes=["field-board"],
         )  # fmt: skip
         self.board.param.watch(self._changed, "value")
+        # on by default, as the CLI's --u-max: a limit given is a limit the law is told
         self.anti_windup = pn.widgets.Checkbox(
-            label="anti-windup (the law knows u_max)", value=f.anti_windup,
+            label="anti-windup (the law is told the limit)", value=f.anti_windup,
             css_classes=["field-anti-windup"],
         )  # fmt: skip
         self.anti_windup.param.watch(self._changed, "value")
@@ -503,9 +504,18 @@ class TuningPage:
         others = [n for n in results.benchmark_controllers(f.system) if n != controller]
         self.bench_with.options = others
         self.bench_with.value = [n for n in ("lqr",) if n in others]
-        self.anti_windup.disabled = self.singular_kind.disabled = not spec.limits
-        self.singular_delta.disabled = not spec.limits
+        self.singular_kind.disabled = self.singular_delta.disabled = not spec.limits
         self._inner_mode()
+        self._limit_box()
+
+    def _limit_box(self):
+        """The anti-windup box greyed out where it has nothing to act on: a law without a
+        limit of its own, or no limit given (neither u_max nor a board's); its value (on by
+        default) is kept for when a limit is given."""
+        spec = control.REGISTRY.get(self.controller.value)
+        board = "" if self.board.value == NO_BOARD else self.board.value
+        given = fields.limit_given(fields.Fields(u_max=self.u_max.value, board=board))
+        self.anti_windup.disabled = not (spec is not None and spec.limits and given)
 
     def _inner_mode(self):
         by_poles = self.inner.value == "poles" and not self.inner.disabled
@@ -575,6 +585,7 @@ class TuningPage:
     def refresh(self):
         """Rebuild the setup from the fields; on success re-run and redraw everything."""
         self._inner_mode()
+        self._limit_box()
         for pane in self.errors.values():
             pane.object = ""
         try:
