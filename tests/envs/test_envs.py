@@ -358,6 +358,55 @@ def test_imu_board_with_delay_and_predictor_matches_simulate(predictor):
         assert np.max(np.abs(ys[2:] - traj.y[:-2])) > 1e-6
 
 
+@pytest.mark.parametrize(
+    ("design", "t_final", "held"),
+    [
+        ({"switch": "sat:0.05"}, 3.0, False),  # the paper's design: 0.05 rad off at 3 s
+        # Theorem 1 tuned for the board (tests/sim/test_board.py): held from about 3 s
+        ({"switch": "sat:0.02", "k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0}, 5.0, True),
+    ],
+)
+def test_board_env_reports_simulates_band(design, t_final, held):
+    """``info["band"]`` of the pendubot-2048 environment: the band ``simulate(board=...)``
+    reports (3 counts of 2048 per revolution, 9.2e-3 rad), the angles' distance to the
+    upright at each step, and whether they are inside; over the run's last 2 s these give
+    simulate's amplitude and its held/converged verdict."""
+    plant = systems.get("pendubot")
+    rec = load_board("pendubot-2048")
+    ctrl = control.get("pfl-smc", plant, u_max=3.0, anti_windup=True, **design)
+    x0 = [0.0, 0.3, 0.0, 0.0]
+    env = HsmcEnv(plant, board="pendubot-2048", t_final=t_final)
+    policy = ControllerPolicy(ctrl, env)
+    obs, info = env.reset(seed=rec.seed, options={"x0": x0})
+    policy.reset(info["x"])
+    infos = [info]
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    traj = sim.simulate(plant, ctrl, x0, t_final=t_final, dt=1e-3, board="pendubot-2048")
+    want = traj.info["band"]
+    band = 3 * 2 * np.pi / 2048  # closed form: 3 counts of the 2048-count encoder
+    for i in infos:
+        b = i["band"]
+        assert (b["x1"], b["x3"], b["rule"]) == (want["x1"], want["x3"], want["rule"])
+        assert b["x1"] == pytest.approx(band, rel=1e-15)
+        # abs(x1), abs(x3) modulo 2 pi, by hand
+        off = np.abs((i["x"][[0, 2]] + np.pi) % (2 * np.pi) - np.pi)
+        np.testing.assert_allclose(b["amplitude"], off, rtol=0, atol=1e-15)
+        assert b["inside"] == bool(off[0] <= band and off[1] <= band)
+    assert not infos[0]["band"]["inside"] or max(abs(x0[0]), abs(x0[2])) <= band
+    tail = [i["band"] for i in infos if i["t"] >= t_final - 2.0 - 1e-12]
+    amp = np.max([b["amplitude"] for b in tail], axis=0)
+    np.testing.assert_allclose(amp, want["amplitude"], rtol=0, atol=1e-12)
+    assert all(b["inside"] for b in tail) == want["held"] == (traj.status == "converged") == held
+    assert any(not i["band"]["inside"] for i in infos)  # the kick leaves it, then returns
+    # without a board there is no band to report
+    _, info = HsmcEnv(plant).reset(seed=0, options={"x0": x0})
+    assert "band" not in info
+
+
 def test_board_environment_ids_and_checker():
     assert board_env_id("pendubot", "pendubot-2048") == "hsmc/Pendubot-2048-v0"
     assert board_env_id("quadrotor-stand", "stand-imu") == "hsmc/QuadrotorStand-StandImu-v0"

@@ -51,6 +51,11 @@ The board (``board=``: a preset name, a file or a :class:`hsmc.sim.board.BoardRe
     (PWM steps), torque noise and first-order lag. The observation is what the law would
     see. With ``reset(seed=board.seed, options={"x0": ...})`` a policy that runs the law
     (:class:`hsmc.envs.ControllerPolicy`) gives ``simulate``'s numbers sample for sample.
+    ``info["band"]`` (``reset`` and every ``step``) is the board's resolution band and
+    whether the true state is inside it now: ``x1``, ``x3`` [rad], ``rule``, ``amplitude``
+    (abs(x1), abs(x3) off the upright, a revolute angle modulo 2 pi) and ``inside``, by
+    :func:`hsmc.sim.simulate.band_test`, the test behind ``simulate(board=...)``'s
+    ``info["band"]`` (which asks it of the run's last 2 s).
     ``imperfections=`` (:class:`hsmc.sim.hardware.Imperfections`) runs the same pipeline
     at the given ``control_period``.
 """
@@ -69,7 +74,7 @@ from ..sim import board as boards
 from ..sim.estimators import N_EST_STATE, estimate
 from ..sim.imperfections import Imperfections
 from ..sim.kernel import CH_TORQUE, TWO_PI, normal
-from ..sim.simulate import check_x0, revolute_of, steps
+from ..sim.simulate import band_test, check_x0, revolute_of, steps
 from ..systems import drawing
 from ..systems.checks import check_physical
 
@@ -277,7 +282,7 @@ class HsmcEnv(gym.Env):
         imp = Imperfections() if imperfections is None else imperfections
         self._pipeline = imp.board(self.control_period, self.system)
         self._p_model = self.system.param_vector(None)
-        rev = revolute_of(self.system)
+        rev = self._revolute = revolute_of(self.system)
         self._wraps = tuple(TWO_PI if r else 0.0 for r in rev)
         self.observation_space = gym.spaces.Box(
             -self.state_bound, self.state_bound, (4,), np.float64
@@ -338,8 +343,9 @@ class HsmcEnv(gym.Env):
     def reset(self, *, seed=None, options=None):
         """Start an episode: ``x0`` from ``options["x0"]`` or drawn in ``+-x0_range``.
 
-        Returns ``(observation, info)``; ``info`` has ``t``, ``x`` (true state). A refused
-        call (unknown option, a bad ``x0`` or ``seed``) raises ValueError and changes nothing.
+        Returns ``(observation, info)``; ``info`` has ``t``, ``x`` (true state) and, with a
+        board, ``band`` (module docstring). A refused call (unknown option, a bad ``x0`` or
+        ``seed``) raises ValueError and changes nothing.
         """
         options = dict(options or {})
         unknown = sorted(set(options) - {"x0"})
@@ -391,7 +397,16 @@ class HsmcEnv(gym.Env):
         self._shown, self._t_shown = x0.copy(), 0.0
         if self.render_mode == "human":
             self._draw_human()
-        return self._obs.copy(), {"t": 0.0, "x": x0.copy()}
+        return self._obs.copy(), {"t": 0.0, "x": x0.copy(), **self._band(x0)}
+
+    def _band(self, x) -> dict:
+        """``{"band": ...}``: the board's resolution band and whether the true state ``x``
+        is inside it (:func:`hsmc.sim.simulate.band_test`); ``{}`` without a board."""
+        if self.board is None:
+            return {}
+        test = band_test(self.board, x, self._revolute)
+        inside = test.pop("held")  # of one state: inside the band now
+        return {"band": {**test, "inside": inside}}
 
     def _command(self, action) -> float:
         """The commanded input ``u`` of ``action``, or a ValueError (nothing changed)."""
@@ -410,7 +425,8 @@ class HsmcEnv(gym.Env):
 
         Returns ``(observation, reward, terminated, truncated, info)``; ``info`` has ``t``,
         ``x`` (true state), ``u`` (applied) and ``u_command`` [input unit], ``saturated``,
-        ``status`` (``"running"``, ``"diverged"`` or ``"finished"``) and ``reason``. A
+        ``status`` (``"running"``, ``"diverged"`` or ``"finished"``), ``reason`` and, with a
+        board, ``band`` (module docstring). A
         refused action (complex, non-numeric, not finite, not one number) raises ValueError
         and changes nothing.
         """
@@ -445,6 +461,7 @@ class HsmcEnv(gym.Env):
         self._sent.append(sent)
         t = self._step_count * tc
         info = {"t": t, "u": u, "u_command": uc, "saturated": saturated, "x": x.copy()}
+        info |= self._band(x)
         y, why = self._observe_if_inside(x)
         if y is None:
             info |= {

@@ -21,6 +21,7 @@ from .kernel import (
     N_HW,
     SINGULAR,
     STATUS_NAMES,
+    TWO_PI,
     Outcome,
     Params,
     Record,
@@ -28,6 +29,7 @@ from .kernel import (
     equilibrium_reached,
     neutral_board,
     new_metrics,
+    offset,
     settings,
 )
 from .trajectory import HardwareTrajectory, Trajectory
@@ -336,18 +338,30 @@ def simulate(
     return HardwareTrajectory(*args, y=Y[:n_rec], u_command=Uc[:n_rec], actuator=out.hw)
 
 
+def band_test(board: BoardRecord, X, revolute) -> dict:
+    """The board's resolution band and whether the states ``X`` (rows ``[x1, x2, x3, x4,
+    ...]``, or one state) stay within it: ``x1``, ``x3`` the band [rad]
+    (:attr:`BoardRecord.band`), ``amplitude`` the largest distance of x1, x3 to the upright
+    over the rows [rad] (a revolute coordinate to its nearest multiple of 2 pi), ``rule``
+    (:attr:`BoardRecord.band_rule`) and ``held`` (both within). The one test behind
+    ``simulate(board=...)``'s ``info["band"]`` (over the run's last ``band_time`` s) and
+    ``HsmcEnv(board=...)``'s (the state now)."""
+    b1, b3 = board.band
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    e1 = np.abs(offset(X[:, 0], TWO_PI if revolute[0] else 0.0))
+    e3 = np.abs(offset(X[:, 2], TWO_PI if revolute[1] else 0.0))
+    a1, a3 = float(np.max(e1)), float(np.max(e3))
+    return {"x1": b1, "x3": b3, "amplitude": [a1, a3], "rule": board.band_rule,
+            "held": bool(a1 <= b1 and a3 <= b3)}  # fmt: skip
+
+
 def _held(board: BoardRecord, T, X, band_time, revolute, status, reason):
     """``(status, reason, band)``: converged when both angles stayed within the board's
     resolution band over the last ``band_time`` seconds of a run that reached its end."""
-    from .kernel import TWO_PI, offset
-
-    b1, b3 = board.band
     tail = T >= T[-1] - band_time - 1e-12
-    e1 = np.abs(offset(X[tail, 0], TWO_PI if revolute[0] else 0.0))
-    e3 = np.abs(offset(X[tail, 2], TWO_PI if revolute[1] else 0.0))
-    a1, a3 = float(np.max(e1)), float(np.max(e3))
-    band = {"x1": b1, "x3": b3, "over_s": band_time, "amplitude": [a1, a3],
-            "rule": board.band_rule, "held": bool(a1 <= b1 and a3 <= b3)}  # fmt: skip
+    test = band_test(board, X[tail], revolute)
+    band = {"x1": test["x1"], "x3": test["x3"], "over_s": band_time, **test}
+    (b1, b3), (a1, a3) = board.band, test["amplitude"]
     said = (
         f"over the last {band_time:g} s max |x1| = {a1:.3g}, |x3| = {a3:.3g} rad against "
         f"the board's resolution band {b1:.3g}, {b3:.3g} rad ({board.band_rule})"
