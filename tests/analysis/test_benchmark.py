@@ -305,3 +305,25 @@ def test_cli_json_and_out(tmp_path, monkeypatch):
     assert js["protocol"]["predictor"] is True
     for name in ("benchmark.nc", "benchmark.md", "benchmark.png", "benchmark.json"):
         assert (tmp_path / name).exists()
+
+
+@needs_imperfections
+def test_cli_board_sets_the_board_category(tmp_path, monkeypatch):
+    """``--board NAME|FILE`` (repeatable): the board category runs those boards, as
+    ``run_benchmark`` with ``Protocol.boards``; a bad board exits 2 naming it."""
+    from importlib.resources import files
+
+    monkeypatch.setattr(bm, "QUICK", TINY)
+    mine = tmp_path / "mine.toml"  # the preset's record under another name, as a file
+    text = (files("hsmc.sim") / "boards" / "pendubot-2048.toml").read_text()
+    mine.write_text(text.replace('name = "pendubot-2048"', 'name = "mine"', 1))
+    args = ["benchmark", "pendubot", "--controllers", "lqr", "--quick", "--json"]
+    res = CliRunner().invoke(app, [*args, "--no-progress", "--board", str(mine)])
+    assert res.exit_code == 0, res.output
+    js = json.loads(res.stdout)
+    assert [b["name"] for b in js["protocol"]["boards"]] == ["mine"]
+    plant = systems.get("pendubot")
+    ref = bm.run_benchmark(plant, ["lqr"], protocol=replace(TINY, boards=("pendubot-2048",)))
+    assert js["controllers"]["lqr"]["scores"] == ref.to_json()["controllers"]["lqr"]["scores"]
+    res = CliRunner().invoke(app, [*args, "--board", "nope"])
+    assert res.exit_code == 2 and "--board:" in res.output and "neither a preset" in res.output

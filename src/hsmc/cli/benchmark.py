@@ -50,6 +50,15 @@ def benchmark_cmd(
             "and board categories (every law the same way)"
         ),
     ] = False,
+    board: Annotated[
+        list[str] | None,
+        typer.Option(
+            metavar="NAME|FILE",
+            help="the board category's boards: a preset (ideal, pendubot-2048, stand-imu) or "
+            "a TOML / JSON board file (docs/hardware.md), repeatable (default: every preset "
+            "shipped); each runs its whole pipeline, the law told its u_max",
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
     json_out: Annotated[bool, typer.Option("--json", help="print one JSON object")] = False,
 ):
@@ -82,10 +91,11 @@ def benchmark_cmd(
 
             ctrls += [build_setup(system, None, {}, None, gains_file=f)[1] for f in gains]
         protocol = bm.QUICK if quick else bm.FULL
-        if predictor:
+        if predictor or board:
             from dataclasses import replace
 
-            protocol = replace(protocol, predictor=True)
+            recs = _boards(board) if board else protocol.boards
+            protocol = replace(protocol, predictor=predictor or protocol.predictor, boards=recs)
         total = bm.count_runs(plant, protocol) * len(ctrls)
         with progress_bar(total, f"benchmark {system}", unit="runs", enabled=progress) as bar:
             res = bm.run_benchmark(
@@ -134,3 +144,16 @@ def benchmark_cmd(
         )
     if out_dir is not None:
         err_console.print(f"wrote {', '.join(summary['out'])}", highlight=False)
+
+
+def _boards(names) -> tuple:
+    """The ``--board`` records (exit 2 naming a bad one, as ``simulate --board``)."""
+    from ..sim.board import load
+
+    recs = []
+    for name in names:
+        try:
+            recs.append(load(name))
+        except ValueError as e:
+            fail(f"--board: {e}")
+    return tuple(recs)
