@@ -12,6 +12,12 @@ object evaluates the law (the same compiled ``control`` piece as the simulation 
 the law's own ``controller.spec.advance``. Run in a held-input RK4 loop it reproduces
 ``hsmc.sim.simulate`` sample for sample.
 
+With ``estimator=`` the rates the law sees are estimated from the measured angles by the
+simulator's own estimator (:func:`hsmc.sim.estimators.estimate`, designed for ``period``
+and the law's model: the filtered difference, Levant's differentiator, the Kalman filter or
+the Luenberger observer), fed the input sent over the last period, as ``simulate`` runs it
+with ``Imperfections(velocity=...)``: one implementation of each estimator.
+
 What ``step`` returns is always a finite number. When the law is undefined (the singular
 set) or its output is not finite, ``status.ok`` is False and ``status.reason`` says why; the
 ``on_singular`` policy says what the input is then (hold the last input, command zero, or
@@ -29,7 +35,9 @@ from .control.controller import Controller
 from .control.hierarchical import advance_desired
 from .sim import disturbance as disturbances
 from .sim.compose import build
-from .sim.simulate import SingularLaw, augmented_x0, check_x0, singular_reason
+from .sim.estimators import N_EST_STATE, Estimator, estimate
+from .sim.kernel import TWO_PI
+from .sim.simulate import SingularLaw, augmented_x0, check_x0, revolute_of, singular_reason
 
 #: What ``step`` does where the law is undefined.
 ON_SINGULAR = ("hold", "zero", "raise")
@@ -106,9 +114,31 @@ class RuntimeController:
         wraps ``x1(0)`` and shifts ``x5(0)`` with it.
     jit : bool
         Evaluate the numba-compiled law (default, the simulation kernel's) or the plain one.
+    estimator : str or hsmc.sim.estimators.Estimator, optional
+        Estimate the state the law sees from the measured angles ``y[0], y[2]`` (module
+        docstring): a kind of ``hsmc.sim.estimators.KINDS`` with its default parameters or
+        an ``Estimator`` with its own; ``y[1], y[3]`` (finite) are then not used. Default (or
+        ``"measured"``): the law sees ``y`` as given. :attr:`seen` is what it saw.
+    period : float, optional
+        The sample time the estimator is designed for [s]; needed with an estimator, and
+        every ``step``'s ``dt`` must be it.
+    quantum : float or (float, float)
+        The encoder's step of ``x1, x3`` [rad] (``2 pi / counts_per_rev``; 0: exact): the
+        Kalman filter's default measurement noise (``Estimator.parameters``).
     """
 
-    def __init__(self, controller, *, u_max=None, on_singular="hold", wrap=False, jit=True):
+    def __init__(
+        self,
+        controller,
+        *,
+        u_max=None,
+        on_singular="hold",
+        wrap=False,
+        jit=True,
+        estimator=None,
+        period=None,
+        quantum=0.0,
+    ):
         if on_singular not in ON_SINGULAR:
             raise ValueError(f"on_singular must be one of {ON_SINGULAR}, got {on_singular!r}")
         if u_max is not None and not (
@@ -135,8 +165,35 @@ class RuntimeController:
         self._advance = spec.advance
         self._p_model = controller.model.p
         self._gains = controller.gains_vector
+        self._estimator(estimator, period, quantum)
         self.x5 = self.x6 = math.nan
         self._reset_clock()
+
+    def _estimator(self, estimator, period, quantum) -> None:
+        """Design the estimator (``__init__``'s parameters) or none; ValueError naming a bad
+        value."""
+        est = estimator if isinstance(estimator, Estimator | None) else Estimator(estimator)
+        self.estimator = None if est is None or est.kind == "measured" else est
+        self.period = None
+        self.seen = None
+        if self.estimator is None:
+            return
+        if isinstance(period, bool) or not (
+            isinstance(period, int | float | np.floating)
+            and math.isfinite(period)
+            and 0 < period <= MAX_DT
+        ):
+            raise ValueError(
+                f"the {est.kind} estimator is designed for one sample time: give period in "
+                f"(0, {MAX_DT:g}] s (every step's dt), got {period!r}"
+            )
+        q = np.broadcast_to(np.asarray(quantum, dtype=float), (2,))
+        if not np.all(np.isfinite(q)) or np.any(q < 0):
+            raise ValueError(f"quantum must be one or 2 numbers >= 0 [rad], got {quantum!r}")
+        self.period = float(period)
+        model = self.controller.model
+        self._est_par = est.parameters(self.period, model, tuple(float(v) for v in q))
+        self._est_wraps = tuple(TWO_PI if r else 0.0 for r in revolute_of(model))
 
     @staticmethod
     def _told(controller, u_max: float):
@@ -176,6 +233,7 @@ class RuntimeController:
         # time as t_base + k dt while dt stays the same: the kernel's t = k dt exactly
         self._t_base, self._k, self._dt = float(t0), 0, None
         self.u, self.zeta = 0.0, 0.0
+        self._E, self._est_k = np.zeros(N_EST_STATE), 0  # the estimator's state and sample
 
     @property
     def t(self) -> float:
@@ -211,7 +269,9 @@ class RuntimeController:
         Parameters
         ----------
         y : array_like, shape (4,)
-            Measured ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s] (system units).
+            Measured ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s] (system units); with an
+            ``estimator`` only ``x1, x3`` are used (the law sees its estimate,
+            :attr:`seen`).
         dt : float
             How long the returned input is held [s] (until the next ``step``), in
             ``(0, MAX_DT]``; ``(x5, x6)`` are advanced over it.
@@ -231,6 +291,31 @@ class RuntimeController:
             and 0 < dt <= MAX_DT
         ):
             raise ValueError(f"dt must be a number of seconds in (0, {MAX_DT:g}], got {dt!r}")
+        E = None
+        if self.estimator is not None:
+            if not math.isclose(dt, self.period, rel_tol=1e-9, abs_tol=0.0):
+                raise ValueError(
+                    f"dt = {dt!r} s differs from the {self.estimator.kind} estimator's period "
+                    f"{self.period:g} s (it is designed for that sample time)"
+                )
+            E = self._E.copy()  # written back once nothing can refuse
+            y = np.array(
+                estimate(
+                    self.estimator.code,
+                    self._est_par,
+                    E,
+                    self._est_k,
+                    float(y[0]),
+                    float(y[1]),
+                    float(y[2]),
+                    float(y[3]),
+                    self.u,
+                    self.period,
+                    *self._est_wraps,
+                ),  # fmt: skip
+                dtype=float,
+            )
+        seen = y.copy()
         y1, y3 = float(y[0]), float(y[2])
         if self.wrap[0]:
             # x1 relative to x1d: the tracking error x1 - x5 never jumps by 2 pi
@@ -272,4 +357,7 @@ class RuntimeController:
         x5, x6 = self._advance(self.x5, self.x6, float(zeta), float(dt))
         self.u, self.zeta, self.x5, self.x6 = u, float(zeta), x5, x6
         self._t_base, self._k, self._dt = t_base, k + 1, dtc
+        self.seen = seen
+        if E is not None:
+            self._E, self._est_k = E, self._est_k + 1
         return u, Status(code, reason, saturated, float(uc), t)

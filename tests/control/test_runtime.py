@@ -274,3 +274,62 @@ def test_a_refused_reset_changes_no_state(t0):
     with pytest.raises(ValueError, match="finite"):
         rc.reset([0.1, 0.0, math.nan, 0.0])
     assert (rc.state.tolist(), rc.t, rc.u, rc.zeta) == before
+
+
+@pytest.mark.parametrize(
+    "estimator",
+    [
+        "difference",
+        sim.estimators.Estimator("filtered", order=2, cutoff_hz=60.0),
+        sim.estimators.Estimator("levant", order=1, L=200.0),
+        "kalman",
+    ],
+    ids=lambda e: getattr(e, "kind", e),
+)
+def test_an_estimator_in_the_loop_matches_simulate(estimator):
+    """Issue 21.1: the simulator's estimators run in RuntimeController too. Another
+    project's RK4 loop reads 65,536-count encoders and gives only the angles; the law sees
+    the estimator's state (``rc.seen``), as ``simulate`` with ``Imperfections(velocity=
+    ...)`` runs it: the same estimates (``traj.y``), inputs and states."""
+    from hsmc.sim.imperfections import Imperfections
+
+    # Levant with L = 200: L = 50 (its default) does not hold the paper's x(0)
+    period, q = 1e-3, 2 * math.pi / 65536
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    rc = RuntimeController(ctrl, estimator=estimator, period=period, quantum=q)
+    x = np.asarray(X0, float)
+    rc.reset(x)
+    xs, us, seen = [x], [], []
+    for _ in range(500):
+        counts = np.round(x[[0, 2]] / q) * q  # the encoders; the rates are not measured
+        u, status = rc.step([counts[0], 0.0, counts[1], 0.0], period)
+        assert status.ok
+        seen.append(rc.seen)
+        x = rk4_step(PEND, x, u, period)
+        xs.append(x)
+        us.append(u)
+    imp = Imperfections(counts_per_rev=65536, velocity=estimator)
+    traj = sim.simulate(
+        PEND, ctrl, X0, t_final=0.5, dt=period, control_period=period, imperfections=imp
+    )
+    np.testing.assert_allclose(np.array(seen), traj.y[:-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(us, traj.u[:-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-9)
+    # the estimate is not the true rate (quantized angles), and not what was passed in
+    assert np.all(np.isfinite(seen)) and np.max(np.abs(np.array(seen)[:, 1] - traj.x[:-1, 1])) > 0
+
+
+def test_an_estimator_is_refused_without_its_period():
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.05")
+    with pytest.raises(ValueError, match="give period"):
+        RuntimeController(ctrl, estimator="filtered")
+    with pytest.raises(ValueError, match="estimator must be one of"):
+        RuntimeController(ctrl, estimator="gyro", period=1e-3)
+    with pytest.raises(ValueError, match="quantum must be"):
+        RuntimeController(ctrl, estimator="kalman", period=1e-3, quantum=-1.0)
+    rc = RuntimeController(ctrl, estimator="difference", period=1e-3)
+    rc.reset(X0)
+    with pytest.raises(ValueError, match="differs from the difference estimator's period"):
+        rc.step(X0, 2e-3)
+    u, _ = rc.step(X0, 1e-3)  # the refused step changed nothing: the first sample, rate 0
+    assert rc.seen.tolist() == [X0[0], 0.0, X0[2], 0.0]
