@@ -49,17 +49,29 @@ class Pins:
     u_full: float = 3.0
 
 
-def sketch(gen, name: str, pins: Pins = Pins(), estimator: str | None = None) -> str:
+def sketch(
+    gen, name: str, pins: Pins = Pins(), estimator: str | None = None, delay_periods: int = 0
+) -> str:
     """Text of ``name.ino`` for the generated controller ``gen`` (a ``GeneratedC``): the
     stand sketch (:func:`stand_sketch`) for the quadrotor stand, else the encoder sketch.
 
     ``estimator``: the C of an estimator (:func:`hsmc.codegen.estimators_c.estimator_source`)
-    the seam calls with the input the driver was last given; None: the backward difference
-    of two readings over the measured period."""
+    the seam calls with the input applied over the period just ended; None: the backward
+    difference of two readings over the measured period.
+
+    ``delay_periods``: 0, the command is written as soon as it is computed (the delay from
+    read to write is however long the work takes); n >= 1, the command computed from the
+    sensors read at one tick is written at the n-th tick after it, right before that tick's
+    read: a computational delay of exactly n periods whatever the work takes while it fits
+    in a period (a board's ``delay_s``, which the simulator applies the same way)."""
     if gen.system == "quadrotor-stand":
         if estimator is not None:
             raise ValueError("the stand sketch has its own estimator (the complementary filter)")
+        if delay_periods:
+            raise ValueError("the stand sketch writes as it computes (delay_periods = 0)")
         return stand_sketch(gen, name)
+    if not (isinstance(delay_periods, int) and 0 <= delay_periods <= 255):
+        raise ValueError(f"delay_periods must be an integer in 0..255, got {delay_periods!r}")
     period_us = int(round(1e6 / gen.rate_hz))
     if period_us < 1:
         raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
@@ -67,7 +79,8 @@ def sketch(gen, name: str, pins: Pins = Pins(), estimator: str | None = None) ->
         raise ValueError(f"u_full must be > 0, got {pins.u_full}")
     what = f"{gen.controller} for {gen.system}"
     counts = 2 * pins.counts_per_rev
-    seam, record_u = _seam(counts, estimator)
+    seam, record_u = _seam(counts, estimator, delay_periods)
+    queue, work, pil_send, send = _timing(delay_periods, estimator is not None)
     # with a board's estimator the duty is the nearest step, as the simulator's resolution
     # (hsmc.sim quantizes the command to the nearest of its pwm_steps); without, truncated
     duty_expr = "(int)d" if estimator is None else "(int)(d + 0.5F)"
@@ -104,7 +117,7 @@ static unsigned long next_us, last_us;
 static unsigned int overruns = 0;
 static int stop_code = HSMC_OK;
 static float last_q1 = 0, last_q2 = 0;
-
+{queue}
 #ifdef HSMC_PIL
 /* processor in the loop (simavr): the driver fills hsmc_pil_y and reads hsmc_pil_u */
 volatile float hsmc_pil_y[4];
@@ -123,7 +136,7 @@ static void writeDuty(float u, int code)
     hsmc_pil_code = code;
     hsmc_pil_overruns = overruns;
     GPIOR0 = 4;
-}}
+}}{pil_send}
 #else
 static volatile long count1 = 0, count2 = 0;
 /* x2 decoding: every edge of channel A; B gives the direction */
@@ -160,16 +173,21 @@ static void readSensors(hsmc_real y[4], float dt)
 
 /* the driver: duty |u| / U_FULL of 255 on PIN_PWM, sign on PIN_DIR; u is finite here
  * (hsmc_step returned HSMC_OK) and already within HSMC_U_MAX when one was generated */
-static void writeDuty(float u, int code)
+static int dutyOf(float u, int code)
 {{
     int duty = 0;
     if (code == HSMC_OK && u == u) {{
         float d = (u < 0 ? -u : u) / U_FULL * 255.0F;
         duty = d >= 255.0F ? 255 : {duty_expr};
     }}
+    return duty;
+}}
+static void writeDuty(float u, int code)
+{{
+    const int duty = dutyOf(u, code);
     digitalWrite(PIN_DIR, u < 0 ? LOW : HIGH);
     analogWrite(PIN_PWM, duty);{record_u}
-}}
+}}{send}
 #endif
 
 void setup()
@@ -217,24 +235,83 @@ void loop()
     HSMC_MARK(1);
     const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
     last_us = now;
-    readSensors(y, dt);
-    const int code = hsmc_step(&state, y, dt, &u);
-    if (code != HSMC_OK) {{
-        writeDuty(0.0F, code); /* safe stop: duty 0, nothing else */
-        stop_code = code;
-        HSMC_MARK(16 + code);
-        return;
-    }}
-    writeDuty(u, code);
-    HSMC_MARK(2);
+{work}
     /* an overrun: this period's work did not finish within the period */
     if ((long)(micros() - due) > 0) overruns++;
 }}
 """
 
 
-def _seam(counts: int, estimator: str | None) -> tuple[str, str]:
-    """The estimator seam's C and what ``writeDuty`` adds to record the input sent."""
+def _timing(delay_periods: int, estimator: bool) -> tuple[str, str, str, str]:
+    """The C of the command's timing: the queue of commands (none when written as
+    computed), the loop's work from the period's tick on, and the queue's two functions
+    for the simavr driver's events (``HSMC_PIL``) and for the pins."""
+    stop = """    if (code != HSMC_OK) {
+        writeDuty(0.0F, code); /* safe stop: duty 0, nothing else */
+        stop_code = code;
+        HSMC_MARK(16 + code);
+        return;
+    }"""
+    if delay_periods == 0:
+        work = f"""    readSensors(y, dt);
+    const int code = hsmc_step(&state, y, dt, &u);
+{stop}
+    writeDuty(u, code);
+    HSMC_MARK(2);"""
+        return "", work, "", ""
+    n = delay_periods
+    queue = f"""
+/* THE COMMAND'S TIMING: the command computed from the sensors read at one tick is written
+ * {n} tick(s) later, right before that tick's read, so the delay from read to write is
+ * exactly {n} period(s) (the board's delay_s) whatever the work takes, as long as it fits
+ * in a period. The queue holds each command's duty and direction, worked out
+ * when it was computed, so that the write at the tick is two pin writes. */
+#define HSMC_DELAY_PERIODS {n}
+static int queued_duty[HSMC_DELAY_PERIODS];
+static unsigned char queued_dir[HSMC_DELAY_PERIODS];
+static float queued_u[HSMC_DELAY_PERIODS]; /* what each queued command sends [N m] */
+static unsigned char queue_head = 0;
+static float sent_u = 0; /* the input the driver is applying [N m] */
+"""
+    work = f"""    /* the tick: the queued command from {n} period(s) ago to the driver, then the
+     * sensors; the estimator gets the input applied over the period just ended */
+{"    last_u = sent_u;" if estimator else ""}
+    sendQueued(queue_head);
+    readSensors(y, dt);
+    const int code = hsmc_step(&state, y, dt, &u);
+{stop}
+    queueCommand(queue_head, u);
+    queue_head = (unsigned char)((queue_head + 1) % HSMC_DELAY_PERIODS);
+    HSMC_MARK(2);"""
+    pil_send = """
+static void sendQueued(unsigned char i)
+{
+    writeDuty(queued_u[i], HSMC_OK);
+    sent_u = queued_u[i];
+}
+static void queueCommand(unsigned char i, float u) { queued_u[i] = u; }"""
+    send = """
+/* the queued command to the pins: the direction, then the duty */
+static void sendQueued(unsigned char i)
+{
+    digitalWrite(PIN_DIR, queued_dir[i] ? HIGH : LOW);
+    analogWrite(PIN_PWM, queued_duty[i]);
+    sent_u = queued_u[i];
+}
+/* the command u, its duty and direction worked out now, for the pins later */
+static void queueCommand(unsigned char i, float u)
+{
+    const int duty = dutyOf(u, HSMC_OK);
+    queued_duty[i] = duty;
+    queued_dir[i] = u < 0 ? 0 : 1;
+    queued_u[i] = (u < 0 ? -U_FULL : U_FULL) * duty / 255.0F;
+}"""
+    return queue, work, pil_send, send
+
+
+def _seam(counts: int, estimator: str | None, delay_periods: int = 0) -> tuple[str, str]:
+    """The estimator seam's C and what ``writeDuty`` adds to record the input sent (nothing
+    with a queue of commands: the loop records what the queue sends)."""
     if estimator is None:
         return (
             f"""\
@@ -255,7 +332,7 @@ static void estimate(const float q[2], float dt, hsmc_real y[4])
             "",
         )
     return (
-        f"""/* the input the driver was given over the last period [N m] (the observer's) */
+        f"""/* the input the driver applied over the period just ended [N m] (the observer's) */
 static float last_u = 0;
 {estimator}
 /* THE ESTIMATOR SEAM: y = (x1, x2, x3, x4) from the measured angles q, by the board's
@@ -268,7 +345,9 @@ static void estimate(const float q[2], float dt, hsmc_real y[4])
     hsmc_estimate(q, last_u, y);
 }}
 """,
-        "\n    last_u = (u < 0 ? -U_FULL : U_FULL) * duty / 255.0F; /* what was sent */",
+        ""
+        if delay_periods
+        else "\n    last_u = (u < 0 ? -U_FULL : U_FULL) * duty / 255.0F; /* what was sent */",
     )
 
 

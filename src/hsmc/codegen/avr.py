@@ -495,6 +495,9 @@ class PinsResult:
         before that pause's positions are fed.
     overruns : int
         The sketch's overrun counter at the end.
+    writes : ndarray (k, 2)
+        Each change of the pins' torque: the cycle and the new signed level (the PWM pin's
+        mean level, signed by the direction pin; times ``u_full``: the torque).
     """
 
     t: np.ndarray
@@ -507,6 +510,7 @@ class PinsResult:
     t_stop: float | None
     counts: np.ndarray
     overruns: int
+    writes: np.ndarray
 
 
 def quadrature_position(angle, lines: int):
@@ -579,7 +583,7 @@ def pins_in_the_loop(
     p = system.p
     ran_away, stopped = False, None
     x = np.array(x0, float)
-    ts, xs, us, ns, marks, counts, over = [], [], [], [], [], [], [0]
+    ts, xs, us, ns, marks, counts, over, writes = [], [], [], [], [], [], [0], []
     t_prev = 0.0
     proc = subprocess.Popen(
         cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
@@ -587,9 +591,14 @@ def pins_in_the_loop(
     try:
         for line in proc.stdout:
             parts = line.split()
-            if not parts or parts[0] not in ("M", "P") or len(parts) != (3, 6)[parts[0] == "P"]:
+            if not parts or parts[0] not in ("M", "P", "W"):
                 continue  # simavr's own messages
+            if len(parts) != (6 if parts[0] == "P" else 3):
+                continue
             kind, cycle, value = parts[:3]
+            if kind == "W":
+                writes.append((int(cycle), float(value)))
+                continue
             if kind == "M":
                 marks.append((int(cycle), int(value)))
                 if int(value) >= 16 and stopped is None:
@@ -633,6 +642,7 @@ def pins_in_the_loop(
         *_periods(marks),
         np.array(counts).reshape(-1, 2),
         over[0],
+        np.array(writes, float).reshape(-1, 2),
     )
 
 

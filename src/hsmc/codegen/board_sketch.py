@@ -3,11 +3,12 @@ what is flashed.
 
 :func:`settings` reads the record the simulator runs (``hsmc simulate --board``): the
 encoders' counts per revolution (the sketch's x2 decoding: half as many lines), the
-controller rate, the actuator limit (the driver's full scale ``U_FULL``, told to the law),
-the command resolution (the sketch's 255 duty steps) and the estimator, whose C is traced
-from the simulator's own function (:mod:`hsmc.codegen.estimators_c`) with the parameters
-the simulator designs for the same model, period and encoder steps. What the sketch cannot
-carry is refused with the value and what is accepted.
+controller rate, the measurement delay (the sketch writes each command that many periods
+after its read, at a tick), the actuator limit (the driver's full scale ``U_FULL``, told
+to the law), the command resolution (the sketch's 255 duty steps) and the estimator, whose
+C is traced from the simulator's own function (:mod:`hsmc.codegen.estimators_c`) with the
+parameters the simulator designs for the same model, period and encoder steps. What the
+sketch cannot carry is refused with the value and what is accepted.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class BoardSketch:
     rate_hz: float
     u_max: float
     estimator_c: str
+    delay_periods: int = 1
 
 
 def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
@@ -65,13 +67,24 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
             f"{where}: the sketch drives {SKETCH_PWM_STEPS} duty steps; actuator.pwm_steps is "
             f"{rec.pwm_steps!r} (accepted: {SKETCH_PWM_STEPS} or absent)"
         )
+    delay = int(round(rec.delay_s * rec.rate_hz))  # the record checks it is whole
+    if delay < 1:
+        raise ValueError(
+            f"{where}: the sketch writes each command a whole number of periods after its "
+            f"read (the work takes most of a period, so 0 is never what is flashed); delay_s "
+            f"is {rec.delay_s:g} s (accepted: 1 to 255 periods of {rec.period:g} s)"
+        )
+    if delay > 255:
+        raise ValueError(
+            f"{where}: delay_s = {rec.delay_s:g} s is {delay} periods (accepted: 1 to 255)"
+        )
     if rec.predictor:
         raise ValueError(f"{where}: predictor = true is not generated in C (accepted: false)")
     q = 2.0 * math.pi / int(c1)
     wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
     src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
     p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
-    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src)
+    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src, delay)
 
 
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
@@ -87,6 +100,7 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
     ident = _sketch_ident(out, sketch_name)
     if ident:
         path = out / f"{ident}.ino"
-        path.write_text(sketch(gen, ident, bs.pins, estimator=bs.estimator_c))
+        text = sketch(gen, ident, bs.pins, estimator=bs.estimator_c, delay_periods=bs.delay_periods)
+        path.write_text(text)
         paths.append(path)
     return paths

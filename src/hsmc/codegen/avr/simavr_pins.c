@@ -19,6 +19,9 @@
  * writes 0 and 255 as digitalWrite LOW and HIGH).
  * The firmware's writes to GPIOR0 (the sketch built with -DHSMC_TRACE) are printed as
  *   "M <cycle> <value>"
+ * and every change of the pins' signed level (the PWM pin's mean level, signed by the
+ * direction pin: the torque over U_FULL) as
+ *   "W <cycle> <level>"
  * Usage: hsmc_simavr_pins ELF MCU FREQ MAX_CYCLES INTERVAL A1 B1 A2 B2 PWM DIR TCCR COM OCR
  *        ADDR_COUNT1 ADDR_COUNT2 ADDR_OVERRUNS
  * (pins as port letter and bit, e.g. E4; TCCR and OCR the data addresses of the PWM pin's
@@ -109,6 +112,19 @@ static void account(unsigned long long now)
     seg_start = now;
 }
 
+static double said_level = 0; /* the signed level last printed as a "W" line */
+
+/* print the pins' signed level (the PWM pin's mean level, signed by the direction pin)
+ * when it changed: the cycle the torque the driver gives changed */
+static void say_level(avr_t *avr)
+{
+    const double v = pwm_level * (dir_level ? 1 : -1);
+    if (v != said_level) {
+        said_level = v;
+        printf("W %llu %.6f\n", (unsigned long long)avr->cycle, v);
+    }
+}
+
 static double level_now(avr_t *avr)
 {
     if (avr->data[tccr_addr] & (1u << com_bit)) return avr->data[ocr_addr] / 255.0;
@@ -122,6 +138,7 @@ static void on_pwm(struct avr_irq_t *irq, uint32_t value, void *param)
     account(avr->cycle);
     port_level = value != 0;
     pwm_level = level_now(avr);
+    say_level(avr);
 }
 
 static void on_dir(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -130,6 +147,7 @@ static void on_dir(struct avr_irq_t *irq, uint32_t value, void *param)
     (void)irq;
     account(avr->cycle);
     dir_level = value != 0;
+    say_level(avr);
 }
 
 static int marked = 0; /* the sketch's loop has started (its first GPIOR0 mark) */
@@ -206,6 +224,7 @@ int main(int argc, char **argv)
         if (level_now(avr) != pwm_level) { /* the compare unit was reprogrammed */
             account(avr->cycle);
             pwm_level = level_now(avr);
+            say_level(avr);
         }
         for (i = 0; i < 2; i++) {
             encoder_t *e = &enc[i];
