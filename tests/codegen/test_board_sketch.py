@@ -4,7 +4,9 @@ board in the loop on the simulated chip (issue 22's first "must show").
 The must-show runs the generated pendubot sketch in simavr with its encoder pins driven from
 hsmc's plant at pendubot-2048's resolution, and hsmc's own simulation of the same board,
 from a 0.3 rad/s kick at the upright and from 10 seeded states within 0.1 rad (those of
-benchmarks/board_pendubot.py): 10-s runs, both angles within 3 counts over the last 2 s."""
+benchmarks/board_pendubot.py): 10-s runs, both angles within 3 counts over the last 2 s,
+the two amplitudes within a count of each other. The sketch writes each command at the
+tick after its read (the board's one period of delay), which the pins are checked for."""
 
 from __future__ import annotations
 
@@ -25,8 +27,9 @@ from hsmc.sim.board import load
 PEND = systems.get("pendubot")
 BOARD = load("pendubot-2048")
 COUNT = 2 * math.pi / 2048
-#: Theorem 1 with the tuned gains of docs/hardware.md section 1b (k, eta, k1, k2).
-TUNED = {"k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0}
+#: Theorem 1 with the gains docs/hardware.md section 1b recommends for pendubot-2048 (sgn,
+#: the switch ``--fixed`` generates; benchmarks/board_pendubot.py's ``RECOMMENDED``).
+TUNED = {"k": 6.6, "eta": 0.1, "k1": 35.0, "k2": 16.0}
 runner = CliRunner()
 
 
@@ -46,12 +49,20 @@ def test_settings_come_from_the_board():
     ctrl = control.get("pfl-smc", PEND, **TUNED)
     bs = board_sketch.settings("pendubot-2048", PEND, ctrl)
     assert (bs.pins.counts_per_rev, bs.pins.u_full, bs.rate_hz) == (1024, 3.0, 1000.0)
+    assert bs.delay_periods == 1  # delay_s = 0.001 at 1 kHz
     gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
-    text = arduino.sketch(gen, "p", bs.pins, estimator=bs.estimator_c)
+    text = arduino.sketch(gen, "p", bs.pins, estimator=bs.estimator_c, delay_periods=1)
     assert "hsmc_estimate(q, last_u, y);" in text and "(int)(d + 0.5F)" in text
     assert "2048.0F" in text and "U_FULL = 3.0F" in text
+    # the tick: the queued command out, then the read; the new command queued
+    tick = text.index("sendQueued(queue_head);")
+    assert text.index("last_u = sent_u;") < tick < text.index("readSensors(y, dt);", tick)
+    assert "#define HSMC_DELAY_PERIODS 1" in text and "queueCommand(queue_head, u);" in text
     plain = arduino.sketch(gen, "p")
-    assert "hsmc_estimate" not in plain and "(int)d;" in plain
+    assert "hsmc_estimate" not in plain and "(int)d;" in plain and "sendQueued" not in plain
+    for n in (-1, 1.5, 256):
+        with pytest.raises(ValueError, match="delay_periods must be an integer in 0..255"):
+            arduino.sketch(gen, "p", delay_periods=n)
     bad = {
         "sensor": (
             dict(
@@ -65,6 +76,7 @@ def test_settings_come_from_the_board():
         "odd": (dict(counts_per_rev=(2047, 2047)), "one even number"),
         "pwm": (dict(pwm_steps=100), "accepted: 255"),
         "predictor": (dict(predictor=True), "predictor"),
+        "no delay": (dict(delay_s=0.0), r"delay_s is 0 s \(accepted: 1 to 255 periods"),
         "u_max": (dict(u_max=None, pwm_steps=None), "actuator.u_max"),
     }
     for kw, msg in bad.values():
@@ -77,14 +89,14 @@ def test_codegen_board_cli(tmp_path):
     """``hsmc codegen --board pendubot-2048`` writes the sketch with the board's settings and
     says so; a bad board, or --rate beside it, exits 2 naming it."""
     args = ["codegen", "pendubot", "--board", "pendubot-2048", "--json"]
-    args += ["--param", "k=6", "--param", "eta=0.2", "--param", "k1=45", "--param", "k2=20"]
+    args += ["--param", "k=6.6", "--param", "eta=0.1", "--param", "k1=35", "--param", "k2=16"]
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "pendubot")])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout[res.stdout.index("{") :])
     assert out["board"]["counts_per_rev"] == 2048 and out["u_max"] == 3.0
-    assert out["board"]["estimator"] == {"kind": "filtered", "order": 2, "cutoff_hz": 60.0}
+    assert out["board"]["estimator"] == {"kind": "filtered", "order": 2, "cutoff_hz": 75.0}
     ino = (tmp_path / "pendubot" / "pendubot.ino").read_text()
-    assert "the filtered estimator (order=2, cutoff_hz=60.0)" in ino
+    assert "the filtered estimator (order=2, cutoff_hz=75.0)" in ino
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "b"), "--rate", "500"])
     assert res.exit_code == 2 and "--rate" in res.output
     res = runner.invoke(app, ["codegen", "pendubot", "--out", str(tmp_path / "c"), "--board", "x"])
@@ -141,29 +153,26 @@ def _held(amplitude) -> bool:
 @pytest.fixture(scope="module")
 def runs(board_elf):
     """Each start on the chip (encoders zeroed at the upright, through the pins) and in
-    hsmc's simulation of the same board, as it is and with one period of measurement delay
-    (the sketch's read-to-write time, 0.78 ms, rounded up to the simulator's whole
-    periods): a dict per start, amplitudes over the last 2 s [counts] (inf: fell)."""
+    hsmc's simulation of the same board: a dict per start, amplitudes over the last 2 s
+    [counts] (inf: fell), the chip's work, overruns, and the first run's pin writes and
+    period starts."""
     ctrl, bs, elf, work = board_elf
-    delayed = dataclasses.replace(BOARD, delay_s=BOARD.period)
     out = []
     for x0 in STARTS:
         res = avr.pins_in_the_loop(
             PEND, ctrl, x0, elf=elf, pins=bs.pins, t_final=10.0, work_dir=work,
             zeroed_at_equilibrium=True,
         )  # fmt: skip
-        row = {"stop": res.stop_code, "overruns": res.overruns}
+        row = {"stop": res.stop_code, "overruns": res.overruns, "res": res if not out else None}
         row["work"] = int(res.work_cycles.max())
         row["chip"] = _tail(res.t, res.x) if res.stop_code is None else np.full(2, np.inf)
-        for key, rec in (("sim", BOARD), ("sim_delayed", delayed)):
-            tr = simulate(PEND, ctrl, x0, t_final=10.0, board=rec)
-            ok = tr.status in ("converged", "finished") and "band" in tr.info
-            amp = np.asarray(tr.info["band"]["amplitude"]) / COUNT if ok else np.full(2, np.inf)
-            row[key] = amp
+        tr = simulate(PEND, ctrl, x0, t_final=10.0, board=BOARD)
+        ok = tr.status in ("converged", "finished") and "band" in tr.info
+        row["sim"] = np.asarray(tr.info["band"]["amplitude"]) / COUNT if ok else np.full(2, np.inf)
         print(
             f"x0 {np.round(x0, 3)}: chip {np.round(row['chip'], 2)} (stop {row['stop']}, work "
             f"max {row['work']} cycles, overruns {row['overruns']}); hsmc "
-            f"{np.round(row['sim'], 2)}, with one period's delay {np.round(row['sim_delayed'], 2)}"
+            f"{np.round(row['sim'], 2)}"
         )
         out.append(row)
     return out
@@ -171,34 +180,31 @@ def runs(board_elf):
 
 @pytest.mark.slow
 @pytest.mark.skipif(missing is not None, reason=str(missing))
-def test_the_chip_as_hsmc_simulates_the_sketch_with_its_computation_delay(runs):
-    """Every start: no overrun, the work within the period; hsmc's simulation of the board
-    with one period of measurement delay (the sketch's 0.78 ms rounded up) falls exactly
-    where the chip falls (safe stop), and where it holds within 3 counts the chip's
-    amplitude is within a count of its (within 1.1 counts where it ends just outside the
-    band). Without the delay hsmc holds every start."""
-    for r in runs:
-        assert r["overruns"] == 0 and r["work"] < avr.F_CPU // 1000
-        assert _held(r["sim"])
-        fell = bool(np.all(np.isinf(r["sim_delayed"])))
-        assert (r["stop"] is not None) == fell, r
-        if fell:
-            continue
-        d = np.abs(r["chip"] - r["sim_delayed"])
-        assert np.all(d <= (1.0 if _held(r["sim_delayed"]) else 1.1)), r
-    assert sum(r["stop"] is not None for r in runs) >= 1  # the delay matters: a start falls
+def test_the_torque_changes_at_the_ticks(runs):
+    """What the pins see is the board's one period of delay: every change of the driver's
+    pins comes within 62.5 us of a period's start (the queued command's two pin writes,
+    before the read: 31-37 us, up to 59 us when an encoder's or the timer's interrupt comes
+    between), never later in the period when the new command is computed; the work ends
+    within the period. On the kick's run."""
+    res = runs[0]["res"]
+    starts, period = res.period_start, avr.F_CPU // 1000
+    w = res.writes[res.writes[:, 0] < starts[-1] + period]
+    assert len(w) > 100  # the torque changes
+    tick = starts[np.searchsorted(starts, w[:, 0], side="right") - 1]
+    lag = w[:, 0] - tick
+    assert np.all(lag >= 0) and np.all(lag <= 1000) and np.median(lag) <= 40e-6 * avr.F_CPU
+    # after the writes, the work (estimator, step, queue) takes most of the period
+    assert np.median(res.work_cycles) > 10 * np.max(lag)
+    assert np.all(res.work_cycles < period) and runs[0]["overruns"] == 0
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(missing is not None, reason=str(missing))
-@pytest.mark.xfail(
-    reason="measured (docs/hardware.md section 3c): pendubot-2048 has no delay, the sketch "
-    "takes 0.78 ms from read to write; hsmc holds every start, the chip falls from 2 of 11",
-    strict=True,
-)
 def test_must_show_every_start_held_and_within_a_count_of_hsmc(runs):
-    """Issue 22's must-show as stated: every start held within 3 counts on the chip and in
-    hsmc's simulation of pendubot-2048, the amplitudes within a count."""
+    """Issue 22's must-show: every start held within 3 counts on the chip and in hsmc's
+    simulation of pendubot-2048 (its one period of delay is the sketch's timing), never
+    stopped, no overrun, the amplitudes within a count of each other."""
     for r in runs:
+        assert r["stop"] is None and r["overruns"] == 0 and r["work"] < avr.F_CPU // 1000, r
         assert _held(r["chip"]) and _held(r["sim"]), r
         assert np.all(np.abs(r["chip"] - r["sim"]) <= 1.0), r

@@ -10,10 +10,13 @@ from hsmc import control, design, systems
 from hsmc.analysis.roa import roa_sample
 from hsmc.cli import app
 from hsmc.control.gains_file import load_gains
+from hsmc.sim.board import load as load_board
 from hsmc.tune.search import DEFAULT_BOX, tune
 
 PENDUBOT = systems.get("pendubot")
 SMALL = dict(budget=8, n_samples=30, fresh_samples=40, popsize=4, t_final=2.0)
+#: the search starts from the board's own filter cutoff
+PRESET_CUTOFF = load_board("pendubot-2048").estimator.cutoff_hz
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +169,7 @@ def test_a_board_search_runs_the_board_and_searches_its_filter(on_board):
     res = on_board
     assert res.names[-1] == "est.cutoff_hz" and res.settings["board"] == "pendubot-2048"
     cut = res.history["est.cutoff_hz"]
-    assert cut[0] == 60.0 and np.all((cut >= 2.0) & (cut <= 450.0)) and np.ptp(cut) > 1.0
+    assert cut[0] == PRESET_CUTOFF and np.all((cut >= 2.0) & (cut <= 450.0)) and np.ptp(cut) > 1.0
     assert res.after.u_max == 3.0 and res.after.anti_windup
     best = int(np.nanargmax(res.history["objective"]))
     assert res.board.estimator.cutoff_hz == pytest.approx(cut[best], rel=1e-5)

@@ -15,10 +15,11 @@ from hsmc.sim.estimators import Estimator
 
 PEND = systems.get("pendubot")
 COUNT = 2 * math.pi / 2048
-#: Theorem 1 tuned for pendubot-2048 (docs/hardware.md, "The board in the loop"): the
-#: paper's design (alpha, c1, c2), the reaching law, boundary layer and inner loop re-tuned
-TUNED = {"k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0}
-TUNED_SWITCH = "sat:0.02"
+#: Theorem 1 as hsmc recommends it for pendubot-2048 (docs/hardware.md, "The board in the
+#: loop"; benchmarks/board_pendubot.py's RECOMMENDED): the paper's design (alpha, c1, c2),
+#: the reaching law and inner loop re-tuned under the board's one period of delay, sgn
+TUNED = {"k": 6.6, "eta": 0.1, "k1": 35.0, "k2": 16.0}
+TUNED_SWITCH = "sgn"
 
 
 def test_presets_are_shipped_and_say_where_their_numbers_come_from():
@@ -29,8 +30,10 @@ def test_presets_are_shipped_and_say_where_their_numbers_come_from():
     p = load("pendubot-2048")
     imp = p.imperfections()
     assert imp.quanta == (COUNT, COUNT)
-    assert (imp.u_max, imp.pwm_steps, p.rate_hz, imp.delay) == (3.0, 255, 1000.0, 0)
-    assert p.estimator == Estimator("filtered", order=2, cutoff_hz=60.0)
+    # one period of delay: the sketch writes each command at the tick after its read
+    assert (imp.u_max, imp.pwm_steps, p.rate_hz, imp.delay) == (3.0, 255, 1000.0, 1)
+    assert p.delay_s == 0.001 and "at the next tick" in p.source
+    assert p.estimator == Estimator("filtered", order=2, cutoff_hz=75.0)
     assert p.band == pytest.approx((3 * COUNT, 3 * COUNT))
     assert 3 * COUNT == pytest.approx(9.2e-3, abs=1e-4)
     s = load("stand-imu").imperfections()
@@ -150,12 +153,14 @@ def test_the_pendubot_balances_on_its_encoders():
 
 
 def test_the_paper_gains_do_not_hold_the_band():
-    """The paper's Theorem 1 (sgn, k = 2.5) on the same board from the paper's x(0):
-    balanced, 4.9 counts from the upright in the last 2 s."""
+    """The paper's Theorem 1 (sgn, k = 2.5) on the same board from the 0.3 rad/s kick:
+    balanced, 5.8 counts from the upright in the last 2 s (benchmarks/board_pendubot.py)."""
     b = load("pendubot-2048")
     ctrl = control.get("pfl-smc", PEND, u_max=b.u_max, anti_windup=True)
-    tr = simulate(PEND, ctrl, [0.4, 0.2, -0.55, 0.2], t_final=10.0, board=b)
+    tr = simulate(PEND, ctrl, [0.0, 0.3, 0.0, 0.0], t_final=10.0, board=b)
     assert tr.status == "finished" and not tr.info["band"]["held"]
+    assert max(tr.info["band"]["amplitude"]) / COUNT == pytest.approx(5.82, abs=0.01)
+    assert np.max(np.abs(tr.x[:, [0, 2]])) < 0.8  # balanced (never fell), not held
     assert "not held within the band" in tr.reason and "3 counts of 2048, 2048" in tr.reason
 
 
@@ -190,7 +195,7 @@ def test_cli_simulate_with_the_board():
     out = json.loads(res.stdout)
     assert out["status"] == "converged" and out["band"]["held"]
     assert out["band"]["x1"] == pytest.approx(3 * COUNT)
-    assert out["board"]["name"] == "pendubot-2048" and out["gains"]["k"] == 6.0
+    assert out["board"]["name"] == "pendubot-2048" and out["gains"]["k"] == 6.6
     human = runner.invoke(app, args)
     assert human.exit_code == 0
     text = " ".join(human.stdout.split())
