@@ -11,13 +11,24 @@ told the limit (its anti-windup on, as ``hsmc simulate --board``) and without (a
 ``--fixed`` sketch runs it). Run::
 
     python benchmarks/board_pendubot.py [--fresh 100]
-    python benchmarks/board_pendubot.py --search 500   # the search RECOMMENDED came from
+    python benchmarks/board_pendubot.py --search 110   # the search RECOMMENDED came from
+    python benchmarks/board_pendubot.py --search 500 --start 6,0.2,45,20,90
 
 ``--search N``: a (1+1) evolution strategy (seed 7, N candidates) over the sgn law's k,
-eta, k1, k2 (log scale) and the filter's cutoff from LAST_TUNED's gains at 90 Hz; the
-objective, under the board with its delay: the mean of the three largest amplitudes over
-the kick and 40 states within 0.1 rad (seeds 0 and 2) without the anti-windup, and the
-paper's x(0) held with it; a fall is infinite. RECOMMENDED rounds what it found.
+eta, k1, k2 (log scale) and the filter's cutoff, from ``--start`` (k, eta, k1, k2,
+cutoff_hz; default START: where an earlier, shorter run of the same strategy ended, on
+the largest amplitude over 24 starts, from the best of a random search over the sgn law
+under the board: log-uniform k in 1-30, eta 0.01-2, k1 5-300, k2 2-80, cutoff 20-150 Hz,
+order 1 or 2); the objective,
+under the board with its delay: the mean of the three largest amplitudes over the kick and
+40 states within 0.1 rad (seeds 0 and 2) without the anti-windup, plus 0.3 times what the
+paper's x(0) with it exceeds 2.5 counts; a fall is infinite. RECOMMENDED rounds its best
+after 103 candidates (objective 2.05 counts; 2.04 by the 270th). From LAST_TUNED's gains
+at 90 Hz the search settles at k = 5.3, eta = 0.18, k1 = 36-45, k2 = 15, 82 Hz (1.99 by
+the 429th): it holds every start too, but its limit cycle has two sizes (about 1 and 2
+counts) and on the chip it took the other size than hsmc's simulation from four of the 11
+starts of tests/codegen/test_board_sketch.py (1.17 counts apart at one); RECOMMENDED's
+agrees with the chip within 0.4 counts at all 11 (docs/hardware.md, section 3c).
 
 docs/hardware.md ("The board in the loop") quotes its output.
 """
@@ -42,6 +53,8 @@ BOARD = load("pendubot-2048")
 #: hsmc's recommendation for pendubot-2048 (sgn: what ``--fixed`` generates); the board's
 #: estimator is the filtered difference at 75 Hz it was searched with.
 RECOMMENDED = ("sgn", {"k": 6.6, "eta": 0.1, "k1": 35.0, "k2": 16.0})
+#: where ``--search`` starts by default (k, eta, k1, k2, cutoff_hz).
+START = (6.311, 0.0975, 19.6102, 23.5724, 90.31)
 #: the design tuned for the board without its delay (the session before the delay).
 LAST_TUNED = ("sat:0.02", {"k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0})
 PAPER = ("sgn", {})
@@ -85,13 +98,15 @@ def amplitudes(gains, est, starts, anti_windup=True, stop_above=math.inf):
     return np.array(out)
 
 
-def search(n, seed=7):
-    """The (1+1)-ES of the module docstring; prints each improvement, returns the best."""
+def search(n, start=START, seed=7):
+    """The (1+1)-ES of the module docstring from ``start`` (k, eta, k1, k2, cutoff_hz);
+    prints each improvement, returns the best objective and point."""
     starts = [[0.0, 0.3, 0.0, 0.0], *within(10, 0.1, 0), *within(30, 0.1, 2)]
     paper_x0 = [[0.4, 0.2, -0.55, 0.2]]
 
     def objective(v):
-        g = dict(zip(("k", "eta", "k1", "k2"), np.exp(v[:4]).tolist(), strict=True))
+        # math.exp, not np.exp: a last-bit difference in a gain can change a limit cycle
+        g = dict(zip(("k", "eta", "k1", "k2"), [math.exp(x) for x in v[:4]], strict=True))
         est = Estimator("filtered", order=2, cutoff_hz=float(np.clip(v[4], 15.0, 200.0)))
         a = amplitudes(("sgn", g), est, starts, anti_windup=False, stop_above=6.0)
         if len(a) < len(starts) or not np.all(np.isfinite(a)):
@@ -102,7 +117,7 @@ def search(n, seed=7):
         return float(np.sort(a)[-3:].mean() + 0.3 * max(p - 2.5, 0.0)), g, est
 
     rng = np.random.default_rng(seed)
-    v = np.array([*np.log(list(LAST_TUNED[1].values())), 90.0])
+    v = np.array([*(math.log(x) for x in start[:4]), start[4]])
     best, g, est = objective(v)
     sigma = np.array([0.2, 0.3, 0.3, 0.2, 8.0])
     for i in range(n):
@@ -122,9 +137,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fresh", type=int, default=100, help="other states within 0.1 rad")
     ap.add_argument("--search", type=int, default=0, help="run the search, N candidates")
+    ap.add_argument("--start", default=",".join(map(str, START)), help="k,eta,k1,k2,cutoff_hz")
     args = ap.parse_args()
     if args.search:
-        search(args.search)
+        search(args.search, tuple(float(v) for v in args.start.split(",")))
         return
     starts = [[0.4, 0.2, -0.55, 0.2], [0.0, 0.3, 0.0, 0.0], *within(10, 0.1, 0)]
     print(f"board {BOARD.name}: delay {BOARD.delay_s:g} s, estimator {BOARD.estimator.describe()}")

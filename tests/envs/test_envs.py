@@ -330,7 +330,8 @@ def test_pendubot_board_matches_simulate_with_the_board():
     assert len(us) == 1000 and traj.status == "finished"
     np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
     np.testing.assert_allclose(us, traj.u[:-1], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(ys, traj.y, rtol=0, atol=1e-12)
+    # one period of delay: the observation is the estimate of the sample before
+    np.testing.assert_allclose(ys[1:], traj.y[:-1], rtol=0, atol=1e-12)
     # what the board delivers: whole PWM steps of 3/255 N m; angles in whole counts
     np.testing.assert_allclose(us / (3.0 / 255), np.round(us / (3.0 / 255)), atol=1e-9)
     count = 2 * np.pi / 2048
@@ -392,4 +393,4 @@ def test_every_estimator_on_the_board_matches_simulate(kind):
     rec = dataclasses.replace(load_board("pendubot-2048"), estimator=Estimator(kind=kind))
     xs, us, ys, traj = board_run("pendubot", rec, [0.0, 0.3, 0.0, 0.0], 0.3)
     np.testing.assert_allclose(xs, traj.x[:, :4], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(ys, traj.y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ys[1:], traj.y[:-1], rtol=0, atol=1e-12)  # one period late
