@@ -14,6 +14,7 @@ sketch cannot carry is refused with the value and what is accepted.
 from __future__ import annotations
 
 import math
+import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from .arduino import Pins, sketch
 from .build import _sketch_ident
 from .build import write as write_c
 from .estimators_c import estimator_source
+from .predictor_c import predictor_cycles
 
 #: The sketch's duty steps (analogWrite's 8 bits).
 SKETCH_PWM_STEPS = 255
@@ -79,12 +81,35 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
             f"{where}: delay_s = {rec.delay_s:g} s is {delay} periods (accepted: 1 to 255)"
         )
     if rec.predictor:
-        raise ValueError(f"{where}: predictor = true is not generated in C (accepted: false)")
+        raise ValueError(f"{where}: predictor = true: {_predictor_cost(rec, controller)}")
     q = 2.0 * math.pi / int(c1)
     wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
     src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
     p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
     return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src, delay)
+
+
+def _predictor_cost(rec: BoardRecord, controller) -> str:
+    """Why the sketch carries no predictor, with its cost measured on the simulated chip."""
+    from .avr import F_CPU, available
+
+    missing = available()
+    if missing is not None:
+        return (
+            "the predictor's C (hsmc.codegen.predictor_c) is not put in the sketch, and its "
+            f"cost on the ATmega2560 cannot be measured here ({missing}); accepted: false"
+        )
+    with tempfile.TemporaryDirectory() as work:
+        cycles = int(predictor_cycles(controller.model, rec.period, work, n=10).max())
+    n = int(round(rec.delay_s * rec.rate_hz))
+    period = F_CPU * rec.period
+    return (
+        f"one predictor step (RK4 on the controller's model, float, hsmc.codegen.predictor_c) "
+        f"takes {cycles:,} cycles = {cycles / F_CPU * 1e3:.2f} ms on the ATmega2560 "
+        f"(simavr); a delay of {n} period(s) needs {n} each period, {n * cycles / period:.1f} "
+        f"times the {rec.period * 1e3:g} ms period before the estimator and the law: the "
+        "sketch would overrun, so it is not generated with the predictor (accepted: false)"
+    )
 
 
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
