@@ -13,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -101,6 +103,50 @@ def test_codegen_board_cli(tmp_path):
     assert res.exit_code == 2 and "--rate" in res.output
     res = runner.invoke(app, ["codegen", "pendubot", "--out", str(tmp_path / "c"), "--board", "x"])
     assert res.exit_code == 2 and "neither a preset" in res.output
+
+
+_STUB_ARDUINO = (
+    "struct SerialStub { void begin(long) {} void print(const char *) {}\n"
+    "  void print(int) {} void println(unsigned) {} };\n"
+    "static SerialStub Serial; inline unsigned long micros() { return 0; }\n"
+    "inline unsigned long millis() { return 0; }\n"
+    "enum { LOW, HIGH, INPUT_PULLUP, OUTPUT, CHANGE };\n"
+    "inline void pinMode(int, int) {} inline int digitalRead(int) { return 0; }\n"
+    "inline void digitalWrite(int, int) {} inline void analogWrite(int, int) {}\n"
+    "inline int digitalPinToInterrupt(int p) { return p; }\n"
+    "inline void attachInterrupt(int, void (*)(), int) {}\n"
+    "inline void noInterrupts() {} inline void interrupts() {}\n"
+    "static volatile unsigned char GPIOR0;\n"
+)
+
+
+@pytest.mark.skipif(shutil.which("g++") is None, reason="needs a C++ compiler for the sketch")
+@pytest.mark.parametrize("delay_s", [0.001, 0.003])
+@pytest.mark.parametrize("pil", [False, True])
+def test_the_board_sketch_compiles_with_its_queue(tmp_path, delay_s, pil):
+    """The board sketch with a queue of 1 and 3 commands, for the pins and for the simavr
+    driver's events (-DHSMC_PIL), compiles as C++ against a stub Arduino.h with -Wall
+    -Wextra -Werror (the chip builds of the slow tests use 1)."""
+    ctrl = control.get("pfl-smc", PEND, **TUNED)
+    bs = board_sketch.settings(dataclasses.replace(BOARD, delay_s=delay_s), PEND, ctrl)
+    assert bs.delay_periods == round(delay_s * 1000)
+    gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
+    board_sketch.write(gen, tmp_path / "p", bs)
+    text = (tmp_path / "p" / "p.ino").read_text()
+    assert f"#define HSMC_DELAY_PERIODS {bs.delay_periods}" in text
+    (tmp_path / "Arduino.h").write_text(_STUB_ARDUINO)
+    (tmp_path / "main.cpp").write_text(
+        '#include "Arduino.h"\n#include "p/p.ino"\nint main() { setup(); loop(); return 0; }\n'
+    )
+    cc = codegen.build.compiler()
+    obj = tmp_path / "c.o"
+    src = str(tmp_path / "p" / "hsmc_controller.c")
+    subprocess.run([cc, "-c", "-std=c99", "-Wall", "-Wextra", "-Werror", src, "-o", str(obj)],
+                   check=True)  # fmt: skip
+    cmd = ["g++", "-Wall", "-Wextra", "-Werror", *(["-DHSMC_PIL"] if pil else [])]
+    cmd += ["-I", str(tmp_path), str(tmp_path / "main.cpp"), str(obj), "-o", str(tmp_path / "a")]
+    res = subprocess.run([*cmd, "-lm"], capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
 
 
 missing = avr.available() or avr.arduino_available()

@@ -116,7 +116,6 @@ static hsmc_state state;
 static unsigned long next_us, last_us;
 static unsigned int overruns = 0;
 static int stop_code = HSMC_OK;
-static float last_q1 = 0, last_q2 = 0;
 {queue}
 #ifdef HSMC_PIL
 /* processor in the loop (simavr): the driver fills hsmc_pil_y and reads hsmc_pil_u */
@@ -138,6 +137,7 @@ static void writeDuty(float u, int code)
     GPIOR0 = 4;
 }}{pil_send}
 #else
+static float last_q1 = 0, last_q2 = 0;
 static volatile long count1 = 0, count2 = 0;
 /* x2 decoding: every edge of channel A; B gives the direction */
 static void isrEnc1()
@@ -267,12 +267,14 @@ def _timing(delay_periods: int, estimator: bool) -> tuple[str, str, str, str]:
  * in a period. The queue holds each command's duty and direction, worked out
  * when it was computed, so that the write at the tick is two pin writes. */
 #define HSMC_DELAY_PERIODS {n}
+#ifndef HSMC_PIL
 static int queued_duty[HSMC_DELAY_PERIODS];
 static unsigned char queued_dir[HSMC_DELAY_PERIODS];
+#endif
 static float queued_u[HSMC_DELAY_PERIODS]; /* what each queued command sends [N m] */
 static unsigned char queue_head = 0;
 static float sent_u = 0; /* the input the driver is applying [N m] */
-"""
+{_LAST_U if estimator else ""}"""
     work = f"""    /* the tick: the queued command from {n} period(s) ago to the driver, then the
      * sensors; the estimator gets the input applied over the period just ended */
 {"    last_u = sent_u;" if estimator else ""}
@@ -309,6 +311,11 @@ static void queueCommand(unsigned char i, float u)
     return queue, work, pil_send, send
 
 
+_LAST_U = """/* the input the driver applied over the period just ended [N m] (the observer's) */
+static float last_u = 0;
+"""
+
+
 def _seam(counts: int, estimator: str | None, delay_periods: int = 0) -> tuple[str, str]:
     """The estimator seam's C and what ``writeDuty`` adds to record the input sent (nothing
     with a queue of commands: the loop records what the queue sends)."""
@@ -332,9 +339,7 @@ static void estimate(const float q[2], float dt, hsmc_real y[4])
             "",
         )
     return (
-        f"""/* the input the driver applied over the period just ended [N m] (the observer's) */
-static float last_u = 0;
-{estimator}
+        f"""{"" if delay_periods else _LAST_U}{estimator}
 /* THE ESTIMATOR SEAM: y = (x1, x2, x3, x4) from the measured angles q, by the board's
  * estimator (above, generated from hsmc's simulator at the nominal period: what
  * `hsmc simulate --board` simulates); dt is not used by it. */
