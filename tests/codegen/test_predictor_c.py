@@ -90,7 +90,13 @@ def test_chip_predictor_is_the_python_step_and_does_not_fit_the_period(tmp_path)
     print(f"predictor step on the ATmega2560: {cycles.min()}-{cycles.max()} cycles")
     assert 4 * avr.F_CPU // 1000 < cycles.min() and cycles.max() < 5 * avr.F_CPU // 1000
     rec = dataclasses.replace(load("pendubot-2048"), predictor=True)
-    with pytest.raises(ValueError, match=r"takes [0-9,]+ cycles = 4\.\d\d ms .* overrun") as e:
+    with pytest.raises(
+        ValueError, match=r"takes [0-9,]+ cycles = 4\.\d\d ms .* 4\.\d\d times .* overrun"
+    ) as e:
         board_sketch.settings(rec, PEND, control.get("pfl-smc", PEND))
     n = int(str(e.value).split(" takes ")[1].split(" cycles")[0].replace(",", ""))
     assert abs(n - cycles.max()) < 0.02 * cycles.max()
+    # at 200 Hz the step fits the 5 ms period; the sketch still does not carry it, and says so
+    slow = dataclasses.replace(rec, rate_hz=200.0, delay_s=0.005)
+    with pytest.raises(ValueError, match=r"0\.8\d times the 5 ms .* does not carry the predictor"):
+        board_sketch.settings(slow, PEND, control.get("pfl-smc", PEND))

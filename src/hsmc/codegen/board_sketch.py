@@ -21,6 +21,7 @@ from pathlib import Path
 from ..sim.board import BoardRecord, load
 from ..sim.simulate import revolute_of
 from .arduino import Pins, sketch
+from .avr import F_CPU, available
 from .build import _sketch_ident
 from .build import write as write_c
 from .estimators_c import estimator_source
@@ -91,8 +92,6 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
 
 def _predictor_cost(rec: BoardRecord, controller) -> str:
     """Why the sketch carries no predictor, with its cost measured on the simulated chip."""
-    from .avr import F_CPU, available
-
     missing = available()
     if missing is not None:
         return (
@@ -102,14 +101,16 @@ def _predictor_cost(rec: BoardRecord, controller) -> str:
     with tempfile.TemporaryDirectory() as work:
         cycles = int(predictor_cycles(controller.model, rec.period, work, n=10).max())
     n = int(round(rec.delay_s * rec.rate_hz))
-    period = F_CPU * rec.period
-    return (
+    share = n * cycles / (F_CPU * rec.period)
+    cost = (
         f"one predictor step (RK4 on the controller's model, float, hsmc.codegen.predictor_c) "
         f"takes {cycles:,} cycles = {cycles / F_CPU * 1e3:.2f} ms on the ATmega2560 "
-        f"(simavr); a delay of {n} period(s) needs {n} each period, {n * cycles / period:.1f} "
-        f"times the {rec.period * 1e3:g} ms period before the estimator and the law: the "
-        "sketch would overrun, so it is not generated with the predictor (accepted: false)"
+        f"(simavr); a delay of {n} period(s) needs {n} each period, {share:.2f} times the "
+        f"{rec.period * 1e3:g} ms period before the estimator and the law"
     )
+    if share >= 1.0:
+        return f"{cost}: the sketch would overrun, so it is not generated (accepted: false)"
+    return f"{cost}; the sketch does not carry the predictor (accepted: false)"
 
 
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:

@@ -14,13 +14,17 @@ step's outputs from them: the simulator's equations, in its order, single precis
 from __future__ import annotations
 
 import math
+import subprocess
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
 import sympy as sp
 
 from ..sim import closed_loop
 from ..systems.mechanical import state_symbols
+from .avr import AVR_FLAGS, _asset, run
 from .cprint import literal, printer
 
 #: The symbols the trace runs on: the state carried over and the input held over the step.
@@ -122,13 +126,6 @@ def run_predictor(c_source: str, x, u, work_dir):
     sample: ``x`` (n, 4) the states, ``u`` (n,) the inputs held. Returns ``(cycles (n,),
     new states (n, 4) as float32)``: each call's cycles between its two GPIOR0 marks and the
     state it returned."""
-    import subprocess
-    from pathlib import Path
-
-    import numpy as np
-
-    from .avr import AVR_FLAGS, _asset, run
-
     x = np.asarray(x, float).reshape(-1, 4)
     u = np.asarray(u, float).reshape(-1)
     if len(u) != len(x):
@@ -159,8 +156,6 @@ def predictor_cycles(model, h: float, work_dir, n: int = 50):
     """Cycles of ``n`` predictor steps of ``model`` at the period ``h`` on the simulated
     chip (an ndarray), at seeded states within 0.1 rad and 1 rad/s of the upright, inputs
     within 3."""
-    import numpy as np
-
     rng = np.random.default_rng(0)
     x = rng.uniform(-1, 1, (n, 4)) * [0.1, 1.0, 0.1, 1.0]
     cycles, _ = run_predictor(predictor_source(model, h), x, rng.uniform(-3, 3, n), work_dir)
