@@ -229,9 +229,9 @@ def runs(board_elf):
 def test_the_torque_changes_at_the_ticks(runs):
     """What the pins see is the board's one period of delay: every change of the driver's
     pins comes within 62.5 us of a period's start (the queued command's two pin writes,
-    before the read: 31-37 us, up to 59 us when an encoder's or the timer's interrupt comes
-    between), never later in the period when the new command is computed; the work ends
-    within the period. On the kick's run."""
+    before the read: 31-37 us, up to 59 us in a few periods), never later in the period
+    when the new command is computed; the work ends within the period. On the kick's
+    run."""
     res = runs[0]["res"]
     starts, period = res.period_start, avr.F_CPU // 1000
     w = res.writes[res.writes[:, 0] < starts[-1] + period]
