@@ -10,7 +10,9 @@
   full duty) are set at generation.
 - **Loop**: ``micros()``-timed at ``HSMC_RATE_HZ``; a period whose work (read, estimate,
   step, write) does not finish within the period counts an overrun (``overruns``, printed
-  only once the loop has stopped, never inside it).
+  only once the loop has stopped, never inside it). With ``delay_periods = n`` (a board's
+  ``delay_s``) each command is queued and written at the n-th tick after its read, right
+  before that tick's read: a delay of exactly n periods, as the simulator applies it.
 - **Estimator seam**: ``estimate(q, dt, y)`` turns the measured angles into the state the
   law takes: the backward difference of two readings, or (``hsmc codegen --board``,
   :mod:`hsmc.codegen.board_sketch`) the board's estimator, its C traced from the
