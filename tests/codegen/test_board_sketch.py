@@ -25,6 +25,7 @@ from hsmc.cli import app
 from hsmc.codegen import arduino, avr, board_sketch
 from hsmc.sim import simulate
 from hsmc.sim.board import load
+from hsmc.sim.imperfections import Imperfections
 
 PEND = systems.get("pendubot")
 BOARD = load("pendubot-2048")
@@ -77,7 +78,6 @@ def test_settings_come_from_the_board():
         ),  # fmt: skip
         "odd": (dict(counts_per_rev=(2047, 2047)), "one even number"),
         "pwm": (dict(pwm_steps=100), "accepted: 255"),
-        "predictor": (dict(predictor=True), "predictor"),
         "no delay": (dict(delay_s=0.0), r"delay_s is 0 s \(accepted: 1 to 255 periods"),
         "u_max": (dict(u_max=None, pwm_steps=None), "actuator.u_max"),
     }
@@ -254,3 +254,75 @@ def test_must_show_every_start_held_and_within_a_count_of_hsmc(runs):
         assert r["stop"] is None and r["overruns"] == 0 and r["work"] < avr.F_CPU // 1000, r
         assert _held(r["chip"]) and _held(r["sim"]), r
         assert np.all(np.abs(r["chip"] - r["sim"]) <= 1.0), r
+
+
+@pytest.mark.skipif(avr.available() is not None, reason=str(avr.available()))
+def test_a_predictor_that_does_not_fit_the_period_is_refused_with_its_cost():
+    """pendubot-2048 with ``predictor = true``: one predictor step (measured on the chip) is
+    over four of its 1 ms periods, so no sketch; at 100 Hz it fits and the sketch carries
+    it, its measured cost in the settings."""
+    ctrl = control.get("pfl-smc", PEND, **TUNED)
+    with pytest.raises(ValueError, match=r"predictor = true: one predictor step .* cycles"):
+        board_sketch.settings(dataclasses.replace(BOARD, predictor=True), PEND, ctrl)
+    rec = _board_at_100hz(True)
+    bs = board_sketch.settings(rec, PEND, ctrl)
+    assert 0.3 < bs.predictor_cycles / (avr.F_CPU / 100) < 0.6  # 65-68k of 160k cycles
+    assert "hsmc_predict_step(x, sent_u);" in bs.predictor_c or "predict" in bs.predictor_c
+    gen = codegen.generate(ctrl, rate_hz=100.0, precision="fixed", u_max=bs.u_max)
+    text = arduino.sketch(gen, "p", bs.pins, estimator=bs.estimator_c, delay_periods=1,
+                          predictor=bs.predictor_c)  # fmt: skip
+    read = text.index("readSensors(y, dt);\n    predict(y);")
+    assert read < text.index("hsmc_step(&state, y, dt, &u);", read)
+    with pytest.raises(ValueError, match="delay_periods >= 1"):
+        arduino.sketch(gen, "p", predictor=bs.predictor_c)
+
+
+def _board_at_100hz(predictor: bool):
+    """pendubot-2048 at 100 Hz (the predictor's 4.2 ms fits the period) with one period of
+    delay and its filter at 20 Hz (below that rate's Nyquist frequency)."""
+    est = dataclasses.replace(BOARD.estimator, cutoff_hz=20.0)
+    return dataclasses.replace(
+        BOARD, rate_hz=100.0, delay_s=0.01, predictor=predictor, estimator=est
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(missing is not None, reason=str(missing))
+def test_the_sketch_s_predictor_cancels_its_delay_on_the_chip(tmp_path):
+    """The board sketch at 100 Hz with one period of delay, the state fed exactly
+    (``-DHSMC_PIL``: the simavr driver's events, no encoders) from the 0.3 rad/s kick:
+    with the predictor the chip holds the pendubot as the undelayed loop does (on the exact
+    model the predictor cancels the delay: hsmc's undelayed sampled loop, a simulation
+    without delay or predictor), its last second within 1e-3 rad of that loop's and of
+    hsmc's simulation of that loop (exact state, one period of delay, the predictor);
+    without the predictor the chip stops (safe stop)
+    within 0.2 s and hsmc's simulation of that board diverges."""
+    ctrl = control.get("pfl-smc", PEND, **TUNED)
+    x0 = [0.0, 0.3, 0.0, 0.0]
+    undelayed = simulate(PEND, ctrl, x0, t_final=3.0, control_period=0.01)
+    assert undelayed.status in ("converged", "finished")
+    for predictor in (True, False):
+        rec = _board_at_100hz(predictor)
+        work = tmp_path / str(predictor)
+        bs = board_sketch.settings(rec, PEND, ctrl)
+        gen = codegen.generate(ctrl, rate_hz=100.0, precision="fixed", u_max=bs.u_max)
+        board_sketch.write(gen, work / "p", bs)
+        elf = avr.build_sketch(work / "p" / "p.ino", work / "build", pil=True, trace=True)
+        res = avr.processor_in_the_loop(PEND, ctrl, x0, gen=gen, t_final=3.0, work_dir=work,
+                                        elf=elf)  # fmt: skip
+        # hsmc's loop of what the chip runs here: the state exact, one period of delay,
+        # the predictor or not, the C's clamp at the board's u_max
+        imp = Imperfections(delay=1, predictor=predictor, u_max=rec.u_max)
+        same = simulate(PEND, ctrl, x0, t_final=3.0, control_period=0.01, imperfections=imp)
+        if not predictor:
+            assert res.t_read[-1] < 0.2 and np.any(res.codes != 0)
+            assert same.status == "diverged"
+            continue
+        assert res.overruns == 0 and len(res.t_read) >= 299 and np.all(res.codes == 0)
+        assert res.step_cycles.max() < avr.F_CPU / 100
+        late = res.t_read > 2.0
+        for ref in (undelayed, same):
+            at = np.array([np.interp(res.t_read, ref.t, ref.x[:, j]) for j in range(4)]).T
+            gap = np.abs(at - res.y)[late][:, [0, 2]].max()
+            print(f"predictor on the chip: last second within {gap:.2e} rad of hsmc")
+            assert gap < 1e-3

@@ -1,6 +1,6 @@
 """The predictor in C (hsmc.codegen.predictor_c), traced from the simulator's own step
 (hsmc.sim.closed_loop.model_step): on the host against the Python step, on the simulated
-ATmega2560 with its cost, and the board sketch's refusal that names that cost."""
+ATmega2560 with its cost, and the board sketch's refusal that names that cost where it does not fit."""
 
 from __future__ import annotations
 
@@ -79,8 +79,8 @@ missing = avr.available()
 def test_chip_predictor_is_the_python_step_and_does_not_fit_the_period(tmp_path):
     """On the simulated ATmega2560, 40 seeded states: the step within float rounding of
     Python's; it takes more than 4 periods of 1 ms (about 67,000 cycles: 16 float sines
-    and cosines and 4 divisions), and the board sketch refuses predictor = true naming
-    that cost."""
+    and cosines and 4 divisions): the board sketch refuses predictor = true at 1 kHz naming
+    that cost, and carries it at 200 Hz, where it fits."""
     X, U = _states(40, 1)
     cycles, got = predictor_c.run_predictor(predictor_c.predictor_source(PEND, H), X, U,
                                             tmp_path)  # fmt: skip
@@ -96,7 +96,8 @@ def test_chip_predictor_is_the_python_step_and_does_not_fit_the_period(tmp_path)
         board_sketch.settings(rec, PEND, control.get("pfl-smc", PEND))
     n = int(str(e.value).split(" takes ")[1].split(" cycles")[0].replace(",", ""))
     assert abs(n - cycles.max()) < 0.02 * cycles.max()
-    # at 200 Hz the step fits the 5 ms period; the sketch still does not carry it, and says so
+    # at 200 Hz the step fits the 5 ms period: the sketch carries it, with its measured cost
     slow = dataclasses.replace(rec, rate_hz=200.0, delay_s=0.005)
-    with pytest.raises(ValueError, match=r"0\.8\d times the 5 ms .* does not carry the predictor"):
-        board_sketch.settings(slow, PEND, control.get("pfl-smc", PEND))
+    bs = board_sketch.settings(slow, PEND, control.get("pfl-smc", PEND))
+    assert "static void hsmc_predict_step(float x[4], float u)" in bs.predictor_c
+    assert abs(bs.predictor_cycles - cycles.max()) < 0.02 * cycles.max()

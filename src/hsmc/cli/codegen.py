@@ -206,6 +206,8 @@ def codegen_cmd(
 
                     e = estimator_cycles(bs.estimator_c, Path(work) / "estimator")
                     c = np.array([c.min() + e.min(), c.max() + e.max()])
+                    if bs.predictor_cycles is not None:  # and the delay's predictor steps
+                        c = c + bs.delay_periods * bs.predictor_cycles
             cycles = {"min": int(c.min()), "max": int(c.max())}
             fraction = c.max() / codegen.avr.F_CPU * rate
     if fraction is not None and fraction > 0.5:
@@ -251,6 +253,9 @@ def codegen_cmd(
             "name": rec.name,
             "counts_per_rev": 2 * bs.pins.counts_per_rev,
             "estimator": rec.estimator.describe(),
+            "delay_periods": bs.delay_periods,
+            "predictor": bs.predictor_c is not None,
+            "predictor_cycles": bs.predictor_cycles,
         },
     }
     if json_out:
@@ -269,6 +274,16 @@ def codegen_cmd(
             f"estimator {d['kind']}{f' ({what})' if what else ''} (cycles below include it)",
             highlight=False,
         )
+        if bs.predictor_c is not None:
+            cost = (
+                "not measured"
+                if bs.predictor_cycles is None
+                else (f"{bs.predictor_cycles:,} cycles a step, included below")
+            )
+            console.print(
+                f"  predictor over {bs.delay_periods} period(s) of delay ({cost})",
+                highlight=False,
+            )
     for p in paths:
         console.print(f"  wrote {p}", highlight=False)
     if compiled:

@@ -52,7 +52,12 @@ class Pins:
 
 
 def sketch(
-    gen, name: str, pins: Pins = Pins(), estimator: str | None = None, delay_periods: int = 0
+    gen,
+    name: str,
+    pins: Pins = Pins(),
+    estimator: str | None = None,
+    delay_periods: int = 0,
+    predictor: str | None = None,
 ) -> str:
     """Text of ``name.ino`` for the generated controller ``gen`` (a ``GeneratedC``): the
     stand sketch (:func:`stand_sketch`) for the quadrotor stand, else the encoder sketch.
@@ -65,15 +70,24 @@ def sketch(
     read to write is however long the work takes); n >= 1, the command computed from the
     sensors read at one tick is written at the n-th tick after it, right before that tick's
     read: a computational delay of exactly n periods whatever the work takes while it fits
-    in a period (a board's ``delay_s``, which the simulator applies the same way)."""
+    in a period (a board's ``delay_s``, which the simulator applies the same way).
+
+    ``predictor``: the C of the predictor's step (:func:`hsmc.codegen.predictor_c.
+    predictor_source` at the sketch's period), or None. With it (and ``delay_periods`` >= 1)
+    the estimate read at a tick is carried over the delay before the law sees it, one step
+    per period with the command the driver applies over that period (the one just sent,
+    then the queued ones in the order they will be sent): the simulator's predictor
+    (``hsmc.sim.closed_loop``: ``model_step`` with the inputs sent since)."""
     if gen.system == "quadrotor-stand":
         if estimator is not None:
             raise ValueError("the stand sketch has its own estimator (the complementary filter)")
-        if delay_periods:
+        if delay_periods or predictor is not None:
             raise ValueError("the stand sketch writes as it computes (delay_periods = 0)")
         return stand_sketch(gen, name)
     if not (isinstance(delay_periods, int) and 0 <= delay_periods <= 255):
         raise ValueError(f"delay_periods must be an integer in 0..255, got {delay_periods!r}")
+    if predictor is not None and delay_periods == 0:
+        raise ValueError("the predictor carries the estimate over a delay: delay_periods >= 1")
     period_us = int(round(1e6 / gen.rate_hz))
     if period_us < 1:
         raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
@@ -82,7 +96,7 @@ def sketch(
     what = f"{gen.controller} for {gen.system}"
     counts = 2 * pins.counts_per_rev
     seam, record_u = _seam(counts, estimator, delay_periods)
-    queue, work, pil_send, send = _timing(delay_periods, estimator is not None)
+    queue, work, pil_send, send = _timing(delay_periods, estimator is not None, predictor)
     # with a board's estimator the duty is the nearest step, as the simulator's resolution
     # (hsmc.sim quantizes the command to the nearest of its pwm_steps); without, truncated
     duty_expr = "(int)d" if estimator is None else "(int)(d + 0.5F)"
@@ -244,10 +258,12 @@ void loop()
 """
 
 
-def _timing(delay_periods: int, estimator: bool) -> tuple[str, str, str, str]:
+def _timing(
+    delay_periods: int, estimator: bool, predictor: str | None = None
+) -> tuple[str, str, str, str]:
     """The C of the command's timing: the queue of commands (none when written as
-    computed), the loop's work from the period's tick on, and the queue's two functions
-    for the simavr driver's events (``HSMC_PIL``) and for the pins."""
+    computed) and the predictor over it, the loop's work from the period's tick on, and the
+    queue's two functions for the simavr driver's events (``HSMC_PIL``) and for the pins."""
     stop = """    if (code != HSMC_OK) {
         writeDuty(0.0F, code); /* safe stop: duty 0, nothing else */
         stop_code = code;
@@ -276,12 +292,13 @@ static unsigned char queued_dir[HSMC_DELAY_PERIODS];
 static float queued_u[HSMC_DELAY_PERIODS]; /* what each queued command sends [N m] */
 static unsigned char queue_head = 0;
 static float sent_u = 0; /* the input the driver is applying [N m] */
-{_LAST_U if estimator else ""}"""
+{_LAST_U if estimator else ""}{_predict(predictor)}"""
+    predict_call = "\n    predict(y); /* over the delay */" if predictor else ""
     work = f"""    /* the tick: the queued command from {n} period(s) ago to the driver, then the
      * sensors; the estimator gets the input applied over the period just ended */
 {"    last_u = sent_u;" if estimator else ""}
     sendQueued(queue_head);
-    readSensors(y, dt);
+    readSensors(y, dt);{predict_call}
     const int code = hsmc_step(&state, y, dt, &u);
 {stop}
     queueCommand(queue_head, u);
@@ -311,6 +328,26 @@ static void queueCommand(unsigned char i, float u)
     queued_u[i] = (u < 0 ? -U_FULL : U_FULL) * duty / 255.0F;
 }"""
     return queue, work, pil_send, send
+
+
+def _predict(predictor: str | None) -> str:
+    """The predictor's step and ``predict(y)``, which carries the estimate over the queue."""
+    if predictor is None:
+        return ""
+    return f"""
+/* THE PREDICTOR: the estimate read at this tick carried over the delay on the controller's
+ * model, one step a period with the command applied over it: the one just sent, then the
+ * queued ones in the order they go out (hsmc.sim.closed_loop's predictor) */
+{predictor}
+static void predict(hsmc_real y[4])
+{{
+    float x[4] = {{(float)y[0], (float)y[1], (float)y[2], (float)y[3]}};
+    hsmc_predict_step(x, sent_u);
+    for (unsigned char j = 1; j < HSMC_DELAY_PERIODS; j++)
+        hsmc_predict_step(x, queued_u[(queue_head + j) % HSMC_DELAY_PERIODS]);
+    for (int i = 0; i < 4; i++) y[i] = (hsmc_real)x[i];
+}}
+"""
 
 
 _LAST_U = """/* the input the driver applied over the period just ended [N m] (the observer's) */

@@ -25,7 +25,7 @@ from .avr import F_CPU, available
 from .build import _sketch_ident
 from .build import write as write_c
 from .estimators_c import estimator_source
-from .predictor_c import predictor_cycles
+from .predictor_c import predictor_cycles, predictor_source
 
 #: The sketch's duty steps (analogWrite's 8 bits).
 SKETCH_PWM_STEPS = 255
@@ -41,6 +41,10 @@ class BoardSketch:
     u_max: float
     estimator_c: str
     delay_periods: int = 1
+    #: the predictor's C (:func:`hsmc.codegen.predictor_c.predictor_source`) when the board
+    #: asks for it, else None; its step's largest cost on the chip [cycles] where measured
+    predictor_c: str | None = None
+    predictor_cycles: int | None = None
 
 
 def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
@@ -81,36 +85,38 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
         raise ValueError(
             f"{where}: delay_s = {rec.delay_s:g} s is {delay} periods (accepted: 1 to 255)"
         )
+    pred_c, pred_cycles = None, None
     if rec.predictor:
-        raise ValueError(f"{where}: predictor = true: {_predictor_cost(rec, controller)}")
+        pred_cycles = _predictor_cost(rec, controller, where)
+        pred_c = predictor_source(controller.model, rec.period)
     q = 2.0 * math.pi / int(c1)
     wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
     src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
     p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
-    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src, delay)
+    return BoardSketch(
+        rec, p, float(rec.rate_hz), float(rec.u_max), src, delay, pred_c, pred_cycles
+    )
 
 
-def _predictor_cost(rec: BoardRecord, controller) -> str:
-    """Why the sketch carries no predictor, with its cost measured on the simulated chip."""
-    missing = available()
-    if missing is not None:
-        return (
-            "the predictor's C (hsmc.codegen.predictor_c) is not put in the sketch, and its "
-            f"cost on the ATmega2560 cannot be measured here ({missing}); accepted: false"
-        )
+def _predictor_cost(rec: BoardRecord, controller, where: str) -> int | None:
+    """The predictor step's largest cost on the simulated chip [cycles] (None where avr-gcc
+    and simavr are missing); refused when the delay's steps alone fill the period."""
+    if available() is not None:
+        return None
     with tempfile.TemporaryDirectory() as work:
         cycles = int(predictor_cycles(controller.model, rec.period, work, n=10).max())
     n = int(round(rec.delay_s * rec.rate_hz))
     share = n * cycles / (F_CPU * rec.period)
-    cost = (
-        f"one predictor step (RK4 on the controller's model, float, hsmc.codegen.predictor_c) "
-        f"takes {cycles:,} cycles = {cycles / F_CPU * 1e3:.2f} ms on the ATmega2560 "
-        f"(simavr); a delay of {n} period(s) needs {n} each period, {share:.2f} times the "
-        f"{rec.period * 1e3:g} ms period before the estimator and the law"
-    )
     if share >= 1.0:
-        return f"{cost}: the sketch would overrun, so it is not generated (accepted: false)"
-    return f"{cost}; the sketch does not carry the predictor (accepted: false)"
+        raise ValueError(
+            f"{where}: predictor = true: one predictor step (RK4 on the controller's model, "
+            f"float, hsmc.codegen.predictor_c) takes {cycles:,} cycles = "
+            f"{cycles / F_CPU * 1e3:.2f} ms on the ATmega2560 (simavr); a delay of {n} "
+            f"period(s) needs {n} each period, {share:.2f} times the {rec.period * 1e3:g} ms "
+            "period before the estimator and the law: the sketch would overrun (accepted: "
+            "false, or a rate at which the steps fit)"
+        )
+    return cycles
 
 
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
@@ -126,7 +132,14 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
     ident = _sketch_ident(out, sketch_name)
     if ident:
         path = out / f"{ident}.ino"
-        text = sketch(gen, ident, bs.pins, estimator=bs.estimator_c, delay_periods=bs.delay_periods)
+        text = sketch(
+            gen,
+            ident,
+            bs.pins,
+            estimator=bs.estimator_c,
+            delay_periods=bs.delay_periods,
+            predictor=bs.predictor_c,
+        )
         path.write_text(text)
         paths.append(path)
     return paths
