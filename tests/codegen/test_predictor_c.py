@@ -1,6 +1,7 @@
 """The predictor in C (hsmc.codegen.predictor_c), traced from the simulator's own step
 (hsmc.sim.closed_loop.model_step): on the host against the Python step, on the simulated
-ATmega2560 with its cost, and the board sketch's refusal that names that cost where it does not fit."""
+ATmega2560 with its cost, and the board sketch's refusal that names that cost where it does
+not fit."""
 
 from __future__ import annotations
 
