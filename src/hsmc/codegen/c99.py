@@ -96,6 +96,7 @@ def generate(
     u_max: float | None = None,
     y_max=None,
     zeta_max: float | None = None,
+    input_err=None,
 ) -> GeneratedC:
     """C99 header and source of ``controller`` (its model's nominal parameters, its gains).
 
@@ -116,6 +117,11 @@ def generate(
     zeta_max : float, optional
         ``"fixed"`` only: the range of zeta [x1's unit/s^2] (default
         ``hsmc.codegen.fixed.ZETA_MAX``); a larger ``|zeta|`` returns ``HSMC_FIXED_RANGE``.
+    input_err : 4 floats, optional
+        ``"fixed"`` only: a bound on the error of the y the law is given (the board's
+        ``--fixed`` estimator's, :meth:`hsmc.codegen.estimators_c.FixedEstimator.
+        law_input_err`), carried into the stated bounds: they are then against the exact
+        law at the exact estimator's outputs.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; accepted: {PRECISIONS}")
@@ -125,6 +131,12 @@ def generate(
         raise ValueError(f"u_max must be a positive finite number, got {u_max}")
     if zeta_max is not None and precision != "fixed":
         raise ValueError(f"zeta_max is a --fixed option; precision is {precision!r}")
+    if input_err is not None:
+        if precision != "fixed":
+            raise ValueError(f"input_err is a --fixed option; precision is {precision!r}")
+        input_err = tuple(float(v) for v in input_err)
+        if len(input_err) != 4 or not all(math.isfinite(v) and v >= 0 for v in input_err):
+            raise ValueError(f"input_err must be 4 finite numbers >= 0, got {input_err}")
     if precision == "fixed":
         from .fixed import ZETA_MAX
 
@@ -361,6 +373,7 @@ def generate(
             advance=[fold(e, precision) for e in advanced],
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
+            input_err=input_err,
         )
         if pairs:
             fxp.table_size(max(y_max[0], y_max[2]))  # refused before any work if too large

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..sim import estimators as est_mod
-from ..sim.estimators import EST_LEVANT, EST_MEASURED, N_EST_STATE, Estimator
+from ..sim.estimators import EST_KALMAN, EST_LEVANT, EST_MEASURED, N_EST_STATE, Estimator
 from .cprint import literal, printer
 
 #: The symbols the trace runs on: the two measured angles, the input sent over the last
@@ -237,3 +237,375 @@ def source(traced: TracedEstimator) -> str:
 def estimator_source(est, h, model=None, quantum=(0.0, 0.0), wraps=(0.0, 0.0)) -> str:
     """:func:`source` of :func:`trace`."""
     return source(trace(est, h, model, quantum, wraps))
+
+
+# -- --fixed: the linear estimators in 32-bit fixed point, with their error bound ---------
+#: The float rounding of an output (int32 to float, to nearest): relative.
+_FLT_OUT = 2.0**-24 * (1.0 + 2.0**-23)
+#: Relative margin on the derived bounds for the float64 products of two coefficients the
+#: folding makes (b0 / h and the like): each within 2^-53 of the real product.
+_COEF_MARGIN = 1e-12
+
+
+@dataclass(frozen=True)
+class FixedEstimator:
+    """A ``--fixed`` estimator: its C and the bound on its error.
+
+    Attributes
+    ----------
+    source : str
+        C (C99 and C++) defining ``static void hsmc_estimate(const float q[2], float u_prev,
+        hsmc_real y[4])`` as :func:`source` does, the recursion in 32-bit fixed point.
+    err : tuple of 4 floats
+        Bound on ``|y_i - exact_i|`` before the output's float rounding, at every sample
+        (exact: the Python estimator in real arithmetic on the same float inputs and its
+        float64 coefficients); the float rounding adds at most ``|y_i| 2^-24 (1 + 2^-23)``
+        (:meth:`at`). 0 for an angle passed on as measured.
+    state_err : tuple
+        The steady bound on each fixed-point state's error that ``err`` is derived from.
+    q_max : (float, float)
+        Accepted ``|q1|, |q3|`` [rad]; ``u_max``: accepted ``|u_prev|`` (0: the estimator
+        does not read it). Outside them (or NaN) the outputs are NaN (the law then returns
+        ``HSMC_BAD_INPUT``) and the estimator starts again at the next sample.
+    formats : dict
+        Fractional bits of the inputs and states.
+    """
+
+    source: str
+    err: tuple
+    state_err: tuple
+    q_max: tuple
+    u_max: float
+    formats: dict
+
+    def at(self, y):
+        """The bound on ``|y - exact|`` at the outputs ``y`` (n, 4) the C gave."""
+        import numpy as np
+
+        return np.asarray(self.err) + np.abs(np.asarray(y, float)) * _FLT_OUT
+
+    def law_input_err(self, y_max) -> tuple:
+        """What the law's input bound adds for this estimator at inputs within ``y_max``
+        (4 values, the law's accepted box): :attr:`err` plus the float rounding there."""
+        return tuple(e + (m * _FLT_OUT if e else 0.0) for e, m in zip(self.err, y_max, strict=True))
+
+
+def _numeric(e, values: dict):
+    """``e`` with the literal symbols replaced by their float64 values, the tree kept (no
+    number distributed over a sum: the difference ``q1 - E0`` stays one exact subtraction);
+    the numbers of a product multiplied into one coefficient."""
+    if e in values:
+        return values[e]
+    if not e.args:
+        return e
+    args = [_numeric(a, values) for a in e.args]
+    if all(a.is_Number for a in args):
+        return e.func(*args)
+    if isinstance(e, sp.Mul):
+        c = math.prod(float(a) for a in args if a.is_Number)
+        rest = [a for a in args if not a.is_Number]
+        if c == 0.0:
+            return sp.Integer(0)
+        if c == 1.0 and len(rest) == 1:
+            return rest[0]
+        return sp.Mul(*([] if c == 1.0 else [sp.Float(c)]), *rest, evaluate=False)
+    return e.func(*args, evaluate=False)
+
+
+def _gain_sum(A):
+    """A function ``v -> bound of sum_j |A^j| v`` (v >= 0) for a stable A: the first N
+    powers summed exactly (S), the tail ``T = sum_{j>=N} |A^j| v <= |A^N| (S v + T)``
+    bounded row by row with ``||T|| <= t ||S v||``, ``t = ||A^N|| / (1 - ||A^N||)`` (max
+    norm): rows of A^N that are 0 (a delay, the last angle) get no tail."""
+    import numpy as np
+
+    n = A.shape[0]
+    S, P = np.zeros((n, n)), np.eye(n)
+    for _ in range(100_000):
+        S += np.abs(P)
+        P = P @ A
+        if np.abs(P).sum(axis=1).max() <= 1e-6:
+            break
+    else:
+        raise ValueError("--fixed: the estimator's recursion does not settle (unstable)")
+    PN = np.abs(P)
+    rows = PN.sum(axis=1)
+    t = rows.max() / (1.0 - rows.max())
+
+    def g(v):
+        w = S @ v
+        return (w + PN @ w + rows * t * np.abs(w).max()) * (1.0 + 1e-9)
+
+    def peak(v):
+        """Bound of ``max_k |A^k| v``: the first N powers, then the same tail."""
+        w, Q = np.zeros(n), np.eye(n)
+        for _ in range(k_max):
+            w = np.maximum(w, np.abs(Q) @ v)
+            Q = Q @ A
+        return (w + PN @ w + rows * t * np.abs(w).max()) * (1.0 + 1e-9)
+
+    k_max = _ + 1
+    return g, peak
+
+
+def fixed_estimator(
+    est: Estimator,
+    h: float,
+    model=None,
+    quantum=(0.0, 0.0),
+    wraps=(0.0, 0.0),
+    q_max=(2 * math.pi, 2 * math.pi),
+    u_max: float | None = None,
+) -> FixedEstimator:
+    """The ``--fixed`` C of a linear estimator (difference, filtered, kalman, luenberger):
+    the equations :func:`trace` gives, printed by the law's fixed-point emitter
+    (:class:`hsmc.codegen.fixed.Emitter`: Q formats from an interval analysis, 10-MUL
+    products, the error bound of each value) with the states kept as ``int32_t``.
+
+    The recursion's error is bounded as a linear system's: at each sample the computed
+    state is ``A s + B w + r`` with ``|r| <= rho`` (the emitter's bound of one sample's
+    rounding, inputs' truncation included, over the states' range), so its error is at most
+    ``sum_j |A^j| rho`` (A stable); the states' range is ``sum_j |A^j| |B| w_max`` (and the
+    first sample's), from the accepted inputs ``q_max``, ``u_max``.
+
+    Raises
+    ------
+    ValueError
+        For Levant's differentiator (its signed powers have no Lipschitz bound at 0: an
+        error does not stay bounded by a fixed-point recursion's rounding), an observer with
+        a revolute wrap (its nearest-upright offset is a jump an error can straddle), the
+        ``measured`` kind; each naming ``--float``.
+    """
+    import numpy as np
+
+    from .fixed import Emitter
+    from .fxhelpers import helpers
+    from .qformat import Fx, c_int, q_format
+
+    if est.code == EST_LEVANT:
+        raise ValueError(
+            "--fixed has no Levant differentiator: its signed powers |e|^(1/2), |e|^(2/3) "
+            "have no Lipschitz bound at e = 0, so no bound on a fixed-point recursion's error "
+            "holds; use --float (or a difference, filtered, kalman or luenberger estimator)"
+        )
+    if est.code == EST_KALMAN and any(w != 0.0 for w in wraps):
+        raise ValueError(
+            f"--fixed {est.kind}: the observer's nearest-upright offset for a revolute angle "
+            f"(wraps {tuple(wraps)}) is a jump of 2 pi that an error can straddle, so no bound "
+            "holds; use --float, or wraps (0, 0) (the observer about the upright at 0)"
+        )
+    q_max = tuple(float(v) for v in q_max)
+    if len(q_max) != 2 or not all(math.isfinite(v) and v > 0 for v in q_max):
+        raise ValueError(f"q_max must be 2 positive finite numbers [rad], got {q_max}")
+    tr_ = trace(est, h, model, quantum, wraps)
+    atoms = set()
+    for part in (*tr_.first, *tr_.later):
+        for e in part:
+            atoms |= sp.sympify(e).free_symbols
+    values = {
+        s: sp.Float(float(s.name[:-1]))
+        for s in atoms
+        if s not in (Y1, Y3, U_PREV, *E_SYMS) and s.name.endswith("F")
+    }
+    uses_u = any(U_PREV in sp.sympify(e).free_symbols for e in tr_.later[0] + tr_.later[1])
+    if uses_u:
+        if u_max is None or not (math.isfinite(u_max) and u_max > 0):
+            raise ValueError(
+                f"--fixed {est.kind}: the observer reads the input sent; u_max (its accepted "
+                f"|u_prev|, the actuator's limit) must be a positive finite number, got {u_max}"
+            )
+        u_max = float(u_max)
+    else:
+        u_max = 0.0
+    zero_E = {s: sp.Integer(0) for s in E_SYMS}
+    first_out = [sp.sympify(e).xreplace(zero_E) for e in tr_.first[0]]
+    first_state = [sp.sympify(e).xreplace(zero_E) for e in tr_.first[1]]
+    later_out = [sp.sympify(e) for e in tr_.later[0]]
+    later_state = [sp.sympify(e) for e in tr_.later[1]]
+    act = [i for i in range(N_EST_STATE) if later_state[i] != E_SYMS[i]]
+    frozen = {E_SYMS[i]: first_state[i] for i in range(N_EST_STATE) if i not in act}
+    if any(not sp.sympify(v).is_Number for v in frozen.values()):
+        raise RuntimeError("--fixed estimator: a state read but never updated is not a number")
+    later_out = [e.xreplace(frozen) for e in later_out]
+    later_state = [later_state[i].xreplace(frozen) for i in act]
+    first_state = [first_state[i] for i in act]
+    W = [Y1, Y3, U_PREV]
+    S = [E_SYMS[i] for i in act]
+    n = len(act)
+
+    def jac(exprs, syms):
+        out = np.zeros((len(exprs), len(syms)))
+        for r, e in enumerate(exprs):
+            en = sp.expand(e.xreplace(values))
+            poly = sp.Poly(en, *W, *S)
+            if poly.total_degree() > 1 or float(poly.coeff_monomial(1)) != 0.0:
+                raise ValueError(f"--fixed estimator: {est.kind} is not linear ({en})")
+            for c, s in enumerate(syms):
+                out[r, c] = float(en.coeff(s))
+        return out
+
+    A, B = jac(later_state, S), jac(later_state, W)
+    B0 = jac(first_state, W)
+    Cm = jac(later_out, S)
+    if np.abs(np.linalg.eigvals(A)).max() >= 1.0:
+        raise ValueError(f"--fixed {est.kind}: the estimator's recursion is not stable")
+    gsum, peak = _gain_sum(A)
+    w_max = np.array([q_max[0], q_max[1], u_max])
+    # the state at sample k: A^(k-1) B0 w_0 (the first sample's) + sum_j A^j B w_(k-1-j)
+    M = gsum(np.abs(B) @ w_max) + peak(np.abs(B0) @ w_max)
+    M = M * (1 + _COEF_MARGIN)
+
+    f_in = [q_format(q_max[0]), q_format(q_max[1]), q_format(u_max) if uses_u else 0]
+    env_in = {
+        W[i]: Fx(f"v_{W[i]}", f_in[i], -w_max[i], w_max[i], 2.0 ** -f_in[i])
+        for i in range(3)
+        if i < 2 or uses_u
+    }
+
+    def emit(state_exprs, out_exprs, box):
+        """The sample's C: (lines, new states' Fx in the states' formats, outputs' Fx)."""
+        env = dict(env_in)
+        fs = [q_format(b) for b in box]
+        for j, s in enumerate(S):
+            env[s] = Fx(f"s{act[j]}", fs[j], -box[j], box[j], 0.0)
+        exprs = [*state_exprs, *out_exprs]
+        subs, red = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
+        defs = {lhs: _numeric(rhs, values) for lhs, rhs in subs}
+        em = Emitter(defs, env, prefix="", share_products=True)
+        em.lines = []
+        news = []
+        for j, e in enumerate(red[:n]):
+            v = em.value(_numeric(e, values))
+            k = fs[j] - v.f
+            if k > 0:  # exact: the state fits its format (its range M + e)
+                text = v.c
+                while k > 0:
+                    text, k = f"hsmc_sl({text}, {min(k, 7)})", k - 7
+                v = replace_fx(v, c=text, f=fs[j])
+            elif k < 0:
+                v = replace_fx(v, c=f"hsmc_sr({v.c}, {-k})", f=fs[j], err=v.err + 2.0 ** -fs[j])
+            em.lines.append(f"const int32_t n{act[j]} = {v.c};")
+            news.append(replace_fx(v, c=f"n{act[j]}"))
+        outs = []
+        for e in red[n:]:
+            if e in (Y1, Y3):  # the angle as measured: the float itself
+                outs.append(None)
+                continue
+            v = em.value(_numeric(e, values)) if not e.is_Number else None
+            outs.append(v)
+        return em.lines, news, outs, fs
+
+    # the steady state error: e = G (rho + rho0), rho over the states' range M + e
+    e = np.zeros(n)
+    for _ in range(8):
+        _, news, _, _ = emit(later_state, later_out, M + e)
+        rho = np.array([v.err for v in news])
+        _, news0, _, _ = emit(first_state, first_out, M + e)
+        rho0 = np.array([v.err for v in news0])
+        e_new = gsum(rho + rho0)
+        if np.all(e_new <= e):
+            break
+        e = np.maximum(e, e_new) * (1 + 1e-6)
+    else:
+        raise RuntimeError("--fixed estimator: the error bound does not settle")
+    box = M + e
+    lines, news, outs, fs = emit(later_state, later_out, box)
+    lines0, news0, outs0, _ = emit(first_state, first_out, box)
+    err = []
+    for i, (v, v0) in enumerate(zip(outs, outs0, strict=True)):
+        if later_out[i] in (Y1, Y3):
+            err.append(0.0)
+            continue
+        # the local error over the range, plus the state's error through C
+        e_i = (v.err if v is not None else 0.0) + float(np.abs(Cm[i]) @ e)
+        e_i = max(e_i, v0.err if v0 is not None else 0.0)
+        err.append(e_i * (1 + _COEF_MARGIN) + _COEF_MARGIN * (v.m if v is not None else 0.0))
+    src = _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, u_max,
+                        f_in, uses_u, later_out, first_out, c_int, helpers)  # fmt: skip
+    formats = {"q1": f_in[0], "q3": f_in[1], **({"u_prev": f_in[2]} if uses_u else {})}
+    formats |= {f"E{i}": f for i, f in zip(act, fs, strict=True)}
+    return FixedEstimator(src, tuple(err), tuple(float(v) for v in e), q_max, u_max, formats)
+
+
+def replace_fx(v, **kw):
+    from dataclasses import replace
+
+    return replace(v, **kw)
+
+
+def _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, u_max, f_in,
+                  uses_u, later_out, first_out, c_int, helpers) -> str:  # fmt: skip
+    """The C of :func:`fixed_estimator` from its emitted samples."""
+    from .cprint import float_bits
+
+    d = tr_.estimator.describe()
+    what = ", ".join(f"{k}={v}" for k, v in d.items() if k != "kind")
+
+    def body(lns, nws, ots, out_exprs, ind):
+        text = [f"{ind}{ln}" for ln in lns]
+        text += [f"{ind}hsmc_est_X[{j}] = {v.c};" for j, v in enumerate(nws)]
+        for i, (v, e) in enumerate(zip(ots, out_exprs, strict=True)):
+            if e in (Y1, Y3):
+                val = "q[0]" if e == Y1 else "q[1]"
+            elif v is None:
+                val = literal(float(e), "float")
+            else:
+                val = f"hsmc_flt({v.c}, {v.f})"
+            text.append(f"{ind}y[{i}] = (hsmc_real){val};")
+        return text
+
+    n = len(act)
+    checks = [f"hsmc_est_in(q[0], 0x{float_bits(q_max[0]):08X}UL)",
+              f"hsmc_est_in(q[1], 0x{float_bits(q_max[1]):08X}UL)"]  # fmt: skip
+    if uses_u:
+        checks.append(f"hsmc_est_in(u_prev, 0x{float_bits(u_max):08X}UL)")
+    loads = [f"            const int32_t s{i} = hsmc_est_X[{j}];" for j, i in enumerate(act)]
+    voids = "            " + " ".join(f"(void)s{i};" for i in act)
+    out = [
+        f"/* the {d['kind']} estimator{f' ({what})' if what else ''} at h = {tr_.h!r} s in",
+        " * --fixed: traced from hsmc.sim.estimators.estimate (hsmc.codegen.estimators_c), the",
+        " * simulator's equations and coefficients printed in 32-bit fixed point by the law's",
+        " * emitter (hsmc.codegen.fixed); states E"
+        + ", E".join(f"{i} in Q{f}" for i, f in zip(act, fs, strict=True))
+        + ". Outside |q1| <= "
+        + f"{q_max[0]:.9g}, |q3| <= {q_max[1]:.9g}"
+        + (f", |u_prev| <= {u_max:.9g}" if uses_u else "")
+        + " (or NaN) the outputs are NaN",
+        " * and the estimator starts again at the next sample. */",
+        *helpers(None),
+        "/* |x| <= bound (false for NaN), on the IEEE bits */",
+        "static int hsmc_est_in(float x, uint32_t bound_bits)",
+        "{",
+        "    union { float f; uint32_t u; } v;",
+        "    v.f = x;",
+        "    return (v.u & 0x7FFFFFFFUL) <= bound_bits;",
+        "}",
+        f"static int32_t hsmc_est_X[{n}];",
+        "static unsigned char hsmc_est_started = 0;",
+        "static void hsmc_estimate(const float q[2], float u_prev, hsmc_real y[4])",
+        "{",
+        "    (void)u_prev;",
+        f"    if (!({' && '.join(checks)})) {{",
+        "        hsmc_est_started = 0;",
+        "        y[0] = y[1] = y[2] = y[3] = (hsmc_real)NAN;",
+        "        return;",
+        "    }",
+        "    {",
+        f"        const int32_t v_q1 = hsmc_fx(q[0], {f_in[0]});",
+        f"        const int32_t v_q3 = hsmc_fx(q[1], {f_in[1]});",
+        *([f"        const int32_t v_u_prev = hsmc_fx(u_prev, {f_in[2]});"] if uses_u else []),
+        "        (void)v_q1; (void)v_q3;" + (" (void)v_u_prev;" if uses_u else ""),
+        "        if (!hsmc_est_started) {",
+        "            hsmc_est_started = 1;",
+        *body(lines0, news0, outs0, first_out, "            "),
+        "            return;",
+        "        }",
+        "        {",
+        *loads,
+        voids,
+        *body(lines, news, outs, later_out, "            "),
+        "        }",
+        "    }",
+        "}",
+    ]
+    return "\n".join(out) + "\n"

@@ -114,6 +114,10 @@ class Emitter:
         it, see :class:`FixedBounds`).
     zeta_den : sympy expression, optional
         zeta's divisor: ``div_err`` applies to that division only (None: to every one).
+    share_products : bool
+        Name each product and print it once: a second product of the same two integers
+        (``b1 d`` with ``b1 = 2 b0`` beside ``b0 d``: the same integer, another format)
+        reuses the first call.
     """
 
     def __init__(
@@ -126,7 +130,9 @@ class Emitter:
         q_max: float = math.inf,
         div_err: float | None = None,
         zeta_den=None,
+        share_products: bool = False,
     ):
+        self.products = {} if share_products else None
         self.defs, self.env = dict(defs), dict(env)
         self.q_max, self.div_err, self.zeta_den = q_max, div_err, zeta_den
         self.div_parts: list = []
@@ -162,8 +168,11 @@ class Emitter:
             v = self.value(d)
             if lo is not None:  # the exact value is known to lie in [lo, hi] (a sine)
                 v = replace(v, lo=max(v.lo, lo), hi=min(v.hi, hi))
-            self.lines.append(f"const int32_t {name} = {v.c};")
-            fx = replace(v, c=name)
+            if self.products is not None and v.c.startswith("((int32_t)"):
+                fx = v  # a number: its literal (a shared product is keyed on the integers)
+            else:
+                self.lines.append(f"const int32_t {name} = {v.c};")
+                fx = replace(v, c=name)
         self.env[s] = fx
         return fx
 
@@ -219,7 +228,15 @@ class Emitter:
         if a.c == b.c and a.lo <= 0 <= a.hi:
             lo = 0.0
         err = a.m * b.err + b.m * a.err + a.err * b.err + MULHI_ERR * 2.0**-f
-        return Fx(f"hsmc_mulhi({a.c}, {b.c})", f, lo, hi, err)
+        text = f"hsmc_mulhi({a.c}, {b.c})"
+        if self.products is not None:  # one call per pair of integers (a call is opaque)
+            if text not in self.products:
+                self.products[text] = f"{self.prefix}m{len(self.products)}"
+                self.lines.append(f"const int32_t {self.products[text]} = {text};")
+            else:
+                self.muls -= 1
+            text = self.products[text]
+        return Fx(text, f, lo, hi, err)
 
     def square(self, x: Fx) -> Fx:
         r = self.mulhi(x, x)
@@ -464,6 +481,7 @@ def program(
     q_max,
     sign_err=0.0,
     div_err=None,
+    input_err=None,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -487,6 +505,11 @@ def program(
         The (x5, x6) update in symbols x5, x6, zeta, h.
     h_box : (float, float)
         Accepted step h [s].
+    input_err : 4 floats, optional
+        A bound on the error of y (x1..x4) the law is given, beyond its own truncation
+        (a ``--fixed`` estimator's, :meth:`hsmc.codegen.estimators_c.FixedEstimator.
+        law_input_err`): the bounds are then against the exact law at the exact
+        estimator's outputs, which lie within the box widened by it.
 
     Returns
     -------
@@ -496,11 +519,13 @@ def program(
     xs = list(box)
     env = {}
     lines = []
+    extra = [0.0] * 6 if input_err is None else [*map(float, input_err), 0.0, 0.0]
     for i, x in enumerate(xs):
         f = q_format(box[x])
         src = f"y[{i}]" if i < 4 else str(x)
         lines.append(f"const int32_t v_{x} = hsmc_fx({src}, {f});")
-        env[x] = Fx(f"v_{x}", f, -box[x], box[x], 2.0**-f)
+        e = extra[i]
+        env[x] = Fx(f"v_{x}", f, -box[x] - e, box[x] + e, 2.0**-f + e)
     all_defs = dict(defs)
     all_defs.update({s: ("clip", e, -1.0, 1.0) for s, e in sums.items()})
     all_defs.update({s: ("switch", a) for s, a in switches})
