@@ -420,8 +420,9 @@ class Emitter:
 def sincos(em: Emitter, angle, x: Fx):
     """Emit sin and cos of the angle ``x``: ``x = k 2^-STEP_BITS + b`` with the nearest k
     (a shift and a mask, exact), the tables' Q30 ``sin``, ``cos`` of ``|k| 2^-STEP_BITS``
-    (sin odd, cos even) and ``sin b = b``, ``cos b = 1 - b^2/2``, ``|b| <= 2^-(STEP_BITS+1)``
-    (the remainder series bounded in the error).
+    (sin odd, cos even) and the first-order terms ``sin b = b``, ``cos b = 1``,
+    ``|b| <= 2^-(STEP_BITS+1)`` (the remainder, at most ``b^2/2 + |b|^3/6``, bounded in the
+    error): two products an angle.
 
     Returns the Fx of sin and cos.
     """
@@ -445,18 +446,16 @@ def sincos(em: Emitter, angle, x: Fx):
     ]
     b_max = 2.0 ** -(STEP_BITS + 1)
     e_b = x.err  # b itself is exact: only x's own truncation
-    Sk, Ck, B, H = sp.symbols(f"S_{name} C_{name} b_{name} h_{name}", real=True)
+    Sk, Ck, B = sp.symbols(f"S_{name} C_{name} b_{name}", real=True)
     q30 = 2.0**-31  # table rounding
     em.env[Sk] = Fx(f"S_{name}", 30, -1.0, 1.0, q30)
     em.env[Ck] = Fx(f"C_{name}", 30, -1.0, 1.0, q30)
     em.env[B] = Fx(f"b_{name}", fb, -b_max, b_max, e_b)
-    h = em.square(em.env[B])  # b^2 in Q(2 fb - 32) is b^2/2 with one more fractional bit
-    em.lines.append(f"const int32_t h_{name} = {h.c}; /* b^2/2 */")
-    em.env[H] = replace(h, c=f"h_{name}", f=h.f + 1, lo=0.0, hi=b_max**2 / 2, err=h.err / 2)
     b_tot = b_max + e_b
-    series = b_tot**3 / 6 + b_tot**4 / 24  # sin b - b, cos b - (1 - b^2/2)
-    s_fx = em.value(Sk - Sk * H + Ck * B)
-    c_fx = em.value(Ck - Ck * H - Sk * B)
+    # sin(kD + b) - (S + C b) = S (cos b - 1) + C (sin b - b): at most b^2/2 + |b|^3/6
+    series = b_tot**2 / 2 + b_tot**3 / 6
+    s_fx = em.value(Sk + Ck * B)
+    c_fx = em.value(Ck - Sk * B)
     out = []
     for v, nm in ((s_fx, f"sin_{name}"), (c_fx, f"cos_{name}")):
         v = replace(v, err=v.err + series, lo=max(v.lo, -1.0), hi=min(v.hi, 1.0))

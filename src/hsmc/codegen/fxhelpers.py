@@ -9,7 +9,9 @@ import math
 
 #: The sine and cosine tables' step is 2^-STEP_BITS rad (a binary step: the table index and
 #: the remainder are a shift and a mask of the angle); 4 bytes an entry each, in flash on AVR.
-STEP_BITS = 8
+#: 2^-9: the first-order remainder (``b^2/2`` at ``|b| <= 2^-10``, 4.8e-7) with two products
+#: an angle instead of five for the second order at 2^-8 (25.7 kB of tables for 2 pi).
+STEP_BITS = 9
 
 
 def helpers(angle_max: float | None, recip: bool = False) -> list[str]:
@@ -177,7 +179,7 @@ MULHI_C = [
 
 
 #: Largest table (entries each): two of them, 32 kB of the 64 kB that ``pgm_read_dword``
-#: reaches on AVR; angles up to 16 rad.
+#: reaches on AVR; angles up to 8 rad.
 TABLE_MAX = 4096
 
 
