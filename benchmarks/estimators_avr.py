@@ -1,12 +1,15 @@
 """The estimators' cost on the ATmega2560 (simavr, 16 MHz) and the pendubot's step with them.
 
 Each estimator of the board record, its C traced from hsmc.sim.estimators
-(hsmc.codegen.estimators_c), runs 3,000 samples of encoder-like angles (2048 counts/rev,
-tests/codegen/test_estimators_c.py's signal) on the simulated chip: the cycles of each
-``hsmc_estimate`` call (median, max) and the largest difference from the Python estimator.
-Then Theorem 1 with the tuned gains (k=6, eta=0.2, k1=45, k2=20) in ``--fixed`` (sgn) and
-``--float`` (sat:0.02 with the anti-windup, u_max 3): ``hsmc_step``'s cycles over 40
-states within 0.01 of the upright (seed 0), and the sum with each estimator's max. Run::
+(hsmc.codegen.estimators_c) in ``--float`` and in ``--fixed`` (``fixed_estimator``; Levant
+refused; the observers without the revolute wrap), runs 3,000 samples of encoder-like
+angles (2048 counts/rev, tests/codegen/test_estimators_c.py's signal) on the simulated chip:
+the cycles of each ``hsmc_estimate`` call (median, max), the largest difference from the
+Python estimator and, for ``--fixed``, the stated bound on the rates' error. Then Theorem 1
+with the tuned gains (k=6, eta=0.2, k1=45, k2=20) in ``--fixed`` (sgn) and ``--float``
+(sat:0.02 with the anti-windup, u_max 3): ``hsmc_step``'s max over 40 states within 0.01 of
+the upright (seed 0) and in the firmware's 1 kHz loop closed around the plant (2 s from a
+0.05 rad/s kick), and the sum with each estimator's max of the same precision. Run::
 
     python benchmarks/estimators_avr.py
 
@@ -25,7 +28,7 @@ import numpy as np
 from hsmc import codegen, control, systems
 from hsmc.codegen import avr
 from hsmc.codegen.estimators_avr import run_estimator
-from hsmc.codegen.estimators_c import estimator_source
+from hsmc.codegen.estimators_c import estimator_source, fixed_estimator
 from hsmc.sim.estimators import N_EST_STATE, Estimator, estimate
 
 PEND = systems.get("pendubot")
@@ -56,6 +59,17 @@ def _signal(n=3000, seed=0):
     return fed[:, [0, 2]], fed[:, 1]
 
 
+def _python(est, q, u, model, wraps):
+    par = est.parameters(H, model, (COUNT, COUNT))
+    E = np.zeros(N_EST_STATE)
+    return np.array(
+        [
+            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *wraps)
+            for k in range(len(q))
+        ]
+    )
+
+
 def main():
     if avr.available():
         sys.exit(avr.available())
@@ -70,28 +84,50 @@ def main():
             gen = codegen.generate(ctrl, rate_hz=1000.0, precision=prec, u_max=3.0)
             c = avr.measure_cycles(gen, states, Path(work) / prec)
             laws[name] = int(c.max())
-        print("estimator                          cycles median   max   (us)  max |C - Python|")
-        rows = []
-        for est in ESTIMATORS:
-            src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
-            cyc, y = run_estimator(src, q, u, Path(work) / est.kind)
-            par = est.parameters(H, model, (COUNT, COUNT))
-            E = np.zeros(N_EST_STATE)
-            ref = np.array(
-                [
-                    estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *WRAPS)
-                    for k in range(len(q))
-                ]
+            # the same law in the firmware's 1 kHz loop closed around the plant (2 s)
+            res = avr.processor_in_the_loop(
+                PEND,
+                ctrl,
+                [0, 0.05, 0, 0],
+                gen=gen,
+                t_final=2.0,
+                work_dir=Path(work) / f"pil-{prec}",
             )
+            laws[name + ", closed loop"] = int(res.step_cycles.max())
+        print(
+            "estimator                          precision  cycles median   max   (us)"
+            "  max |C - Python|  stated bound (rates)"
+        )
+        rows = {}
+        for est in ESTIMATORS:
             d = est.describe()
             label = d["kind"] + "".join(f" {k}={v}" for k, v in d.items() if k not in ("kind",))
-            rows.append((label, int(cyc.max())))
-            print(f"{label[:34]:34s} {int(np.median(cyc[1:])):13d} {int(cyc.max()):5d} "
-                  f"{cyc.max() / 16:6.0f}  {np.abs(y - ref).max():.1e}")  # fmt: skip
+            for prec in ("float", "fixed"):
+                bound = "float rounding"
+                wraps = WRAPS
+                if prec == "float":
+                    src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
+                else:
+                    wraps = (0.0, 0.0)  # the fixed observers: about the upright at 0
+                    try:
+                        fx = fixed_estimator(est, H, model, (COUNT, COUNT), wraps, u_max=3.0)
+                    except ValueError as e:
+                        print(f"{label[:34]:34s} fixed      refused: {str(e).split(':')[0]}")
+                        continue
+                    src = fx.source
+                    bound = f"{fx.err[1]:.1e}, {fx.err[3]:.1e}"
+                cyc, y = run_estimator(src, q, u, Path(work) / f"{est.kind}-{prec}")
+                ref = _python(est, q, u, model, wraps)
+                rows[(label, prec)] = int(cyc.max())
+                print(f"{label[:34]:34s} {prec:9s} {int(np.median(cyc[1:])):13d} "
+                      f"{int(cyc.max()):5d} {cyc.max() / 16:6.0f}  "
+                      f"{np.abs(y - ref).max():16.1e}  {bound}")  # fmt: skip
     for name, c in laws.items():
+        prec = "fixed" if name.startswith("fixed") else "float"
         print(f"\nTheorem 1 tuned, {name}: hsmc_step max {c} cycles ({c / 16:.0f} us); with:")
-        for label, e in rows:
-            print(f"  {label[:34]:34s} {c + e:6d} cycles = {(c + e) / 16e3:.3f} ms")
+        for (label, p), e in rows.items():
+            if p == prec:
+                print(f"  {label[:34]:34s} ({p}) {c + e:6d} cycles = {(c + e) / 16e3:.3f} ms")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from ..sim.simulate import revolute_of
 from .arduino import Pins, sketch
 from .build import _sketch_ident
 from .build import write as write_c
-from .estimators_c import estimator_source
+from .estimators_c import estimator_source, fixed_estimator
 
 #: The sketch's duty steps (analogWrite's 8 bits).
 SKETCH_PWM_STEPS = 255
@@ -36,6 +36,9 @@ class BoardSketch:
     rate_hz: float
     u_max: float
     estimator_c: str
+    #: the --fixed estimator (:class:`hsmc.codegen.estimators_c.FixedEstimator`), or why
+    #: there is none (the message :func:`write` raises for a --fixed law)
+    estimator_fixed: object = None
 
 
 def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
@@ -70,8 +73,14 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
     q = 2.0 * math.pi / int(c1)
     wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
     src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
+    try:
+        fx = fixed_estimator(
+            rec.estimator, rec.period, controller.model, (q, q), wraps, u_max=float(rec.u_max)
+        )
+    except ValueError as e:
+        fx = f"{where}: {e}"
     p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
-    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src)
+    return BoardSketch(rec, p, float(rec.rate_hz), float(rec.u_max), src, fx)
 
 
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
@@ -87,6 +96,11 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
     ident = _sketch_ident(out, sketch_name)
     if ident:
         path = out / f"{ident}.ino"
-        path.write_text(sketch(gen, ident, bs.pins, estimator=bs.estimator_c))
+        est_c = bs.estimator_c
+        if gen.precision == "fixed":  # the --fixed law gets the --fixed estimator
+            if isinstance(bs.estimator_fixed, str):
+                raise ValueError(bs.estimator_fixed)
+            est_c = bs.estimator_fixed.source
+        path.write_text(sketch(gen, ident, bs.pins, estimator=est_c))
         paths.append(path)
     return paths

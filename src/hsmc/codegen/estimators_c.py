@@ -572,6 +572,7 @@ def _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, 
         + (f", |u_prev| <= {u_max:.9g}" if uses_u else "")
         + " (or NaN) the outputs are NaN",
         " * and the estimator starts again at the next sample. */",
+        "#include <stdint.h>",
         *helpers(None),
         "/* |x| <= bound (false for NaN), on the IEEE bits */",
         "static int hsmc_est_in(float x, uint32_t bound_bits)",
@@ -608,4 +609,9 @@ def _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, 
         "    }",
         "}",
     ]
-    return "\n".join(out) + "\n"
+    # the law's translation unit defines hsmc_mulhi in assembly too: under the sketch's
+    # link-time optimization both top-level asm blocks meet, so this one has its own name
+    text = "\n".join(out).replace("hsmc_mulhi", "hsmc_est_mulhi")
+    decl = "int32_t hsmc_est_mulhi(int32_t a, int32_t b);"  # the assembly's, unmangled in C++
+    text = text.replace(decl, '#ifdef __cplusplus\nextern "C"\n#endif\n' + decl)
+    return text + "\n"
