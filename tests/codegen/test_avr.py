@@ -262,3 +262,33 @@ def test_every_shipped_law_steps_within_half_a_millisecond_in_a_closed_loop(tmp_
     assert np.array_equal(uh, res.u.astype(np.float32))
     c = res.step_cycles
     print(f"{name} {law}: closed-loop step cycles median {int(np.median(c))}, max {c.max()}")
+
+
+@needs_avr
+def test_fixed_sat_anti_windup_on_the_chip_in_a_closed_loop(tmp_path):
+    """The tuned pendubot design as the board runs it (Theorem 1, k=6, eta=0.2, k1=45,
+    k2=20, sat:0.02, u_max 3 told to the law) under --fixed, the firmware's 1 kHz loop
+    closed around the plant from a 1.5 rad/s kick of x4 for 2 s: the law saturates (u = +-3, the
+    anti-windup correcting zeta) and recovers; every u the host .so's bits replaying the
+    chip's inputs; every step within 8,000 cycles."""
+    ctrl = control.get(
+        "pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True,
+        k=6.0, eta=0.2, k1=45.0, k2=20.0,
+    )  # fmt: skip
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed", u_max=3.0)
+    res = avr.processor_in_the_loop(
+        PEND, ctrl, [0, 0, 0, 1.5], gen=gen, t_final=2.0, work_dir=tmp_path
+    )
+    assert np.all(res.codes == 0) and res.overruns == 0
+    u = res.u.astype(np.float32)
+    assert np.sum(np.abs(u) == 3.0) >= 5  # saturated steps: the anti-windup's branch
+    assert np.max(np.abs(res.x_final[[0, 2]])) < 0.05
+    codegen.write(gen, tmp_path / "host", sketch_name="")
+    host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "fixed")
+    host.init(avr.as_fed(res.y_init)[0])
+    uh = np.array([host.step(y, 1e-3)[0] for y in avr.as_fed(res.y)], np.float32)
+    assert np.array_equal(uh, u)
+    c = res.step_cycles
+    assert c.max() <= 8_000
+    print(f"tuned sat+anti-windup fixed: {np.sum(np.abs(u) == 3.0)} saturated steps, "
+          f"cycles median {int(np.median(c))}, max {c.max()}")  # fmt: skip

@@ -78,7 +78,7 @@ def test_codegen_reports_operations_and_warns_or_refuses_over_half_the_period(tm
 
 def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_path):
     """--target atmega2560 without a precision flag writes the fixed-point law, the --json
-    summary carries its derived bounds; what --fixed cannot bound (a sat switch) exits 2
+    summary carries its derived bounds; what --fixed cannot bound (a tanh switch) exits 2
     saying why, and falls back to --float when no precision was asked."""
     out = tmp_path / "a"
     result, info = run_json("codegen", "pendubot", "--target", "atmega2560", "--out", str(out))
@@ -95,11 +95,11 @@ def test_codegen_fixed_is_the_default_for_the_board_and_states_its_bounds(tmp_pa
     result, info = run_json(*args, "--out", str(tmp_path / "f"))
     assert result.exit_code == 0 and info["precision"] == "fixed", result.output
     result = runner.invoke(
-        app, ["codegen", "pendubot", "--switch", "sat:0.05", "--fixed", "--out", str(tmp_path)]
+        app, ["codegen", "pendubot", "--switch", "tanh:0.05", "--fixed", "--out", str(tmp_path)]
     )
-    assert result.exit_code == 2 and "sgn switch" in result.output
+    assert result.exit_code == 2 and "sgn and sat switches" in result.output
     # without --fixed, the board's default falls back to soft float for it, and says so
-    args = ["codegen", "pendubot", "--switch", "sat:0.05", "--target", "atmega2560"]
+    args = ["codegen", "pendubot", "--switch", "tanh:0.05", "--target", "atmega2560"]
     result, info = run_json(*args, "--out", str(tmp_path / "c"))
     assert result.exit_code == 0 and info["precision"] == "float" and info["fixed_bounds"] is None
     assert "generating --float instead" in result.output

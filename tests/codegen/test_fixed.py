@@ -17,6 +17,8 @@ PEND = systems.get("pendubot")
 QUAD = systems.get("quadrotor-stand")
 FUR = systems.get("furuta")
 U = 2.0**-24  # the float rounding of each output of the Q value
+#: The tuned pendubot design (docs/hardware.md): Theorem 1's gains with sat:0.02.
+TUNED = {"k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0}
 
 
 def _build(tmp_path, ctrl, **kw):
@@ -151,13 +153,19 @@ int main(int argc, char **argv)
 """
 
 
-@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (FUR, "smc-smc")])
+@pytest.mark.parametrize("plant,name", [(PEND, "pfl-smc"), (FUR, "smc-smc"), (PEND, "tuned")])
 def test_box_corners_never_overflow(tmp_path, plant, name):
     """Every corner of the accepted box (each input at +-HSMC_Y_MAX), its faces' centres and
     just beyond it, through the C built with -fsanitize=undefined (a signed overflow or an
     out-of-range shift aborts): finite outputs and a code, never a wrapped value. The Furuta
-    box ends where cos x1 = 0.25: its divisor's guard there too."""
-    ctrl = control.get(name, plant)
+    box ends where cos x1 = 0.25: its divisor's guard there too. "tuned": the board's
+    design, sat:0.02 with the anti-windup at u_max 3 (its correction at every corner)."""
+    if name == "tuned":
+        ctrl = control.get(
+            "pfl-smc", plant, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED
+        )
+    else:
+        ctrl = control.get(name, plant)
     gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
     codegen.write(gen, tmp_path, sketch_name="")
     (tmp_path / "h.c").write_text(HARNESS)
@@ -214,8 +222,8 @@ def test_fixed_clamps_at_u_max(tmp_path):
 
 
 def test_fixed_refuses_what_it_cannot_bound():
-    with pytest.raises(ValueError, match="sgn"):
-        codegen.generate(control.get("pfl-smc", PEND, switch="sat:0.05"), precision="fixed")
+    with pytest.raises(ValueError, match="sgn and sat.*--float"):
+        codegen.generate(control.get("pfl-smc", PEND, switch="tanh:0.05"), precision="fixed")
     with pytest.raises(ValueError, match="divides by cos x1"):  # beyond where cos x1 >= 0.25
         codegen.generate(control.get("smc-smc", FUR), precision="fixed", y_max=(1.5, 50, 6, 50))
     with pytest.raises(ValueError, match="sine tables"):
@@ -256,3 +264,66 @@ def test_sil_fixed_converges_from_the_paper_x0(tmp_path):
         in_band = abs(py[3]) <= max(b.dead_band) + b.S
         assert abs(u_c - py[0]) <= b.u_at(py[1], _den(PEND, ctrl, z), in_band) + U * abs(py[0])
     assert np.max(np.abs(X[-1, [0, 2]])) < 1e-3
+
+
+@pytest.mark.parametrize("name", ["pfl-smc", "smc-smc"])
+def test_fixed_sat_within_its_derived_bound(tmp_path, name):
+    """sat:0.02 (the tuned designs' boundary layer) in fixed point: S times 1/eps, clamped
+    to +-1; no dead band (sat is 1-Lipschitz: its error is its argument's over eps), u and
+    zeta within the derived bound of the Python law at 900 states, the bound not loose."""
+    ctrl = control.get(name, PEND, switch="sat:0.02", **(TUNED if name == "pfl-smc" else {}))
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    assert b.dead_band == [] and b.windup is None
+    assert "sat, boundary layer 0.02" in gen.files["hsmc_controller.c"]
+    rng = np.random.default_rng(11)
+    ratio, n_ok, inside = 0.0, 0, 0
+    for z in np.vstack([_states(rng, 300, s) for s in (0.002, 0.02, 0.3)]):
+        py = ctrl(0.0, z)
+        u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
+        assert code == py[4]
+        if code != 0:
+            continue
+        n_ok += 1
+        inside += abs(py[3]) < 0.02  # within the boundary layer: sat is linear there
+        den = _den(PEND, ctrl, z)
+        assert abs(zeta - py[1]) <= b.zeta_at(py[1], den) + U * abs(py[1])
+        bound = b.u_at(py[1], den) + U * abs(py[0])
+        assert abs(u - py[0]) <= bound, (z, u, py[0], bound)
+        ratio = max(ratio, abs(u - py[0]) / bound)
+    assert n_ok > 800 and inside > 100
+    assert 0.01 < ratio <= 1.0
+
+
+def test_fixed_anti_windup_within_its_derived_bound(tmp_path):
+    """The tuned design as the board runs it: sat:0.02, u_max 3 told to the law (the
+    anti-windup zeta + g1 (us - u)) in fixed point. Where the law saturates u is exactly
+    +-3 (the float law's too) and zeta within the stated windup bound; elsewhere u and zeta
+    within the law's bounds at the state; the no-limit law gives the zeta before the
+    correction the bound is stated at."""
+    ctrl = control.get("pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED)
+    free = control.get("pfl-smc", PEND, switch="sat:0.02", **TUNED)
+    gen, c = _build(tmp_path, ctrl, u_max=3.0)
+    b = gen.fixed_bounds
+    assert b.windup is not None and b.windup >= b.zeta
+    assert "anti-windup" in gen.files["hsmc_controller.c"]
+    rng = np.random.default_rng(12)
+    seen = {True: 0, False: 0}
+    for z in np.vstack([_states(rng, 300, s) for s in (0.005, 0.05, 0.3)]):
+        py, pf = ctrl(0.0, z), free(0.0, z)
+        u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
+        assert code == py[4]
+        if code != 0:
+            continue
+        den = _den(PEND, ctrl, z)
+        bound_u = b.u_at(pf[1], den) + U * abs(pf[0])
+        assert abs(u - py[0]) <= bound_u, (z, u, py[0])
+        sat = abs(pf[0]) > 3.0
+        if abs(abs(pf[0]) - 3.0) > bound_u:  # the branch is certain
+            seen[sat] += 1
+            if sat:
+                assert u == py[0] == np.sign(pf[0]) * 3.0
+                assert abs(zeta - py[1]) <= b.windup + U * abs(py[1])
+            else:
+                assert abs(zeta - py[1]) <= b.zeta_at(pf[1], den) + U * abs(py[1])
+    assert seen[True] > 100 and seen[False] > 100

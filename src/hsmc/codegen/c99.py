@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..control.switching import SGN
+from ..control.switching import SAT, SGN
 from . import chelpers as ch
 from . import guards
 from . import header as hd
@@ -177,10 +177,10 @@ def generate(
     det = trig[4] if det is not None else None
     D = sp.Symbol("det", real=True)
     dead_band = kind == SGN and precision == "float" and not fixed
-    if fixed and (kind != SGN or not law.den_check or law.anti_windup):
+    if fixed and (kind not in (SGN, SAT) or not law.den_check):
         raise ValueError(
-            "--fixed supports the sgn switch with the stop singular policy and no "
-            f"anti-windup (got switch {controller.switch}); use --float"
+            "--fixed supports the sgn and sat switches with the stop singular policy "
+            f"(got switch {controller.switch}); use --float"
         )
     g1, g2, alpha = law.guards[0]
     lim = law.limits[0] if law.limits else (law.u, law.zeta, tr.G1)
@@ -374,6 +374,10 @@ def generate(
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
             input_err=input_err,
+            sat_eps=consts[tr.EPS] if kind == SAT else None,
+            windup=(g1_lim_e, limit)
+            if law.anti_windup and law.limits and math.isfinite(limit)
+            else None,
         )
         if pairs:
             fxp.table_size(max(y_max[0], y_max[2]))  # refused before any work if too large
@@ -463,7 +467,7 @@ def generate(
     law_fixed, update = [], []
     if fixed:
         clamp = []
-        if math.isfinite(limit):
+        if math.isfinite(limit) and fx_bounds.windup is None:  # else clamped in fixed point
             clamp = [
                 "    if (fabsf(out[0]) > HSMC_U_MAX)",
                 "        out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;",
@@ -506,7 +510,7 @@ def generate(
         "",
         *(
             [f"static const hsmc_real HSMC_SWITCH_EPS = {lit(float(gv[tr.SWITCH_EPS]))};"]
-            if kind != SGN
+            if kind != SGN and not fixed  # --fixed: 1/eps folded into the sat's product
             else []
         ),
         *([] if fixed else [*ch.switch_body(kind, precision), ""]),

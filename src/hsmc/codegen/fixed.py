@@ -161,6 +161,8 @@ class Emitter:
             )
             fx = Fx(name, 0, -1.0, 1.0, self.sign_err, sign=True)
             self.env[sp.Symbol(f"band_{s}")] = replace(a, c=str(band))
+        elif isinstance(d, tuple) and d[0] == "sat":
+            fx = self.sat(name, self.value(d[1]), d[2])
         else:
             lo = hi = None
             if isinstance(d, tuple) and d[0] == "clip":
@@ -175,6 +177,25 @@ class Emitter:
                 fx = replace(v, c=name)
         self.env[s] = fx
         return fx
+
+    def sat(self, name: str, a: Fx, eps: float) -> Fx:
+        """``sat(a / eps)``: ``a`` times the number ``1 / eps``, clamped to +-1 in that
+        format. sat is 1-Lipschitz, so its error is the scaled value's (at most 2); no dead
+        band: there is no sign to get wrong."""
+        c = 1.0 / eps
+        v = self.scale(c, a, None)
+        # c is 1/eps rounded to float64: |c - 1/eps| <= 2^-53 c, times |a|
+        err = v.err + 2.0**-52 * c * (a.m + a.err)
+        self.lines.append(f"const int32_t {name}_r = {v.c};")
+        if v.m + err <= 1.0:  # within the layer over the whole box: nothing to clamp
+            self.lines.append(f"const int32_t {name} = {name}_r;")
+            return Fx(name, v.f, v.lo, v.hi, err)
+        one = c_int(2**v.f)
+        self.lines.append(
+            f"const int32_t {name} = {name}_r > {one} ? {one} : ({name}_r < -{one} ? -{one}"
+            f" : {name}_r); /* sat, boundary layer {eps!r} */"
+        )
+        return Fx(name, v.f, max(v.lo, -1.0), min(v.hi, 1.0), min(err, 2.0))
 
     # --- expressions ------------------------------------------------------------------
     def value(self, e, want: int | None = None) -> Fx:
@@ -464,6 +485,56 @@ def sincos(em: Emitter, angle, x: Fx):
     return out
 
 
+def _windup(em: Emitter, u: Fx, z: Fx, g_expr, u_lim: float, det):
+    """The clamp ``us = clamp(u, +-u_lim)`` and the anti-windup ``zeta + g1 (us - u)``
+    (c99's float law) in fixed point: ``phi = clamp(u) - u`` is an exact integer
+    difference and 1-Lipschitz in u (its error is u's, plus the limit's rounding), so the
+    branch the computed u takes needs no guard. g1 (a division by the determinant, bounded
+    away from 0 over the box) is computed only where ``phi != 0``. Returns the Fx of the
+    clamped u and the corrected zeta."""
+    em.lines.append(f"const int32_t v_u = {u.c};")
+    u = replace(u, c="v_u")
+    ui = math.floor(u_lim * 2.0**u.f) if u_lim * 2.0**u.f < LIMIT else None
+    if ui is None or (u.m + u.err) <= ui * 2.0**-u.f:  # never beyond the limit in the box
+        return u, z
+    lim_err = u_lim - ui * 2.0**-u.f  # the clamp is at ui 2^-f <= u_lim
+    em.lines.append(f"const int32_t v_zl = {z.c};")
+    z = replace(z, c="v_zl")
+    U = c_int(ui)
+    em.lines.append(
+        f"const int32_t v_phi = v_u > {U} ? {U} - v_u : (v_u < -{U} ? -{U} - v_u : 0L);"
+        " /* clamp(u) - u */"
+    )
+    m_phi = max(u.m + u.err - ui * 2.0**-u.f, 0.0)
+    phi = Fx("v_phi", u.f, -m_phi, m_phi, u.err + lim_err)
+    if det is not None and det not in em.guards:  # |det| over the box, tested once
+        d = em.value(det)
+        if d.lo - 2 * d.err <= 0:
+            raise ValueError("--fixed anti-windup: the determinant is not bounded away from 0")
+        em.guards[det] = (d.lo - d.err, "return HSMC_SINGULAR_G1;")
+    outer, em.lines = em.lines, []
+    G, P, Z = sp.symbols("aw_g1 aw_phi aw_zeta", real=True)
+    g = em.value(g_expr)
+    em.env[G], em.env[P], em.env[Z] = g, phi, z
+    za = em.value(Z + G * P)
+    inner = em.lines
+    k = z.f - za.f
+    if k < 0:
+        raise RuntimeError("fixed point: the corrected zeta is finer than zeta")
+    plain = f"hsmc_sr(v_zl, {k})" if k else "v_zl"
+    em.lines = outer + [
+        f"int32_t v_za = {plain};",
+        "if (v_phi != 0) { /* beyond the limit: the anti-windup */",
+        *[f"    {ln}" for ln in inner],
+        f"    v_za = {za.c};",
+        "}",
+    ]
+    # unsaturated: zeta (floored to za's format) is within za's bound too
+    za = replace(za, c="v_za", lo=min(za.lo, z.lo), hi=max(za.hi, z.hi))
+    uc = Fx("(v_u + v_phi)", u.f, -u_lim, u_lim, u.err + lim_err)
+    return uc, za
+
+
 def program(
     *,
     box,
@@ -481,6 +552,8 @@ def program(
     sign_err=0.0,
     div_err=None,
     input_err=None,
+    sat_eps=None,
+    windup=None,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -493,6 +566,11 @@ def program(
     defs : dict
         The cse'd statements: symbol -> expression (zeta's symbol included).
     switches : list of (symbol, argument)
+    sat_eps : float, optional
+        The switches are ``sat(argument / sat_eps)`` (the boundary layer), not ``sgn``.
+    windup : (expression, float), optional
+        ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
+        ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
     out : dict
         ``s``, ``S``, ``u``, ``den`` expressions in those symbols.
     g1_guard : (det symbol, det_max) or (expression, None)
@@ -527,7 +605,10 @@ def program(
         env[x] = Fx(f"v_{x}", f, -box[x] - e, box[x] + e, 2.0**-f + e)
     all_defs = dict(defs)
     all_defs.update({s: ("clip", e, -1.0, 1.0) for s, e in sums.items()})
-    all_defs.update({s: ("switch", a) for s, a in switches})
+    if sat_eps is None:
+        all_defs.update({s: ("switch", a) for s, a in switches})
+    else:
+        all_defs.update({s: ("sat", a, float(sat_eps)) for s, a in switches})
     fail = "return HSMC_SINGULAR_DEN;"
     den = sp.sympify(out["den"])
     guards = {den: (den_guard, fail)}
@@ -559,6 +640,9 @@ def program(
         em.lines.append(f"if ({g.c} < 0) return HSMC_SINGULAR_G1;")
     u = em.value(out["u"])
     z = em.value(zeta_sym)
+    res["zeta_law"] = z
+    if windup is not None:
+        u, z = _windup(em, u, z, *windup, g1_guard[0])
     em.lines += [
         f"out[0] = hsmc_flt({u.c}, {u.f});",
         f"out[1] = hsmc_flt({z.c}, {z.f});",
@@ -586,7 +670,7 @@ def program(
         f"st->x6 = hsmc_flt({n6.c}, {n6.f});",
     ]
     res["x5"], res["x6"] = n5, n6
-    bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches]
+    bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches] if sat_eps is None else []
     counts = {
         "mul": em.muls + up.muls,
         "add": em.adds + up.adds,

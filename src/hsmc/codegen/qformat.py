@@ -110,6 +110,12 @@ class FixedBounds:
     x5, x6 : float
         One step of the internal-state update with an exact zeta, before its float
         rounding (:meth:`update_at` adds zeta's error).
+    windup : float or None
+        With the anti-windup (the law told the limit): the bound on the corrected zeta,
+        ``zeta + g1 (clamp(u) - u)``, over the whole box (``zeta`` and :meth:`zeta_at`
+        are then the law's zeta before the correction, which is what it is where u is
+        within the limit); None without. u's bounds hold for the clamped u too (the clamp
+        is 1-Lipschitz).
     """
 
     u: float
@@ -127,6 +133,7 @@ class FixedBounds:
     x6: float
     dead_band_bound: list = field(default_factory=list)
     dead_band_units: list = field(default_factory=list)
+    windup: float | None = None
 
     def zeta_at(self, zeta, den):
         """zeta's error bound at a state where the law gives ``zeta`` with divisor ``den``
@@ -164,7 +171,7 @@ def bounds(prog, runs) -> FixedBounds:
     (div,) = divs or [{"num_err": 0.0, "den_err": 0.0, "f": o["zeta"].f}]
     return FixedBounds(
         u=o["u"].err,
-        zeta=o["zeta"].err,
+        zeta=o["zeta_law"].err,
         s=o["s"].err,
         S=o["S"].err,
         u_band=band["fx"]["u"].err,
@@ -178,4 +185,5 @@ def bounds(prog, runs) -> FixedBounds:
         x6=exact_q["fx"]["x6"].err,
         dead_band_bound=[b.err for b in prog["bands"]],
         dead_band_units=[(int(b.c), b.f) for b in prog["bands"]],
+        windup=o["zeta"].err if o["zeta"] is not o["zeta_law"] else None,
     )
