@@ -337,8 +337,8 @@ def _gain_sum(A):
         return (w + PN @ w + rows * t * np.abs(w).max()) * (1.0 + 1e-9)
 
     def peak(v):
-        """Bound of ``max_k |A^k| v``: the first N powers, then the same tail."""
-        w, Q = np.zeros(n), np.eye(n)
+        """Bound of ``max_{k >= 1} |A^k| v``: the first N powers, then the same tail."""
+        w, Q = np.zeros(n), A.copy()
         for _ in range(k_max):
             w = np.maximum(w, np.abs(Q) @ v)
             Q = Q @ A
@@ -451,8 +451,10 @@ def fixed_estimator(
         raise ValueError(f"--fixed {est.kind}: the estimator's recursion is not stable")
     gsum, peak = _gain_sum(A)
     w_max = np.array([q_max[0], q_max[1], u_max])
-    # the state at sample k: A^(k-1) B0 w_0 (the first sample's) + sum_j A^j B w_(k-1-j)
-    M = gsum(np.abs(B) @ w_max) + peak(np.abs(B0) @ w_max)
+    # the state at sample k: B0 w_0 (the first sample's) at k = 1, then
+    # A^(k-1) B0 w_0 + sum_(j < k-1) A^j B w_(k-1-j)
+    v0 = np.abs(B0) @ w_max
+    M = np.maximum(v0, peak(v0) + gsum(np.abs(B) @ w_max))
     M = M * (1 + _COEF_MARGIN)
 
     f_in = [q_format(q_max[0]), q_format(q_max[1]), q_format(u_max) if uses_u else 0]
