@@ -11,8 +11,10 @@ it). Printed: a Markdown table of the step's cycles over the 2,000 periods (min,
 longest sensor-to-actuator delay. ``--sketch`` adds the generated Arduino sketch itself
 (pendubot, Theorem 1, ``--fixed``) through its encoder pins from a 0.05 rad/s kick: the
 cycles of each period's whole work (read the encoders, estimate, step, write the PWM) as the
-sketch's loop runs them, with its encoder interrupts. Cycle counts are the simulator's, so
-they do not depend on the machine running it. Run::
+sketch's loop runs them, with its encoder interrupts: with the sketch's own backward
+difference, and with the board ``pendubot-2048`` (its ``--fixed`` filter, the law told
+u_max). Cycle counts are the simulator's, so they do not depend on the machine running it.
+Run::
 
     python benchmarks/bench_avr.py [--sketch]
 """
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hsmc import codegen, control, systems
-from hsmc.codegen import arduino, avr
+from hsmc.codegen import arduino, avr, board_sketch
 
 CASES = [
     (s, law) for s in ("pendubot", "quadrotor-stand", "furuta") for law in ("pfl-smc", "smc-smc")
@@ -67,20 +69,31 @@ def _sketch() -> None:
     plant = systems.get("pendubot")
     ctrl = control.get("pfl-smc", plant)
     gen = codegen.generate(ctrl, rate_hz=RATE, precision="fixed")
-    with tempfile.TemporaryDirectory() as work:
-        work = Path(work)
-        codegen.write(gen, work / "pendubot")
-        elf = avr.build_sketch(work / "pendubot" / "pendubot.ino", work / "build", trace=True)
-        res = avr.pins_in_the_loop(
-            plant, ctrl, [0, 0.05, 0, 0], elf=elf, pins=arduino.Pins(), t_final=2.0, work_dir=work
+    bs = board_sketch.settings("pendubot-2048", plant, ctrl)
+    with_board = codegen.generate(ctrl, rate_hz=RATE, precision="fixed", u_max=bs.u_max)
+    for label, g, board in (
+        ("its own backward difference", gen, None),
+        ("--board pendubot-2048: the --fixed 2nd-order 60 Hz filter, u_max 3", with_board, bs),
+    ):
+        with tempfile.TemporaryDirectory() as work:
+            work = Path(work)
+            if board is None:
+                codegen.write(g, work / "pendubot")
+            else:
+                board_sketch.write(g, work / "pendubot", board)
+            ino = work / "pendubot" / "pendubot.ino"
+            elf = avr.build_sketch(ino, work / "build", trace=True)
+            pins = arduino.Pins() if board is None else board.pins
+            res = avr.pins_in_the_loop(
+                plant, ctrl, [0, 0.05, 0, 0], elf=elf, pins=pins, t_final=2.0, work_dir=work
+            )
+        w = res.work_cycles
+        print(
+            f"\nThe sketch (pendubot, pfl-smc, --fixed, 1 kHz, encoder pins, kick 0.05 rad/s, 2 s;"
+            f" {label}): {len(w)} periods; work per period (cycles) min, median, p99, max = "
+            f"{_stats(w)[0]}; max {w.max() / avr.F_CPU * 1e3:.3f} ms; over 0.5 ms: "
+            f"{np.mean(w > MS / 2):.3f}; overruns {res.overruns}; stop code {res.stop_code}"
         )
-    w = res.work_cycles
-    print(
-        f"\nThe sketch (pendubot, pfl-smc, --fixed, 1 kHz, encoder pins, kick 0.05 rad/s, 2 s):"
-        f" {len(w)} periods; work per period (cycles) min, median, p99, max = {_stats(w)[0]};"
-        f" max {w.max() / avr.F_CPU * 1e3:.3f} ms; over 0.5 ms: {np.mean(w > MS / 2):.3f};"
-        f" overruns {res.overruns}; stop code {res.stop_code}"
-    )
 
 
 def main() -> int:

@@ -6,10 +6,11 @@ refused; the observers without the revolute wrap), runs 3,000 samples of encoder
 angles (2048 counts/rev, tests/codegen/test_estimators_c.py's signal) on the simulated chip:
 the cycles of each ``hsmc_estimate`` call (median, max), the largest difference from the
 Python estimator and, for ``--fixed``, the stated bound on the rates' error. Then Theorem 1
-with the tuned gains (k=6, eta=0.2, k1=45, k2=20) in ``--fixed`` (sgn) and ``--float``
-(sat:0.02 with the anti-windup, u_max 3): ``hsmc_step``'s max over 40 states within 0.01 of
-the upright (seed 0) and in the firmware's 1 kHz loop closed around the plant (2 s from a
-0.05 rad/s kick), and the sum with each estimator's max of the same precision. Run::
+with the tuned gains (k=6, eta=0.2, k1=45, k2=20) in ``--fixed`` (sgn; sat:0.02 with the
+anti-windup, u_max 3) and ``--float`` (sat:0.02 with the anti-windup): ``hsmc_step``'s max
+over 40 states within 0.01 of the upright (seed 0) and in the firmware's 1 kHz loop closed
+around the plant (2 s from a 1.5 rad/s kick of x4, which saturates the tuned design), and
+the sum with each estimator's max of the same precision. Run::
 
     python benchmarks/estimators_avr.py
 
@@ -74,26 +75,28 @@ def main():
     if avr.available():
         sys.exit(avr.available())
     q, u = _signal()
-    fixed = control.get("pfl-smc", PEND, **TUNED)
-    flt = control.get("pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED)
-    model = fixed.model
+    sgn = control.get("pfl-smc", PEND, **TUNED)
+    sat = control.get("pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED)
+    model = sgn.model
     states = np.random.default_rng(0).uniform(-0.01, 0.01, (40, 4))
     laws = {}
+    cases = (
+        ("fixed, sgn", sgn, "fixed"),
+        ("fixed, sat:0.02 + anti-windup", sat, "fixed"),
+        ("float, sat:0.02 + anti-windup", sat, "float"),
+    )
     with tempfile.TemporaryDirectory() as work:
-        for name, ctrl, prec in (("fixed, sgn", fixed, "fixed"), ("float, sat:0.02", flt, "float")):
+        for i, (name, ctrl, prec) in enumerate(cases):
             gen = codegen.generate(ctrl, rate_hz=1000.0, precision=prec, u_max=3.0)
-            c = avr.measure_cycles(gen, states, Path(work) / prec)
+            c = avr.measure_cycles(gen, states, Path(work) / f"law{i}")
             laws[name] = int(c.max())
-            # the same law in the firmware's 1 kHz loop closed around the plant (2 s)
+            # the same law in the firmware's 1 kHz loop closed around the plant (2 s from a
+            # 1.5 rad/s kick of x4: the tuned design saturates, its anti-windup runs)
             res = avr.processor_in_the_loop(
-                PEND,
-                ctrl,
-                [0, 0.05, 0, 0],
-                gen=gen,
-                t_final=2.0,
-                work_dir=Path(work) / f"pil-{prec}",
+                PEND, ctrl, [0, 0, 0, 1.5], gen=gen, t_final=2.0, work_dir=Path(work) / f"pil{i}"
             )
-            laws[name + ", closed loop"] = int(res.step_cycles.max())
+            n_sat = int(np.sum(np.abs(res.u) >= 3.0))
+            laws[f"{name}, closed loop ({n_sat} saturated steps)"] = int(res.step_cycles.max())
         print(
             "estimator                          precision  cycles median   max   (us)"
             "  max |C - Python|  stated bound (rates)"

@@ -97,6 +97,7 @@ def generate(
     y_max=None,
     zeta_max: float | None = None,
     input_err=None,
+    sincos_order: int | None = None,
 ) -> GeneratedC:
     """C99 header and source of ``controller`` (its model's nominal parameters, its gains).
 
@@ -122,6 +123,11 @@ def generate(
         ``--fixed`` estimator's, :meth:`hsmc.codegen.estimators_c.FixedEstimator.
         law_input_err`), carried into the stated bounds: they are then against the exact
         law at the exact estimator's outputs.
+    sincos_order : {1, 2}, optional
+        ``"fixed"`` only: sin and cos between the table's 2^-9 rad steps to first order (two
+        products an angle, remainder 4.8e-7) or second (five, 1.6e-10): the cheaper law or
+        the tighter bound (docs/hardware.md, "Fixed point"). Default: 2 for a law that
+        divides by a cosine (the Furuta model's 1 / cos x1 amplifies the remainder), else 1.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; accepted: {PRECISIONS}")
@@ -131,6 +137,10 @@ def generate(
         raise ValueError(f"u_max must be a positive finite number, got {u_max}")
     if zeta_max is not None and precision != "fixed":
         raise ValueError(f"zeta_max is a --fixed option; precision is {precision!r}")
+    if sincos_order not in (None, 1, 2):
+        raise ValueError(f"sincos_order must be 1 or 2, got {sincos_order!r}")
+    if sincos_order is not None and precision != "fixed":
+        raise ValueError(f"sincos_order is a --fixed option; precision is {precision!r}")
     if input_err is not None:
         if precision != "fixed":
             raise ValueError(f"input_err is a --fixed option; precision is {precision!r}")
@@ -349,6 +359,9 @@ def generate(
         divided = [p.base for e in [*printed, *subs] for p in e[1].atoms(sp.Pow) if p.exp < 0]
         divided += [p.base for e in out.values() for p in e.atoms(sp.Pow) if p.exp < 0]
         lim = fxp.cos_divisor_angle()
+        if sincos_order is None:
+            cos_divisor = any(c in divided for _, c in pairs.values())
+            sincos_order = 2 if cos_divisor else 1
         for angle, (_, c_sym) in pairs.items():
             i = tr.XS.index(angle)
             if c_sym not in divided or y_max[i] <= lim:
@@ -374,6 +387,7 @@ def generate(
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
             input_err=input_err,
+            sincos_order=sincos_order,
             sat_eps=consts[tr.EPS] if kind == SAT else None,
             windup=(g1_lim_e, limit)
             if law.anti_windup and law.limits and math.isfinite(limit)

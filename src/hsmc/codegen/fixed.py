@@ -438,12 +438,13 @@ class Emitter:
         return Fx(name, fq, -q_exact, q_exact, err)
 
 
-def sincos(em: Emitter, angle, x: Fx):
+def sincos(em: Emitter, angle, x: Fx, order: int = 1):
     """Emit sin and cos of the angle ``x``: ``x = k 2^-STEP_BITS + b`` with the nearest k
     (a shift and a mask, exact), the tables' Q30 ``sin``, ``cos`` of ``|k| 2^-STEP_BITS``
-    (sin odd, cos even) and the first-order terms ``sin b = b``, ``cos b = 1``,
-    ``|b| <= 2^-(STEP_BITS+1)`` (the remainder, at most ``b^2/2 + |b|^3/6``, bounded in the
-    error): two products an angle.
+    (sin odd, cos even) and, ``|b| <= 2^-(STEP_BITS+1)``, to ``order`` 1 ``sin b = b``,
+    ``cos b = 1`` (the remainder at most ``b^2/2 + |b|^3/6``, 4.8e-7: two products an angle)
+    or 2 ``cos b = 1 - b^2/2`` (remainder ``|b|^3/6 + b^4/24``, 1.6e-10: five products),
+    the remainder bounded in the error.
 
     Returns the Fx of sin and cos.
     """
@@ -473,10 +474,21 @@ def sincos(em: Emitter, angle, x: Fx):
     em.env[Ck] = Fx(f"C_{name}", 30, -1.0, 1.0, q30)
     em.env[B] = Fx(f"b_{name}", fb, -b_max, b_max, e_b)
     b_tot = b_max + e_b
-    # sin(kD + b) - (S + C b) = S (cos b - 1) + C (sin b - b): at most b^2/2 + |b|^3/6
-    series = b_tot**2 / 2 + b_tot**3 / 6
-    s_fx = em.value(Sk + Ck * B)
-    c_fx = em.value(Ck - Sk * B)
+    if order == 1:
+        # sin(kD + b) - (S + C b) = S (cos b - 1) + C (sin b - b): at most b^2/2 + |b|^3/6
+        series = b_tot**2 / 2 + b_tot**3 / 6
+        s_fx = em.value(Sk + Ck * B)
+        c_fx = em.value(Ck - Sk * B)
+    elif order == 2:
+        H = sp.Symbol(f"h_{name}", real=True)
+        h = em.square(em.env[B])  # b^2 in Q(2 fb - 32) is b^2/2 with one more fractional bit
+        em.lines.append(f"const int32_t h_{name} = {h.c}; /* b^2/2 */")
+        em.env[H] = replace(h, c=f"h_{name}", f=h.f + 1, lo=0.0, hi=b_max**2 / 2, err=h.err / 2)
+        series = b_tot**3 / 6 + b_tot**4 / 24  # sin b - b, cos b - (1 - b^2/2)
+        s_fx = em.value(Sk - Sk * H + Ck * B)
+        c_fx = em.value(Ck - Ck * H - Sk * B)
+    else:
+        raise ValueError(f"sincos order must be 1 or 2, got {order!r}")
     out = []
     for v, nm in ((s_fx, f"sin_{name}"), (c_fx, f"cos_{name}")):
         v = replace(v, err=v.err + series, lo=max(v.lo, -1.0), hi=min(v.hi, 1.0))
@@ -554,6 +566,7 @@ def program(
     input_err=None,
     sat_eps=None,
     windup=None,
+    sincos_order: int = 1,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -568,6 +581,8 @@ def program(
     switches : list of (symbol, argument)
     sat_eps : float, optional
         The switches are ``sat(argument / sat_eps)`` (the boundary layer), not ``sgn``.
+    sincos_order : {1, 2}
+        The order of sin and cos between the table's steps (:func:`sincos`).
     windup : (expression, float), optional
         ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
         ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
@@ -615,7 +630,7 @@ def program(
     em = Emitter(all_defs, env, guards, sign_err, q_max=q_max, div_err=div_err, zeta_den=den)
     em.lines = lines
     for angle, (s_sym, c_sym) in pairs.items():
-        sv, cv = sincos(em, angle, em.env[angle])
+        sv, cv = sincos(em, angle, em.env[angle], sincos_order)
         m = em.env[angle].m + em.env[angle].err
         if m < math.pi / 2:
             # the accepted range keeps the cosine at least cos(m): a divisor the checks
