@@ -269,7 +269,10 @@ def codegen_cmd(
     if b is not None:
         console.print(
             f"  fixed point: |u - exact| <= {b.u0:.2g} + {b.u_per_zeta:.3g} |zeta error| "
-            f"({b.u:.2g} over the whole box); sgn dead band |S| <= {b.dead_band[0]:.2g}",
+            f"({b.u:.2g} over the whole box); "
+            + (
+                f"sgn dead band |S| <= {b.dead_band[0]:.2g}" if b.dead_band else "sat: no dead band"
+            ),
             highlight=False,
         )
     if cycles:
