@@ -19,8 +19,9 @@ comparisons:
 - ``offset(x, w)`` (the observer's nearest equivalent upright) becomes ``hsmc_offset1(x)`` /
   ``hsmc_offset3(x)`` for a revolute angle (``x - w floor(x / w + 1/2)``), ``x`` otherwise.
 
-The C is single precision (``float``, as ``--float`` and the float interface of ``--fixed``);
-``--fixed`` estimators are not generated (the report of issue 22 says so).
+:func:`source` prints single precision (``float``, as ``--float``); :func:`fixed_estimator`
+prints the linear estimators in 32-bit fixed point for ``--fixed`` with a derived bound on
+their error (Levant's differentiator and the wrapped observers refused: see there).
 """
 
 from __future__ import annotations

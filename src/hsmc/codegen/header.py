@@ -92,12 +92,21 @@ def header(
             f"{v:.3g} = {n} x 2^-{f}"
             for v, (n, f) in zip(b.dead_band, b.dead_band_units, strict=True)
         )
+        switch_text = (
+            f"sgn is 0 for |argument| <= {bands} (its error bound rounded up to a unit)"
+            if bands
+            else "sat: no dead band (1-Lipschitz: its error is its argument's over eps)"
+        )
+        if b.windup is not None:
+            switch_text += (
+                f";\n * the anti-windup's corrected zeta within {b.windup:.3g} over the box"
+            )
         fixed_text = f"""
 /* --fixed: zeta [x1's unit/s^2] beyond +-HSMC_ZETA_MAX returns HSMC_FIXED_RANGE; error
  * bounds against exact arithmetic on the same inputs (docs/hardware.md, "Fixed point"):
  * |u - exact| <= {b.u0:.3g} + {b.u_per_zeta:.3g} |zeta error| ({b.u:.3g} over the whole box),
  * |zeta error| <= {zeta_text},
- * sgn is 0 for |argument| <= {bands} (its error bound rounded up to a unit);
+ * {switch_text};
  * each output then rounded to float once */
 #define HSMC_ZETA_MAX {lit(zeta_max)}
 """
