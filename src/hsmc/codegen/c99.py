@@ -388,6 +388,8 @@ def generate(
             q_max=zeta_max,
             input_err=input_err,
             sincos_order=sincos_order,
+            u_clamp=limit if math.isfinite(limit) else None,
+            nominal_h=1.0 / rate_hz,
             sat_eps=consts[tr.EPS] if kind == SAT else None,
             windup=(g1_lim_e, limit)
             if law.anti_windup and law.limits and math.isfinite(limit)
@@ -481,7 +483,7 @@ def generate(
     law_fixed, update = [], []
     if fixed:
         clamp = []
-        if math.isfinite(limit) and fx_bounds.windup is None:  # else clamped in fixed point
+        if math.isfinite(limit) and not fx_prog["clamped"]:  # else clamped in fixed point
             clamp = [
                 "    if (fabsf(out[0]) > HSMC_U_MAX)",
                 "        out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;",
@@ -533,7 +535,15 @@ def generate(
         *sincos,
         "/* the law at (y, x5, x6): out = (u, zeta, s, S); the caller has checked the inputs */",
         *(law_fixed if fixed else law_float),
-        f"    if (!(hsmc_le(out[0], {fin}) && hsmc_le(out[1], {fin}))) return HSMC_NONFINITE;",
+        # --fixed: out[0], out[1] are converted from integers (or HSMC_U_MAX): finite
+        *(
+            []
+            if fixed
+            else [
+                f"    if (!(hsmc_le(out[0], {fin}) && hsmc_le(out[1], {fin}))) "
+                "return HSMC_NONFINITE;"
+            ]
+        ),
         "    return HSMC_OK;",
         "}",
         "",

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import sympy as sp
 
 from .fxhelpers import MULHI_C, STEP_BITS, TABLE_MAX, helpers, table_size
@@ -567,6 +568,8 @@ def program(
     sat_eps=None,
     windup=None,
     sincos_order: int = 1,
+    u_clamp: float | None = None,
+    nominal_h: float | None = None,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -583,6 +586,12 @@ def program(
         The switches are ``sat(argument / sat_eps)`` (the boundary layer), not ``sgn``.
     sincos_order : {1, 2}
         The order of sin and cos between the table's steps (:func:`sincos`).
+    u_clamp : float, optional
+        The C's ``|u| <= HSMC_U_MAX`` without the anti-windup: applied to the Q value where
+        that gives the float clamp's result bit for bit (``res["clamped"]``), else left to
+        the caller.
+    nominal_h : float, optional
+        The nominal step [s]: its Q value is a constant compared by its float bits.
     windup : (expression, float), optional
         ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
         ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
@@ -658,8 +667,23 @@ def program(
     res["zeta_law"] = z
     if windup is not None:
         u, z = _windup(em, u, z, *windup, g1_guard[0])
+    out0 = f"out[0] = hsmc_flt({u.c}, {u.f});"
+    res["clamped"] = windup is not None
+    if windup is None and u_clamp is not None:
+        # the C's clamp |u| <= HSMC_U_MAX on the integer, where that is the float clamp's
+        # result bit for bit: HSMC_U_MAX a float and a whole number of u's units (then
+        # u > U exactly where the Q value is above it, and a float rounding to U is U)
+        ui = u_clamp * 2.0**u.f
+        if float(np.float32(u_clamp)) == u_clamp and ui.is_integer() and ui < LIMIT:
+            em.lines.append(f"const int32_t v_u = {u.c};")
+            U = c_int(int(ui))
+            out0 = (
+                f"out[0] = v_u > {U} ? HSMC_U_MAX : (v_u < -{U} ? -HSMC_U_MAX : "
+                f"hsmc_flt(v_u, {u.f})); /* |u| <= HSMC_U_MAX */"
+            )
+            res["clamped"] = True
     em.lines += [
-        f"out[0] = hsmc_flt({u.c}, {u.f});",
+        out0,
         f"out[1] = hsmc_flt({z.c}, {z.f});",
         f"fx[0] = {z.c};",
         f"fx[1] = v_{xs[4]};",
@@ -677,7 +701,19 @@ def program(
         hs: Fx("v_h", fh, h_box[0], h_box[1], 2.0**-fh),
     }
     up = Emitter({}, up_env, prefix="n_")
-    up.lines = [f"const int32_t v_h = hsmc_fx(h, {fh});"]
+    # the nominal period's Q value is a constant (hsmc_fx's truncation of that float): a
+    # comparison of its bits instead of a conversion, the same integer
+    h_nom = float(np.float32(nominal_h)) if nominal_h is not None else None
+    if h_nom is not None and h_box[0] <= h_nom <= h_box[1]:
+        h_int = math.trunc(h_nom * 2.0**fh)
+        up.lines = [
+            "union { float f; uint32_t u; } hb;",
+            "hb.f = h;",
+            f"const int32_t v_h = hb.u == 0x{np.float32(h_nom).view(np.uint32):08X}UL ? "
+            f"{c_int(h_int)} : hsmc_fx(h, {fh}); /* the nominal period without a conversion */",
+        ]
+    else:
+        up.lines = [f"const int32_t v_h = hsmc_fx(h, {fh});"]
     n5 = up.value(advance[0].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
     n6 = up.value(advance[1].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
     up.lines += [
@@ -703,4 +739,5 @@ def program(
         "counts": counts,
         "div": em.div_parts,
         "recip": em.recips > 0,
+        "clamped": res.pop("clamped"),
     }
