@@ -295,3 +295,37 @@ def test_fixed_law_with_the_fixed_estimator_within_the_carried_bound(tmp_path):
         assert abs(uc - py[0]) <= bound, (k, uc, py[0], bound)
         ratio, n_ok = max(ratio, abs(uc - py[0]) / bound), n_ok + 1
     assert n_ok == len(q) - 1 and ratio > 1e-3
+
+
+def test_a_fixed_law_sketch_gets_the_fixed_estimator(tmp_path):
+    """board_sketch.write: a --fixed law's sketch carries the --fixed estimator (its own
+    hsmc_est_mulhi, beside the law's hsmc_mulhi), a --float law's the float one; a board
+    whose estimator --fixed cannot bound (Levant) is refused for a --fixed law, naming
+    --float, and still written for a --float one. With the Arduino core installed the
+    --fixed sketch is built (the two assembly multiplies meet under the link-time
+    optimization)."""
+    import dataclasses
+
+    from hsmc import codegen, control
+    from hsmc.codegen import board_sketch
+    from hsmc.sim.board import load
+
+    ctrl = control.get("pfl-smc", PEND)
+    bs = board_sketch.settings("pendubot-2048", PEND, ctrl)
+    assert bs.estimator_fixed.err[1] > 0 and "hsmc_est_mulhi" in bs.estimator_fixed.source
+    fixed = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed", u_max=3.0)
+    flt = codegen.generate(ctrl, rate_hz=1000.0, precision="float", u_max=3.0)
+    board_sketch.write(fixed, tmp_path / "fx", bs)
+    board_sketch.write(flt, tmp_path / "fl", bs)
+    ino_fx = (tmp_path / "fx" / "fx.ino").read_text()
+    ino_fl = (tmp_path / "fl" / "fl.ino").read_text()
+    assert "in\n * --fixed: traced" in ino_fx and "hsmc_est_mulhi" in ino_fx
+    assert "hsmc_est_mulhi" not in ino_fl and "hsmc_estimate(q, last_u, y);" in ino_fl
+    lev = dataclasses.replace(load("pendubot-2048"), estimator=Estimator("levant", order=1))
+    bl = board_sketch.settings(lev, PEND, ctrl)
+    with pytest.raises(ValueError, match="Levant.*--float"):
+        board_sketch.write(fixed, tmp_path / "lv", bl)
+    board_sketch.write(flt, tmp_path / "lf", bl)
+    if avr.arduino_available() is None:
+        elf = avr.build_sketch(tmp_path / "fx" / "fx.ino", tmp_path / "build")
+        assert elf.exists()
