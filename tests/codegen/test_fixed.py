@@ -327,3 +327,37 @@ def test_fixed_anti_windup_within_its_derived_bound(tmp_path):
             else:
                 assert abs(zeta - py[1]) <= b.zeta_at(pf[1], den) + U * abs(py[1])
     assert seen[True] > 100 and seen[False] > 100
+
+
+def test_the_nominal_periods_constants_are_the_products_integers(tmp_path):
+    """The update's constants for the nominal period (its Q value, h^2's product) are what
+    the C computes: fixed.mulhi_int against the portable hsmc_mulhi on 3,000 pairs of every
+    magnitude and sign, and the generated constant for 1 kHz."""
+    import random
+
+    from hsmc.codegen.fxhelpers import MULHI_C
+
+    src = (
+        "#include <stdint.h>\n#include <stdio.h>\n"
+        + "\n".join(MULHI_C)
+        + (
+            '\nint main(void) { long a, b; while (scanf("%ld %ld", &a, &b) == 2) '
+            'printf("%ld\\n", (long)hsmc_mulhi((int32_t)a, (int32_t)b)); return 0; }\n'
+        )
+    )
+    (tmp_path / "m.c").write_text(src)
+    exe = tmp_path / "m"
+    subprocess.run([codegen.build.compiler(), "-O2", "-o", str(exe), str(tmp_path / "m.c")],
+                   check=True)  # fmt: skip
+    rng = random.Random(0)
+    pairs = [(274877920, 274877920)]
+    for bits in (8, 16, 24, 31):
+        pairs += [(rng.randint(-(2**bits), 2**bits - 1), rng.randint(-(2**31), 2**31 - 1))
+                  for _ in range(750)]  # fmt: skip
+    feed = "\n".join(f"{a} {b}" for a, b in pairs)
+    out = subprocess.run([str(exe)], input=feed, capture_output=True, text=True, check=True)
+    assert [int(v) for v in out.stdout.split()] == [fixed.mulhi_int(a, b) for a, b in pairs]
+    gen = codegen.generate(control.get("pfl-smc", PEND), rate_hz=1000.0, precision="fixed")
+    text = gen.files["hsmc_controller.c"]
+    assert "0x3A83126FUL ? ((int32_t)274877920L)" in text  # 0.001F 2^38, truncated
+    assert f"((int32_t){fixed.mulhi_int(274877920, 274877920)}L) : hsmc_mulhi(v_h, v_h)" in text

@@ -498,6 +498,21 @@ def sincos(em: Emitter, angle, x: Fx, order: int = 1):
     return out
 
 
+def mulhi_int(a: int, b: int) -> int:
+    """``hsmc_mulhi(a, b)`` as :data:`MULHI_C` computes it (the same integer)."""
+    ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
+    total = 0
+    for i in range(4):
+        for j in range(3 - i, 4):
+            total += ((ua >> (8 * i)) & 0xFF) * ((ub >> (8 * j)) & 0xFF) << (8 * (i + j))
+    r = (total >> 32) & 0xFFFFFFFF
+    if a < 0:
+        r = (r - ub) & 0xFFFFFFFF
+    if b < 0:
+        r = (r - ua) & 0xFFFFFFFF
+    return r - (1 << 32) if r >= 1 << 31 else r
+
+
 def _windup(em: Emitter, u: Fx, z: Fx, g_expr, u_lim: float, det):
     """The clamp ``us = clamp(u, +-u_lim)`` and the anti-windup ``zeta + g1 (us - u)``
     (c99's float law) in fixed point: ``phi = clamp(u) - u`` is an exact integer
@@ -720,6 +735,18 @@ def program(
         f"st->x5 = hsmc_flt({n5.c}, {n5.f});",
         f"st->x6 = hsmc_flt({n6.c}, {n6.f});",
     ]
+    if h_nom is not None and len(up.lines) == 5 and "hsmc_mulhi(v_h, v_h)" in up.lines[3]:
+        # h^2 of the nominal period is a constant too: the product's very integer
+        hh = mulhi_int(h_int, h_int)
+        bits = f"0x{np.float32(h_nom).view(np.uint32):08X}UL"
+        up.lines[2] = (
+            f"const int32_t v_h = hb.u == {bits} ? {c_int(h_int)} : hsmc_fx(h, {fh});"
+            " /* the nominal period without a conversion */"
+        )
+        up.lines.insert(
+            3, f"const int32_t v_hh = hb.u == {bits} ? {c_int(hh)} : hsmc_mulhi(v_h, v_h);"
+        )
+        up.lines[4] = up.lines[4].replace("hsmc_mulhi(v_h, v_h)", "v_hh")
     res["x5"], res["x6"] = n5, n6
     bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches] if sat_eps is None else []
     counts = {
