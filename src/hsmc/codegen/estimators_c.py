@@ -28,13 +28,17 @@ from __future__ import annotations
 
 import math
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numpy as np
 import sympy as sp
 
 from ..sim import estimators as est_mod
 from ..sim.estimators import EST_KALMAN, EST_LEVANT, EST_MEASURED, N_EST_STATE, Estimator
-from .cprint import literal, printer
+from .cprint import float_bits, literal, printer
+from .fixed import Emitter
+from .fxhelpers import helpers
+from .qformat import Fx, q_format
 
 #: The symbols the trace runs on: the two measured angles, the input sent over the last
 #: period, the estimator's state.
@@ -281,8 +285,6 @@ class FixedEstimator:
 
     def at(self, y):
         """The bound on ``|y - exact|`` at the outputs ``y`` (n, 4) the C gave."""
-        import numpy as np
-
         return np.asarray(self.err) + np.abs(np.asarray(y, float)) * _FLT_OUT
 
     def law_input_err(self, y_max) -> tuple:
@@ -318,8 +320,6 @@ def _gain_sum(A):
     powers summed exactly (S), the tail ``T = sum_{j>=N} |A^j| v <= |A^N| (S v + T)``
     bounded row by row with ``||T|| <= t ||S v||``, ``t = ||A^N|| / (1 - ||A^N||)`` (max
     norm): rows of A^N that are 0 (a delay, the last angle) get no tail."""
-    import numpy as np
-
     n = A.shape[0]
     S, P = np.zeros((n, n)), np.eye(n)
     for _ in range(100_000):
@@ -377,12 +377,6 @@ def fixed_estimator(
         a revolute wrap (its nearest-upright offset is a jump an error can straddle), the
         ``measured`` kind; each naming ``--float``.
     """
-    import numpy as np
-
-    from .fixed import Emitter
-    from .fxhelpers import helpers
-    from .qformat import Fx, c_int, q_format
-
     if est.code == EST_LEVANT:
         raise ValueError(
             "--fixed has no Levant differentiator: its signed powers |e|^(1/2), |e|^(2/3) "
@@ -524,23 +518,20 @@ def fixed_estimator(
         e_i = max(e_i, v0.err if v0 is not None else 0.0)
         err.append(e_i * (1 + _COEF_MARGIN) + _COEF_MARGIN * (v.m if v is not None else 0.0))
     src = _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, u_max,
-                        f_in, uses_u, later_out, first_out, c_int, helpers)  # fmt: skip
+                        f_in, uses_u, later_out, first_out)  # fmt: skip
     formats = {"q1": f_in[0], "q3": f_in[1], **({"u_prev": f_in[2]} if uses_u else {})}
     formats |= {f"E{i}": f for i, f in zip(act, fs, strict=True)}
     return FixedEstimator(src, tuple(err), tuple(float(v) for v in e), q_max, u_max, formats)
 
 
 def replace_fx(v, **kw):
-    from dataclasses import replace
-
+    """:class:`Fx` ``v`` with the fields ``kw`` replaced."""
     return replace(v, **kw)
 
 
 def _fixed_source(tr_, lines, news, outs, lines0, news0, outs0, act, fs, q_max, u_max, f_in,
-                  uses_u, later_out, first_out, c_int, helpers) -> str:  # fmt: skip
+                  uses_u, later_out, first_out) -> str:  # fmt: skip
     """The C of :func:`fixed_estimator` from its emitted samples."""
-    from .cprint import float_bits
-
     d = tr_.estimator.describe()
     what = ", ".join(f"{k}={v}" for k, v in d.items() if k != "kind")
 
