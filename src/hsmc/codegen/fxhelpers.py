@@ -201,26 +201,31 @@ def _mulhi_asm() -> list[str]:
     r27, r30, r31; byte p of the product accumulates in r22 + p % 4 (a three-byte window:
     column p adds the low bytes of its products to byte p, their high bytes to p + 1, the
     carries to p + 2, which never carries further), columns 3 to 6 only, so bytes 4..7 end
-    where the result goes. Then the signed correction: minus b when a < 0, minus a when
-    b < 0 (mod 2^32). 10 MUL instructions."""
+    where the result goes. The carries' zero is the window's fourth register while it is
+    still clear (byte 6 in column 3, byte 7 in column 4: byte 3's low bits are dropped), and
+    in column 5, where all four hold bytes, a skip over an increment: no register saved and
+    restored. Then the signed correction: minus b when a < 0, minus a when b < 0 (mod 2^32).
+    10 MUL instructions."""
     a = ["r26", "r27", "r30", "r31"]
     b = ["r18", "r19", "r20", "r21"]
 
     def w(p):
         return f"r{22 + p % 4}"
 
-    lines = ["push r16", "clr r16", "movw r26, r22", "movw r30, r24"]
-    lines += ["clr r25", "clr r22"]  # bytes 3, 4 (byte 5 is cleared at column 3)
+    lines = ["movw r26, r22", "movw r30, r24"]
+    lines += ["clr r25", "clr r22", "clr r23", "clr r24"]  # bytes 3, 4, 5; byte 6: the zero
     for p in range(3, 7):
-        if p < 6:
-            lines.append(f"clr {w(p + 2)}")
+        if p == 4:
+            lines.append(f"clr {w(7)}")  # byte 3 done with: byte 7, the zero of column 4
         for i in range(4):
             j = p - i
             if 0 <= j <= 3:
                 lines += [f"mul {a[i]}, {b[j]}", f"add {w(p)}, r0", f"adc {w(p + 1)}, r1"]
-                if p < 6:
-                    lines.append(f"adc {w(p + 2)}, r16")
+                if p in (3, 4):
+                    lines.append(f"adc {w(p + 2)}, {w(p + 3)}")
+                elif p == 5:
+                    lines += ["brcc 3f", f"inc {w(p + 2)}", "3:"]
     lines += ["sbrs r31, 7", "rjmp 1f", "sub r22, r18", "sbc r23, r19", "sbc r24, r20"]
     lines += ["sbc r25, r21", "1:", "sbrs r21, 7", "rjmp 2f", "sub r22, r26", "sbc r23, r27"]
-    lines += ["sbc r24, r30", "sbc r25, r31", "2:", "clr r1", "pop r16", "ret"]
+    lines += ["sbc r24, r30", "sbc r25, r31", "2:", "clr r1", "ret"]
     return lines
