@@ -292,3 +292,33 @@ def test_fixed_sat_anti_windup_on_the_chip_in_a_closed_loop(tmp_path):
     assert c.max() <= 8_000
     print(f"tuned sat+anti-windup fixed: {np.sum(np.abs(u) == 3.0)} saturated steps, "
           f"cycles median {int(np.median(c))}, max {c.max()}")  # fmt: skip
+
+
+@needs_avr
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured (docs/hardware.md section 3c): the estimator and the step together reach "
+    "8,200-8,250 cycles in the loop, 3 % over 0.5 ms",
+)
+def test_pendubot_step_with_its_fixed_estimator_within_half_a_millisecond(tmp_path):
+    """The issue's target: the pendubot's tuned Theorem 1 (sgn, u_max 3) under --fixed with
+    the board's recommended estimator (pendubot-2048: the 2nd-order 60 Hz filter) under
+    --fixed, both in the firmware's 1 kHz loop closed around the plant (the rates estimated
+    from the angles and the u last written), 2 s from three kicks: every code OK, no
+    overrun, and the estimator and the step together at most 8,000 cycles (0.5 ms)."""
+    from hsmc.codegen import board_sketch
+    from hsmc.codegen.estimators_avr import pil_with_estimator
+
+    ctrl = control.get("pfl-smc", PEND, k=6.0, eta=0.2, k1=45.0, k2=20.0)
+    bs = board_sketch.settings("pendubot-2048", PEND, ctrl)
+    gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
+    worst = 0
+    for i, x0 in enumerate([[0, 0.05, 0, 0], [0, 0.3, 0, 0], [0, 0, 0, 1.0]]):
+        res = pil_with_estimator(
+            PEND, ctrl, x0, gen=gen, estimator_c=bs.estimator_fixed.source, t_final=2.0,
+            work_dir=tmp_path / str(i),
+        )  # fmt: skip
+        assert np.all(res.codes == 0) and res.overruns == 0 and len(res.step_cycles) == 2000
+        worst = max(worst, int(res.step_cycles.max()))
+    print(f"estimator + step in the loop: at most {worst} cycles")
+    assert worst <= 8_000

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .avr import AVR_FLAGS, _asset, run
+from .avr import AVR_FLAGS, _asset, processor_in_the_loop, run
 
 
 def compile_estimator(c_source: str, work_dir, n_steps: int) -> Path:
@@ -75,3 +75,29 @@ def estimator_cycles(c_source: str, work_dir, n: int = 200, counts_per_rev: int 
     a = np.floor((a + q * rng.standard_normal(a.shape)) / q + 0.5) * q
     cycles, _ = run_estimator(c_source, a, 0.2 * np.sin(6 * t), work_dir)
     return cycles[1:]
+
+
+def pil_with_estimator(system, controller, x0, *, gen, estimator_c: str, t_final, work_dir):
+    """:func:`hsmc.codegen.avr.processor_in_the_loop` with the estimator in the loop: the
+    firmware's 1 kHz loop (``bench_main.c``, ``HSMC_ESTIMATOR``) reads the plant's state,
+    estimates the rates from its two angles and the u it wrote last period, and steps; the
+    result's ``step_cycles`` are the estimator's and the step's together."""
+    from .build import SOURCE, write
+
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    write(gen, work / "src", sketch_name="")
+    (work / "src" / "hsmc_estimator.h").write_text(estimator_c)
+    main = work / "bench_main.c"
+    main.write_text(_asset("bench_main.c"))
+    n = int(round(t_final * gen.rate_hz))
+    elf = work / "pil_est.elf"
+    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={n}UL", "-DHSMC_PIL_MODE=1", "-DHSMC_ESTIMATOR"]
+    cmd += [f"-DHSMC_PIL_RATE={float(gen.rate_hz)!r}", "-I", str(work / "src"), "-o", str(elf)]
+    cmd += [str(work / "src" / SOURCE), str(main), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if res.returncode != 0 or res.stderr.strip():
+        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
+    return processor_in_the_loop(
+        system, controller, x0, gen=gen, t_final=t_final, work_dir=work, elf=elf
+    )

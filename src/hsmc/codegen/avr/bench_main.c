@@ -4,10 +4,16 @@
  * the state the driver supplies at event 3 before each call, h = HSMC_PERIOD_S.
  * HSMC_PIL_MODE 1 (fixed-rate loop): Timer1 in CTC mode ticks at HSMC_RATE_HZ; each tick reads
  * the sensors (event 3), steps (between events 1 and 2: the step's cycles in the closed loop),
- * writes u (event 4); a period whose work ends after the next tick counts an overrun. */
+ * writes u (event 4); a period whose work ends after the next tick counts an overrun.
+ * With HSMC_ESTIMATOR (mode 1): the step's rates come from the generated estimator
+ * (hsmc_estimator.h) on the angles read and the u last written, timed with the step. */
 #include <avr/io.h>
 #include <stdint.h>
 #include "hsmc_controller.h"
+#ifdef HSMC_ESTIMATOR
+#include <math.h>
+#include "hsmc_estimator.h"
+#endif
 
 #ifndef N_STEPS
 #define N_STEPS 10
@@ -49,6 +55,14 @@ int main(void)
         TIFR1 = (1 << OCF1A); /* cleared by writing one */
         read_y(y);
         EVENT(1);
+#ifdef HSMC_ESTIMATOR
+        {
+            float q[2];
+            q[0] = (float)y[0];
+            q[1] = (float)y[2];
+            hsmc_estimate(q, (float)u, y); /* u: the input written last period */
+        }
+#endif
         code = hsmc_step(&st, y, HSMC_PERIOD_S, &u);
         EVENT(2);
         hsmc_pil_u = (float)u;
