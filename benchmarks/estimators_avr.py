@@ -9,8 +9,10 @@ Python estimator and, for ``--fixed``, the stated bound on the rates' error. The
 with the tuned gains (k=6, eta=0.2, k1=45, k2=20) in ``--fixed`` (sgn; sat:0.02 with the
 anti-windup, u_max 3) and ``--float`` (sat:0.02 with the anti-windup): ``hsmc_step``'s max
 over 40 states within 0.01 of the upright (seed 0) and in the firmware's 1 kHz loop closed
-around the plant (2 s from a 1.5 rad/s kick of x4, which saturates the tuned design), and
-the sum with each estimator's max of the same precision. Run::
+around the plant (2 s from a 1 and a 1.5 rad/s kick of x4, the second saturating the tuned
+design), the sum with each estimator's max of the same precision, and for ``--fixed`` the
+step and the ``--fixed`` 60 Hz filter timed together in that loop (the rates estimated from
+the angles, ``estimators_avr.pil_with_estimator``). Run::
 
     python benchmarks/estimators_avr.py
 
@@ -27,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from hsmc import codegen, control, systems
-from hsmc.codegen import avr
-from hsmc.codegen.estimators_avr import run_estimator
+from hsmc.codegen import avr, board_sketch
+from hsmc.codegen.estimators_avr import pil_with_estimator, run_estimator
 from hsmc.codegen.estimators_c import estimator_source, fixed_estimator
 from hsmc.sim.estimators import N_EST_STATE, Estimator, estimate
 
@@ -79,7 +81,7 @@ def main():
     sat = control.get("pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED)
     model = sgn.model
     states = np.random.default_rng(0).uniform(-0.01, 0.01, (40, 4))
-    laws = {}
+    laws, in_loop = {}, {}
     cases = (
         ("fixed, sgn", sgn, "fixed"),
         ("fixed, sat:0.02 + anti-windup", sat, "fixed"),
@@ -90,13 +92,28 @@ def main():
             gen = codegen.generate(ctrl, rate_hz=1000.0, precision=prec, u_max=3.0)
             c = avr.measure_cycles(gen, states, Path(work) / f"law{i}")
             laws[name] = int(c.max())
-            # the same law in the firmware's 1 kHz loop closed around the plant (2 s from a
-            # 1.5 rad/s kick of x4: the tuned design saturates, its anti-windup runs)
-            res = avr.processor_in_the_loop(
-                PEND, ctrl, [0, 0, 0, 1.5], gen=gen, t_final=2.0, work_dir=Path(work) / f"pil{i}"
-            )
-            n_sat = int(np.sum(np.abs(res.u) >= 3.0))
-            laws[f"{name}, closed loop ({n_sat} saturated steps)"] = int(res.step_cycles.max())
+            # the same law in the firmware's 1 kHz loop closed around the plant, 2 s from a
+            # 1 rad/s kick of x4 (and 1.5 rad/s, which saturates the tuned design)
+            for kick in (1.0, 1.5):
+                res = avr.processor_in_the_loop(
+                    PEND, ctrl, [0, 0, 0, kick], gen=gen, t_final=2.0,
+                    work_dir=Path(work) / f"pil{i}-{kick}",
+                )  # fmt: skip
+                n_sat = int(np.sum(np.abs(res.u) >= 3.0))
+                held = "held" if np.all(res.codes == 0) else "fell"
+                laws[f"{name}, closed loop, kick {kick} ({n_sat} saturated steps, {held})"] = int(
+                    res.step_cycles.max()
+                )
+            if prec == "fixed":  # with the board's --fixed filter in the loop, timed together
+                bs = board_sketch.settings("pendubot-2048", PEND, ctrl)
+                worst = 0
+                for kick in ([0, 0.05, 0, 0], [0, 0.3, 0, 0], [0, 0, 0, 1.0]):
+                    res = pil_with_estimator(
+                        PEND, ctrl, kick, gen=gen, estimator_c=bs.estimator_fixed.source,
+                        t_final=2.0, work_dir=Path(work) / f"est{i}-{kick}",
+                    )  # fmt: skip
+                    worst = max(worst, int(res.step_cycles.max()))
+                in_loop[name] = worst
         print(
             "estimator                          precision  cycles median   max   (us)"
             "  max |C - Python|  stated bound (rates)"
@@ -125,6 +142,11 @@ def main():
                 print(f"{label[:34]:34s} {prec:9s} {int(np.median(cyc[1:])):13d} "
                       f"{int(cyc.max()):5d} {cyc.max() / 16:6.0f}  "
                       f"{np.abs(y - ref).max():16.1e}  {bound}")  # fmt: skip
+    for name, c in in_loop.items():
+        print(
+            f"\nTheorem 1 tuned, {name}, with the --fixed 60 Hz filter in the 1 kHz loop (2 s "
+            f"from 3 kicks), the two timed together: at most {c} cycles = {c / 16e3:.3f} ms"
+        )
     for name, c in laws.items():
         prec = "fixed" if name.startswith("fixed") else "float"
         print(f"\nTheorem 1 tuned, {name}: hsmc_step max {c} cycles ({c / 16:.0f} us); with:")
