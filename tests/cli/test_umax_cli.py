@@ -221,19 +221,24 @@ def test_tune_and_codegen_take_a_board_limit_as_simulate_does(tmp_path):
 
 
 @pytest.mark.parametrize("extra", [["--fixed"], ["--target", "atmega2560"]])
-def test_codegen_fixed_refuses_a_limit_told_to_the_law(extra, tmp_path):
-    """--fixed (also the default of --target atmega2560) has no anti-windup yet: a limit told
-    to the law is refused saying how; --no-anti-windup gives the law the C clamps after."""
-    args = ["codegen", "pendubot", *extra, "--u-max", "3", "--no-check", "--no-sketch"]
-    r = runner.invoke(app, [*args, "--out", str(tmp_path / "a")])
-    assert r.exit_code == 2, r.output
-    assert "--fixed law" in said(r) and "give --no-anti-windup" in said(r)
-    assert not (tmp_path / "a" / "hsmc_controller.c").exists()
-    r = runner.invoke(app, [*args, "--no-anti-windup", "--out", str(tmp_path / "b"), "--json"])
-    assert r.exit_code == 0, r.output
-    out = json.loads(r.stdout[r.stdout.index("{") :])
-    assert out["precision"] == "fixed" and out["limit"]["law_u_max"] is None
-    assert "#define HSMC_U_MAX 3.0" in (tmp_path / "b" / "hsmc_controller.h").read_text()
+def test_codegen_fixed_tells_the_law_its_limit_as_the_other_commands(extra, tmp_path):
+    """--fixed (also the default of --target atmega2560) has the fixed-point anti-windup: the
+    limit is told to the law as everywhere (zeta corrected in the C); --no-anti-windup gives
+    the law the C clamps after."""
+    args = ["codegen", "pendubot", *extra, "--u-max", "3", "--no-check", "--no-sketch", "--json"]
+    for told, more, name in ((True, [], "a"), (False, ["--no-anti-windup"], "b")):
+        r = runner.invoke(app, [*args, *more, "--out", str(tmp_path / name)])
+        assert r.exit_code == 0, r.output
+        out = json.loads(r.stdout[r.stdout.index("{") :])
+        assert out["precision"] == "fixed"
+        assert out["limit"] == {
+            "actuator_u_max": 3.0,
+            "law_u_max": 3.0 if told else None,
+            "anti_windup": told,
+        }
+        c = (tmp_path / name / "hsmc_controller.c").read_text()
+        assert ("anti-windup" in c) is told, c[:200]
+        assert "#define HSMC_U_MAX 3.0" in (tmp_path / name / "hsmc_controller.h").read_text()
 
 
 def test_anti_windup_without_a_limit_is_refused_in_tune_and_codegen(tmp_path):

@@ -262,3 +262,63 @@ def test_every_shipped_law_steps_within_half_a_millisecond_in_a_closed_loop(tmp_
     assert np.array_equal(uh, res.u.astype(np.float32))
     c = res.step_cycles
     print(f"{name} {law}: closed-loop step cycles median {int(np.median(c))}, max {c.max()}")
+
+
+@needs_avr
+def test_fixed_sat_anti_windup_on_the_chip_in_a_closed_loop(tmp_path):
+    """The tuned pendubot design as the board runs it (Theorem 1, k=6, eta=0.2, k1=45,
+    k2=20, sat:0.02, u_max 3 told to the law) under --fixed, the firmware's 1 kHz loop
+    closed around the plant from a 1.5 rad/s kick of x4 for 2 s: the law saturates (u = +-3, the
+    anti-windup correcting zeta) and recovers; every u the host .so's bits replaying the
+    chip's inputs; every step within 8,000 cycles."""
+    ctrl = control.get(
+        "pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True,
+        k=6.0, eta=0.2, k1=45.0, k2=20.0,
+    )  # fmt: skip
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed", u_max=3.0)
+    res = avr.processor_in_the_loop(
+        PEND, ctrl, [0, 0, 0, 1.5], gen=gen, t_final=2.0, work_dir=tmp_path
+    )
+    assert np.all(res.codes == 0) and res.overruns == 0
+    u = res.u.astype(np.float32)
+    assert np.sum(np.abs(u) == 3.0) >= 5  # saturated steps: the anti-windup's branch
+    assert np.max(np.abs(res.x_final[[0, 2]])) < 0.05
+    codegen.write(gen, tmp_path / "host", sketch_name="")
+    host = codegen.CController(codegen.compile_shared(tmp_path / "host"), "fixed")
+    host.init(avr.as_fed(res.y_init)[0])
+    uh = np.array([host.step(y, 1e-3)[0] for y in avr.as_fed(res.y)], np.float32)
+    assert np.array_equal(uh, u)
+    c = res.step_cycles
+    assert c.max() <= 8_000
+    print(f"tuned sat+anti-windup fixed: {np.sum(np.abs(u) == 3.0)} saturated steps, "
+          f"cycles median {int(np.median(c))}, max {c.max()}")  # fmt: skip
+
+
+@needs_avr
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured (docs/hardware.md section 3c): the estimator and the step together reach "
+    "8,200-8,250 cycles in the loop, 3 % over 0.5 ms",
+)
+def test_pendubot_step_with_its_fixed_estimator_within_half_a_millisecond(tmp_path):
+    """The issue's target: the pendubot's tuned Theorem 1 (sgn, u_max 3) under --fixed with
+    the board's recommended estimator (pendubot-2048: the 2nd-order 60 Hz filter) under
+    --fixed, both in the firmware's 1 kHz loop closed around the plant (the rates estimated
+    from the angles and the u last written), 2 s from three kicks: every code OK, no
+    overrun, and the estimator and the step together at most 8,000 cycles (0.5 ms)."""
+    from hsmc.codegen import board_sketch
+    from hsmc.codegen.estimators_avr import pil_with_estimator
+
+    ctrl = control.get("pfl-smc", PEND, k=6.0, eta=0.2, k1=45.0, k2=20.0)
+    bs = board_sketch.settings("pendubot-2048", PEND, ctrl)
+    gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
+    worst = 0
+    for i, x0 in enumerate([[0, 0.05, 0, 0], [0, 0.3, 0, 0], [0, 0, 0, 1.0]]):
+        res = pil_with_estimator(
+            PEND, ctrl, x0, gen=gen, estimator_c=bs.estimator_fixed.source, t_final=2.0,
+            work_dir=tmp_path / str(i),
+        )  # fmt: skip
+        assert np.all(res.codes == 0) and res.overruns == 0 and len(res.step_cycles) == 2000
+        worst = max(worst, int(res.step_cycles.max()))
+    print(f"estimator + step in the loop: at most {worst} cycles")
+    assert worst <= 8_000

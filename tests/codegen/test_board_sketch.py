@@ -106,6 +106,7 @@ def test_codegen_board_cli(tmp_path):
 
 
 _STUB_ARDUINO = (
+    "#include <math.h>\n"  # as the real Arduino.h: NAN, sinf
     "struct SerialStub { void begin(long) {} void print(const char *) {}\n"
     "  void print(int) {} void println(unsigned) {} };\n"
     "static SerialStub Serial; inline unsigned long micros() { return 0; }\n"

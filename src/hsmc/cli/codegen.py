@@ -148,14 +148,6 @@ def codegen_cmd(
         precision = "fixed"
     else:
         precision = "double" if double in (None, True) else "float"
-    if precision == "fixed" and ctrl.anti_windup:
-        where = f"--board {board}'s u_max" if rec is not None else "--u-max"
-        why = " (the default of --target atmega2560)" if by_default else ""
-        fail(
-            f"the law is told the limit ({where} = {u_max:g}) with its anti-windup, which the "
-            f"--fixed law{why} does not have: give --no-anti-windup (the C clamps "
-            "|u| <= u_max after the law) or --float"
-        )
     if target == "atmega2560" and precision == "double":
         warn(
             "avr-gcc's double is 32-bit; the --double header refuses to compile there "
@@ -204,7 +196,10 @@ def codegen_cmd(
                     # the board's estimator too: the step the sketch takes is both
                     from ..codegen.estimators_avr import estimator_cycles
 
-                    e = estimator_cycles(bs.estimator_c, Path(work) / "estimator")
+                    est_c = bs.estimator_c
+                    if precision == "fixed" and not isinstance(bs.estimator_fixed, str):
+                        est_c = bs.estimator_fixed.source  # what the --fixed sketch carries
+                    e = estimator_cycles(est_c, Path(work) / "estimator")
                     c = np.array([c.min() + e.min(), c.max() + e.max()])
                     if bs.predictor_cycles is not None:  # and the delay's predictor steps
                         c = c + bs.delay_periods * bs.predictor_cycles
@@ -299,7 +294,10 @@ def codegen_cmd(
     if b is not None:
         console.print(
             f"  fixed point: |u - exact| <= {b.u0:.2g} + {b.u_per_zeta:.3g} |zeta error| "
-            f"({b.u:.2g} over the whole box); sgn dead band |S| <= {b.dead_band[0]:.2g}",
+            f"({b.u:.2g} over the whole box); "
+            + (
+                f"sgn dead band |S| <= {b.dead_band[0]:.2g}" if b.dead_band else "sat: no dead band"
+            ),
             highlight=False,
         )
     if cycles:

@@ -24,7 +24,7 @@ from .arduino import Pins, sketch
 from .avr import F_CPU, available
 from .build import _sketch_ident
 from .build import write as write_c
-from .estimators_c import estimator_source
+from .estimators_c import estimator_source, fixed_estimator
 from .predictor_c import predictor_cycles, predictor_source
 
 #: The sketch's duty steps (analogWrite's 8 bits).
@@ -45,6 +45,9 @@ class BoardSketch:
     #: asks for it, else None; its step's largest cost on the chip [cycles] where measured
     predictor_c: str | None = None
     predictor_cycles: int | None = None
+    #: the --fixed estimator (:class:`hsmc.codegen.estimators_c.FixedEstimator`), or why
+    #: there is none (the message :func:`write` raises for a --fixed law)
+    estimator_fixed: object = None
 
 
 def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
@@ -92,9 +95,15 @@ def settings(board, system, controller, pins: Pins = Pins()) -> BoardSketch:
     q = 2.0 * math.pi / int(c1)
     wraps = tuple(2.0 * math.pi if r else 0.0 for r in revolute_of(system))
     src = estimator_source(rec.estimator, rec.period, controller.model, (q, q), wraps)
+    try:
+        fx = fixed_estimator(
+            rec.estimator, rec.period, controller.model, (q, q), wraps, u_max=float(rec.u_max)
+        )
+    except ValueError as e:
+        fx = f"{where}: {e}"
     p = replace(pins, counts_per_rev=int(c1) // 2, u_full=float(rec.u_max))
     return BoardSketch(
-        rec, p, float(rec.rate_hz), float(rec.u_max), src, delay, pred_c, pred_cycles
+        rec, p, float(rec.rate_hz), float(rec.u_max), src, delay, pred_c, pred_cycles, fx
     )
 
 
@@ -132,11 +141,16 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
     ident = _sketch_ident(out, sketch_name)
     if ident:
         path = out / f"{ident}.ino"
+        est_c = bs.estimator_c
+        if gen.precision == "fixed":  # the --fixed law gets the --fixed estimator
+            if isinstance(bs.estimator_fixed, str):
+                raise ValueError(bs.estimator_fixed)
+            est_c = bs.estimator_fixed.source
         text = sketch(
             gen,
             ident,
             bs.pins,
-            estimator=bs.estimator_c,
+            estimator=est_c,
             delay_periods=bs.delay_periods,
             predictor=bs.predictor_c,
         )

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..control.switching import SGN
+from ..control.switching import SAT, SGN
 from . import chelpers as ch
 from . import guards
 from . import header as hd
@@ -96,6 +96,8 @@ def generate(
     u_max: float | None = None,
     y_max=None,
     zeta_max: float | None = None,
+    input_err=None,
+    sincos_order: int | None = None,
 ) -> GeneratedC:
     """C99 header and source of ``controller`` (its model's nominal parameters, its gains).
 
@@ -116,6 +118,16 @@ def generate(
     zeta_max : float, optional
         ``"fixed"`` only: the range of zeta [x1's unit/s^2] (default
         ``hsmc.codegen.fixed.ZETA_MAX``); a larger ``|zeta|`` returns ``HSMC_FIXED_RANGE``.
+    input_err : 4 floats, optional
+        ``"fixed"`` only: a bound on the error of the y the law is given (the board's
+        ``--fixed`` estimator's, :meth:`hsmc.codegen.estimators_c.FixedEstimator.
+        law_input_err`), carried into the stated bounds: they are then against the exact
+        law at the exact estimator's outputs.
+    sincos_order : {1, 2}, optional
+        ``"fixed"`` only: sin and cos between the table's 2^-9 rad steps to first order (two
+        products an angle, remainder 4.8e-7) or second (five, 1.6e-10): the cheaper law or
+        the tighter bound (docs/hardware.md, "Fixed point"). Default: 2 for a law that
+        divides by a cosine (the Furuta model's 1 / cos x1 amplifies the remainder), else 1.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; accepted: {PRECISIONS}")
@@ -125,6 +137,16 @@ def generate(
         raise ValueError(f"u_max must be a positive finite number, got {u_max}")
     if zeta_max is not None and precision != "fixed":
         raise ValueError(f"zeta_max is a --fixed option; precision is {precision!r}")
+    if sincos_order not in (None, 1, 2):
+        raise ValueError(f"sincos_order must be 1 or 2, got {sincos_order!r}")
+    if sincos_order is not None and precision != "fixed":
+        raise ValueError(f"sincos_order is a --fixed option; precision is {precision!r}")
+    if input_err is not None:
+        if precision != "fixed":
+            raise ValueError(f"input_err is a --fixed option; precision is {precision!r}")
+        input_err = tuple(float(v) for v in input_err)
+        if len(input_err) != 4 or not all(math.isfinite(v) and v >= 0 for v in input_err):
+            raise ValueError(f"input_err must be 4 finite numbers >= 0, got {input_err}")
     if precision == "fixed":
         from .fixed import ZETA_MAX
 
@@ -165,10 +187,10 @@ def generate(
     det = trig[4] if det is not None else None
     D = sp.Symbol("det", real=True)
     dead_band = kind == SGN and precision == "float" and not fixed
-    if fixed and (kind != SGN or not law.den_check or law.anti_windup):
+    if fixed and (kind not in (SGN, SAT) or not law.den_check):
         raise ValueError(
-            "--fixed supports the sgn switch with the stop singular policy and no "
-            f"anti-windup (got switch {controller.switch}); use --float"
+            "--fixed supports the sgn and sat switches with the stop singular policy "
+            f"(got switch {controller.switch}); use --float"
         )
     g1, g2, alpha = law.guards[0]
     lim = law.limits[0] if law.limits else (law.u, law.zeta, tr.G1)
@@ -337,6 +359,9 @@ def generate(
         divided = [p.base for e in [*printed, *subs] for p in e[1].atoms(sp.Pow) if p.exp < 0]
         divided += [p.base for e in out.values() for p in e.atoms(sp.Pow) if p.exp < 0]
         lim = fxp.cos_divisor_angle()
+        if sincos_order is None:
+            cos_divisor = any(c in divided for _, c in pairs.values())
+            sincos_order = 2 if cos_divisor else 1
         for angle, (_, c_sym) in pairs.items():
             i = tr.XS.index(angle)
             if c_sym not in divided or y_max[i] <= lim:
@@ -361,6 +386,14 @@ def generate(
             advance=[fold(e, precision) for e in advanced],
             h_box=(H_RANGE[0] / rate_hz, H_RANGE[1] / rate_hz),
             q_max=zeta_max,
+            input_err=input_err,
+            sincos_order=sincos_order,
+            u_clamp=limit if math.isfinite(limit) else None,
+            nominal_h=1.0 / rate_hz,
+            sat_eps=consts[tr.EPS] if kind == SAT else None,
+            windup=(g1_lim_e, limit)
+            if law.anti_windup and law.limits and math.isfinite(limit)
+            else None,
         )
         if pairs:
             fxp.table_size(max(y_max[0], y_max[2]))  # refused before any work if too large
@@ -450,7 +483,7 @@ def generate(
     law_fixed, update = [], []
     if fixed:
         clamp = []
-        if math.isfinite(limit):
+        if math.isfinite(limit) and not fx_prog["clamped"]:  # else clamped in fixed point
             clamp = [
                 "    if (fabsf(out[0]) > HSMC_U_MAX)",
                 "        out[0] = out[0] > 0.0F ? HSMC_U_MAX : -HSMC_U_MAX;",
@@ -493,7 +526,7 @@ def generate(
         "",
         *(
             [f"static const hsmc_real HSMC_SWITCH_EPS = {lit(float(gv[tr.SWITCH_EPS]))};"]
-            if kind != SGN
+            if kind != SGN and not fixed  # --fixed: 1/eps folded into the sat's product
             else []
         ),
         *([] if fixed else [*ch.switch_body(kind, precision), ""]),
@@ -502,7 +535,15 @@ def generate(
         *sincos,
         "/* the law at (y, x5, x6): out = (u, zeta, s, S); the caller has checked the inputs */",
         *(law_fixed if fixed else law_float),
-        f"    if (!(hsmc_le(out[0], {fin}) && hsmc_le(out[1], {fin}))) return HSMC_NONFINITE;",
+        # --fixed: out[0], out[1] are converted from integers (or HSMC_U_MAX): finite
+        *(
+            []
+            if fixed
+            else [
+                f"    if (!(hsmc_le(out[0], {fin}) && hsmc_le(out[1], {fin}))) "
+                "return HSMC_NONFINITE;"
+            ]
+        ),
         "    return HSMC_OK;",
         "}",
         "",

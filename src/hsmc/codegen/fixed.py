@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import sympy as sp
 
 from .fxhelpers import MULHI_C, STEP_BITS, TABLE_MAX, helpers, table_size
@@ -114,6 +115,10 @@ class Emitter:
         it, see :class:`FixedBounds`).
     zeta_den : sympy expression, optional
         zeta's divisor: ``div_err`` applies to that division only (None: to every one).
+    share_products : bool
+        Name each product and print it once: a second product of the same two integers
+        (``b1 d`` with ``b1 = 2 b0`` beside ``b0 d``: the same integer, another format)
+        reuses the first call.
     """
 
     def __init__(
@@ -126,7 +131,9 @@ class Emitter:
         q_max: float = math.inf,
         div_err: float | None = None,
         zeta_den=None,
+        share_products: bool = False,
     ):
+        self.products = {} if share_products else None
         self.defs, self.env = dict(defs), dict(env)
         self.q_max, self.div_err, self.zeta_den = q_max, div_err, zeta_den
         self.div_parts: list = []
@@ -155,6 +162,8 @@ class Emitter:
             )
             fx = Fx(name, 0, -1.0, 1.0, self.sign_err, sign=True)
             self.env[sp.Symbol(f"band_{s}")] = replace(a, c=str(band))
+        elif isinstance(d, tuple) and d[0] == "sat":
+            fx = self.sat(name, self.value(d[1]), d[2])
         else:
             lo = hi = None
             if isinstance(d, tuple) and d[0] == "clip":
@@ -162,10 +171,32 @@ class Emitter:
             v = self.value(d)
             if lo is not None:  # the exact value is known to lie in [lo, hi] (a sine)
                 v = replace(v, lo=max(v.lo, lo), hi=min(v.hi, hi))
-            self.lines.append(f"const int32_t {name} = {v.c};")
-            fx = replace(v, c=name)
+            if self.products is not None and v.c.startswith("((int32_t)"):
+                fx = v  # a number: its literal (a shared product is keyed on the integers)
+            else:
+                self.lines.append(f"const int32_t {name} = {v.c};")
+                fx = replace(v, c=name)
         self.env[s] = fx
         return fx
+
+    def sat(self, name: str, a: Fx, eps: float) -> Fx:
+        """``sat(a / eps)``: ``a`` times the number ``1 / eps``, clamped to +-1 in that
+        format. sat is 1-Lipschitz, so its error is the scaled value's (at most 2); no dead
+        band: there is no sign to get wrong."""
+        c = 1.0 / eps
+        v = self.scale(c, a, None)
+        # c is 1/eps rounded to float64: |c - 1/eps| <= 2^-53 c, times |a|
+        err = v.err + 2.0**-52 * c * (a.m + a.err)
+        self.lines.append(f"const int32_t {name}_r = {v.c};")
+        if v.m + err <= 1.0:  # within the layer over the whole box: nothing to clamp
+            self.lines.append(f"const int32_t {name} = {name}_r;")
+            return Fx(name, v.f, v.lo, v.hi, err)
+        one = c_int(2**v.f)
+        self.lines.append(
+            f"const int32_t {name} = {name}_r > {one} ? {one} : ({name}_r < -{one} ? -{one}"
+            f" : {name}_r); /* sat, boundary layer {eps!r} */"
+        )
+        return Fx(name, v.f, max(v.lo, -1.0), min(v.hi, 1.0), min(err, 2.0))
 
     # --- expressions ------------------------------------------------------------------
     def value(self, e, want: int | None = None) -> Fx:
@@ -219,7 +250,15 @@ class Emitter:
         if a.c == b.c and a.lo <= 0 <= a.hi:
             lo = 0.0
         err = a.m * b.err + b.m * a.err + a.err * b.err + MULHI_ERR * 2.0**-f
-        return Fx(f"hsmc_mulhi({a.c}, {b.c})", f, lo, hi, err)
+        text = f"hsmc_mulhi({a.c}, {b.c})"
+        if self.products is not None:  # one call per pair of integers (a call is opaque)
+            if text not in self.products:
+                self.products[text] = f"{self.prefix}m{len(self.products)}"
+                self.lines.append(f"const int32_t {self.products[text]} = {text};")
+            else:
+                self.muls -= 1
+            text = self.products[text]
+        return Fx(text, f, lo, hi, err)
 
     def square(self, x: Fx) -> Fx:
         r = self.mulhi(x, x)
@@ -400,11 +439,13 @@ class Emitter:
         return Fx(name, fq, -q_exact, q_exact, err)
 
 
-def sincos(em: Emitter, angle, x: Fx):
+def sincos(em: Emitter, angle, x: Fx, order: int = 1):
     """Emit sin and cos of the angle ``x``: ``x = k 2^-STEP_BITS + b`` with the nearest k
     (a shift and a mask, exact), the tables' Q30 ``sin``, ``cos`` of ``|k| 2^-STEP_BITS``
-    (sin odd, cos even) and ``sin b = b``, ``cos b = 1 - b^2/2``, ``|b| <= 2^-(STEP_BITS+1)``
-    (the remainder series bounded in the error).
+    (sin odd, cos even) and, ``|b| <= 2^-(STEP_BITS+1)``, to ``order`` 1 ``sin b = b``,
+    ``cos b = 1`` (the remainder at most ``b^2/2 + |b|^3/6``, 4.8e-7: two products an angle)
+    or 2 ``cos b = 1 - b^2/2`` (remainder ``|b|^3/6 + b^4/24``, 1.6e-10: five products),
+    the remainder bounded in the error.
 
     Returns the Fx of sin and cos.
     """
@@ -428,24 +469,98 @@ def sincos(em: Emitter, angle, x: Fx):
     ]
     b_max = 2.0 ** -(STEP_BITS + 1)
     e_b = x.err  # b itself is exact: only x's own truncation
-    Sk, Ck, B, H = sp.symbols(f"S_{name} C_{name} b_{name} h_{name}", real=True)
+    Sk, Ck, B = sp.symbols(f"S_{name} C_{name} b_{name}", real=True)
     q30 = 2.0**-31  # table rounding
     em.env[Sk] = Fx(f"S_{name}", 30, -1.0, 1.0, q30)
     em.env[Ck] = Fx(f"C_{name}", 30, -1.0, 1.0, q30)
     em.env[B] = Fx(f"b_{name}", fb, -b_max, b_max, e_b)
-    h = em.square(em.env[B])  # b^2 in Q(2 fb - 32) is b^2/2 with one more fractional bit
-    em.lines.append(f"const int32_t h_{name} = {h.c}; /* b^2/2 */")
-    em.env[H] = replace(h, c=f"h_{name}", f=h.f + 1, lo=0.0, hi=b_max**2 / 2, err=h.err / 2)
     b_tot = b_max + e_b
-    series = b_tot**3 / 6 + b_tot**4 / 24  # sin b - b, cos b - (1 - b^2/2)
-    s_fx = em.value(Sk - Sk * H + Ck * B)
-    c_fx = em.value(Ck - Ck * H - Sk * B)
+    if order == 1:
+        # sin(kD + b) - (S + C b) = S (cos b - 1) + C (sin b - b): at most b^2/2 + |b|^3/6
+        series = b_tot**2 / 2 + b_tot**3 / 6
+        s_fx = em.value(Sk + Ck * B)
+        c_fx = em.value(Ck - Sk * B)
+    elif order == 2:
+        H = sp.Symbol(f"h_{name}", real=True)
+        h = em.square(em.env[B])  # b^2 in Q(2 fb - 32) is b^2/2 with one more fractional bit
+        em.lines.append(f"const int32_t h_{name} = {h.c}; /* b^2/2 */")
+        em.env[H] = replace(h, c=f"h_{name}", f=h.f + 1, lo=0.0, hi=b_max**2 / 2, err=h.err / 2)
+        series = b_tot**3 / 6 + b_tot**4 / 24  # sin b - b, cos b - (1 - b^2/2)
+        s_fx = em.value(Sk - Sk * H + Ck * B)
+        c_fx = em.value(Ck - Ck * H - Sk * B)
+    else:
+        raise ValueError(f"sincos order must be 1 or 2, got {order!r}")
     out = []
     for v, nm in ((s_fx, f"sin_{name}"), (c_fx, f"cos_{name}")):
         v = replace(v, err=v.err + series, lo=max(v.lo, -1.0), hi=min(v.hi, 1.0))
         em.lines.append(f"const int32_t {nm} = {v.c};")
         out.append(replace(v, c=nm))
     return out
+
+
+def mulhi_int(a: int, b: int) -> int:
+    """``hsmc_mulhi(a, b)`` as :data:`MULHI_C` computes it (the same integer)."""
+    ua, ub = a & 0xFFFFFFFF, b & 0xFFFFFFFF
+    total = 0
+    for i in range(4):
+        for j in range(3 - i, 4):
+            total += ((ua >> (8 * i)) & 0xFF) * ((ub >> (8 * j)) & 0xFF) << (8 * (i + j))
+    r = (total >> 32) & 0xFFFFFFFF
+    if a < 0:
+        r = (r - ub) & 0xFFFFFFFF
+    if b < 0:
+        r = (r - ua) & 0xFFFFFFFF
+    return r - (1 << 32) if r >= 1 << 31 else r
+
+
+def _windup(em: Emitter, u: Fx, z: Fx, g_expr, u_lim: float, det):
+    """The clamp ``us = clamp(u, +-u_lim)`` and the anti-windup ``zeta + g1 (us - u)``
+    (c99's float law) in fixed point: ``phi = clamp(u) - u`` is an exact integer
+    difference and 1-Lipschitz in u (its error is u's, plus the limit's rounding), so the
+    branch the computed u takes needs no guard. g1 (a division by the determinant, bounded
+    away from 0 over the box) is computed only where ``phi != 0``. Returns the Fx of the
+    clamped u and the corrected zeta."""
+    em.lines.append(f"const int32_t v_u = {u.c};")
+    u = replace(u, c="v_u")
+    ui = math.floor(u_lim * 2.0**u.f) if u_lim * 2.0**u.f < LIMIT else None
+    if ui is None or (u.m + u.err) <= ui * 2.0**-u.f:  # never beyond the limit in the box
+        return u, z
+    lim_err = u_lim - ui * 2.0**-u.f  # the clamp is at ui 2^-f <= u_lim
+    em.lines.append(f"const int32_t v_zl = {z.c};")
+    z = replace(z, c="v_zl")
+    U = c_int(ui)
+    em.lines.append(
+        f"const int32_t v_phi = v_u > {U} ? {U} - v_u : (v_u < -{U} ? -{U} - v_u : 0L);"
+        " /* clamp(u) - u */"
+    )
+    m_phi = max(u.m + u.err - ui * 2.0**-u.f, 0.0)
+    phi = Fx("v_phi", u.f, -m_phi, m_phi, u.err + lim_err)
+    if det is not None and det not in em.guards:  # |det| over the box, tested once
+        d = em.value(det)
+        if d.lo - 2 * d.err <= 0:
+            raise ValueError("--fixed anti-windup: the determinant is not bounded away from 0")
+        em.guards[det] = (d.lo - d.err, "return HSMC_SINGULAR_G1;")
+    outer, em.lines = em.lines, []
+    G, P, Z = sp.symbols("aw_g1 aw_phi aw_zeta", real=True)
+    g = em.value(g_expr)
+    em.env[G], em.env[P], em.env[Z] = g, phi, z
+    za = em.value(Z + G * P)
+    inner = em.lines
+    k = z.f - za.f
+    if k < 0:
+        raise RuntimeError("fixed point: the corrected zeta is finer than zeta")
+    plain = f"hsmc_sr(v_zl, {k})" if k else "v_zl"
+    em.lines = outer + [
+        f"int32_t v_za = {plain};",
+        "if (v_phi != 0) { /* beyond the limit: the anti-windup */",
+        *[f"    {ln}" for ln in inner],
+        f"    v_za = {za.c};",
+        "}",
+    ]
+    # unsaturated: zeta (floored to za's format) is within za's bound too
+    za = replace(za, c="v_za", lo=min(za.lo, z.lo), hi=max(za.hi, z.hi))
+    uc = Fx("(v_u + v_phi)", u.f, -u_lim, u_lim, u.err + lim_err)
+    return uc, za
 
 
 def program(
@@ -464,6 +579,12 @@ def program(
     q_max,
     sign_err=0.0,
     div_err=None,
+    input_err=None,
+    sat_eps=None,
+    windup=None,
+    sincos_order: int = 1,
+    u_clamp: float | None = None,
+    nominal_h: float | None = None,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -476,6 +597,19 @@ def program(
     defs : dict
         The cse'd statements: symbol -> expression (zeta's symbol included).
     switches : list of (symbol, argument)
+    sat_eps : float, optional
+        The switches are ``sat(argument / sat_eps)`` (the boundary layer), not ``sgn``.
+    sincos_order : {1, 2}
+        The order of sin and cos between the table's steps (:func:`sincos`).
+    u_clamp : float, optional
+        The C's ``|u| <= HSMC_U_MAX`` without the anti-windup: applied to the Q value where
+        that gives the float clamp's result bit for bit (``res["clamped"]``), else left to
+        the caller.
+    nominal_h : float, optional
+        The nominal step [s]: its Q value is a constant compared by its float bits.
+    windup : (expression, float), optional
+        ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
+        ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
     out : dict
         ``s``, ``S``, ``u``, ``den`` expressions in those symbols.
     g1_guard : (det symbol, det_max) or (expression, None)
@@ -487,6 +621,11 @@ def program(
         The (x5, x6) update in symbols x5, x6, zeta, h.
     h_box : (float, float)
         Accepted step h [s].
+    input_err : 4 floats, optional
+        A bound on the error of y (x1..x4) the law is given, beyond its own truncation
+        (a ``--fixed`` estimator's, :meth:`hsmc.codegen.estimators_c.FixedEstimator.
+        law_input_err`): the bounds are then against the exact law at the exact
+        estimator's outputs, which lie within the box widened by it.
 
     Returns
     -------
@@ -496,21 +635,26 @@ def program(
     xs = list(box)
     env = {}
     lines = []
+    extra = [0.0] * 6 if input_err is None else [*map(float, input_err), 0.0, 0.0]
     for i, x in enumerate(xs):
         f = q_format(box[x])
         src = f"y[{i}]" if i < 4 else str(x)
         lines.append(f"const int32_t v_{x} = hsmc_fx({src}, {f});")
-        env[x] = Fx(f"v_{x}", f, -box[x], box[x], 2.0**-f)
+        e = extra[i]
+        env[x] = Fx(f"v_{x}", f, -box[x] - e, box[x] + e, 2.0**-f + e)
     all_defs = dict(defs)
     all_defs.update({s: ("clip", e, -1.0, 1.0) for s, e in sums.items()})
-    all_defs.update({s: ("switch", a) for s, a in switches})
+    if sat_eps is None:
+        all_defs.update({s: ("switch", a) for s, a in switches})
+    else:
+        all_defs.update({s: ("sat", a, float(sat_eps)) for s, a in switches})
     fail = "return HSMC_SINGULAR_DEN;"
     den = sp.sympify(out["den"])
     guards = {den: (den_guard, fail)}
     em = Emitter(all_defs, env, guards, sign_err, q_max=q_max, div_err=div_err, zeta_den=den)
     em.lines = lines
     for angle, (s_sym, c_sym) in pairs.items():
-        sv, cv = sincos(em, angle, em.env[angle])
+        sv, cv = sincos(em, angle, em.env[angle], sincos_order)
         m = em.env[angle].m + em.env[angle].err
         if m < math.pi / 2:
             # the accepted range keeps the cosine at least cos(m): a divisor the checks
@@ -535,8 +679,26 @@ def program(
         em.lines.append(f"if ({g.c} < 0) return HSMC_SINGULAR_G1;")
     u = em.value(out["u"])
     z = em.value(zeta_sym)
+    res["zeta_law"] = z
+    if windup is not None:
+        u, z = _windup(em, u, z, *windup, g1_guard[0])
+    out0 = f"out[0] = hsmc_flt({u.c}, {u.f});"
+    res["clamped"] = windup is not None
+    if windup is None and u_clamp is not None:
+        # the C's clamp |u| <= HSMC_U_MAX on the integer, where that is the float clamp's
+        # result bit for bit: HSMC_U_MAX a float and a whole number of u's units (then
+        # u > U exactly where the Q value is above it, and a float rounding to U is U)
+        ui = u_clamp * 2.0**u.f
+        if float(np.float32(u_clamp)) == u_clamp and ui.is_integer() and ui < LIMIT:
+            em.lines.append(f"const int32_t v_u = {u.c};")
+            U = c_int(int(ui))
+            out0 = (
+                f"out[0] = v_u > {U} ? HSMC_U_MAX : (v_u < -{U} ? -HSMC_U_MAX : "
+                f"hsmc_flt(v_u, {u.f})); /* |u| <= HSMC_U_MAX */"
+            )
+            res["clamped"] = True
     em.lines += [
-        f"out[0] = hsmc_flt({u.c}, {u.f});",
+        out0,
         f"out[1] = hsmc_flt({z.c}, {z.f});",
         f"fx[0] = {z.c};",
         f"fx[1] = v_{xs[4]};",
@@ -554,15 +716,39 @@ def program(
         hs: Fx("v_h", fh, h_box[0], h_box[1], 2.0**-fh),
     }
     up = Emitter({}, up_env, prefix="n_")
-    up.lines = [f"const int32_t v_h = hsmc_fx(h, {fh});"]
+    # the nominal period's Q value is a constant (hsmc_fx's truncation of that float): a
+    # comparison of its bits instead of a conversion, the same integer
+    h_nom = float(np.float32(nominal_h)) if nominal_h is not None else None
+    if h_nom is not None and h_box[0] <= h_nom <= h_box[1]:
+        h_int = math.trunc(h_nom * 2.0**fh)
+        up.lines = [
+            "union { float f; uint32_t u; } hb;",
+            "hb.f = h;",
+            f"const int32_t v_h = hb.u == 0x{np.float32(h_nom).view(np.uint32):08X}UL ? "
+            f"{c_int(h_int)} : hsmc_fx(h, {fh}); /* the nominal period without a conversion */",
+        ]
+    else:
+        up.lines = [f"const int32_t v_h = hsmc_fx(h, {fh});"]
     n5 = up.value(advance[0].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
     n6 = up.value(advance[1].subs({sp.Symbol("x5", real=True): x5, sp.Symbol("x6", real=True): x6}))
     up.lines += [
         f"st->x5 = hsmc_flt({n5.c}, {n5.f});",
         f"st->x6 = hsmc_flt({n6.c}, {n6.f});",
     ]
+    if h_nom is not None and len(up.lines) == 5 and "hsmc_mulhi(v_h, v_h)" in up.lines[3]:
+        # h^2 of the nominal period is a constant too: the product's very integer
+        hh = mulhi_int(h_int, h_int)
+        bits = f"0x{np.float32(h_nom).view(np.uint32):08X}UL"
+        up.lines[2] = (
+            f"const int32_t v_h = hb.u == {bits} ? {c_int(h_int)} : hsmc_fx(h, {fh});"
+            " /* the nominal period without a conversion */"
+        )
+        up.lines.insert(
+            3, f"const int32_t v_hh = hb.u == {bits} ? {c_int(hh)} : hsmc_mulhi(v_h, v_h);"
+        )
+        up.lines[4] = up.lines[4].replace("hsmc_mulhi(v_h, v_h)", "v_hh")
     res["x5"], res["x6"] = n5, n6
-    bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches]
+    bands = [em.env[sp.Symbol(f"band_{s}")] for s, _ in switches] if sat_eps is None else []
     counts = {
         "mul": em.muls + up.muls,
         "add": em.adds + up.adds,
@@ -580,4 +766,5 @@ def program(
         "counts": counts,
         "div": em.div_parts,
         "recip": em.recips > 0,
+        "clamped": res.pop("clamped"),
     }
