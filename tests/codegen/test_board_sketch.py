@@ -158,7 +158,8 @@ def board_elf(tmp_path_factory):
     """The sketch of ``hsmc codegen pendubot --board pendubot-2048`` with the tuned gains
     (--fixed: the law the 1 kHz period fits), built with the real core and -DHSMC_TRACE."""
     work = tmp_path_factory.mktemp("board")
-    ctrl = control.get("pfl-smc", PEND, **TUNED)
+    # the law told the board's limit with its anti-windup, as `hsmc codegen --board` tells it
+    ctrl = control.get("pfl-smc", PEND, **TUNED, u_max=BOARD.u_max, anti_windup=True)
     bs = board_sketch.settings(BOARD, PEND, ctrl)
     gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
     board_sketch.write(gen, work / "pendubot", bs)

@@ -249,6 +249,10 @@ def codegen_cmd(
             "counts_per_rev": 2 * bs.pins.counts_per_rev,
             "estimator": rec.estimator.describe(),
             "delay_periods": bs.delay_periods,
+            # the --fixed estimator's bound on |y_i - exact_i| (None: the float one is flashed)
+            "estimator_err": list(bs.estimator_fixed.err)
+            if precision == "fixed" and not isinstance(bs.estimator_fixed, str)
+            else None,
             "predictor": bs.predictor_c is not None,
             "predictor_cycles": bs.predictor_cycles,
         },
@@ -298,6 +302,15 @@ def codegen_cmd(
             + (
                 f"sgn dead band |S| <= {b.dead_band[0]:.2g}" if b.dead_band else "sat: no dead band"
             ),
+            highlight=False,
+        )
+    est_err = summary["board"]["estimator_err"] if bs is not None else None
+    if est_err is not None:
+        console.print(
+            "  fixed-point estimator: |y - exact| <= "
+            + ", ".join(f"{e:.2g}" for e in est_err)
+            + " (x1..x4; the law's bound above is at the inputs it gives: "
+            "codegen.generate(input_err=) carries it through, docs/hardware.md)",
             highlight=False,
         )
     if cycles:
