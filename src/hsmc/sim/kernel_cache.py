@@ -440,6 +440,56 @@ def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     )
 
 
+#: C flags of pycc's support code (numba's helper library and its memory manager): called
+#: only to allocate, raise or take the GIL, never on a float, so ``-O1`` without debug
+#: information gives the same numbers and costs a third of the C compiler's time (issue 24)
+_MIXIN_CFLAGS = ("-O1", "-g0")
+
+
+def _pycc_compiler(name: str, build_dir: str):
+    """numba's ``pycc.CC`` for the extension ``name``, with its C support code compiled in a
+    thread of this process while numba compiles the loop (the C compiler runs in child
+    processes: the two overlap on a second core), and only the parts the loop links:
+    ``modulemixin.c`` (numba's helper library) and the memory manager, not the typed
+    dict, list and set of ``numba/cext`` (about 1.5 s of C compiler per build, unused)."""
+    import threading
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
+        from numba.pycc import CC
+
+    class _CC(CC):
+        _mixin_sources = ["modulemixin.c"]
+
+        def _get_extra_cflags(self):
+            flags = list(super()._get_extra_cflags())
+            return flags + list(_MIXIN_CFLAGS) if os.name == "posix" else flags
+
+        def start_mixins(self):
+            self._mixins: dict = {}
+
+            def run():
+                try:
+                    self._mixins["objects"] = CC._compile_mixins(self, build_dir)
+                except BaseException as e:  # noqa: BLE001 (raised again by _compile_mixins)
+                    self._mixins["error"] = e
+
+            self._mixin_thread = threading.Thread(target=run, daemon=True)
+            self._mixin_thread.start()
+
+        def join_mixins(self):
+            self._mixin_thread.join()
+
+        def _compile_mixins(self, _build_dir):
+            self.join_mixins()
+            if "error" in self._mixins:
+                raise self._mixins["error"]
+            return self._mixins["objects"]
+
+    return _CC(name)
+
+
 def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest: Path) -> None:
     """Compile ``loop_flat`` over the cached module's ``loop`` with numba's ahead-of-time
     compiler into the extension ``so`` and record its SHA-256 in ``manifest``."""
@@ -449,9 +499,6 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     module = load(affine, law, advance, disturbance)
     if module is None:
         raise OSError("the kernel cache is not usable")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
-        from numba.pycc import CC
     from . import kernel
 
     scope = {n: getattr(kernel, n) for n in ("Settings", "Board", "Record", "Params", "Outcome")}
@@ -460,14 +507,18 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     _clean_stale_builds(so.parent)
     # the builder's pid in the name: a killed build's folder is removed by the next build
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.{os.getpid()}.") as tmp:
-        cc = CC(name)
+        cc = _pycc_compiler(name, tmp)
         cc.output_dir = tmp
         cc.verbose = False
         cc.target_cpu = "host"  # numba's own JIT does the same; _cpu_id is in the name
         cc.export(_AOT_EXPORT, _AOT_SIGNATURE)(scope[_AOT_EXPORT])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.compile()
+        cc.start_mixins()  # the C compiler, beside numba's compilation of the loop
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cc.compile()
+        finally:
+            cc.join_mixins()  # done with the build folder before it is removed
         built = Path(tmp) / so.name
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
