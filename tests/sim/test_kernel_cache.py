@@ -186,3 +186,37 @@ def test_seal_merges_what_two_processes_wrote(cache):
     assert set(known) == {f"{stem}.loop-1.py311.nbi", f"{stem}.loop-1.py311.1.nbc"}
     kernel_cache._verify(d, stem)  # both vouched for: both kept
     assert len(list(pyc.iterdir())) == 2
+
+
+def _simulate_briefly(law):
+    """A job of compile_ahead (run in a worker process): a few steps of ``law``'s loop."""
+    simulate(PEND, control.get(law, PEND), X0, t_final=0.01, dt=1e-3)
+
+
+@pytest.mark.slow  # two kernels compiled from an empty cache in two fresh processes
+def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monkeypatch, capfd):
+    from hsmc.systems import mechanical
+
+    monkeypatch.setattr(mechanical, "_SAID", set())
+    compose.build.cache_clear()  # kernels built by earlier tests, from another cache
+    laws = ("pfl-smc", "smc-smc")
+    piece = make("none").piece
+    jobs = [
+        ((PEND.affine_kernel, control.REGISTRY[n].law, control.REGISTRY[n].advance, piece),
+         f"pendubot {n}", _simulate_briefly, (n,))
+        for n in laws
+    ]  # fmt: skip
+    capfd.readouterr()
+    assert kernel_cache.compile_ahead(jobs + jobs[:1]) == 2  # the same kernel asked twice: once
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and "compiling 2 kernels once (pendubot pfl-smc, pendubot " in err
+    assert json.loads((cache / "compile-times.json").read_text())["ahead"] > 0
+    for n in laws:  # each compiled by a worker and vouched for: loaded here, not compiled
+        simulate(PEND, control.get(n, PEND), X0, t_final=0.01, dt=1e-3)
+        stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), control.REGISTRY[n].law,
+                                   control.REGISTRY[n].advance, piece)[1]  # fmt: skip
+        loop = kernel_cache._LOADED[stem].loop
+        assert sum(loop.stats.cache_misses.values()) == 0, n
+        assert sum(loop.stats.cache_hits.values()) == 1, n
+    assert capfd.readouterr().err == ""  # no second notice: nothing compiled here
+    assert kernel_cache.compile_ahead(jobs) == 0  # all compiled: no workers

@@ -603,3 +603,96 @@ def load_loop(affine, law, advance, disturbance):
 
     _LOADED["aot", stem] = loop
     return loop
+
+
+# -- compiling ahead, in parallel --------------------------------------------------------------
+#: Set in the worker processes of :func:`compile_ahead`: the parent says the one notice.
+_WORKER = False
+
+
+def compiled(affine, law, advance, disturbance) -> bool:
+    """Whether numba's files of the cached module of these pieces are in the cache (something
+    of it was compiled; False when it cannot be cached: then nothing is compiled ahead)."""
+    from .kernel import kernel_affine
+
+    named = _named(kernel_affine(affine), law, advance, disturbance)
+    return named is None or bool(_numba_files(cache_dir(), named[1]))
+
+
+def _worker_init() -> None:
+    global _WORKER, _QUIET
+    _WORKER = _QUIET = True
+
+
+def _worker_run(fn, args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+def compile_ahead(jobs, workers: int | None = None) -> int:
+    """Compile the kernels of independent jobs into the cache at once, in worker processes
+    (numba compiles under a lock per process: threads would take turns), before the caller
+    runs them one after another from the cache.
+
+    Parameters
+    ----------
+    jobs : list of (pieces, label, fn, args)
+        ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles
+        (jobs whose kernel is compiled already are left out); ``label``: its name in the
+        notice (``"pendubot pfl-smc"``); ``fn(*args)``: an importable function and picklable
+        arguments that a fresh process runs to compile what the caller will need (a small
+        run of the same code path, with the same types).
+    workers : int, optional
+        Processes at once (default: the CPUs this process may use, at most one per job).
+
+    Returns
+    -------
+    int
+        The jobs run in workers (0: fewer than two kernels to compile, the cache off, or
+        inside a worker already: the caller compiles as it goes). One line on stderr says
+        what is compiled and about how long it takes; a worker that fails only leaves its
+        kernel to be compiled by the caller.
+    """
+    if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
+        return 0
+    from .kernel import kernel_affine
+
+    todo, seen = [], set()
+    for (affine, *rest), label, fn, args in jobs:
+        named = _named(kernel_affine(affine), *rest)
+        if named is None or named[1] in seen or _numba_files(cache_dir(), named[1]):
+            continue  # not cacheable, asked already, or compiled
+        seen.add(named[1])
+        todo.append((label, fn, args))
+    if len(todo) < 2:
+        return 0
+    import concurrent.futures
+    import math
+    import multiprocessing
+
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    n = max(1, min(len(todo), workers or cpus))
+    rounds = math.ceil(len(todo) / n)
+    labels = ", ".join(label for label, _, _ in todo)
+    say_once(
+        f"compiling {len(todo)} kernels once ({labels}), {n} at a time, about "
+        f"{_guess('ahead') * rounds:.0f} s ({cache_dir()})"
+    )
+    t0, times = time.perf_counter(), []
+    # spawned, not forked: a fork of a process with numba's threads and LLVM can hang
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(n, mp_context=context,
+                                                initializer=_worker_init) as pool:  # fmt: skip
+        futures = [pool.submit(_worker_run, fn, args) for _, fn, args in todo]
+        for f in futures:
+            try:
+                times.append(f.result())
+            except Exception:  # noqa: BLE001, S110 (the caller compiles what is missing)
+                pass
+    if times:  # seconds per round of kernels, for the next notice
+        _record_time("ahead", (time.perf_counter() - t0) / rounds)
+    return len(todo)
