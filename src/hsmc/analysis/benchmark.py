@@ -73,6 +73,7 @@ from .. import control, systems
 from ..control import Controller
 from ..design.defaults import OUTER
 from ..sim import disturbance as disturbances
+from ..sim import kernel_cache
 from ..sim.batch import run_batch
 from ..sim.board import load as load_board
 from ..sim.board import presets
@@ -593,6 +594,42 @@ def count_runs(system, protocol: Protocol) -> int:
     return protocol.n_states + protocol.roa_samples + sum(_cases(e) for e in plan)
 
 
+def _small(protocol: Protocol) -> Protocol:
+    """The protocol on a short horizon with few ROA samples: the same runs, the same types
+    (what numba compiles for), a fraction of a second once compiled."""
+    return replace(protocol, t_final=min(protocol.t_final, 0.1), roa_samples=2)
+
+
+def _warm(system_name: str, spec_name: str, options: dict, gains: dict, protocol: Protocol):
+    """The benchmark of one controller on :func:`_small` (in a worker process of
+    :func:`hsmc.sim.kernel_cache.compile_ahead`): it compiles that controller's kernels."""
+    system = systems.get(system_name)
+    run_benchmark(
+        system, [Controller(control.REGISTRY[spec_name], system, **options, **gains)],
+        protocol=_small(protocol),
+    )  # fmt: skip
+
+
+def _compile_ahead(system, ctrls, protocol: Protocol, calm) -> None:
+    """Compile the controllers' kernels at once in worker processes when two or more are
+    missing from the cache (a built-in system and registered laws, which a fresh process
+    can build by name; else each compiles when it first runs)."""
+    try:
+        if systems.get(system.name) is not system:
+            return
+    except ValueError:  # a user system: not buildable by name in a worker
+        return
+    jobs = []
+    for c in ctrls:
+        if control.REGISTRY.get(c.spec.name) is not c.spec or c.model is not system:
+            continue
+        pieces = (system.affine_kernel, c.spec.law, c.spec.advance, calm.piece)
+        label = f"{system.name} {c.spec.name}"
+        jobs.append((pieces, label, _warm, (system.name, c.spec.name, c.options, c.gains,
+                                            protocol)))  # fmt: skip
+    kernel_cache.compile_ahead(jobs)
+
+
 def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=None, protocol=None):
     """Score controllers on the robustness benchmark (see the module docstring).
 
@@ -648,6 +685,7 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         control_period=protocol.control_period,
         disturbance=calm,
     )
+    _compile_ahead(system, ctrls, protocol, calm)
     out = {k: [] for k in ("controller", "category", "value", "detail", "status", "success")}
     out.update(t_end=[], final=[])
     scores, robustness, roa_fraction, roa_wilson, nominal = {}, {}, {}, {}, {}

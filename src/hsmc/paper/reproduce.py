@@ -8,10 +8,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import control, systems
+from ..sim import disturbance as disturbances
+from ..sim import kernel_cache
 from . import claims as claims_mod
 from . import facts, figures, report
 from .experiments import EXPERIMENTS
-from .runner import run_experiment
+from .runner import run_experiment, simulate_run
 from .verdicts import CHOICES
 
 #: The experiments whose claims are deterministic: rerun under every open choice.
@@ -74,6 +77,26 @@ def select(only=None, t_final=None) -> list:
     return chosen
 
 
+def _warm_run(experiment, run) -> None:
+    """One run of ``experiment`` over a few steps (in a worker process of
+    :func:`hsmc.sim.kernel_cache.compile_ahead`): it compiles that run's kernel."""
+    simulate_run(experiment.shortened(10 * experiment.dt), run)
+
+
+def _compile_ahead(chosen: list) -> int:
+    """Compile the kernels of the experiments' runs (one per system and law) at once in
+    worker processes when two or more are missing from the cache."""
+    jobs = []
+    for e in chosen:
+        plant = systems.get(e.system)
+        for r in e.runs:
+            spec = control.REGISTRY[r.controller]
+            pieces = (plant.affine_kernel, spec.law, spec.advance,
+                      disturbances.parse(r.disturbance).piece)  # fmt: skip
+            jobs.append((pieces, f"{e.system} {r.controller}", _warm_run, (e, r)))
+    return kernel_cache.compile_ahead(jobs)
+
+
 def reproduce(
     out, fmt: str = "png", only=None, t_final=None, progress: bool = True, dpi: int = 110
 ) -> Reproduction:
@@ -105,6 +128,7 @@ def reproduce(
     # + the open choices, the x1d, design and ref. [28] speed facts, and (when asked) Remark 4
     n_total = sum(len(e.runs) for e in chosen) + n_spread + 3 + with_remark4
     results, written = {}, []
+    _compile_ahead(chosen)
     with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
         done = 0
 
