@@ -13,6 +13,7 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --src /path/to/old/checkout/src   # "before"
     python benchmarks/bench_startup.py --cold           # empty cache against warm (issue 24)
     python benchmarks/bench_startup.py --cold --full    # also benchmark --quick, reproduce
+    python benchmarks/bench_startup.py --breakdown      # numba's cache, part by part
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
 the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
@@ -149,6 +150,58 @@ def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
     return rows
 
 
+#: A warm ``simulate`` on numba's loop (``HSMC_AOT=0``) taken apart in one fresh process:
+#: what numba's cache costs a process that the ahead-of-time extension does not (issue 24).
+_BREAKDOWN = """
+import json, os, resource, sys, time
+def now():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return time.perf_counter(), r.ru_utime + r.ru_stime
+marks = [("start", *now())]
+def mark(label):
+    marks.append((label, *now()))
+import numpy
+mark("import numpy")
+from hsmc import control, systems
+from hsmc.sim import compose, simulate
+from hsmc.sim import disturbance
+mark("import hsmc (systems, control, sim)")
+plant = systems.get("pendubot")
+ctrl = control.get("pfl-smc", plant)
+pieces = (plant.affine_kernel, ctrl.spec.law, ctrl.spec.advance, disturbance.make("none").piece)
+mark("the model card and the law")
+import numba
+mark("import numba")
+k = compose.build(*pieces)
+mark("the cached module: text checked, executed (its dispatchers)")
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh()
+mark("numba's target context (its typing and lowering registries)")
+x0 = list(control.paper_x0("pendubot", "pfl-smc"))
+simulate(plant, ctrl, x0, t_final=1e-3, dt=1e-3)
+mark("first call: loop loaded from numba's cache (index, unpickle, link)")
+simulate(plant, ctrl, x0)
+mark("a whole 10-s simulate, loaded")
+assert sum(k.loop.stats.cache_misses.values()) == 0, "numba compiled: the cache was not warm"
+print(json.dumps(marks))
+"""
+
+
+def breakdown(env: dict) -> list[tuple[str, float, float]]:
+    """``(part, wall s, CPU s)`` of :data:`_BREAKDOWN` run in a fresh process with
+    ``HSMC_AOT=0`` on a warm cache (filled first by one ``hsmc simulate`` with it off)."""
+    import json
+
+    run_env = {**env, "HSMC_AOT": "0"}
+    timed(hsmc_argv() + ["simulate", "pendubot", "--json"], run_env)  # the cache filled
+    out = subprocess.run([sys.executable, "-c", _BREAKDOWN], capture_output=True, text=True,
+                         env=run_env)  # fmt: skip
+    if out.returncode != 0:
+        raise SystemExit(f"the breakdown failed: {out.stderr[-800:]}")
+    marks = json.loads(out.stdout.splitlines()[-1])
+    return [(b[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(marks[:-1], marks[1:], strict=True)]
+
+
 def print_cold(rows, base, markdown: bool) -> None:
     header = ("command", "cold wall [s]", "cold CPU [s]", "x numpy", "warm wall [s]",
               "warm CPU [s]", "x numpy", "cold / warm", "kernels (entries)", "notice")  # fmt: skip
@@ -199,6 +252,11 @@ def main(argv=None):
         action="store_true",
         help="only the first-run table: each command from an empty cache, then warm",
     )
+    ap.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only a warm simulate on numba's loop (HSMC_AOT=0), part by part",
+    )
     ap.add_argument("--full", action="store_true",
                     help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
                     "(minutes)")  # fmt: skip
@@ -215,6 +273,13 @@ def main(argv=None):
         if not (args.src / "hsmc" / "__init__.py").is_file():
             ap.error(f"--src {args.src} holds no hsmc package (expected {args.src}/hsmc)")
         env["PYTHONPATH"] = os.pathsep.join([str(args.src.resolve()), env.get("PYTHONPATH", "")])
+    if args.breakdown:
+        rows = breakdown(env)
+        lines = [(label, f"{w:.3f}", f"{c:.3f}") for label, w, c in rows]
+        lines.append(("total", f"{sum(r[1] for r in rows):.3f}", f"{sum(r[2] for r in rows):.3f}"))
+        print("a warm simulate on numba's loop (HSMC_AOT=0), one fresh process, part by part")
+        _table(("part", "wall [s]", "CPU [s]"), lines, args.markdown)
+        return
     if args.cold:
         numpy_argv = [sys.executable, "-c", "import numpy"]
         timed(numpy_argv, env)
