@@ -610,24 +610,31 @@ def load_loop(affine, law, advance, disturbance):
 _WORKER = False
 
 
-def compiled(affine, law, advance, disturbance) -> bool:
-    """Whether numba's files of the cached module of these pieces are in the cache (something
-    of it was compiled; False when it cannot be cached: then nothing is compiled ahead)."""
-    from .kernel import kernel_affine
+def _worker_main() -> None:
+    """A worker of :func:`compile_ahead` (``python -c``): runs the pickled ``fn(*args)`` read
+    from stdin, quietly (the parent said what is compiled)."""
+    import pickle
 
-    named = _named(kernel_affine(affine), law, advance, disturbance)
-    return named is None or bool(_numba_files(cache_dir(), named[1]))
-
-
-def _worker_init() -> None:
     global _WORKER, _QUIET
     _WORKER = _QUIET = True
-
-
-def _worker_run(fn, args) -> float:
-    t0 = time.perf_counter()
+    fn, args = pickle.load(sys.stdin.buffer)
     fn(*args)
-    return time.perf_counter() - t0
+
+
+def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
+    """Run one worker process; None when it succeeded, else why it failed."""
+    import subprocess
+
+    code = "from hsmc.sim.kernel_cache import _worker_main; _worker_main()"
+    try:
+        res = subprocess.run([sys.executable, "-c", code], input=payload, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    except OSError as e:
+        return f"{label}: {e}"
+    if res.returncode == 0:
+        return None
+    last = res.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
+    return f"{label}: exit {res.returncode}, {last[0][:200]}"
 
 
 def compile_ahead(jobs, workers: int | None = None) -> int:
@@ -651,8 +658,8 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     int
         The jobs run in workers (0: fewer than two kernels to compile, the cache off, or
         inside a worker already: the caller compiles as it goes). One line on stderr says
-        what is compiled and about how long it takes; a worker that fails only leaves its
-        kernel to be compiled by the caller.
+        what is compiled and about how long it takes; a worker that fails is said there too,
+        and only leaves its kernel to be compiled by the caller.
     """
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
         return 0
@@ -669,7 +676,7 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         return 0
     import concurrent.futures
     import math
-    import multiprocessing
+    import pickle
 
     try:
         cpus = len(os.sched_getaffinity(0))
@@ -682,17 +689,20 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         f"compiling {len(todo)} kernels once ({labels}), {n} at a time, about "
         f"{_guess('ahead') * rounds:.0f} s ({cache_dir()})"
     )
-    t0, times = time.perf_counter(), []
-    # spawned, not forked: a fork of a process with numba's threads and LLVM can hang
-    context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(n, mp_context=context,
-                                                initializer=_worker_init) as pool:  # fmt: skip
-        futures = [pool.submit(_worker_run, fn, args) for _, fn, args in todo]
-        for f in futures:
-            try:
-                times.append(f.result())
-            except Exception:  # noqa: BLE001, S110 (the caller compiles what is missing)
-                pass
-    if times:  # seconds per round of kernels, for the next notice
+    # fresh interpreters (``python -c``: not forked, which can hang a process with numba's
+    # threads and LLVM, and not multiprocessing's spawn, which imports the caller's
+    # ``__main__`` again) that find what this process finds
+    path = [p for p in sys.path if p]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
+    t0 = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(n) as pool:  # threads that wait on processes
+        failed = [
+            why
+            for why in pool.map(lambda job: _run_worker(job[0], pickle.dumps(job[1:]), env), todo)
+            if why is not None
+        ]
+    if len(failed) < len(todo):  # seconds per round of kernels, for the next notice
         _record_time("ahead", (time.perf_counter() - t0) / rounds)
+    if failed:
+        say_once(f"compiling ahead failed for {'; '.join(failed)}: compiled as they run")
     return len(todo)
