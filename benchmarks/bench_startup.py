@@ -14,6 +14,7 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --cold           # empty cache against warm (issue 24)
     python benchmarks/bench_startup.py --cold --full    # also benchmark --quick, reproduce
     python benchmarks/bench_startup.py --breakdown      # numba's cache, part by part
+    python benchmarks/bench_startup.py --page           # the page: first view, ROA map
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
 the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
@@ -202,6 +203,63 @@ def breakdown(env: dict) -> list[tuple[str, float, float]]:
     return [(b[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(marks[:-1], marks[1:], strict=True)]
 
 
+def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
+    """The tuning page on a warm cache: ``hsmc app`` started (until it listens), then in
+    headless Chromium (:func:`hsmc.app.browser.chromium`) new sessions, the browser's cache
+    filled by the first: seconds from the request to the first run shown, to its design
+    checks shown, and from the ROA button to the server's first map shown (the default
+    41 x 41)."""
+    import socket
+
+    from hsmc.app.browser import chromium
+
+    hsmc = hsmc_argv()
+    timed(hsmc + ["warmup", "pendubot", "--controller", "pfl-smc"], env)  # a warm cache
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(hsmc + ["app", "--port", str(port)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    rows = []
+    try:
+        while True:
+            with socket.socket() as sock:
+                if sock.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            if proc.poll() is not None or time.perf_counter() - t0 > 300:
+                raise SystemExit("hsmc app did not start")
+            time.sleep(0.1)
+        rows.append(("hsmc app: listening", time.perf_counter() - t0))
+        url = f"http://127.0.0.1:{port}/"
+        with chromium() as browser:
+            context = browser.new_context(viewport={"width": 1500, "height": 1250})
+            for k in range(loads + 1):
+                page = context.new_page()
+                start = time.perf_counter()
+                page.goto(url, timeout=300_000, wait_until="commit")
+                page.wait_for_selector(".status [data-run]", timeout=300_000)
+                first = time.perf_counter() - start
+                page.locator(".checks [data-run]").wait_for(timeout=300_000)
+                checks = time.perf_counter() - start
+                if k:  # the first load fills the browser's cache
+                    rows.append((f"first view, session {k}: first run shown", first))
+                    rows.append((f"first view, session {k}: its checks shown", checks))
+                if k == loads:
+                    start = time.perf_counter()
+                    page.locator(".roa-button button").click()
+                    page.locator(".roa-note .roa-done").wait_for(timeout=300_000)
+                    rows.append(
+                        ("the server's first ROA map (41 x 41)", time.perf_counter() - start)
+                    )
+                page.close()
+            context.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    return rows
+
+
 def print_cold(rows, base, markdown: bool) -> None:
     header = ("command", "cold wall [s]", "cold CPU [s]", "x numpy", "warm wall [s]",
               "warm CPU [s]", "x numpy", "cold / warm", "kernels (entries)", "notice")  # fmt: skip
@@ -257,6 +315,11 @@ def main(argv=None):
         action="store_true",
         help="only a warm simulate on numba's loop (HSMC_AOT=0), part by part",
     )
+    ap.add_argument(
+        "--page",
+        action="store_true",
+        help="only the tuning page on a warm cache: first view, first ROA map (Chromium)",
+    )
     ap.add_argument("--full", action="store_true",
                     help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
                     "(minutes)")  # fmt: skip
@@ -273,6 +336,11 @@ def main(argv=None):
         if not (args.src / "hsmc" / "__init__.py").is_file():
             ap.error(f"--src {args.src} holds no hsmc package (expected {args.src}/hsmc)")
         env["PYTHONPATH"] = os.pathsep.join([str(args.src.resolve()), env.get("PYTHONPATH", "")])
+    if args.page:
+        lines = [(label, f"{t:.2f}") for label, t in page_times(env)]
+        print("the tuning page, warm cache, headless Chromium (wall seconds)")
+        _table(("step", "wall [s]"), lines, args.markdown)
+        return
     if args.breakdown:
         rows = breakdown(env)
         lines = [(label, f"{w:.3f}", f"{c:.3f}") for label, w, c in rows]
