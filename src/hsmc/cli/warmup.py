@@ -15,6 +15,33 @@ DEFAULT_SYSTEMS = ("pendubot", "furuta", "quadrotor-stand")
 DEFAULT_CONTROLLERS = ("pfl-smc", "smc-smc")
 
 
+def _compile_one(name: str, law: str, dist: str, batch: bool) -> tuple[float, float | None]:
+    """Compile one kernel as ``hsmc warmup`` does (also in a worker process of
+    :func:`hsmc.sim.kernel_cache.compile_ahead`): a few steps of the loop (and its
+    ahead-of-time build) and, with ``batch``, of the batch kernels; their seconds."""
+    import time
+
+    import numpy as np
+
+    from .. import control
+    from .. import systems as registry
+    from ..sim import kernel_cache, simulate
+    from ..sim.batch import run_batch
+
+    kernel_cache.BUILD_AOT = True  # as a command does: the ahead-of-time loop too
+    plant = registry.get(name)
+    ctrl = control.get(law, plant)
+    x0 = list(control.paper_x0(name, law))
+    t0 = time.perf_counter()
+    simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3, disturbance=dist)
+    loop_s, batch_s = time.perf_counter() - t0, None
+    if batch:
+        t0 = time.perf_counter()
+        run_batch(plant, ctrl, np.array([x0, x0]), t_final=0.01, dt=1e-3, disturbance=dist)
+        batch_s = time.perf_counter() - t0
+    return loop_s, batch_s
+
+
 @app.command("warmup")
 def warmup_cmd(
     systems: Annotated[
@@ -61,37 +88,37 @@ def warmup_cmd(
             fail(f"unknown {what} {bad[0]!r}; accepted: {', '.join(accepted)}")
     import time
 
-    import numpy as np
-
     from .. import control
     from .. import systems as registry
-    from ..sim import kernel_cache, simulate
-    from ..sim.batch import run_batch
+    from ..sim import disturbance as disturbances
+    from ..sim import kernel_cache
 
-    kernel_cache.BUILD_AOT = True  # as a command does: the ahead-of-time loop too
+    combos = [(n, law, d) for n in names for law in laws for d in dists]
+    jobs = []
+    for name, law, dist in combos:
+        spec, plant = control.REGISTRY[law], registry.get(name)
+        pieces = (plant.affine_kernel, spec.law, spec.advance, disturbances.parse(dist).piece)
+        jobs.append((pieces, f"{name} {law}", _compile_one, (name, law, dist, batch)))
+    t0 = time.perf_counter()
+    ahead = kernel_cache.compile_ahead(jobs)  # two or more missing: in parallel, first
+    ahead_s = round(time.perf_counter() - t0, 2)
+    if ahead and not json_out:
+        console.print(f"{ahead} kernels compiled in parallel in {ahead_s:.1f} s", highlight=False)
     rows = []
-    for name in names:
-        plant = registry.get(name)
-        for law in laws:
-            ctrl = control.get(law, plant)
-            x0 = list(control.paper_x0(name, law))
-            for dist in dists:
-                row = {"system": name, "controller": law, "disturbance": dist}
-                t0 = time.perf_counter()
-                simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3, disturbance=dist)
-                row["loop_s"] = round(time.perf_counter() - t0, 2)
-                if batch:
-                    t0 = time.perf_counter()
-                    run_batch(plant, ctrl, np.array([x0, x0]), t_final=0.01, dt=1e-3,
-                              disturbance=dist)  # fmt: skip
-                    row["batch_s"] = round(time.perf_counter() - t0, 2)
-                rows.append(row)
-                if not json_out:
-                    extra = f", batch {row['batch_s']:.1f} s" if batch else ""
-                    console.print(
-                        f"{name} {law} ({dist}): loop {row['loop_s']:.1f} s{extra}",
-                        highlight=False,
-                        markup=False,
-                    )
+    for name, law, dist in combos:
+        row = {"system": name, "controller": law, "disturbance": dist}
+        loop_s, batch_s = _compile_one(name, law, dist, batch)
+        row["loop_s"] = round(loop_s, 2)
+        if batch:
+            row["batch_s"] = round(batch_s, 2)
+        rows.append(row)
+        if not json_out:
+            extra = f", batch {row['batch_s']:.1f} s" if batch else ""
+            console.print(
+                f"{name} {law} ({dist}): loop {row['loop_s']:.1f} s{extra}",
+                highlight=False,
+                markup=False,
+            )
     if json_out:
-        print_json({"kernels": rows, "cache": str(kernel_cache.cache_dir())})
+        print_json({"kernels": rows, "in_parallel": {"kernels": ahead, "s": ahead_s},
+                    "cache": str(kernel_cache.cache_dir())})  # fmt: skip
