@@ -14,7 +14,7 @@ from ..sim import kernel_cache
 from . import claims as claims_mod
 from . import facts, figures, report
 from .experiments import EXPERIMENTS
-from .runner import run_experiment, simulate_run
+from .runner import run_experiment, warm_run
 from .verdicts import CHOICES
 
 #: The experiments whose claims are deterministic: rerun under every open choice.
@@ -77,12 +77,6 @@ def select(only=None, t_final=None) -> list:
     return chosen
 
 
-def _warm_run(experiment, run) -> None:
-    """One run of ``experiment`` over a few steps (in a worker process of
-    :func:`hsmc.sim.kernel_cache.compile_ahead`): it compiles that run's kernel."""
-    simulate_run(experiment.shortened(10 * experiment.dt), run)
-
-
 def _compile_ahead(chosen: list) -> int:
     """Compile the kernels of the experiments' runs (one per system and law) at once in
     worker processes when two or more are missing from the cache."""
@@ -93,7 +87,7 @@ def _compile_ahead(chosen: list) -> int:
             spec = control.REGISTRY[r.controller]
             pieces = (plant.affine_kernel, spec.law, spec.advance,
                       disturbances.parse(r.disturbance).piece)  # fmt: skip
-            jobs.append((pieces, f"{e.system} {r.controller}", _warm_run, (e, r)))
+            jobs.append((pieces, f"{e.system} {r.controller}", warm_run, (e, r)))
     return kernel_cache.compile_ahead(jobs)
 
 

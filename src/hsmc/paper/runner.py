@@ -84,6 +84,13 @@ def simulate_run(experiment: Experiment, run: Run) -> RunResult:
     return RunResult(run, traj, dict(ctrl.gains), dist.describe(), time.perf_counter() - start)
 
 
+def warm_run(experiment: Experiment, run: Run) -> None:
+    """``run`` of ``experiment`` over ten steps: what a worker process of
+    :func:`hsmc.sim.kernel_cache.compile_ahead` runs to compile that run's kernel (this
+    module imports no plotting, so the worker starts quickly)."""
+    simulate_run(experiment.shortened(10 * experiment.dt), run)
+
+
 def run_experiment(experiment: Experiment, on_run=None) -> ExperimentResult:
     """All the runs of an experiment; ``on_run(run)`` is called after each (progress)."""
     results = []
