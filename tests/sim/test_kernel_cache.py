@@ -207,7 +207,8 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
         for n in laws
     ]  # fmt: skip
     capfd.readouterr()
-    assert kernel_cache.compile_ahead(jobs + jobs[:1]) == 2  # the same kernel asked twice: once
+    # the same kernel asked twice: compiled once; two workers, however busy the machine is
+    assert kernel_cache.compile_ahead(jobs + jobs[:1], workers=2) == 2
     err = capfd.readouterr().err
     assert err.count("\n") == 1 and "compiling 2 kernels once (pendubot pfl-smc, pendubot " in err
     assert json.loads((cache / "compile-times.json").read_text())["ahead"] > 0
@@ -219,4 +220,4 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
         assert sum(loop.stats.cache_misses.values()) == 0, n
         assert sum(loop.stats.cache_hits.values()) == 1, n
     assert capfd.readouterr().err == ""  # no second notice: nothing compiled here
-    assert kernel_cache.compile_ahead(jobs) == 0  # all compiled: no workers
+    assert kernel_cache.compile_ahead(jobs, workers=2) == 0  # all compiled: no workers

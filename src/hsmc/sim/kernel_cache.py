@@ -637,6 +637,22 @@ def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
     return f"{label}: exit {res.returncode}, {last[0][:200]}"
 
 
+def _idle_cpus() -> int:
+    """The CPUs this process may use less the others' load (the 1-minute load average less
+    this process): compiling in parallel on CPUs that other work keeps busy only adds CPU
+    time (3 kernels at a load of 2-3 on 2 cores: 30 s of CPU one after another, 45 s two at
+    a time, and no sooner)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    try:
+        busy = max(0.0, os.getloadavg()[0] - 1.0)
+    except (AttributeError, OSError):
+        busy = 0.0
+    return max(1, int(cpus - busy + 0.5))
+
+
 def compile_ahead(jobs, workers: int | None = None) -> int:
     """Compile the kernels of independent jobs into the cache at once, in worker processes
     (numba compiles under a lock per process: threads would take turns), before the caller
@@ -651,15 +667,16 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         arguments that a fresh process runs to compile what the caller will need (a small
         run of the same code path, with the same types).
     workers : int, optional
-        Processes at once (default: the CPUs this process may use, at most one per job).
+        Processes at once (default: the idle CPUs, :func:`_idle_cpus`; at most one per
+        job; fewer than two: none, the caller compiles as it goes).
 
     Returns
     -------
     int
-        The jobs run in workers (0: fewer than two kernels to compile, the cache off, or
-        inside a worker already: the caller compiles as it goes). One line on stderr says
-        what is compiled and about how long it takes; a worker that fails is said there too,
-        and only leaves its kernel to be compiled by the caller.
+        The jobs run in workers (0: fewer than two kernels to compile or idle CPUs, the
+        cache off, or inside a worker already: the caller compiles as it goes). One line on
+        stderr says what is compiled and about how long it takes; a worker that fails is
+        said there too, and only leaves its kernel to be compiled by the caller.
     """
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
         return 0
@@ -678,11 +695,9 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     import math
     import pickle
 
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    n = max(1, min(len(todo), workers or cpus))
+    n = min(len(todo), workers or _idle_cpus())
+    if n < 2:
+        return 0
     rounds = math.ceil(len(todo) / n)
     labels = ", ".join(label for label, _, _ in todo)
     say_once(
