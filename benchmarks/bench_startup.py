@@ -14,6 +14,8 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --cold           # empty cache against warm (issue 24)
     python benchmarks/bench_startup.py --cold --full    # also benchmark --quick, reproduce
     python benchmarks/bench_startup.py --breakdown      # numba's cache, part by part
+    python benchmarks/bench_startup.py --against OLD/src --match simulate --runs 3
+                                        # first runs, before and after alternating
     python benchmarks/bench_startup.py --page           # the page: first view, ROA map
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
@@ -99,6 +101,22 @@ COLD = [
     ),  # fmt: skip
     ("hsmc reproduce --out DIR", ["reproduce", "--out", "{tmp}/r", "--no-progress"], True),
     (
+        "hsmc reproduce --only fig3-4 --only fig5-6 --t-final 0.5",
+        [
+            "reproduce",
+            "--only",
+            "fig3-4",
+            "--only",
+            "fig5-6",
+            "--t-final",
+            "0.5",
+            "--out",
+            "{tmp}/r",
+            "--no-progress",
+        ],
+        True,
+    ),  # fmt: skip
+    (
         "hsmc tune pendubot --budget 8",
         ["tune", "pendubot", "--budget", "8", "--out", "{tmp}/t", "--no-progress"],
         True,
@@ -149,6 +167,41 @@ def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
             notice = "compiling" in cold[2]
         rows.append((label, cold, warm, counts, notice))
     return rows
+
+
+def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | None) -> list:
+    """``(label, tree, [(wall, CPU, load)...])``: each command of :data:`COLD` (those whose
+    label holds ``match``) from a new empty cache, ``runs`` times for each tree, the other
+    tree's (``against``) and this one alternating, so that both see the same load."""
+    trees = (("before", against), ("after", None))
+    found: dict = {}
+    for label, cmd, _heavy in COLD:
+        if match and match not in label:
+            continue
+        for _ in range(runs):
+            for tree, src in trees:
+                run_env = dict(env)
+                if src is not None:
+                    path = [str(src.resolve()), env.get("PYTHONPATH", "")]
+                    run_env["PYTHONPATH"] = os.pathsep.join(path)
+                with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
+                    run_env["HSMC_CACHE_DIR"] = str(Path(tmp) / "cache")
+                    load = os.getloadavg()[0]
+                    wall_s, cpu, _ = timed(hsmc + [c.replace("{tmp}", tmp) for c in cmd],
+                                           run_env)  # fmt: skip
+                found.setdefault((label, tree), []).append((wall_s, cpu, load))
+    return [(label, tree, times) for (label, tree), times in found.items()]
+
+
+def print_alternating(rows, markdown: bool) -> None:
+    def med(values):
+        return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+
+    header = ("command", "tree", "cold wall [s]", "cold CPU [s]", "load")
+    lines = [(label, tree, med([t[0] for t in times]), med([t[1] for t in times]),
+              med([t[2] for t in times])) for label, tree, times in rows]  # fmt: skip
+    print("first runs, each from a new empty cache, the two trees alternating: medians (range)")
+    _table(header, lines, markdown)
 
 
 #: A warm ``simulate`` on numba's loop (``HSMC_AOT=0``) taken apart in one fresh process:
@@ -316,6 +369,15 @@ def main(argv=None):
         help="only a warm simulate on numba's loop (HSMC_AOT=0), part by part",
     )
     ap.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        help="first runs of the --cold commands (--match picks them), --runs each, with this "
+        "source folder's hsmc (an older checkout's src: 'before') and this tree's alternating",
+    )
+    ap.add_argument("--match", default=None, help="with --against: the commands whose label "
+                    "holds this text (e.g. 'simulate')")  # fmt: skip
+    ap.add_argument(
         "--page",
         action="store_true",
         help="only the tuning page on a warm cache: first view, first ROA map (Chromium)",
@@ -347,6 +409,12 @@ def main(argv=None):
         lines.append(("total", f"{sum(r[1] for r in rows):.3f}", f"{sum(r[2] for r in rows):.3f}"))
         print("a warm simulate on numba's loop (HSMC_AOT=0), one fresh process, part by part")
         _table(("part", "wall [s]", "CPU [s]"), lines, args.markdown)
+        return
+    if args.against is not None:
+        if not (args.against / "hsmc" / "__init__.py").is_file():
+            ap.error(f"--against {args.against} holds no hsmc package")
+        rows = alternating_rows(hsmc_argv(), env, args.against, args.runs, args.match)
+        print_alternating(rows, args.markdown)
         return
     if args.cold:
         numpy_argv = [sys.executable, "-c", "import numpy"]
