@@ -667,8 +667,9 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         arguments that a fresh process runs to compile what the caller will need (a small
         run of the same code path, with the same types).
     workers : int, optional
-        Processes at once (default: the idle CPUs, :func:`_idle_cpus`; at most one per
-        job; fewer than two: none, the caller compiles as it goes).
+        Processes at once (default: ``$HSMC_COMPILE_WORKERS``, else the idle CPUs,
+        :func:`_idle_cpus`; at most one per job; fewer than two: none, the caller compiles
+        as it goes).
 
     Returns
     -------
@@ -695,7 +696,15 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     import math
     import pickle
 
-    n = min(len(todo), workers or _idle_cpus())
+    if workers is None:
+        told = os.environ.get("HSMC_COMPILE_WORKERS", "").strip()
+        try:
+            workers = int(told) if told else _idle_cpus()
+        except ValueError:
+            raise ValueError(
+                f"HSMC_COMPILE_WORKERS must be a whole number of processes, got {told!r}"
+            ) from None
+    n = min(len(todo), workers)
     if n < 2:
         return 0
     rounds = math.ceil(len(todo) / n)
