@@ -221,3 +221,23 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
         assert sum(loop.stats.cache_hits.values()) == 1, n
     assert capfd.readouterr().err == ""  # no second notice: nothing compiled here
     assert kernel_cache.compile_ahead(jobs, workers=2) == 0  # all compiled: no workers
+
+
+def test_compile_ahead_workers_from_the_environment(cache, monkeypatch):
+    piece = make("none").piece
+    never = []
+    jobs = [
+        ((PEND.affine_kernel, control.REGISTRY[n].law, control.REGISTRY[n].advance, piece),
+         f"pendubot {n}", never.append, (n,))
+        for n in ("lqr", "classic-hsmc")
+    ]  # fmt: skip
+    monkeypatch.setenv("HSMC_COMPILE_WORKERS", "two")
+    with pytest.raises(ValueError, match="HSMC_COMPILE_WORKERS must be a whole number.*'two'"):
+        kernel_cache.compile_ahead(jobs)
+    for off in ("0", "1"):  # fewer than two processes: the caller compiles as it goes
+        monkeypatch.setenv("HSMC_COMPILE_WORKERS", off)
+        assert kernel_cache.compile_ahead(jobs) == 0
+    monkeypatch.setenv("HSMC_COMPILE_WORKERS", "2")
+    monkeypatch.setenv("HSMC_KERNEL_CACHE", "0")  # no cache to compile into: nothing to do
+    assert kernel_cache.compile_ahead(jobs) == 0
+    assert never == [] and not (cache / "__pycache__").exists()
