@@ -640,8 +640,8 @@ def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
 def _idle_cpus() -> int:
     """The CPUs this process may use less the others' load (the 1-minute load average less
     this process): compiling in parallel on CPUs that other work keeps busy only adds CPU
-    time (3 kernels at a load of 2-3 on 2 cores: 30 s of CPU one after another, 45 s two at
-    a time, and no sooner)."""
+    time (3 kernels at a load of 2.5 on 2 cores, ``bench_startup.py --against``: 27 s of CPU
+    and 27 s wall one after another, 41 s and 36 s two at a time)."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
