@@ -13,6 +13,10 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --src /path/to/old/checkout/src   # "before"
     python benchmarks/bench_startup.py --cold           # empty cache against warm (issue 24)
     python benchmarks/bench_startup.py --cold --full    # also benchmark --quick, reproduce
+    python benchmarks/bench_startup.py --breakdown      # numba's cache, part by part
+    python benchmarks/bench_startup.py --against OLD/src --match simulate --runs 3
+                                        # first runs, before and after alternating
+    python benchmarks/bench_startup.py --page           # the page: first view, ROA map
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
 the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
@@ -97,6 +101,22 @@ COLD = [
     ),  # fmt: skip
     ("hsmc reproduce --out DIR", ["reproduce", "--out", "{tmp}/r", "--no-progress"], True),
     (
+        "hsmc reproduce --only fig3-4 --only fig5-6 --t-final 0.5",
+        [
+            "reproduce",
+            "--only",
+            "fig3-4",
+            "--only",
+            "fig5-6",
+            "--t-final",
+            "0.5",
+            "--out",
+            "{tmp}/r",
+            "--no-progress",
+        ],
+        True,
+    ),  # fmt: skip
+    (
         "hsmc tune pendubot --budget 8",
         ["tune", "pendubot", "--budget", "8", "--out", "{tmp}/t", "--no-progress"],
         True,
@@ -146,6 +166,150 @@ def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
             counts = kernels_in(Path(tmp) / "cache")
             notice = "compiling" in cold[2]
         rows.append((label, cold, warm, counts, notice))
+    return rows
+
+
+def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | None) -> list:
+    """``(label, tree, [(wall, CPU, load)...])``: each command of :data:`COLD` (those whose
+    label holds ``match``) from a new empty cache, ``runs`` times for each tree, the other
+    tree's (``against``) and this one alternating, so that both see the same load."""
+    trees = (("before", against), ("after", None))
+    found: dict = {}
+    for label, cmd, _heavy in COLD:
+        if match and match not in label:
+            continue
+        for _ in range(runs):
+            for tree, src in trees:
+                run_env = dict(env)
+                if src is not None:
+                    path = [str(src.resolve()), env.get("PYTHONPATH", "")]
+                    run_env["PYTHONPATH"] = os.pathsep.join(path)
+                with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
+                    run_env["HSMC_CACHE_DIR"] = str(Path(tmp) / "cache")
+                    load = os.getloadavg()[0]
+                    wall_s, cpu, _ = timed(hsmc + [c.replace("{tmp}", tmp) for c in cmd],
+                                           run_env)  # fmt: skip
+                found.setdefault((label, tree), []).append((wall_s, cpu, load))
+    return [(label, tree, times) for (label, tree), times in found.items()]
+
+
+def print_alternating(rows, markdown: bool) -> None:
+    def med(values):
+        return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+
+    header = ("command", "tree", "cold wall [s]", "cold CPU [s]", "load")
+    lines = [(label, tree, med([t[0] for t in times]), med([t[1] for t in times]),
+              med([t[2] for t in times])) for label, tree, times in rows]  # fmt: skip
+    print("first runs, each from a new empty cache, the two trees alternating: medians (range)")
+    _table(header, lines, markdown)
+
+
+#: A warm ``simulate`` on numba's loop (``HSMC_AOT=0``) taken apart in one fresh process:
+#: what numba's cache costs a process that the ahead-of-time extension does not (issue 24).
+_BREAKDOWN = """
+import json, os, resource, sys, time
+def now():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return time.perf_counter(), r.ru_utime + r.ru_stime
+marks = [("start", *now())]
+def mark(label):
+    marks.append((label, *now()))
+import numpy
+mark("import numpy")
+from hsmc import control, systems
+from hsmc.sim import compose, simulate
+from hsmc.sim import disturbance
+mark("import hsmc (systems, control, sim)")
+plant = systems.get("pendubot")
+ctrl = control.get("pfl-smc", plant)
+pieces = (plant.affine_kernel, ctrl.spec.law, ctrl.spec.advance, disturbance.make("none").piece)
+mark("the model card and the law")
+import numba
+mark("import numba")
+k = compose.build(*pieces)
+mark("the cached module: text checked, executed (its dispatchers)")
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh()
+mark("numba's target context (its typing and lowering registries)")
+x0 = list(control.paper_x0("pendubot", "pfl-smc"))
+simulate(plant, ctrl, x0, t_final=1e-3, dt=1e-3)
+mark("first call: loop loaded from numba's cache (index, unpickle, link)")
+simulate(plant, ctrl, x0)
+mark("a whole 10-s simulate, loaded")
+assert sum(k.loop.stats.cache_misses.values()) == 0, "numba compiled: the cache was not warm"
+print(json.dumps(marks))
+"""
+
+
+def breakdown(env: dict) -> list[tuple[str, float, float]]:
+    """``(part, wall s, CPU s)`` of :data:`_BREAKDOWN` run in a fresh process with
+    ``HSMC_AOT=0`` on a warm cache (filled first by one ``hsmc simulate`` with it off)."""
+    import json
+
+    run_env = {**env, "HSMC_AOT": "0"}
+    timed(hsmc_argv() + ["simulate", "pendubot", "--json"], run_env)  # the cache filled
+    out = subprocess.run([sys.executable, "-c", _BREAKDOWN], capture_output=True, text=True,
+                         env=run_env)  # fmt: skip
+    if out.returncode != 0:
+        raise SystemExit(f"the breakdown failed: {out.stderr[-800:]}")
+    marks = json.loads(out.stdout.splitlines()[-1])
+    return [(b[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(marks[:-1], marks[1:], strict=True)]
+
+
+def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
+    """The tuning page on a warm cache: ``hsmc app`` started (until it listens), then in
+    headless Chromium (:func:`hsmc.app.browser.chromium`) new sessions, the browser's cache
+    filled by the first: seconds from the request to the first run shown, to its design
+    checks shown, and from the ROA button to the server's first map shown (the default
+    41 x 41)."""
+    import socket
+
+    from hsmc.app.browser import chromium
+
+    hsmc = hsmc_argv()
+    timed(hsmc + ["warmup", "pendubot", "--controller", "pfl-smc"], env)  # a warm cache
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(hsmc + ["app", "--port", str(port)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    rows = []
+    try:
+        while True:
+            with socket.socket() as sock:
+                if sock.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            if proc.poll() is not None or time.perf_counter() - t0 > 300:
+                raise SystemExit("hsmc app did not start")
+            time.sleep(0.1)
+        rows.append(("hsmc app: listening", time.perf_counter() - t0))
+        url = f"http://127.0.0.1:{port}/"
+        with chromium() as browser:
+            context = browser.new_context(viewport={"width": 1500, "height": 1250})
+            for k in range(loads + 1):
+                page = context.new_page()
+                start = time.perf_counter()
+                page.goto(url, timeout=300_000, wait_until="commit")
+                page.wait_for_selector(".status [data-run]", timeout=300_000)
+                first = time.perf_counter() - start
+                page.locator(".checks [data-run]").wait_for(timeout=300_000)
+                checks = time.perf_counter() - start
+                if k:  # the first load fills the browser's cache
+                    rows.append((f"first view, session {k}: first run shown", first))
+                    rows.append((f"first view, session {k}: its checks shown", checks))
+                if k == loads:
+                    start = time.perf_counter()
+                    page.locator(".roa-button button").click()
+                    page.locator(".roa-note .roa-done").wait_for(timeout=300_000)
+                    rows.append(
+                        ("the server's first ROA map (41 x 41)", time.perf_counter() - start)
+                    )
+                page.close()
+            context.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)
     return rows
 
 
@@ -199,6 +363,25 @@ def main(argv=None):
         action="store_true",
         help="only the first-run table: each command from an empty cache, then warm",
     )
+    ap.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only a warm simulate on numba's loop (HSMC_AOT=0), part by part",
+    )
+    ap.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        help="first runs of the --cold commands (--match picks them), --runs each, with this "
+        "source folder's hsmc (an older checkout's src: 'before') and this tree's alternating",
+    )
+    ap.add_argument("--match", default=None, help="with --against: the commands whose label "
+                    "holds this text (e.g. 'simulate')")  # fmt: skip
+    ap.add_argument(
+        "--page",
+        action="store_true",
+        help="only the tuning page on a warm cache: first view, first ROA map (Chromium)",
+    )
     ap.add_argument("--full", action="store_true",
                     help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
                     "(minutes)")  # fmt: skip
@@ -215,6 +398,24 @@ def main(argv=None):
         if not (args.src / "hsmc" / "__init__.py").is_file():
             ap.error(f"--src {args.src} holds no hsmc package (expected {args.src}/hsmc)")
         env["PYTHONPATH"] = os.pathsep.join([str(args.src.resolve()), env.get("PYTHONPATH", "")])
+    if args.page:
+        lines = [(label, f"{t:.2f}") for label, t in page_times(env)]
+        print("the tuning page, warm cache, headless Chromium (wall seconds)")
+        _table(("step", "wall [s]"), lines, args.markdown)
+        return
+    if args.breakdown:
+        rows = breakdown(env)
+        lines = [(label, f"{w:.3f}", f"{c:.3f}") for label, w, c in rows]
+        lines.append(("total", f"{sum(r[1] for r in rows):.3f}", f"{sum(r[2] for r in rows):.3f}"))
+        print("a warm simulate on numba's loop (HSMC_AOT=0), one fresh process, part by part")
+        _table(("part", "wall [s]", "CPU [s]"), lines, args.markdown)
+        return
+    if args.against is not None:
+        if not (args.against / "hsmc" / "__init__.py").is_file():
+            ap.error(f"--against {args.against} holds no hsmc package")
+        rows = alternating_rows(hsmc_argv(), env, args.against, args.runs, args.match)
+        print_alternating(rows, args.markdown)
+        return
     if args.cold:
         numpy_argv = [sys.executable, "-c", "import numpy"]
         timed(numpy_argv, env)

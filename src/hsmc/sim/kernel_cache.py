@@ -440,6 +440,56 @@ def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     )
 
 
+#: C flags of pycc's support code (numba's helper library and its memory manager): called
+#: only to allocate, raise or take the GIL, never on a float, so ``-O1`` without debug
+#: information gives the same numbers and costs a third of the C compiler's time (issue 24)
+_MIXIN_CFLAGS = ("-O1", "-g0")
+
+
+def _pycc_compiler(name: str, build_dir: str):
+    """numba's ``pycc.CC`` for the extension ``name``, with its C support code compiled in a
+    thread of this process while numba compiles the loop (the C compiler runs in child
+    processes: the two overlap on a second core), and only the parts the loop links:
+    ``modulemixin.c`` (numba's helper library) and the memory manager, not the typed
+    dict, list and set of ``numba/cext`` (about 1.5 s of C compiler per build, unused)."""
+    import threading
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
+        from numba.pycc import CC
+
+    class _CC(CC):
+        _mixin_sources = ["modulemixin.c"]
+
+        def _get_extra_cflags(self):
+            flags = list(super()._get_extra_cflags())
+            return flags + list(_MIXIN_CFLAGS) if os.name == "posix" else flags
+
+        def start_mixins(self):
+            self._mixins: dict = {}
+
+            def run():
+                try:
+                    self._mixins["objects"] = CC._compile_mixins(self, build_dir)
+                except BaseException as e:  # noqa: BLE001 (raised again by _compile_mixins)
+                    self._mixins["error"] = e
+
+            self._mixin_thread = threading.Thread(target=run, daemon=True)
+            self._mixin_thread.start()
+
+        def join_mixins(self):
+            self._mixin_thread.join()
+
+        def _compile_mixins(self, _build_dir):
+            self.join_mixins()
+            if "error" in self._mixins:
+                raise self._mixins["error"]
+            return self._mixins["objects"]
+
+    return _CC(name)
+
+
 def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest: Path) -> None:
     """Compile ``loop_flat`` over the cached module's ``loop`` with numba's ahead-of-time
     compiler into the extension ``so`` and record its SHA-256 in ``manifest``."""
@@ -449,9 +499,6 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     module = load(affine, law, advance, disturbance)
     if module is None:
         raise OSError("the kernel cache is not usable")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
-        from numba.pycc import CC
     from . import kernel
 
     scope = {n: getattr(kernel, n) for n in ("Settings", "Board", "Record", "Params", "Outcome")}
@@ -460,14 +507,18 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     _clean_stale_builds(so.parent)
     # the builder's pid in the name: a killed build's folder is removed by the next build
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.{os.getpid()}.") as tmp:
-        cc = CC(name)
+        cc = _pycc_compiler(name, tmp)
         cc.output_dir = tmp
         cc.verbose = False
         cc.target_cpu = "host"  # numba's own JIT does the same; _cpu_id is in the name
         cc.export(_AOT_EXPORT, _AOT_SIGNATURE)(scope[_AOT_EXPORT])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.compile()
+        cc.start_mixins()  # the C compiler, beside numba's compilation of the loop
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cc.compile()
+        finally:
+            cc.join_mixins()  # done with the build folder before it is removed
         built = Path(tmp) / so.name
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
@@ -552,3 +603,130 @@ def load_loop(affine, law, advance, disturbance):
 
     _LOADED["aot", stem] = loop
     return loop
+
+
+# -- compiling ahead, in parallel --------------------------------------------------------------
+#: Set in the worker processes of :func:`compile_ahead`: the parent says the one notice.
+_WORKER = False
+
+
+def _worker_main() -> None:
+    """A worker of :func:`compile_ahead` (``python -c``): runs the pickled ``fn(*args)`` read
+    from stdin, quietly (the parent said what is compiled)."""
+    import pickle
+
+    global _WORKER, _QUIET
+    _WORKER = _QUIET = True
+    fn, args = pickle.load(sys.stdin.buffer)
+    fn(*args)
+
+
+def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
+    """Run one worker process; None when it succeeded, else why it failed."""
+    import subprocess
+
+    code = "from hsmc.sim.kernel_cache import _worker_main; _worker_main()"
+    try:
+        res = subprocess.run([sys.executable, "-c", code], input=payload, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    except OSError as e:
+        return f"{label}: {e}"
+    if res.returncode == 0:
+        return None
+    last = res.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
+    return f"{label}: exit {res.returncode}, {last[0][:200]}"
+
+
+def _idle_cpus() -> int:
+    """The CPUs this process may use less the others' load (the 1-minute load average less
+    this process): compiling in parallel on CPUs that other work keeps busy only adds CPU
+    time (3 kernels at a load of 2.5 on 2 cores, ``bench_startup.py --against``: 27 s of CPU
+    and 27 s wall one after another, 41 s and 36 s two at a time)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    try:
+        busy = max(0.0, os.getloadavg()[0] - 1.0)
+    except (AttributeError, OSError):
+        busy = 0.0
+    return max(1, int(cpus - busy + 0.5))
+
+
+def compile_ahead(jobs, workers: int | None = None) -> int:
+    """Compile the kernels of independent jobs into the cache at once, in worker processes
+    (numba compiles under a lock per process: threads would take turns), before the caller
+    runs them one after another from the cache.
+
+    Parameters
+    ----------
+    jobs : list of (pieces, label, fn, args)
+        ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles
+        (jobs whose kernel is compiled already are left out); ``label``: its name in the
+        notice (``"pendubot pfl-smc"``); ``fn(*args)``: an importable function and picklable
+        arguments that a fresh process runs to compile what the caller will need (a small
+        run of the same code path, with the same types).
+    workers : int, optional
+        Processes at once (default: ``$HSMC_COMPILE_WORKERS``, else the idle CPUs,
+        :func:`_idle_cpus`; at most one per job; fewer than two: none, the caller compiles
+        as it goes).
+
+    Returns
+    -------
+    int
+        The jobs run in workers (0: fewer than two kernels to compile or idle CPUs, the
+        cache off, or inside a worker already: the caller compiles as it goes). One line on
+        stderr says what is compiled and about how long it takes; a worker that fails is
+        said there too, and only leaves its kernel to be compiled by the caller.
+    """
+    if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
+        return 0
+    from .kernel import kernel_affine
+
+    todo, seen = [], set()
+    for (affine, *rest), label, fn, args in jobs:
+        named = _named(kernel_affine(affine), *rest)
+        if named is None or named[1] in seen or _numba_files(cache_dir(), named[1]):
+            continue  # not cacheable, asked already, or compiled
+        seen.add(named[1])
+        todo.append((label, fn, args))
+    if len(todo) < 2:
+        return 0
+    import concurrent.futures
+    import math
+    import pickle
+
+    if workers is None:
+        told = os.environ.get("HSMC_COMPILE_WORKERS", "").strip()
+        try:
+            workers = int(told) if told else _idle_cpus()
+        except ValueError:
+            raise ValueError(
+                f"HSMC_COMPILE_WORKERS must be a whole number of processes, got {told!r}"
+            ) from None
+    n = min(len(todo), workers)
+    if n < 2:
+        return 0
+    rounds = math.ceil(len(todo) / n)
+    labels = ", ".join(label for label, _, _ in todo)
+    say_once(
+        f"compiling {len(todo)} kernels once ({labels}), {n} at a time, about "
+        f"{_guess('ahead') * rounds:.0f} s ({cache_dir()})"
+    )
+    # fresh interpreters (``python -c``: not forked, which can hang a process with numba's
+    # threads and LLVM, and not multiprocessing's spawn, which imports the caller's
+    # ``__main__`` again) that find what this process finds
+    path = [p for p in sys.path if p]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
+    t0 = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(n) as pool:  # threads that wait on processes
+        failed = [
+            why
+            for why in pool.map(lambda job: _run_worker(job[0], pickle.dumps(job[1:]), env), todo)
+            if why is not None
+        ]
+    if len(failed) < len(todo):  # seconds per round of kernels, for the next notice
+        _record_time("ahead", (time.perf_counter() - t0) / rounds)
+    if failed:
+        say_once(f"compiling ahead failed for {'; '.join(failed)}: compiled as they run")
+    return len(todo)
