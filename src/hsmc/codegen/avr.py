@@ -75,6 +75,24 @@ def build_driver(work_dir) -> Path:
     return _build_harness(work_dir, "simavr_driver.c", "hsmc_simavr")
 
 
+def compile_with_main(c_source: str, header: str, main: str, work_dir, n_steps: int) -> Path:
+    """Build the firmware of the asset ``main`` (a ``*_main.c`` of ``codegen/avr``) around
+    ``c_source``, written as ``header`` beside it, for ``n_steps`` samples in ``work_dir``
+    (avr-gcc, :data:`AVR_FLAGS`); its ELF. A compiler error or warning raises."""
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / header).write_text(c_source)
+    src = work / main
+    src.write_text(_asset(main))
+    elf = work / f"{Path(main).stem}.elf"
+    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={int(n_steps)}UL", "-I", str(work)]
+    cmd += ["-o", str(elf), str(src), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if res.returncode != 0 or res.stderr.strip():
+        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
+    return elf
+
+
 def compile_firmware(
     src_dir, elf, *, mode: int = 0, n_steps: int = 10, rate_hz: float | None = None
 ) -> Path:

@@ -13,23 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .avr import AVR_FLAGS, _asset, processor_in_the_loop, run
+from .avr import AVR_FLAGS, _asset, compile_with_main, processor_in_the_loop, run
 
 
 def compile_estimator(c_source: str, work_dir, n_steps: int) -> Path:
     """Build the estimator firmware for ``n_steps`` samples in ``work_dir``; its ELF."""
-    work = Path(work_dir)
-    work.mkdir(parents=True, exist_ok=True)
-    (work / "hsmc_estimator.h").write_text(c_source)
-    main = work / "est_main.c"
-    main.write_text(_asset("est_main.c"))
-    elf = work / "est.elf"
-    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={int(n_steps)}UL", "-I", str(work)]
-    cmd += ["-o", str(elf), str(main), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0 or res.stderr.strip():
-        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
-    return elf
+    return compile_with_main(c_source, "hsmc_estimator.h", "est_main.c", work_dir, n_steps)
 
 
 def run_estimator(c_source: str, q, u_prev, work_dir):

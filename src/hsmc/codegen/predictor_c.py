@@ -14,7 +14,6 @@ step's outputs from them: the simulator's equations, in its order, single precis
 from __future__ import annotations
 
 import math
-import subprocess
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ import sympy as sp
 
 from ..sim import closed_loop
 from ..systems.mechanical import state_symbols
-from .avr import AVR_FLAGS, _asset, run
+from .avr import compile_with_main, run
 from .cprint import literal, printer
 
 #: The symbols the trace runs on: the state carried over and the input held over the step.
@@ -131,16 +130,7 @@ def run_predictor(c_source: str, x, u, work_dir):
     if len(u) != len(x):
         raise ValueError(f"u has {len(u)} samples, x has {len(x)}")
     work = Path(work_dir)
-    work.mkdir(parents=True, exist_ok=True)
-    (work / "hsmc_predictor.h").write_text(c_source)
-    main = work / "pred_main.c"
-    main.write_text(_asset("pred_main.c"))
-    elf = work / "pred.elf"
-    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={len(x)}UL", "-I", str(work)]
-    cmd += ["-o", str(elf), str(main), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0 or res.stderr.strip():
-        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
+    elf = compile_with_main(c_source, "hsmc_predictor.h", "pred_main.c", work, len(x))
     rows = []
     for xi, ui in zip(x, u, strict=True):
         rows += [xi, np.array([ui, 0.0, 0.0, 0.0])]
