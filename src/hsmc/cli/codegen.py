@@ -13,7 +13,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
 
 from ._app import app, console, fail, parse_params, print_json, warn
@@ -192,6 +191,7 @@ def codegen_cmd(
 
             with tempfile.TemporaryDirectory() as work:  # the firmware build: not in --out
                 c = codegen.avr.measure_cycles(gen, states, work)
+                lo, hi = int(c.min()), int(c.max())
                 if bs is not None:
                     # the board's estimator too: the step the sketch takes is both
                     from ..codegen.estimators_avr import estimator_cycles
@@ -200,11 +200,12 @@ def codegen_cmd(
                     if precision == "fixed" and not isinstance(bs.estimator_fixed, str):
                         est_c = bs.estimator_fixed.source  # what the --fixed sketch carries
                     e = estimator_cycles(est_c, Path(work) / "estimator")
-                    c = np.array([c.min() + e.min(), c.max() + e.max()])
+                    lo, hi = lo + int(e.min()), hi + int(e.max())
                     if bs.predictor_cycles is not None:  # and the delay's predictor steps
-                        c = c + bs.delay_periods * bs.predictor_cycles
-            cycles = {"min": int(c.min()), "max": int(c.max())}
-            fraction = c.max() / codegen.avr.F_CPU * rate
+                        lo += bs.delay_periods * bs.predictor_cycles
+                        hi += bs.delay_periods * bs.predictor_cycles
+            cycles = {"min": lo, "max": hi}
+            fraction = hi / codegen.avr.F_CPU * rate
     if fraction is not None and fraction > 0.5:
         msg = (
             f"one step takes {cycles['max']} cycles = {cycles['max'] / 16:.0f} us on the "
