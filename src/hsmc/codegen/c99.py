@@ -429,6 +429,7 @@ def generate(
     zero = lit(0.0)
     if fixed:
         sincos = fxp.helpers(max(y_max[0], y_max[2]) if pairs else None, fx_prog["recip"])
+        sincos += fx_prog["tables"] + ([""] if fx_prog["tables"] else [])
     else:
         sincos = ch.sincos(precision) if pairs else []
     den_fn = [] if law.den_check else ch.den_helper(lit(law.singular_band))

@@ -61,6 +61,14 @@ from .qformat import (
 COS_DIVISOR_MIN = 0.25
 
 
+#: The reciprocal table's step in its variable (a sine or cosine in [-1, 1]): 2^-RECIP_BITS,
+#: 2,051 entries of 1/den and of its derivative (16 kB of flash beside the sine tables).
+RECIP_BITS = 10
+#: The table gives 1/den where the computed ``|den|`` is at least this (the float division
+#: below it, near the singular guard, where 1/den bends too fast for first-order steps).
+RECIP_DEN_MIN = 0.05
+
+
 def cos_divisor_angle() -> float:
     """The largest accepted angle [rad] whose cosine a --fixed law divides by."""
     return math.acos(COS_DIVISOR_MIN)
@@ -71,6 +79,8 @@ def cos_divisor_angle() -> float:
 __all__ = [
     "BOUND_RUNS",
     "COS_DIVISOR_MIN",
+    "RECIP_BITS",
+    "RECIP_DEN_MIN",
     "cos_divisor_angle",
     "FLT_U",
     "LIMIT",
@@ -143,6 +153,9 @@ class Emitter:
         self.checked: set = set()
         self.normal: dict = {}
         self.muls = self.adds = self.shifts = self.divs = self.recips = 0
+        #: divisor -> (variable symbol, c0, c1): den = c0 + c1 v, 1/den from a table
+        self.tables: dict = {}
+        self.table_lines: list[str] = []
 
     # --- symbols ----------------------------------------------------------------------
     def sym(self, s) -> Fx:
@@ -426,6 +439,21 @@ class Emitter:
         self.div_parts.append({"num_err": n.err, "den_err": d.err, "f": fq, "zeta": is_zeta})
         shift = fq - n.f + d.f
         name = f"q{self.divs}"
+        table = self.tables.get(key)
+        if table is not None and key != sp.sympify(den):  # divided by -key
+            table = (table[0], -table[1], -table[2])
+        if table is not None:
+            tab = self.table_divide(name, n, d, fq, q_exact, table)
+            if tab is not None:
+                part = self.div_parts[-1]
+                rel, units, t_err = tab
+                part["num_err"] = n.err * (1 + rel)
+                part["rel"] = max(rel, 3.0001 * FLT_U)
+                part["units"] = max(units, 1.0)
+                err = max(err, t_err)
+                if self.div_err is not None and is_zeta:
+                    err = self.div_err
+                return Fx(name, fq, -q_exact, q_exact, err)
         if sp.sympify(num) == 1 and n.err == 0:  # a reciprocal: 1.0F, no conversion of n
             self.recips += 1
             self.lines.append(f"const int32_t {name} = hsmc_fx_recip({d.c}, {fq + d.f});")
@@ -437,6 +465,164 @@ class Emitter:
         if self.div_err is not None and is_zeta:
             err = self.div_err
         return Fx(name, fq, -q_exact, q_exact, err)
+
+    def table_divide(self, name: str, n: Fx, d: Fx, fq: int, q_exact: float, table):
+        """``n / d`` as ``n (1/d)`` with 1/d from a Q table where ``|d| >= RECIP_DEN_MIN``
+        (the float division below it), for a divisor ``d = c0 + c1 v`` affine in one
+        variable v (a sine or cosine): v's nearest table step k (a shift and a mask, exact)
+        and the remainder b, ``1/d ~ T_k + D_k b`` (T, D: 1/d and its derivative at the
+        step, Q, in flash), one product, then one product by n.
+
+        The table's error relative to ``|1/d|`` where it is used (exact ``|d| >= dx``):
+        the Taylor remainder ``|R''| b^2/2 = c1^2 b^2 / |d(xi)|^3`` and v's error
+        ``|R'| e_v = |c1| e_v / |d(xi')|^2``, with ``|d(xi)| >= |d| - w``,
+        ``w = |c1| (h/2 + e_v)``, both decreasing in ``|d|`` (so at most their values at
+        dx), plus the entries' rounding and the products' floors over the largest ``|d|``.
+        Returns (relative error, final roundings in units of ``2^-fq``, the box-wide error)
+        or None where no table fits (the caller divides in float)."""
+        v_sym, c0, c1 = table
+        v = self.env.get(v_sym)
+        h = 2.0**-RECIP_BITS
+        if v is None or c1 == 0.0:
+            return None
+        sh = v.f - RECIP_BITS
+        e_v = v.err
+        v_lo, v_hi = v.lo - e_v, v.hi + e_v  # the computed v lies here
+        if not 16 <= sh <= 22 or (max(abs(v_lo), abs(v_hi)) * 2.0**v.f + 2**sh) > LIMIT:
+            return None
+        d_int = math.ceil(RECIP_DEN_MIN * 2.0**d.f)
+        dx = d_int * 2.0**-d.f - d.err  # the exact |den| on the table's path
+        w = abs(c1) * (h / 2 + e_v)
+        if dx <= 4 * w:
+            return None
+        k_lo = math.floor(v_lo / h + 0.5)
+        k_hi = math.floor(v_hi / h + 0.5)
+        ks = np.arange(k_lo, k_hi + 1)
+        nodes = ks * h
+        den_nodes = c0 + c1 * nodes
+        # a cell no computed v with |den~| >= RECIP_DEN_MIN reaches: its entries are 0
+        reach = (
+            np.maximum(
+                np.abs(c0 + c1 * (nodes - h / 2 - e_v)), np.abs(c0 + c1 * (nodes + h / 2 + e_v))
+            )
+            >= dx
+        )
+        with np.errstate(divide="ignore"):
+            rt = np.where(reach, 1.0 / den_nodes, 0.0)
+            rd = np.where(reach, -c1 / den_nodes**2, 0.0)
+        t_m, d_m = float(np.abs(rt).max()), float(np.abs(rd).max())
+        ft, fd = q_format(t_m * (1 + 1e-9)), q_format(d_m * (1 + 1e-9))
+        ti = np.round(rt * 2.0**ft).astype(np.int64)
+        di = np.round(rd * 2.0**fd).astype(np.int64)
+        tag = name
+        self.table_lines += _table_c(f"hsmc_rt_{tag}", ti, ft) + _table_c(f"hsmc_rd_{tag}", di, fd)
+        # the code: index and remainder, the entries, T + D b, the product by n
+        half, mask = 2 ** (sh - 1), 2**sh - 1
+        fb = v.f + 8
+        b_max = 2.0 ** (-RECIP_BITS - 1)
+        T, Dd, B = sp.symbols(f"rt_{tag} rd_{tag} rb_{tag}", real=True)
+        self.env[T] = Fx(f"rt_{tag}", ft, -t_m, t_m, 2.0 ** -(ft + 1) + 1e-15 * t_m)
+        self.env[Dd] = Fx(f"rd_{tag}", fd, -d_m, d_m, 2.0 ** -(fd + 1) + 1e-15 * d_m)
+        self.env[B] = Fx(f"rb_{tag}", fb, -b_max, b_max, 0.0)  # exact: v's error below
+        outer, self.lines = self.lines, []
+        normal = dict(self.normal)
+        self.lines += [
+            f"const int32_t ra_{tag} = {v.c} + {c_int(half)};",
+            f"const int16_t rk_{tag} = (int16_t)(ra_{tag} >> 16) >> {sh - 16};",
+            f"const int32_t rb_{tag} = ((ra_{tag} & {c_int(mask)}) - {c_int(half)}) * 256L;",
+            f"const uint16_t ri_{tag} = (uint16_t)(rk_{tag} - ({k_lo}));",
+            f"const int32_t rt_{tag} = HSMC_TABLE_Q(hsmc_rt_{tag}, ri_{tag});",
+            f"const int32_t rd_{tag} = HSMC_TABLE_Q(hsmc_rd_{tag}, ri_{tag});",
+        ]
+        r = self.value(T + Dd * B)
+        self.lines.append(f"const int32_t rr_{tag} = {r.c}; /* 1/den */")
+        r = replace(r, c=f"rr_{tag}")
+        nn = replace(n, c=f"{name}_n")
+        p = self.mulhi(nn, r)
+        fp = p.f
+        cap = math.floor(self.q_max * 2.0**fp)
+        k = fp - fq
+        if k > 0:
+            q_text, floors = f"hsmc_sr({name}_p, {k})", 1.0
+        elif k == 0:
+            q_text, floors = f"{name}_p", 0.0
+        elif k >= -7:
+            q_text, floors = f"hsmc_sl({name}_p, {-k})", 0.0
+        else:
+            q_text, floors = f"{name}_p * {c_int(2**-k)}", 0.0
+        self.lines += [
+            f"const int32_t {name}_p = {p.c};",
+            *(
+                [f"if (hsmc_abs({name}_p) > {c_int(cap)}) return HSMC_FIXED_RANGE;"]
+                if cap < LIMIT
+                else []
+            ),
+            f"{name} = {q_text};",
+        ]
+        inner, self.lines = self.lines, outer
+        self.normal = normal  # the block's doubled variables are local to it
+        # the error: arithmetic of T + D b (absolute), the series and v's error (relative)
+        d_big = max(abs(c0 + c1 * v.lo), abs(c0 + c1 * v.hi))  # the exact |den| at most
+        rho1 = c1 * c1 * h * h / 4 * dx / (dx - w) ** 3
+        rho2 = abs(c1) * e_v * dx / (dx - w) ** 2
+        rel = r.err * d_big + rho1 + rho2
+        units = MULHI_ERR * 2.0 ** (fq - fp) + floors
+        t_err = n.err * (1 + rel) / dx + rel * q_exact + units * 2.0**-fq
+        d_c = c_int(d_int)
+        self.lines += [
+            f"const int32_t {name}_n = {n.c};",
+            f"int32_t {name};",
+            f"if (hsmc_abs({d.c}) >= {d_c}) {{ /* 1/den from the table, |den| >= "
+            f"{RECIP_DEN_MIN!r} */",
+            *[f"    {ln}" for ln in inner],
+            "} else {",
+            f"    {name} = hsmc_fx_div({name}_n, {d.c}, {fq - n.f + d.f});",
+        ]
+        if (n.m + n.err) / (d_int * 2.0**-d.f) > self.q_max:
+            self.lines.append(
+                f"    if (hsmc_abs({name}) > {c_int(math.floor(self.q_max * 2.0**fq))})"
+                " return HSMC_FIXED_RANGE;"
+            )
+        self.lines.append("}")
+        return rel, units, t_err
+
+
+def _table_c(name: str, vals, f: int) -> list[str]:
+    """A Q table in flash (``HSMC_FLASH``): ``vals`` the integers, ``f`` their format."""
+    txt = [f"{int(v)}L" for v in vals]
+    rows = [", ".join(txt[i : i + 8]) for i in range(0, len(txt), 8)]
+    return [
+        f"/* Q{f}, steps of 2^-{RECIP_BITS} from the first entry */",
+        f"static const int32_t {name}[{len(txt)}] HSMC_FLASH = {{",
+        *[f"    {r}," for r in rows],
+        "};",
+    ]
+
+
+def affine_divisor(den, defs, pairs):
+    """``(v, c0, c1)`` when ``den`` (through the definitions) is ``c0 + c1 v`` for one sine
+    or cosine symbol v (the pendubot's alpha g2/g1 + 1 in cos x3), else None."""
+    full = sp.sympify(den)
+    for _ in range(64):
+        sub = {
+            s: defs[s] for s in full.free_symbols if s in defs and not isinstance(defs[s], tuple)
+        }
+        if not sub:
+            break
+        full = full.xreplace(sub)
+    free = full.free_symbols
+    trig = {v for pr in pairs.values() for v in pr}
+    if len(free) != 1 or not free <= trig:
+        return None
+    (v,) = free
+    full = sp.expand(full)
+    if not full.is_polynomial(v):  # the Furuta model's: over cos x1
+        return None
+    poly = sp.Poly(full, v)
+    if poly.degree() != 1:
+        return None
+    c1, c0 = (float(c) for c in poly.all_coeffs())
+    return v, c0, c1
 
 
 def sincos(em: Emitter, angle, x: Fx, order: int = 1):
@@ -585,6 +771,7 @@ def program(
     sincos_order: int = 1,
     u_clamp: float | None = None,
     nominal_h: float | None = None,
+    recip_table: bool = True,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -607,6 +794,10 @@ def program(
         the caller.
     nominal_h : float, optional
         The nominal step [s]: its Q value is a constant compared by its float bits.
+    recip_table : bool
+        zeta's divisor, where it is affine in one sine or cosine, from a reciprocal table
+        where ``|den| >= RECIP_DEN_MIN`` (:meth:`Emitter.table_divide`); False: always the
+        float division.
     windup : (expression, float), optional
         ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
         ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
@@ -664,6 +855,10 @@ def program(
             guards_min = (math.cos(m) - cv.err) * (1 - 1e-6)
             em.guards[c_sym] = (guards_min, "return HSMC_SINGULAR_G1;")
         em.env[s_sym], em.env[c_sym] = sv, cv
+    if recip_table:
+        aff = affine_divisor(den, all_defs, pairs)
+        if aff is not None:
+            em.tables[den] = aff
     res = {}
     for key, slot in (("s", 2), ("S", 3)):
         v = em.value(out[key])
@@ -766,5 +961,6 @@ def program(
         "counts": counts,
         "div": em.div_parts,
         "recip": em.recips > 0,
+        "tables": em.table_lines,
         "clamped": res.pop("clamped"),
     }

@@ -84,7 +84,12 @@ def header(
         b = fixed_bounds
         zeta_text = (
             f"({b.zeta_num:.3g} + {b.zeta_den:.3g} |zeta|) / |alpha g2/g1 + 1|"
-            f" + 1.8e-7 |zeta| + 2^-{b.zeta_f}"
+            + (
+                f" + 1.8e-7 |zeta| + 2^-{b.zeta_f}"
+                if b.zeta_units == 1.0  # the float division's
+                else f" + {b.zeta_rel:.2g} |zeta| + {b.zeta_units:g} x 2^-{b.zeta_f}"
+                " (the reciprocal table's where |den| is at least its threshold)"
+            )
             if b.zeta_num
             else f"{b.zeta:.3g}"
         )

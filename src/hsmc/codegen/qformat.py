@@ -100,10 +100,14 @@ class FixedBounds:
     zeta_num, zeta_den : float
         The error bounds of zeta's numerator and divisor (0 for a law whose zeta divides by
         nothing: its error is then ``zeta``): at a state, zeta's error is at most
-        ``(zeta_num + |zeta| zeta_den) / |den| + 3.0001 2^-24 |zeta| + 2^-zeta_f``
+        ``(zeta_num + |zeta| zeta_den) / |den| + zeta_rel |zeta| + zeta_units 2^-zeta_f``
         (:meth:`zeta_at`).
     zeta_f : int
         zeta's fractional bits.
+    zeta_rel, zeta_units : float
+        zeta's error relative to ``|zeta|`` beyond the divisor's (the float division's three
+        roundings, 3.0001 2^-24; with the reciprocal table, the table's relative error
+        where it is used) and its final roundings in units of ``2^-zeta_f``.
     u0, u_per_zeta : float
         u's error with an exact zeta, and its growth per unit of zeta's error (for a zeta
         error of at most 1): ``u0 + u_per_zeta zeta_err`` (:meth:`u_at`).
@@ -134,6 +138,8 @@ class FixedBounds:
     dead_band_bound: list = field(default_factory=list)
     dead_band_units: list = field(default_factory=list)
     windup: float | None = None
+    zeta_rel: float = 3.0001 * FLT_U
+    zeta_units: float = 1.0
 
     def zeta_at(self, zeta, den):
         """zeta's error bound at a state where the law gives ``zeta`` with divisor ``den``
@@ -145,8 +151,8 @@ class FixedBounds:
             return np.full(np.broadcast(zeta, den).shape, self.zeta)
         return (
             (self.zeta_num + zeta * self.zeta_den) / den
-            + 3.0001 * FLT_U * zeta
-            + (2.0**-self.zeta_f)
+            + self.zeta_rel * zeta
+            + self.zeta_units * 2.0**-self.zeta_f
         )
 
     def update_at(self, zeta_err, h):
@@ -186,4 +192,6 @@ def bounds(prog, runs) -> FixedBounds:
         dead_band_bound=[b.err for b in prog["bands"]],
         dead_band_units=[(int(b.c), b.f) for b in prog["bands"]],
         windup=o["zeta"].err if o["zeta"] is not o["zeta_law"] else None,
+        zeta_rel=div.get("rel", 3.0001 * FLT_U),
+        zeta_units=div.get("units", 1.0),
     )
