@@ -203,7 +203,12 @@ def run(elf, work_dir, on_event, *, max_cycles: int = 10**10, until_max: bool = 
     events = []
     try:
         for line in proc.stdout:
-            kind, cycle, *rest = line.split()
+            parts = line.split()
+            if not parts or parts[0] not in ("B", "E", "R", "W", "D"):
+                # simavr's own messages: "Loaded 32458 .text at address 0x0" is no event
+                # (taken for one, it advanced the plant by the flash size in cycles)
+                continue
+            kind, cycle, *rest = parts
             cycle = int(cycle)
             if kind == "W":
                 rest = [float(rest[0]), int(rest[1]), int(rest[2])]
