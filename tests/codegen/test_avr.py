@@ -295,17 +295,14 @@ def test_fixed_sat_anti_windup_on_the_chip_in_a_closed_loop(tmp_path):
 
 
 @needs_avr
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured (docs/hardware.md section 3c): the estimator and the step together reach "
-    "8,200-8,250 cycles in the loop, 3 % over 0.5 ms",
-)
 def test_pendubot_step_with_its_fixed_estimator_within_half_a_millisecond(tmp_path):
     """The issue's target: the pendubot's tuned Theorem 1 (sgn, u_max 3) under --fixed with
     the board's recommended estimator (pendubot-2048: the 2nd-order 60 Hz filter) under
     --fixed, both in the firmware's 1 kHz loop closed around the plant (the rates estimated
     from the angles and the u last written), 2 s from three kicks: every code OK, no
-    overrun, and the estimator and the step together at most 8,000 cycles (0.5 ms)."""
+    overrun, and the estimator and the step together at most 8,000 cycles (0.5 ms).
+    Measured: at most 7,835 cycles = 0.490 ms (8,241 with the float division of zeta,
+    before its reciprocal table; docs/hardware.md section 3c)."""
     from hsmc.codegen import board_sketch
     from hsmc.codegen.estimators_avr import pil_with_estimator
 

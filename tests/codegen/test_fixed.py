@@ -3,6 +3,7 @@ float64, within the error bound the generator derives (not a tolerance picked he
 sgn dead band included; and no overflow anywhere in the accepted box (the C compiled with
 the undefined-behaviour sanitizer, which aborts on a signed overflow or a bad shift)."""
 
+import re
 import subprocess
 
 import numpy as np
@@ -361,3 +362,104 @@ def test_the_nominal_periods_constants_are_the_products_integers(tmp_path):
     text = gen.files["hsmc_controller.c"]
     assert "0x3A83126FUL ? ((int32_t)274877920L)" in text  # 0.001F 2^38, truncated
     assert f"((int32_t){fixed.mulhi_int(274877920, 274877920)}L) : hsmc_mulhi(v_h, v_h)" in text
+
+
+def _c_table(source, name):
+    """A Q table of the generated C: its integers and format."""
+    m = re.search(
+        rf"/\* Q(\d+), steps of 2\^-{fixed.RECIP_BITS} from the first entry \*/\n"
+        rf"static const int32_t {name}\[(\d+)\] HSMC_FLASH = {{(.*?)}};",
+        source,
+        re.S,
+    )
+    vals = [int(t) for t in re.findall(r"-?\d+", m.group(3))]
+    assert len(vals) == int(m.group(2))
+    return vals, int(m.group(1))
+
+
+def _pendubot_den_coefficients(ctrl):
+    """alpha g2/g1 + 1 = c0 + c1 cos x3, from the plant model at x3 = 0 and pi (checked
+    affine in cos x3 at other angles): independent of the generator's sympy."""
+
+    def den(x3):
+        _, _, g1, g2 = PEND.affine(np.array([0.0, 0.0, x3, 0.0]))
+        return ctrl.gains["alpha"] * g2 / g1 + 1.0
+
+    c0, c1 = (den(0.0) + den(np.pi)) / 2, (den(0.0) - den(np.pi)) / 2
+    for x3 in (0.3, 1.0, 2.5):
+        assert den(x3) == pytest.approx(c0 + c1 * np.cos(x3), abs=1e-12)
+    return c0, c1
+
+
+def test_pendubot_reciprocal_table_within_its_relative_bound():
+    """zeta's divisor of the pendubot (alpha g2/g1 + 1, affine in cos x3) from the table:
+    the generated C's integer arithmetic (index, remainder, T + hsmc_mulhi(b, D), emulated
+    with :func:`fixed.mulhi_int`) at 400,001 values of cos x3 in Q30, against 1/den from
+    the plant model, wherever |den| >= RECIP_DEN_MIN: the relative error within the stated
+    ``zeta_rel`` (which adds the cosine's own error, not exercised here), and the bound not
+    loose (the remainder term is the worst case near the threshold)."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen = codegen.generate(ctrl, rate_hz=1000.0, precision="fixed")
+    src = gen.files["hsmc_controller.c"]
+    assert "hsmc_fx_div(q1_n, v_t1" in src  # the float division below the threshold
+    t, fr = _c_table(src, "hsmc_rt_q1")
+    d, _ = _c_table(src, "hsmc_rd_q1")
+    k_lo = int(re.search(r"rk_q1 - \((-?\d+)\)", src).group(1))
+    c0, c1 = _pendubot_den_coefficients(ctrl)
+    sh = 30 - fixed.RECIP_BITS
+    half = 2 ** (sh - 1)
+    worst, signs = 0.0, set()
+    for v in np.linspace(-(2**30), 2**30, 400_001).astype(np.int64):
+        den = c0 + c1 * v * 2.0**-30
+        if abs(den) < fixed.RECIP_DEN_MIN * (1 + 1e-6):
+            continue
+        a = int(v) + half
+        k = a >> sh
+        b = ((a & (2**sh - 1)) - half) * 256
+        r = (t[k - k_lo] + fixed.mulhi_int(b, d[k - k_lo])) * 2.0**-fr
+        signs.add(bool(r * den > 0))  # 1/den or -1/den (zeta over -den) throughout
+        worst = max(worst, abs(abs(r * den) - 1.0))
+    b = gen.fixed_bounds
+    assert len(signs) == 1
+    assert worst <= b.zeta_rel
+    assert worst > 0.5 * b.zeta_rel
+    assert b.zeta_units > 1  # the product's floor, in zeta's units
+
+
+def test_only_a_divisor_affine_in_one_sine_or_cosine_gets_the_table():
+    """The pendubot's laws divide by a table's reciprocal where |den| >= RECIP_DEN_MIN; the
+    Furuta (divided by cos x1 too) and stand laws keep the float division and its bound."""
+    for plant, name in [(PEND, "pfl-smc"), (PEND, "smc-smc"), (FUR, "pfl-smc"), (QUAD, "pfl-smc")]:
+        gen = codegen.generate(control.get(name, plant), rate_hz=1000.0, precision="fixed")
+        src, b = gen.files["hsmc_controller.c"], gen.fixed_bounds
+        table = "hsmc_rt_q1" in src
+        assert table == (plant is PEND), (plant.name, name)
+        assert "hsmc_fx_div(" in src
+        if table:
+            assert 1e-6 < b.zeta_rel < 1e-4
+        else:
+            assert b.zeta_rel == 3.0001 * 2.0**-24 and b.zeta_units == 1.0
+
+
+def test_fixed_zeta_within_its_bound_on_both_sides_of_the_table_threshold(tmp_path):
+    """States whose x3 puts |den| within [0.04, 0.07] (both branches: the float division
+    below 0.05, the table above), the rest random: zeta and u within the stated bounds."""
+    ctrl = control.get("pfl-smc", PEND)
+    gen, c = _build(tmp_path, ctrl)
+    b = gen.fixed_bounds
+    c0, c1 = _pendubot_den_coefficients(ctrl)
+    rng = np.random.default_rng(17)
+    n = {True: 0, False: 0}
+    for target in np.concatenate([rng.uniform(0.04, 0.07, 150), -rng.uniform(0.04, 0.07, 150)]):
+        x3 = np.arccos((target - c0) / c1) * rng.choice([-1, 1])
+        z = _states(rng, 1, 0.3)[0]
+        z[2] = float(np.float32(x3))
+        py = ctrl(0.0, z)
+        u, zeta, s, S, code = c.eval(z[:4], z[4], z[5])
+        assert code == py[4] == 0
+        den = _den(PEND, ctrl, z)
+        n[abs(den) >= fixed.RECIP_DEN_MIN] += 1
+        assert abs(zeta - py[1]) <= b.zeta_at(py[1], den) + U * abs(py[1])
+        in_band = abs(S) <= max(b.dead_band)
+        assert abs(u - py[0]) <= b.u_at(py[1], den, in_band) + U * abs(py[0])
+    assert n[True] > 150 and n[False] > 80  # a third of the targets below 0.05

@@ -443,7 +443,8 @@ class Emitter:
         if table is not None and key != sp.sympify(den):  # divided by -key
             table = (table[0], -table[1], -table[2])
         if table is not None:
-            tab = self.table_divide(name, n, d, fq, q_exact, table)
+            cap_float = q_comp < (n.m + n.err) / dmin_c  # the float quotient's check
+            tab = self.table_divide(name, n, d, fq, q_exact, table, cap_float)
             if tab is not None:
                 part = self.div_parts[-1]
                 rel, units, t_err = tab
@@ -466,7 +467,9 @@ class Emitter:
             err = self.div_err
         return Fx(name, fq, -q_exact, q_exact, err)
 
-    def table_divide(self, name: str, n: Fx, d: Fx, fq: int, q_exact: float, table):
+    def table_divide(
+        self, name: str, n: Fx, d: Fx, fq: int, q_exact: float, table, cap_float: bool
+    ):
         """``n / d`` as ``n (1/d)`` with 1/d from a Q table where ``|d| >= RECIP_DEN_MIN``
         (the float division below it), for a divisor ``d = c0 + c1 v`` affine in one
         variable v (a sine or cosine): v's nearest table step k (a shift and a mask, exact)
@@ -493,7 +496,7 @@ class Emitter:
         d_int = math.ceil(RECIP_DEN_MIN * 2.0**d.f)
         dx = d_int * 2.0**-d.f - d.err  # the exact |den| on the table's path
         w = abs(c1) * (h / 2 + e_v)
-        if dx <= 4 * w:
+        if dx <= 4 * w or d_int > LIMIT:
             return None
         k_lo = math.floor(v_lo / h + 0.5)
         k_hi = math.floor(v_hi / h + 0.5)
@@ -511,32 +514,36 @@ class Emitter:
             rt = np.where(reach, 1.0 / den_nodes, 0.0)
             rd = np.where(reach, -c1 / den_nodes**2, 0.0)
         t_m, d_m = float(np.abs(rt).max()), float(np.abs(rd).max())
-        ft, fd = q_format(t_m * (1 + 1e-9)), q_format(d_m * (1 + 1e-9))
-        ti = np.round(rt * 2.0**ft).astype(np.int64)
-        di = np.round(rd * 2.0**fd).astype(np.int64)
-        tag = name
-        self.table_lines += _table_c(f"hsmc_rt_{tag}", ti, ft) + _table_c(f"hsmc_rd_{tag}", di, fd)
-        # the code: index and remainder, the entries, T + D b, the product by n
-        half, mask = 2 ** (sh - 1), 2**sh - 1
+        # b in Q(fb) (exact); 1/den ~ T + D b in Q(fr), D's format the one that lands its
+        # product with b there (no shift)
         fb = v.f + 8
         b_max = 2.0 ** (-RECIP_BITS - 1)
-        T, Dd, B = sp.symbols(f"rt_{tag} rd_{tag} rb_{tag}", real=True)
-        self.env[T] = Fx(f"rt_{tag}", ft, -t_m, t_m, 2.0 ** -(ft + 1) + 1e-15 * t_m)
-        self.env[Dd] = Fx(f"rd_{tag}", fd, -d_m, d_m, 2.0 ** -(fd + 1) + 1e-15 * d_m)
-        self.env[B] = Fx(f"rb_{tag}", fb, -b_max, b_max, 0.0)  # exact: v's error below
+        r_m = t_m + d_m * b_max
+        fr = q_format(r_m * (1 + 1e-6))  # room for the roundings
+        fd = fr + 32 - fb
+        if d_m * 2.0**fd > LIMIT or fd < 8:
+            return None
+        ti = np.round(rt * 2.0**fr).astype(np.int64)
+        di = np.round(rd * 2.0**fd).astype(np.int64)
+        tag = name
+        self.table_lines += _table_c(f"hsmc_rt_{tag}", ti, fr) + _table_c(f"hsmc_rd_{tag}", di, fd)
+        # the entries' rounding (and float64's in their values), the product's floor
+        r_err = 2.0 ** -(fr + 1) + 1e-15 * t_m + (2.0 ** -(fd + 1) + 1e-15 * d_m) * b_max
+        r_err += MULHI_ERR * 2.0**-fr
+        half, mask = 2 ** (sh - 1), 2**sh - 1
         outer, self.lines = self.lines, []
         normal = dict(self.normal)
+        self.muls += 1
         self.lines += [
             f"const int32_t ra_{tag} = {v.c} + {c_int(half)};",
             f"const int16_t rk_{tag} = (int16_t)(ra_{tag} >> 16) >> {sh - 16};",
-            f"const int32_t rb_{tag} = ((ra_{tag} & {c_int(mask)}) - {c_int(half)}) * 256L;",
+            f"const int32_t rb_{tag} = ((ra_{tag} & {c_int(mask)}) - {c_int(half)}) * 256L;"
+            f" /* v - k step, Q{fb} */",
             f"const uint16_t ri_{tag} = (uint16_t)(rk_{tag} - ({k_lo}));",
-            f"const int32_t rt_{tag} = HSMC_TABLE_Q(hsmc_rt_{tag}, ri_{tag});",
-            f"const int32_t rd_{tag} = HSMC_TABLE_Q(hsmc_rd_{tag}, ri_{tag});",
+            f"const int32_t rr_{tag} = HSMC_TABLE_Q(hsmc_rt_{tag}, ri_{tag}) + hsmc_mulhi("
+            f"rb_{tag}, HSMC_TABLE_Q(hsmc_rd_{tag}, ri_{tag})); /* 1/den, Q{fr} */",
         ]
-        r = self.value(T + Dd * B)
-        self.lines.append(f"const int32_t rr_{tag} = {r.c}; /* 1/den */")
-        r = replace(r, c=f"rr_{tag}")
+        r = Fx(f"rr_{tag}", fr, -r_m, r_m, r_err)
         nn = replace(n, c=f"{name}_n")
         p = self.mulhi(nn, r)
         fp = p.f
@@ -578,7 +585,7 @@ class Emitter:
             "} else {",
             f"    {name} = hsmc_fx_div({name}_n, {d.c}, {fq - n.f + d.f});",
         ]
-        if (n.m + n.err) / (d_int * 2.0**-d.f) > self.q_max:
+        if cap_float:  # as the float division alone prints it
             self.lines.append(
                 f"    if (hsmc_abs({name}) > {c_int(math.floor(self.q_max * 2.0**fq))})"
                 " return HSMC_FIXED_RANGE;"
