@@ -526,6 +526,15 @@ class Emitter:
         ti = np.round(rt * 2.0**fr).astype(np.int64)
         di = np.round(rd * 2.0**fd).astype(np.int64)
         tag = name
+        if not self.table_lines:
+            self.table_lines += [
+                "/* an entry of a Q table in flash (the sine tables' HSMC_FLASH) */",
+                "#ifdef __AVR__",
+                "#define HSMC_TABLE_Q(t, i) ((int32_t)pgm_read_dword(&(t)[i]))",
+                "#else",
+                "#define HSMC_TABLE_Q(t, i) ((t)[i])",
+                "#endif",
+            ]
         self.table_lines += _table_c(f"hsmc_rt_{tag}", ti, fr) + _table_c(f"hsmc_rd_{tag}", di, fd)
         # the entries' rounding (and float64's in their values), the product's floor
         r_err = 2.0 ** -(fr + 1) + 1e-15 * t_m + (2.0 ** -(fd + 1) + 1e-15 * d_m) * b_max

@@ -135,12 +135,10 @@ def helpers(angle_max: float | None, recip: bool = False) -> list[str]:
             "#define HSMC_TABLE_SIN(i) ((int32_t)pgm_read_dword(&hsmc_sin_q30[i]))",
             "#define HSMC_TABLE_COS(i) ((int32_t)pgm_read_dword(&hsmc_cos_q30[i]))",
             "#define HSMC_FLASH PROGMEM",
-            "#define HSMC_TABLE_Q(t, i) ((int32_t)pgm_read_dword(&(t)[i]))",
             "#else",
             "#define HSMC_TABLE_SIN(i) hsmc_sin_q30[i]",
             "#define HSMC_TABLE_COS(i) hsmc_cos_q30[i]",
             "#define HSMC_FLASH",
-            "#define HSMC_TABLE_Q(t, i) ((t)[i])",
             "#endif",
         ]
         for fn, nm in ((math.sin, "sin"), (math.cos, "cos")):
