@@ -17,7 +17,11 @@ an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= H
   right shifts, ``hsmc_sr``: bytes, then single bits);
 - the one division (zeta's divisor, bounded away from 0 by the singular guard, tested on
   the fixed-point value before dividing) is one float division, its quotient limited to
-  ``ZETA_MAX`` (else ``HSMC_FIXED_RANGE``);
+  ``ZETA_MAX`` (else ``HSMC_FIXED_RANGE``); where the divisor is affine in one sine or
+  cosine (the pendubot's, in cos x3: :func:`affine_divisor`) and its computed value is at
+  least ``RECIP_DEN_MIN``, a product by ``1/den`` from a Q table in flash instead
+  (:meth:`Emitter.table_divide`: first order between the table's steps, its relative error
+  in zeta's bound);
 - sin and cos of an angle come from Q30 tables at steps of ``2^-STEP_BITS`` rad: the index
   and the remainder are a shift and a mask of the angle (exact);
 - ``sgn`` has a dead band of the computed error bound of its argument: outside it the sign
@@ -26,7 +30,8 @@ an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= H
 Alongside each value the generator carries a bound on ``|computed - exact|`` (the exact
 value of the expression at the same float inputs, in real arithmetic): input truncation,
 each rounded constant, each floor of a product or shift, the division's three float
-roundings, the table's rounding and the sin/cos remainder series' truncation. The bounds
+roundings (or the reciprocal table's relative error), the table's rounding and the sin/cos
+remainder series' truncation. The bounds
 of u, zeta, s, S (:attr:`FixedBounds`) are what the generated header states and
 tests/codegen/test_fixed.py asserts against the Python law.
 """
@@ -62,7 +67,8 @@ COS_DIVISOR_MIN = 0.25
 
 
 #: The reciprocal table's step in its variable (a sine or cosine in [-1, 1]): 2^-RECIP_BITS,
-#: 2,051 entries of 1/den and of its derivative (16 kB of flash beside the sine tables).
+#: 2,049 entries each of 1/den and of its derivative over [-1, 1] (16.4 kB of flash beside
+#: the sine tables).
 RECIP_BITS = 10
 #: The table gives 1/den where the computed ``|den|`` is at least this (the float division
 #: below it, near the singular guard, where 1/den bends too fast for first-order steps).
