@@ -559,11 +559,17 @@ class Emitter:
             f"rb_{tag}, HSMC_TABLE_Q(hsmc_rd_{tag}, ri_{tag})); /* 1/den, Q{fr} */",
         ]
         r = Fx(f"rr_{tag}", fr, -r_m, r_m, r_err)
-        nn = replace(n, c=f"{name}_n")
+        nn = self.normalized(replace(n, c=f"{name}_n"))
+        r = self.normalized(r)
         p = self.mulhi(nn, r)
         fp = p.f
-        cap = math.floor(self.q_max * 2.0**fp)
         k = fp - fq
+        small = None  # (threshold on |n| [its unit], its value): n shifted up first
+        if -7 <= k < 0:
+            lim_s = LIMIT >> -k
+            n_thr = lim_s * 2.0**-nn.f
+            if n_thr > 4 * n.err:
+                small = (lim_s, n_thr)
         if k > 0:
             q_text, floors = f"hsmc_sr({name}_p, {k})", 1.0
         elif k == 0:
@@ -572,7 +578,8 @@ class Emitter:
             q_text, floors = f"hsmc_sl({name}_p, {-k})", 0.0
         else:
             q_text, floors = f"{name}_p * {c_int(2**-k)}", 0.0
-        self.lines += [
+        cap = math.floor(self.q_max * 2.0**fp)
+        big = [
             f"const int32_t {name}_p = {p.c};",
             *(
                 [f"if (hsmc_abs({name}_p) > {c_int(cap)}) return HSMC_FIXED_RANGE;"]
@@ -581,6 +588,26 @@ class Emitter:
             ),
             f"{name} = {q_text};",
         ]
+        if small is None:
+            self.lines += big
+        else:
+            # |n| small (every state near the upright): n doubled into zeta's format first,
+            # the product lands there with 5 units' floor; else the coarse product above
+            self.muls += 1
+            cap_q = math.floor(self.q_max * 2.0**fq)
+            small_max = small[1] * (r.m + r.err) + MULHI_ERR * 2.0**-fq
+            self.lines += [
+                f"if (hsmc_abs({nn.c}) <= {c_int(small[0])}) {{ /* |n| <= {small[1]:.4g} */",
+                f"    {name} = hsmc_mulhi(hsmc_sl({nn.c}, {-k}), {r.c});",
+                *(
+                    [f"    if (hsmc_abs({name}) > {c_int(cap_q)}) return HSMC_FIXED_RANGE;"]
+                    if small_max > self.q_max
+                    else []
+                ),
+                "} else {",
+                *[f"    {ln}" for ln in big],
+                "}",
+            ]
         inner, self.lines = self.lines, outer
         self.normal = normal  # the block's doubled variables are local to it
         # the error: arithmetic of T + D b (absolute), the series and v's error (relative)
@@ -590,6 +617,11 @@ class Emitter:
         rel = r.err * d_big + rho1 + rho2
         units = MULHI_ERR * 2.0 ** (fq - fp) + floors
         t_err = n.err * (1 + rel) / dx + rel * q_exact + units * 2.0**-fq
+        if small is not None:
+            # the coarse product's floor where |n~| > n_thr: there |zeta| >= (n_thr - e_n) /
+            # max |den|, so that floor is at most this relative to |zeta|
+            rel += units * 2.0**-fq * d_big / (small[1] - n.err)
+            units = float(MULHI_ERR)
         d_c = c_int(d_int)
         self.lines += [
             f"const int32_t {name}_n = {n.c};",
