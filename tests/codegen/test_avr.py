@@ -301,7 +301,7 @@ def test_pendubot_step_with_its_fixed_estimator_within_half_a_millisecond(tmp_pa
     --fixed, both in the firmware's 1 kHz loop closed around the plant (the rates estimated
     from the angles and the u last written), 2 s from three kicks: every code OK, no
     overrun, and the estimator and the step together at most 8,000 cycles (0.5 ms).
-    Measured: at most 7,835 cycles = 0.490 ms (8,241 with the float division of zeta,
+    Measured: at most 7,841 cycles = 0.490 ms (8,241 with the float division of zeta,
     before its reciprocal table; docs/hardware.md section 3c)."""
     from hsmc.codegen import board_sketch
     from hsmc.codegen.estimators_avr import pil_with_estimator
