@@ -17,7 +17,11 @@ an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= H
   right shifts, ``hsmc_sr``: bytes, then single bits);
 - the one division (zeta's divisor, bounded away from 0 by the singular guard, tested on
   the fixed-point value before dividing) is one float division, its quotient limited to
-  ``ZETA_MAX`` (else ``HSMC_FIXED_RANGE``);
+  ``ZETA_MAX`` (else ``HSMC_FIXED_RANGE``); where the divisor is affine in one sine or
+  cosine (the pendubot's, in cos x3: :func:`affine_divisor`) and its computed value is at
+  least ``RECIP_DEN_MIN``, a product by ``1/den`` from a Q table in flash instead
+  (:meth:`Emitter.table_divide`: first order between the table's steps, its relative error
+  in zeta's bound);
 - sin and cos of an angle come from Q30 tables at steps of ``2^-STEP_BITS`` rad: the index
   and the remainder are a shift and a mask of the angle (exact);
 - ``sgn`` has a dead band of the computed error bound of its argument: outside it the sign
@@ -26,7 +30,8 @@ an **interval analysis** over the input box ``hsmc_check`` accepts (``|y_i| <= H
 Alongside each value the generator carries a bound on ``|computed - exact|`` (the exact
 value of the expression at the same float inputs, in real arithmetic): input truncation,
 each rounded constant, each floor of a product or shift, the division's three float
-roundings, the table's rounding and the sin/cos remainder series' truncation. The bounds
+roundings (or the reciprocal table's relative error), the table's rounding and the sin/cos
+remainder series' truncation. The bounds
 of u, zeta, s, S (:attr:`FixedBounds`) are what the generated header states and
 tests/codegen/test_fixed.py asserts against the Python law.
 """
@@ -61,6 +66,15 @@ from .qformat import (
 COS_DIVISOR_MIN = 0.25
 
 
+#: The reciprocal table's step in its variable (a sine or cosine in [-1, 1]): 2^-RECIP_BITS,
+#: 2,049 entries each of 1/den and of its derivative over [-1, 1] (16.4 kB of flash beside
+#: the sine tables).
+RECIP_BITS = 10
+#: The table gives 1/den where the computed ``|den|`` is at least this (the float division
+#: below it, near the singular guard, where 1/den bends too fast for first-order steps).
+RECIP_DEN_MIN = 0.05
+
+
 def cos_divisor_angle() -> float:
     """The largest accepted angle [rad] whose cosine a --fixed law divides by."""
     return math.acos(COS_DIVISOR_MIN)
@@ -71,6 +85,8 @@ def cos_divisor_angle() -> float:
 __all__ = [
     "BOUND_RUNS",
     "COS_DIVISOR_MIN",
+    "RECIP_BITS",
+    "RECIP_DEN_MIN",
     "cos_divisor_angle",
     "FLT_U",
     "LIMIT",
@@ -143,6 +159,9 @@ class Emitter:
         self.checked: set = set()
         self.normal: dict = {}
         self.muls = self.adds = self.shifts = self.divs = self.recips = 0
+        #: divisor -> (variable symbol, c0, c1): den = c0 + c1 v, 1/den from a table
+        self.tables: dict = {}
+        self.table_lines: list[str] = []
 
     # --- symbols ----------------------------------------------------------------------
     def sym(self, s) -> Fx:
@@ -426,6 +445,22 @@ class Emitter:
         self.div_parts.append({"num_err": n.err, "den_err": d.err, "f": fq, "zeta": is_zeta})
         shift = fq - n.f + d.f
         name = f"q{self.divs}"
+        table = self.tables.get(key)
+        if table is not None and key != sp.sympify(den):  # divided by -key
+            table = (table[0], -table[1], -table[2])
+        if table is not None:
+            cap_float = q_comp < (n.m + n.err) / dmin_c  # the float quotient's check
+            tab = self.table_divide(name, n, d, fq, q_exact, table, cap_float)
+            if tab is not None:
+                part = self.div_parts[-1]
+                rel, units, t_err = tab
+                part["num_err"] = n.err * (1 + rel)
+                part["rel"] = max(rel, 3.0001 * FLT_U)
+                part["units"] = max(units, 1.0)
+                err = max(err, t_err)
+                if self.div_err is not None and is_zeta:
+                    err = self.div_err
+                return Fx(name, fq, -q_exact, q_exact, err)
         if sp.sympify(num) == 1 and n.err == 0:  # a reciprocal: 1.0F, no conversion of n
             self.recips += 1
             self.lines.append(f"const int32_t {name} = hsmc_fx_recip({d.c}, {fq + d.f});")
@@ -437,6 +472,211 @@ class Emitter:
         if self.div_err is not None and is_zeta:
             err = self.div_err
         return Fx(name, fq, -q_exact, q_exact, err)
+
+    def table_divide(
+        self, name: str, n: Fx, d: Fx, fq: int, q_exact: float, table, cap_float: bool
+    ):
+        """``n / d`` as ``n (1/d)`` with 1/d from a Q table where ``|d| >= RECIP_DEN_MIN``
+        (the float division below it), for a divisor ``d = c0 + c1 v`` affine in one
+        variable v (a sine or cosine): v's nearest table step k (a shift and a mask, exact)
+        and the remainder b, ``1/d ~ T_k + D_k b`` (T, D: 1/d and its derivative at the
+        step, Q, in flash), one product, then one product by n.
+
+        The table's error relative to ``|1/d|`` where it is used (exact ``|d| >= dx``):
+        the Taylor remainder ``|R''| b^2/2 = c1^2 b^2 / |d(xi)|^3`` and v's error
+        ``|R'| e_v = |c1| e_v / |d(xi')|^2``, with ``|d(xi)| >= |d| - w``,
+        ``w = |c1| (h/2 + e_v)``, both decreasing in ``|d|`` (so at most their values at
+        dx), plus the entries' rounding and the products' floors over the largest ``|d|``.
+        Returns (relative error, final roundings in units of ``2^-fq``, the box-wide error)
+        or None where no table fits (the caller divides in float)."""
+        v_sym, c0, c1 = table
+        v = self.env.get(v_sym)
+        h = 2.0**-RECIP_BITS
+        if v is None or c1 == 0.0:
+            return None
+        sh = v.f - RECIP_BITS
+        e_v = v.err
+        v_lo, v_hi = v.lo - e_v, v.hi + e_v  # the computed v lies here
+        if not 16 <= sh <= 22 or (max(abs(v_lo), abs(v_hi)) * 2.0**v.f + 2**sh) > LIMIT:
+            return None
+        d_int = math.ceil(RECIP_DEN_MIN * 2.0**d.f)
+        dx = d_int * 2.0**-d.f - d.err  # the exact |den| on the table's path
+        w = abs(c1) * (h / 2 + e_v)
+        if dx <= 4 * w or d_int > LIMIT:
+            return None
+        k_lo = math.floor(v_lo / h + 0.5)
+        k_hi = math.floor(v_hi / h + 0.5)
+        ks = np.arange(k_lo, k_hi + 1)
+        nodes = ks * h
+        den_nodes = c0 + c1 * nodes
+        # a cell no computed v with |den~| >= RECIP_DEN_MIN reaches: its entries are 0
+        reach = (
+            np.maximum(
+                np.abs(c0 + c1 * (nodes - h / 2 - e_v)), np.abs(c0 + c1 * (nodes + h / 2 + e_v))
+            )
+            >= dx
+        )
+        with np.errstate(divide="ignore"):
+            rt = np.where(reach, 1.0 / den_nodes, 0.0)
+            rd = np.where(reach, -c1 / den_nodes**2, 0.0)
+        t_m, d_m = float(np.abs(rt).max()), float(np.abs(rd).max())
+        # b in Q(fb) (exact); 1/den ~ T + D b in Q(fr), D's format the one that lands its
+        # product with b there (no shift)
+        fb = v.f + 8
+        b_max = 2.0 ** (-RECIP_BITS - 1)
+        r_m = t_m + d_m * b_max
+        fr = q_format(r_m * (1 + 1e-6))  # room for the roundings
+        fd = fr + 32 - fb
+        if d_m * 2.0**fd > LIMIT or fd < 8:
+            return None
+        ti = np.round(rt * 2.0**fr).astype(np.int64)
+        di = np.round(rd * 2.0**fd).astype(np.int64)
+        tag = name
+        if not self.table_lines:
+            self.table_lines += [
+                "/* an entry of a Q table in flash (the sine tables' HSMC_FLASH) */",
+                "#ifdef __AVR__",
+                "#define HSMC_TABLE_Q(t, i) ((int32_t)pgm_read_dword(&(t)[i]))",
+                "#else",
+                "#define HSMC_TABLE_Q(t, i) ((t)[i])",
+                "#endif",
+            ]
+        self.table_lines += _table_c(f"hsmc_rt_{tag}", ti, fr) + _table_c(f"hsmc_rd_{tag}", di, fd)
+        # the entries' rounding (and float64's in their values), the product's floor
+        r_err = 2.0 ** -(fr + 1) + 1e-15 * t_m + (2.0 ** -(fd + 1) + 1e-15 * d_m) * b_max
+        r_err += MULHI_ERR * 2.0**-fr
+        half, mask = 2 ** (sh - 1), 2**sh - 1
+        outer, self.lines = self.lines, []
+        normal = dict(self.normal)
+        self.muls += 1
+        self.lines += [
+            f"const int32_t ra_{tag} = {v.c} + {c_int(half)};",
+            f"const int16_t rk_{tag} = (int16_t)(ra_{tag} >> 16) >> {sh - 16};",
+            f"const int32_t rb_{tag} = ((ra_{tag} & {c_int(mask)}) - {c_int(half)}) * 256L;"
+            f" /* v - k step, Q{fb} */",
+            f"const uint16_t ri_{tag} = (uint16_t)(rk_{tag} - ({k_lo}));",
+            f"const int32_t rr_{tag} = HSMC_TABLE_Q(hsmc_rt_{tag}, ri_{tag}) + hsmc_mulhi("
+            f"rb_{tag}, HSMC_TABLE_Q(hsmc_rd_{tag}, ri_{tag})); /* 1/den, Q{fr} */",
+        ]
+        r = Fx(f"rr_{tag}", fr, -r_m, r_m, r_err)
+        nn = self.normalized(replace(n, c=f"{name}_n"))
+        r = self.normalized(r)
+        p = self.mulhi(nn, r)
+        fp = p.f
+        k = fp - fq
+        small = None  # (threshold on |n| [its unit], its value): n shifted up first
+        if -7 <= k < 0:
+            lim_s = LIMIT >> -k
+            n_thr = lim_s * 2.0**-nn.f
+            if n_thr > 4 * n.err:
+                small = (lim_s, n_thr)
+        if k > 0:
+            q_text, floors = f"hsmc_sr({name}_p, {k})", 1.0
+        elif k == 0:
+            q_text, floors = f"{name}_p", 0.0
+        elif k >= -7:
+            q_text, floors = f"hsmc_sl({name}_p, {-k})", 0.0
+        else:
+            q_text, floors = f"{name}_p * {c_int(2**-k)}", 0.0
+        cap = math.floor(self.q_max * 2.0**fp)
+        big = [
+            f"const int32_t {name}_p = {p.c};",
+            *(
+                [f"if (hsmc_abs({name}_p) > {c_int(cap)}) return HSMC_FIXED_RANGE;"]
+                if cap < LIMIT
+                else []
+            ),
+            f"{name} = {q_text};",
+        ]
+        if small is None:
+            self.lines += big
+        else:
+            # |n| small (every state near the upright): n doubled into zeta's format first,
+            # the product lands there with 5 units' floor; else the coarse product above
+            self.muls += 1
+            cap_q = math.floor(self.q_max * 2.0**fq)
+            small_max = small[1] * (r.m + r.err) + MULHI_ERR * 2.0**-fq
+            self.lines += [
+                f"if (hsmc_abs({nn.c}) <= {c_int(small[0])}) {{ /* |n| <= {small[1]:.4g} */",
+                f"    {name} = hsmc_mulhi(hsmc_sl({nn.c}, {-k}), {r.c});",
+                *(
+                    [f"    if (hsmc_abs({name}) > {c_int(cap_q)}) return HSMC_FIXED_RANGE;"]
+                    if small_max > self.q_max
+                    else []
+                ),
+                "} else {",
+                *[f"    {ln}" for ln in big],
+                "}",
+            ]
+        inner, self.lines = self.lines, outer
+        self.normal = normal  # the block's doubled variables are local to it
+        # the error: arithmetic of T + D b (absolute), the series and v's error (relative)
+        d_big = max(abs(c0 + c1 * v.lo), abs(c0 + c1 * v.hi))  # the exact |den| at most
+        rho1 = c1 * c1 * h * h / 4 * dx / (dx - w) ** 3
+        rho2 = abs(c1) * e_v * dx / (dx - w) ** 2
+        rel = r.err * d_big + rho1 + rho2
+        units = MULHI_ERR * 2.0 ** (fq - fp) + floors
+        t_err = n.err * (1 + rel) / dx + rel * q_exact + units * 2.0**-fq
+        if small is not None:
+            # the coarse product's floor where |n~| > n_thr: there |zeta| >= (n_thr - e_n) /
+            # max |den|, so that floor is at most this relative to |zeta|
+            rel += units * 2.0**-fq * d_big / (small[1] - n.err)
+            units = float(MULHI_ERR)
+        d_c = c_int(d_int)
+        self.lines += [
+            f"const int32_t {name}_n = {n.c};",
+            f"int32_t {name};",
+            f"if (hsmc_abs({d.c}) >= {d_c}) {{ /* 1/den from the table, |den| >= "
+            f"{RECIP_DEN_MIN!r} */",
+            *[f"    {ln}" for ln in inner],
+            "} else {",
+            f"    {name} = hsmc_fx_div({name}_n, {d.c}, {fq - n.f + d.f});",
+        ]
+        if cap_float:  # as the float division alone prints it
+            self.lines.append(
+                f"    if (hsmc_abs({name}) > {c_int(math.floor(self.q_max * 2.0**fq))})"
+                " return HSMC_FIXED_RANGE;"
+            )
+        self.lines.append("}")
+        return rel, units, t_err
+
+
+def _table_c(name: str, vals, f: int) -> list[str]:
+    """A Q table in flash (``HSMC_FLASH``): ``vals`` the integers, ``f`` their format."""
+    txt = [f"{int(v)}L" for v in vals]
+    rows = [", ".join(txt[i : i + 8]) for i in range(0, len(txt), 8)]
+    return [
+        f"/* Q{f}, steps of 2^-{RECIP_BITS} from the first entry */",
+        f"static const int32_t {name}[{len(txt)}] HSMC_FLASH = {{",
+        *[f"    {r}," for r in rows],
+        "};",
+    ]
+
+
+def affine_divisor(den, defs, pairs):
+    """``(v, c0, c1)`` when ``den`` (through the definitions) is ``c0 + c1 v`` for one sine
+    or cosine symbol v (the pendubot's alpha g2/g1 + 1 in cos x3), else None."""
+    full = sp.sympify(den)
+    for _ in range(64):
+        sub = {
+            s: defs[s] for s in full.free_symbols if s in defs and not isinstance(defs[s], tuple)
+        }
+        if not sub:
+            break
+        full = full.xreplace(sub)
+    free = full.free_symbols
+    trig = {v for pr in pairs.values() for v in pr}
+    if len(free) != 1 or not free <= trig:
+        return None
+    (v,) = free
+    full = sp.expand(full)
+    if not full.is_polynomial(v):  # the Furuta model's: over cos x1
+        return None
+    poly = sp.Poly(full, v)
+    if poly.degree() != 1:
+        return None
+    c1, c0 = (float(c) for c in poly.all_coeffs())
+    return v, c0, c1
 
 
 def sincos(em: Emitter, angle, x: Fx, order: int = 1):
@@ -585,6 +825,7 @@ def program(
     sincos_order: int = 1,
     u_clamp: float | None = None,
     nominal_h: float | None = None,
+    recip_table: bool = True,
 ):
     """The fixed-point law and internal-state update as C lines, with their error bounds.
 
@@ -607,6 +848,10 @@ def program(
         the caller.
     nominal_h : float, optional
         The nominal step [s]: its Q value is a constant compared by its float bits.
+    recip_table : bool
+        zeta's divisor, where it is affine in one sine or cosine, from a reciprocal table
+        where ``|den| >= RECIP_DEN_MIN`` (:meth:`Emitter.table_divide`); False: always the
+        float division.
     windup : (expression, float), optional
         ``(g1, u_max)``: u clamped to ``|u| <= u_max`` in fixed point and zeta corrected by
         ``g1 (clamp(u) - u)`` (the anti-windup: the law is told the limit).
@@ -664,6 +909,10 @@ def program(
             guards_min = (math.cos(m) - cv.err) * (1 - 1e-6)
             em.guards[c_sym] = (guards_min, "return HSMC_SINGULAR_G1;")
         em.env[s_sym], em.env[c_sym] = sv, cv
+    if recip_table:
+        aff = affine_divisor(den, all_defs, pairs)
+        if aff is not None:
+            em.tables[den] = aff
     res = {}
     for key, slot in (("s", 2), ("S", 3)):
         v = em.value(out[key])
@@ -766,5 +1015,6 @@ def program(
         "counts": counts,
         "div": em.div_parts,
         "recip": em.recips > 0,
+        "tables": em.table_lines,
         "clamped": res.pop("clamped"),
     }
