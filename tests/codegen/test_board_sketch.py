@@ -158,8 +158,10 @@ def board_elf(tmp_path_factory):
     """The sketch of ``hsmc codegen pendubot --board pendubot-2048`` with the tuned gains
     (--fixed: the law the 1 kHz period fits), built with the real core and -DHSMC_TRACE."""
     work = tmp_path_factory.mktemp("board")
-    # the law told the board's limit with its anti-windup, as `hsmc codegen --board` tells it
-    ctrl = control.get("pfl-smc", PEND, **TUNED, u_max=BOARD.u_max, anti_windup=True)
+    # the law as docs/hardware.md recommends flashing it: `hsmc codegen --board pendubot-2048
+    # --no-anti-windup` (the C clamps at the board's 3 N m after a law not told the limit;
+    # told, one start of 11 settles in the design's larger limit cycle on the chip: section 3c)
+    ctrl = control.get("pfl-smc", PEND, **TUNED)
     bs = board_sketch.settings(BOARD, PEND, ctrl)
     gen = codegen.generate(ctrl, rate_hz=bs.rate_hz, precision="fixed", u_max=bs.u_max)
     board_sketch.write(gen, work / "pendubot", bs)
