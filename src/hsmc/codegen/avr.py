@@ -94,7 +94,13 @@ def compile_with_main(c_source: str, header: str, main: str, work_dir, n_steps: 
 
 
 def compile_firmware(
-    src_dir, elf, *, mode: int = 0, n_steps: int = 10, rate_hz: float | None = None
+    src_dir,
+    elf,
+    *,
+    mode: int = 0,
+    n_steps: int = 10,
+    rate_hz: float | None = None,
+    defines: tuple = (),
 ) -> Path:
     """Build ``bench_main.c`` with the generated ``hsmc_controller.c`` in ``src_dir``.
 
@@ -103,11 +109,14 @@ def compile_firmware(
     mode : {0, 1}
         0: ``n_steps`` timed calls; 1: the fixed-rate loop at ``rate_hz`` for ``n_steps``
         periods (Timer1, prescaler 8: from 31 Hz to 2 MHz).
+    defines : tuple of str
+        More ``-D`` flags (``"-DHSMC_ESTIMATOR"``: the estimator in ``src_dir``'s
+        ``hsmc_estimator.h`` in the loop).
     """
     src_dir, elf = Path(src_dir), Path(elf)
     main = elf.with_name("bench_main.c")
     main.write_text(_asset("bench_main.c"))
-    defs = [f"-DN_STEPS={int(n_steps)}UL", f"-DHSMC_PIL_MODE={int(mode)}"]
+    defs = [f"-DN_STEPS={int(n_steps)}UL", f"-DHSMC_PIL_MODE={int(mode)}", *defines]
     if mode == 1:
         ticks = F_CPU / 8 / float(rate_hz)
         if not (2 <= ticks <= 65536):

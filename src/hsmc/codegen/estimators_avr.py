@@ -8,12 +8,11 @@ outputs come back exactly (9 digits of a float) with the cycles of the estimator
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from .avr import AVR_FLAGS, _asset, compile_with_main, processor_in_the_loop, run
+from .avr import compile_firmware, compile_with_main, processor_in_the_loop, run
 
 
 def compile_estimator(c_source: str, work_dir, n_steps: int) -> Path:
@@ -71,22 +70,15 @@ def pil_with_estimator(system, controller, x0, *, gen, estimator_c: str, t_final
     firmware's 1 kHz loop (``bench_main.c``, ``HSMC_ESTIMATOR``) reads the plant's state,
     estimates the rates from its two angles and the u it wrote last period, and steps; the
     result's ``step_cycles`` are the estimator's and the step's together."""
-    from .build import SOURCE, write
+    from .build import write
 
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
     write(gen, work / "src", sketch_name="")
     (work / "src" / "hsmc_estimator.h").write_text(estimator_c)
-    main = work / "bench_main.c"
-    main.write_text(_asset("bench_main.c"))
     n = int(round(t_final * gen.rate_hz))
-    elf = work / "pil_est.elf"
-    cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={n}UL", "-DHSMC_PIL_MODE=1", "-DHSMC_ESTIMATOR"]
-    cmd += [f"-DHSMC_PIL_RATE={float(gen.rate_hz)!r}", "-I", str(work / "src"), "-o", str(elf)]
-    cmd += [str(work / "src" / SOURCE), str(main), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0 or res.stderr.strip():
-        raise RuntimeError(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr}")
+    elf = compile_firmware(work / "src", work / "pil_est.elf", mode=1, n_steps=n,
+                           rate_hz=gen.rate_hz, defines=("-DHSMC_ESTIMATOR",))  # fmt: skip
     return processor_in_the_loop(
         system, controller, x0, gen=gen, t_final=t_final, work_dir=work, elf=elf
     )
