@@ -295,6 +295,8 @@ def test_board_choice_shows_the_boards_run(page):
     """pendubot-2048 chosen: the run is the library's ``simulate(..., board=...)`` of the law
     told the board's limit (``hsmc simulate --board``), with the band shown; a field the board
     sets is refused on the board's field; "none" goes back to the ideal loop."""
+    # the board's card comes after the first view (run alone, this test is the first)
+    page.locator(".field-board select option").first.wait_for(state="attached")
     options = page.locator(".field-board select option").all_text_contents()
     assert options == ["none", "ideal", "pendubot-2048", "stand-imu"]
     p1 = float(page.locator(".field-pole-1 input").input_value())
