@@ -35,6 +35,10 @@ AVR_FLAGS = ("-mmcu=" + MCU, f"-DF_CPU={F_CPU}UL", "-Os", "-std=c99", "-Wall", "
 _SIMAVR_HEADER = Path("/usr/include/simavr/sim_avr.h")
 
 
+#: The header the test firmwares share with the simavr driver (its variables and events).
+PIL_EVENTS = "pil_events.h"
+
+
 def _asset(name: str) -> str:
     return resources.files("hsmc.codegen").joinpath("avr", name).read_text()
 
@@ -84,6 +88,7 @@ def compile_with_main(c_source: str, header: str, main: str, work_dir, n_steps: 
     (work / header).write_text(c_source)
     src = work / main
     src.write_text(_asset(main))
+    (work / PIL_EVENTS).write_text(_asset(PIL_EVENTS))
     elf = work / f"{Path(main).stem}.elf"
     cmd = ["avr-gcc", *AVR_FLAGS, f"-DN_STEPS={int(n_steps)}UL", "-I", str(work)]
     cmd += ["-o", str(elf), str(src), "-lm"]
@@ -116,6 +121,7 @@ def compile_firmware(
     src_dir, elf = Path(src_dir), Path(elf)
     main = elf.with_name("bench_main.c")
     main.write_text(_asset("bench_main.c"))
+    main.with_name(PIL_EVENTS).write_text(_asset(PIL_EVENTS))
     defs = [f"-DN_STEPS={int(n_steps)}UL", f"-DHSMC_PIL_MODE={int(mode)}", *defines]
     if mode == 1:
         ticks = F_CPU / 8 / float(rate_hz)

@@ -15,19 +15,11 @@
 #include "hsmc_estimator.h"
 #endif
 
-#ifndef N_STEPS
-#define N_STEPS 10
-#endif
+#include "pil_events.h"
+
 #ifndef HSMC_PIL_MODE
 #define HSMC_PIL_MODE 0
 #endif
-
-volatile float hsmc_pil_y[4];
-volatile float hsmc_pil_u;
-volatile int16_t hsmc_pil_code;
-volatile uint16_t hsmc_pil_overruns;
-
-#define EVENT(c) (GPIOR0 = (c))
 
 static void read_y(hsmc_real y[4])
 {

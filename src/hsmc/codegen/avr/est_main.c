@@ -10,16 +10,7 @@
 typedef float hsmc_real;
 #include "hsmc_estimator.h"
 
-#ifndef N_STEPS
-#define N_STEPS 10
-#endif
-
-volatile float hsmc_pil_y[4];
-volatile float hsmc_pil_u;
-volatile int16_t hsmc_pil_code;
-volatile uint16_t hsmc_pil_overruns;
-
-#define EVENT(c) (GPIOR0 = (c))
+#include "pil_events.h"
 
 int main(void)
 {
