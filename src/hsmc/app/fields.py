@@ -15,6 +15,14 @@ import re
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
+from .. import control, design, systems
+from ..control.controller import parse_singular_policy
+from ..sim import check_x0
+from ..sim import disturbance as disturbances
+from ..sim.board import load
+from ..sim.imperfections import from_options
+from ..sim.simulate import steps
+
 #: How the inner loop is given: eigenvalues of A_nominal (10) placed, or (alpha, c1, c2).
 INNER_MODES = ("poles", "alpha, c1, c2")
 INNER_GAINS = ("alpha", "c1", "c2")
@@ -100,8 +108,6 @@ class Fields:
 def defaults(system: str = "pendubot", controller: str = "pfl-smc", base: Fields | None = None):
     """``base`` (default: a fresh :class:`Fields`) with the gains and the initial state of
     ``controller`` on ``system`` (hsmc's defaults, the paper's where it gives them)."""
-    from .. import control
-
     spec = control.REGISTRY[controller]
     gains = dict(spec.defaults.get(system, {}))
     x0 = control.paper_x0(system, controller)
@@ -186,11 +192,6 @@ def build(f: Fields) -> Setup:
     Invalid
         With one message per bad field (every field is checked, not only the first bad one).
     """
-    from .. import control, design, systems
-    from ..sim import check_x0
-    from ..sim import disturbance as disturbances
-    from ..sim.simulate import steps
-
     errors: dict[str, str] = {}
 
     def attempt(key, fn):
@@ -291,8 +292,6 @@ def _nonnegative(key, text) -> float:
 
 def place(system, poles) -> list:
     """Placements of ``poles`` (10), positive ones first; a ValueError when none is positive."""
-    from .. import design
-
     wanted = design.check_poles(list(poles), 3, stable=True)
     placements = _placements(system, tuple(wanted))
     good = [p for p in placements if p.positive]
@@ -310,16 +309,12 @@ def _placements(system, poles: tuple) -> tuple:
     """``hsmc.design.place`` (an exact Groebner solve, the slowest step of a refresh),
     remembered per system object (``systems.get`` returns one per name) and poles: a slider
     moved back and forth reuses it. A ValueError is not remembered."""
-    from .. import design
-
     return tuple(design.place(system, list(poles)))
 
 
 def _imperfections(f: Fields, attempt, errors: dict):
     """The board's imperfections, each field checked alone by the library (so every bad
     one gets its own message), then all together; None when none is asked for."""
-    from ..sim.imperfections import from_options
-
     text = {k: str(getattr(f, k)).strip() for k in IMPERFECTION_FIELDS}
     values = {"velocity": text["velocity"]}
     for key in IMPERFECTION_FIELDS:
@@ -344,8 +339,6 @@ def _board(f: Fields, attempt):
     """The board preset chosen (None for none), or None with the error on ``board``: an
     unknown name, or fields the board sets changed from their defaults (as ``hsmc simulate
     --board`` refuses the options it sets)."""
-    from ..sim.board import load
-
     name = str(f.board).strip()
     if not name:
         return None
@@ -368,8 +361,6 @@ def _board(f: Fields, attempt):
 def limit_given(f: Fields) -> bool:
     """Whether the fields give a torque limit the law could be told: ``u_max`` typed, or a
     board whose actuator has one (what the anti-windup box acts on)."""
-    from ..sim.board import load
-
     if str(f.u_max).strip():
         return True
     name = str(f.board).strip()
@@ -386,8 +377,6 @@ def _law_options(f: Fields, spec, imp, attempt, board=None) -> dict:
     (``u_max``, or the board's) saturates the law and, with ``anti_windup`` (the default,
     the CLI's), the law is told it and conditions zeta on it; without a limit there is
     nothing to tell."""
-    from ..control.controller import parse_singular_policy
-
     if not spec.limits:
         return {}
     policy = str(f.singular_policy).strip() or "stop"

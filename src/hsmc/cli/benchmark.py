@@ -10,6 +10,7 @@ from rich.table import Table
 from ._app import app, console, err_console, fail, print_json
 from .format import num
 from .paths import results_dir
+from .setup import board_record, build_setup
 
 #: What ``--out DIR`` writes.
 OUT_FILES = ("benchmark.nc", "benchmark.md", "benchmark.png", "benchmark.json")
@@ -87,8 +88,6 @@ def benchmark_cmd(
     try:
         ctrls = bm.resolve(plant, bm.default_controllers(plant) if names is None else names)
         if gains:
-            from .setup import build_setup
-
             ctrls += [build_setup(system, None, {}, None, gains_file=f)[1] for f in gains]
         protocol = bm.QUICK if quick else bm.FULL
         if predictor or board:
@@ -148,12 +147,4 @@ def benchmark_cmd(
 
 def _boards(names) -> tuple:
     """The ``--board`` records (exit 2 naming a bad one, as ``simulate --board``)."""
-    from ..sim.board import load
-
-    recs = []
-    for name in names:
-        try:
-            recs.append(load(name))
-        except ValueError as e:
-            fail(f"--board: {e}")
-    return tuple(recs)
+    return tuple(board_record(name) for name in names)

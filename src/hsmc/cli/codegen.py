@@ -33,7 +33,13 @@ from .options import (  # noqa: F401
     UMaxOpt,
     VelocityOpt,
 )
-from .setup import imperfections  # noqa: F401
+from .setup import (
+    board_record,
+    build_setup,
+    given_on_command_line,
+    imperfections,  # noqa: F401
+    law_limit,
+)
 
 
 @app.command("codegen")
@@ -97,18 +103,9 @@ def codegen_cmd(
     ] = None,
 ):
     """Write portable C99 for a controller (and an Arduino sketch calling it at --rate)."""
-    rec = None
-    if board is not None:
-        from ..sim.board import load
-
-        clash = [f for f, v in (("--rate", rate), ("--u-max", u_max)) if v is not None]
-        if clash:
-            fail(f"--board {board} sets the rate and the actuator: give {', '.join(clash)} in "
-                 "the board file instead")  # fmt: skip
-        try:
-            rec = load(board)
-        except ValueError as e:
-            fail(f"--board: {e}")
+    clash = [f for f, v in (("--rate", rate), ("--u-max", u_max)) if v is not None]
+    rec = board_record(board, clash, sets="the rate and the actuator")
+    if rec is not None:
         if not sketch:
             fail("--board sets the sketch's settings: drop --no-sketch")
         rate, u_max = rec.rate_hz, rec.u_max
@@ -120,7 +117,6 @@ def codegen_cmd(
     from .. import codegen
     from ..codegen.build import LIBRARY, file_names
     from .paths import output_dir, results_dir
-    from .setup import build_setup, given_on_command_line, law_limit
 
     if target not in ("atmega2560", "host"):
         fail(f"--target must be atmega2560 or host, got {target!r}")

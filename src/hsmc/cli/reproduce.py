@@ -21,6 +21,7 @@ from .options import (
     X0Opt,
 )
 from .paths import output_file, results_dir
+from .setup import build_setup
 
 #: Frames per second ``animate`` accepts (a GIF frame lasts at least 10 ms).
 FPS_RANGE = (1, 100)
@@ -165,7 +166,6 @@ def animate_cmd(
     from ..paper.animation import SYSTEMS, animate
     from ..sim import disturbance as disturbances
     from ..sim import simulate
-    from .setup import build_setup
 
     out = output_file(out, "--out", (".gif",), overwrite=overwrite)
     if system not in SYSTEMS:

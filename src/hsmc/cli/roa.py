@@ -28,6 +28,14 @@ from .options import (
     X0Opt,
 )
 from .paths import FIGURE_SUFFIXES, distinct, output_dir, output_file
+from .setup import (
+    board_record,
+    build_setup,
+    check_workers,
+    given_on_command_line,
+    law_limit,
+    switch_or_default,
+)
 
 #: Default switching function of the map and sweep tools (sat keeps dt = 1e-3 honest).
 ROA_SWITCH = "sat:0.05"
@@ -69,20 +77,8 @@ ROA_BOARD_SETS = {"control_period": "--control-period", "u_max": "--u-max"}
 def _roa_board(board, given: dict):
     """The ``--board`` record of ``roa`` (None without one), or exit 2: a bad board, or
     options the board sets given beside it (as ``simulate`` refuses them)."""
-    from ..sim.board import load
-
-    if board is None:
-        return None
     clash = [flag for name, flag in ROA_BOARD_SETS.items() if given.get(name) is not None]
-    if clash:
-        fail(
-            f"--board {board} sets the sensors, the estimator, the rate and the actuator: "
-            f"give {', '.join(clash)} in the board file instead"
-        )
-    try:
-        return load(board)
-    except ValueError as e:
-        fail(f"--board: {e}")
+    return board_record(board, clash)
 
 
 @app.command("roa")
@@ -147,7 +143,6 @@ def roa_cmd(
     from ..analysis.roa import parse_range, plot_roa, roa_grid, roa_sample
     from ..analysis.sizes import check_memory, count_cases
     from ..sim import disturbance as disturbances
-    from .setup import build_setup, given_on_command_line, law_limit
 
     out = output_file(out, "--out", (".nc",), overwrite=overwrite)
     plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
@@ -411,7 +406,6 @@ def sweep_cmd(
     from ..analysis.progress import progress_bar
     from ..analysis.sizes import count_cases
     from ..analysis.sweep import MAX_DEFAULT_CHUNK, SweepSpec, default_chunk, parse_axis
-    from .setup import build_setup, check_workers, switch_or_default
 
     output_dir(out)
     check_workers(workers)

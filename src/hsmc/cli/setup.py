@@ -162,6 +162,28 @@ def law_limit(u_max: float | None, anti_windup: bool, *, asked: bool = False) ->
     return {"u_max": float(u_max), "anti_windup": True}
 
 
+#: What a board record sets, in the refusal of an option given beside ``--board``.
+BOARD_SETS = "the sensors, the estimator, the rate and the actuator"
+
+
+def board_record(board, clash=(), sets: str = BOARD_SETS):
+    """The record of ``--board`` (a preset's name or a file; None without one), or exit 2:
+    options the board sets given beside it (``clash``: their flags), or a bad board. The
+    one reader of ``--board`` for every command."""
+    if board is None:
+        return None
+    if clash:
+        fail(f"--board {board} sets {sets}: give {', '.join(clash)} in the board file instead")
+    # here, not at the top: importing hsmc.sim loads the engine (NumPy and the kernels'
+    # modules), which `hsmc --help` and the commands without a board do not need
+    from ..sim.board import load
+
+    try:
+        return load(board)
+    except ValueError as e:
+        fail(f"--board: {e}")
+
+
 def given_on_command_line(ctx, name: str) -> bool:
     """Whether option ``name`` of the running command was typed (not its default)."""
     source = ctx.get_parameter_source(name) if ctx is not None else None

@@ -34,8 +34,13 @@ from .options import (
 )
 from .paths import FIGURE_SUFFIXES, output_file
 from .setup import (
+    board_record,
     build_setup,  # noqa: F401  (re-exported: commands of other modules use it)
+    check_plant_params,
     given_on_command_line,
+    imperfections,
+    law_limit,
+    warn_singular_approach,
 )
 
 
@@ -189,22 +194,12 @@ BOARD_SETS = {
 def _board(o: dict):
     """The ``--board`` record (None without one), or exit 2: a bad board, or options the
     board sets given beside it."""
-    from ..sim.board import load
-
     if o.get("board") is None:
         return None
     clash = [flag for name, flag in BOARD_SETS.items() if o.get(name) not in (None, 0, 0.0)]
     if o.get("velocity") not in (None, "measured"):
         clash.append("--velocity")
-    if clash:
-        fail(
-            f"--board {o['board']} sets the sensors, the estimator, the rate and the actuator: "
-            f"give {', '.join(clash)} in the board file instead"
-        )
-    try:
-        rec = load(o["board"])
-    except ValueError as e:
-        fail(f"--board: {e}")
+    rec = board_record(o["board"], clash)
     if o.get("seed"):  # --seed: another draw of the board's noise
         import dataclasses
 
@@ -364,7 +359,6 @@ def _run(o: dict):
     from ..sim import disturbance as disturbances
     from ..sim import simulate as run_simulation
     from ._app import parse_params
-    from .setup import check_plant_params, imperfections, law_limit, warn_singular_approach
 
     plot = output_file(o["plot"], "--plot", FIGURE_SUFFIXES, overwrite=o["overwrite"])
     rec = _board(o)

@@ -26,6 +26,7 @@ from .options import (
     TFinalOpt,
     UMaxOpt,
 )
+from .setup import board_record, build_setup, check_workers, given_on_command_line, law_limit
 
 #: Files ``hsmc tune --out DIR`` writes.
 OUT_FILES = ("gains.json", "history.nc", "objective.png", "roa_before.png", "roa_after.png")
@@ -171,7 +172,6 @@ def _register():
         from ..tune import tune
         from .paths import results_dir
         from .roa import _split
-        from .setup import build_setup, check_workers, given_on_command_line, law_limit
 
         check_workers(workers)
         if map_points < 2:
@@ -190,20 +190,10 @@ def _register():
             from ._app import require_extra
 
             require_extra("dask", f"hsmc tune --scheduler {scheduler}", ("dask", "distributed"))
-        if board is not None:
-            from ..sim.board import load
-
-            if u_max is not None:  # as simulate --board refuses what the board sets
-                fail(
-                    f"--board {board} sets the sensors, the estimator, the rate and the "
-                    "actuator: give --u-max in the board file instead"
-                )
-            if out is not None:
-                fail("--out draws the nominal ROA maps; it is not available with --board")
-            try:
-                board = load(board)
-            except ValueError as e:
-                fail(f"--board: {e}")
+        # as simulate --board refuses what the board sets
+        board = board_record(board, ["--u-max"] if u_max is not None else [])
+        if board is not None and out is not None:
+            fail("--out draws the nominal ROA maps; it is not available with --board")
         path = None if out is None else results_dir(out, OUT_FILES, overwrite)
         # the actuator's limit (--u-max or the board's) is told to the law, its anti-windup on
         limit = board.u_max if board is not None else u_max

@@ -46,6 +46,7 @@ from ..analysis.roa import ROA_DEFAULTS, STATE, roa_sample
 from ..control import Controller
 from ..design import check, place
 from ..sim.batch import run_batch
+from ..sim.board import load
 from ..sim.kernel import CONVERGED
 
 #: The ROA box of issue 10: |x1|, |x3| <= 0.6 rad, |x2|, |x4| <= 0.5 rad/s.
@@ -517,8 +518,6 @@ def tune(
     kw = {**ROA_DEFAULTS, **batch_kw}
     rec, est_name, bounds = None, None, dict(BOUNDS)
     if board is not None:
-        from ..sim.board import load
-
         rec = load(board)
         clash = sorted({"control_period", "imperfections"} & set(batch_kw))
         if clash:
