@@ -231,8 +231,21 @@ void loop()
 {{
     hsmc_real y[4], u;
     unsigned long now;
-    if (stop_code != HSMC_OK) {{
-        /* stopped: the motor has duty 0; say why once a second, outside the control loop */
+{_loop_head("the motor has duty 0")}
+{work}
+    /* an overrun: this period's work did not finish within the period */
+    if ((long)(micros() - due) > 0) overruns++;
+}}
+"""
+
+
+def _loop_head(stopped: str) -> str:
+    """The C at the top of a sketch's ``loop()``, shared by the encoder and the stand
+    sketches: after a safe stop (``stopped``: what the actuators are then) say why once a
+    second; else wait for the period's tick, count a whole period late, mark the work's
+    start and measure the actual period ``dt``."""
+    return f"""    if (stop_code != HSMC_OK) {{
+        /* stopped: {stopped}; say why once a second, outside the control loop */
         static unsigned long said = 0;
         if (millis() - said > 1000UL) {{
             said = millis();
@@ -250,12 +263,7 @@ void loop()
     if ((long)(now - next_us) >= 0) next_us = now + PERIOD_US; /* a whole period late */
     HSMC_MARK(1);
     const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
-    last_us = now;
-{work}
-    /* an overrun: this period's work did not finish within the period */
-    if ((long)(micros() - due) > 0) overruns++;
-}}
-"""
+    last_us = now;"""
 
 
 def _timing(
@@ -638,26 +646,7 @@ void loop()
     float acc[3], gyro[3];
     hsmc_real y[4], u;
     unsigned long now;
-    if (stop_code != HSMC_OK) {{
-        /* stopped: the motors are off; say why once a second, outside the control loop */
-        static unsigned long said = 0;
-        if (millis() - said > 1000UL) {{
-            said = millis();
-            Serial.print("hsmc: stopped, code ");
-            Serial.print(stop_code);
-            Serial.print(", overruns ");
-            Serial.println(overruns);
-        }}
-        return;
-    }}
-    now = micros();
-    if ((long)(now - next_us) < 0) return; /* wait for the next period */
-    const unsigned long due = next_us + PERIOD_US; /* this period's work must end by then */
-    next_us = due;
-    if ((long)(now - next_us) >= 0) next_us = now + PERIOD_US; /* a whole period late */
-    HSMC_MARK(1);
-    const float dt = (now - last_us) * 1e-6F; /* the actual period, so x1d integrates real time */
-    last_us = now;
+{_loop_head("the motors are off")}
     if (!mpuRead(acc, gyro)) {{
         stop({bad});
         return;
