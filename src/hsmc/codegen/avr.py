@@ -37,6 +37,8 @@ _SIMAVR_HEADER = Path("/usr/include/simavr/sim_avr.h")
 
 #: The header the test firmwares share with the simavr driver (its variables and events).
 PIL_EVENTS = "pil_events.h"
+#: The header every simavr harness starts from (the ELF read, the MCU loaded).
+SIMAVR_LOAD = "simavr_load.h"
 
 
 def _asset(name: str) -> str:
@@ -67,6 +69,7 @@ def _build_harness(work_dir, source: str, exe_name: str) -> Path:
         return exe
     src = work / source
     src.write_text(_asset(source))
+    (work / SIMAVR_LOAD).write_text(_asset(SIMAVR_LOAD))  # what every harness includes
     cmd = [compiler(), "-O2", "-Wall", "-o", str(exe), str(src), "-I/usr/include/simavr"]
     res = subprocess.run([*cmd, "-lsimavr"], capture_output=True, text=True, check=False)
     if res.returncode != 0:

@@ -18,6 +18,7 @@
 #include <string.h>
 #include <simavr/sim_avr.h>
 #include <simavr/sim_elf.h>
+#include "simavr_load.h"
 #include <simavr/sim_io.h>
 
 #define GPIOR0_ADDR 0x3E
@@ -71,7 +72,6 @@ static void on_event(avr_t *avr, avr_io_addr_t addr, uint8_t v, void *param)
 
 int main(int argc, char **argv)
 {
-    elf_firmware_t fw;
     avr_t *avr;
     unsigned long long max_cycles;
     int state;
@@ -80,19 +80,8 @@ int main(int argc, char **argv)
                 argv[0]);
         return 2;
     }
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(argv[1], &fw) != 0) {
-        fprintf(stderr, "hsmc_simavr: cannot read %s\n", argv[1]);
-        return 2;
-    }
-    avr = avr_make_mcu_by_name(argv[2]);
-    if (!avr) {
-        fprintf(stderr, "hsmc_simavr: unknown MCU %s\n", argv[2]);
-        return 2;
-    }
-    avr_init(avr);
-    avr_load_firmware(avr, &fw);
-    avr->frequency = (uint32_t)strtoul(argv[3], NULL, 10);
+    avr = hsmc_load("hsmc_simavr", argv[1], argv[2], argv[3]);
+    if (!avr) return 2;
     max_cycles = strtoull(argv[4], NULL, 10);
     addr_y = strtoul(argv[5], NULL, 0);
     addr_u = strtoul(argv[6], NULL, 0);

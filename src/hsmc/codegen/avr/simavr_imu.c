@@ -24,6 +24,7 @@
 #include <simavr/avr_twi.h>
 #include <simavr/sim_avr.h>
 #include <simavr/sim_elf.h>
+#include "simavr_load.h"
 #include <simavr/sim_io.h>
 #include <simavr/sim_irq.h>
 
@@ -85,7 +86,6 @@ static unsigned read_u16(avr_t *avr, unsigned long a)
 int main(int argc, char **argv)
 {
     static const char *names[] = {"imu.twi.in", "imu.twi.out"};
-    elf_firmware_t fw;
     avr_t *avr;
     unsigned long long max_cycles, interval, next_pause;
     unsigned long ocr[4];
@@ -95,19 +95,8 @@ int main(int argc, char **argv)
                 argv[0]);
         return 2;
     }
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(argv[1], &fw) != 0) {
-        fprintf(stderr, "hsmc_simavr_imu: cannot read %s\n", argv[1]);
-        return 2;
-    }
-    avr = avr_make_mcu_by_name(argv[2]);
-    if (!avr) {
-        fprintf(stderr, "hsmc_simavr_imu: unknown MCU %s\n", argv[2]);
-        return 2;
-    }
-    avr_init(avr);
-    avr_load_firmware(avr, &fw);
-    avr->frequency = (uint32_t)strtoul(argv[3], NULL, 10);
+    avr = hsmc_load("hsmc_simavr_imu", argv[1], argv[2], argv[3]);
+    if (!avr) return 2;
     max_cycles = strtoull(argv[4], NULL, 10);
     interval = strtoull(argv[5], NULL, 10);
     for (i = 0; i < 4; i++) ocr[i] = strtoul(argv[6 + i], NULL, 0);
