@@ -30,53 +30,26 @@ import numpy as np
 
 from hsmc import codegen, control, systems
 from hsmc.codegen import avr, board_sketch
-from hsmc.codegen.estimators_avr import pil_with_estimator, run_estimator
+from hsmc.codegen.estimators_avr import (
+    CHECKED,
+    encoder_signal,
+    pil_with_estimator,
+    python_estimates,
+    run_estimator,
+)
 from hsmc.codegen.estimators_c import estimator_source, fixed_estimator
-from hsmc.sim.estimators import N_EST_STATE, Estimator, estimate
 
 PEND = systems.get("pendubot")
 H, COUNT = 1e-3, 2 * math.pi / 2048
 WRAPS = (2 * math.pi, 2 * math.pi)
 TUNED = {"k": 6.0, "eta": 0.2, "k1": 45.0, "k2": 20.0}
-ESTIMATORS = [
-    Estimator("difference"),
-    Estimator("filtered", order=1, cutoff_hz=20.0),
-    Estimator("filtered", order=2, cutoff_hz=60.0),
-    Estimator("levant", order=1, L=50.0),
-    Estimator("levant", order=2, L=300.0),
-    Estimator("kalman", q_torque=0.05),
-    Estimator("luenberger", poles=(0.8, 0.81, 0.82, 0.83)),
-]
-
-
-def _signal(n=3000, seed=0):
-    """tests/codegen/test_estimators_c.py's angles (on the 2048-count grid) and input, as
-    the float32 values the chip receives."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * H
-    a1 = 0.2 * np.sin(2 * np.pi * 1.3 * t) + COUNT * rng.standard_normal(n)
-    a3 = 0.15 * np.cos(2 * np.pi * 0.7 * t) - 0.05
-    qq = np.floor(np.column_stack([a1, a3]) / COUNT + 0.5) * COUNT
-    u = 0.5 * np.sin(2 * np.pi * 2.0 * t)
-    fed = avr.as_fed(np.column_stack([qq[:, 0], u, qq[:, 1], 0 * u])).astype(float)
-    return fed[:, [0, 2]], fed[:, 1]
-
-
-def _python(est, q, u, model, wraps):
-    par = est.parameters(H, model, (COUNT, COUNT))
-    E = np.zeros(N_EST_STATE)
-    return np.array(
-        [
-            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *wraps)
-            for k in range(len(q))
-        ]
-    )
+ESTIMATORS = CHECKED
 
 
 def main():
     if avr.available():
         sys.exit(avr.available())
-    q, u = _signal()
+    q, u = encoder_signal(3000, 0, H)
     sgn = control.get("pfl-smc", PEND, **TUNED)
     sat = control.get("pfl-smc", PEND, switch="sat:0.02", u_max=3.0, anti_windup=True, **TUNED)
     model = sgn.model
@@ -137,7 +110,7 @@ def main():
                     src = fx.source
                     bound = f"{fx.err[1]:.1e}, {fx.err[3]:.1e}"
                 cyc, y = run_estimator(src, q, u, Path(work) / f"{est.kind}-{prec}")
-                ref = _python(est, q, u, model, wraps)
+                ref = python_estimates(est, q, u, H, model, (COUNT, COUNT), wraps)
                 rows[(label, prec)] = int(cyc.max())
                 print(f"{label[:34]:34s} {prec:9s} {int(np.median(cyc[1:])):13d} "
                       f"{int(cyc.max()):5d} {cyc.max() / 16:6.0f}  "

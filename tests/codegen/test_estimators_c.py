@@ -12,37 +12,24 @@ import pytest
 
 from hsmc import systems
 from hsmc.codegen import avr
-from hsmc.codegen.estimators_avr import run_estimator
+from hsmc.codegen.estimators_avr import CHECKED, encoder_signal, python_estimates, run_estimator
 from hsmc.codegen.estimators_c import estimator_source, trace
-from hsmc.sim.estimators import N_EST_STATE, Estimator, estimate
+from hsmc.sim.estimators import Estimator
 
 PEND = systems.get("pendubot")
 H = 1e-3
 COUNT = 2 * math.pi / 2048
 WRAPS = (2 * math.pi, 2 * math.pi)
-ESTIMATORS = [
-    Estimator("difference"),
-    Estimator("filtered", order=1, cutoff_hz=20.0),
-    Estimator("filtered", order=2, cutoff_hz=60.0),
-    Estimator("levant", order=1, L=50.0),
-    Estimator("levant", order=2, L=300.0),
-    Estimator("kalman", q_torque=0.05),
-    Estimator("luenberger", poles=(0.8, 0.81, 0.82, 0.83)),
-]
+ESTIMATORS = list(CHECKED)
 N = 3000
 
 
 def _signal(n=N, seed=0):
-    """Angles on the encoder's grid (2048 counts/rev): two sines with a count of jitter, and
-    an input; as the float32 values the chip receives."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * H
-    a1 = 0.2 * np.sin(2 * np.pi * 1.3 * t) + COUNT * rng.standard_normal(n)
-    a3 = 0.15 * np.cos(2 * np.pi * 0.7 * t) - 0.05
-    q = np.floor(np.column_stack([a1, a3]) / COUNT + 0.5) * COUNT
-    u = 0.5 * np.sin(2 * np.pi * 2.0 * t)
-    fed = avr.as_fed(np.column_stack([q[:, 0], u, q[:, 1], 0 * u])).astype(float)
-    return fed[:, [0, 2]], fed[:, 1]
+    return encoder_signal(n, seed, H)
+
+
+def _reference(est, q, u, model, wraps=WRAPS):
+    return python_estimates(est, q, u, H, model, (COUNT, COUNT), wraps)
 
 
 def _model():
@@ -85,14 +72,7 @@ def test_estimator_on_the_chip_equals_the_python_one(est, tmp_path):
     q, u = _signal()
     src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
     cycles, y = run_estimator(src, q, u, tmp_path)
-    par = est.parameters(H, model, (COUNT, COUNT))
-    E = np.zeros(N_EST_STATE)
-    ref = np.array(
-        [
-            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *WRAPS)
-            for k in range(len(q))
-        ]
-    )
+    ref = _reference(est, q, u, model)
     assert y.shape == (N, 4) and np.all(np.isfinite(y))
     if est.code != 4:  # the observers filter the angles too
         assert np.array_equal(y[:, [0, 2]], np.float32(ref[:, [0, 2]]))
@@ -102,56 +82,6 @@ def test_estimator_on_the_chip_equals_the_python_one(est, tmp_path):
     # a real estimate: the rates move (not all zero), as the Python's do
     assert np.abs(y[:, 1]).max() > 0.1
     print(f"{est.describe()}: max |C - Python| {err}, cycles {cycles.min()}-{cycles.max()}")
-
-
-@pytest.mark.parametrize("est", ESTIMATORS, ids=lambda e: f"{e.kind}-{e.order}")
-def test_estimator_c_compiles_warning_free_and_runs_on_the_host(est, tmp_path):
-    """Each estimator's C under the library's strict flags (-Werror), as C99, run on the host
-    (float) over 500 samples: the Python function's outputs within float rounding."""
-    import subprocess
-
-    from hsmc.codegen.build import STRICT_FLAGS, compiler
-
-    model = _model()
-    q, u = _signal(500)
-    src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
-    main = tmp_path / "main.c"
-    main.write_text(
-        "#include <math.h>\n#include <stdio.h>\ntypedef float hsmc_real;\n"
-        + src
-        + "int main(void)\n{\n    float q[2], u;\n    hsmc_real y[4];\n"
-        '    while (scanf("%f %f %f", &q[0], &u, &q[1]) == 3) {\n'
-        "        hsmc_estimate(q, u, y);\n"
-        '        printf("%.9g %.9g %.9g %.9g\\n", y[0], y[1], y[2], y[3]);\n    }\n'
-        "    return 0;\n}\n"
-    )
-    exe = tmp_path / "est"
-    flags = [f for f in STRICT_FLAGS if f not in ("-fPIC", "-shared")]
-    res = subprocess.run([compiler(), *flags, "-o", str(exe), str(main), "-lm"],
-                         capture_output=True, text=True, check=False)  # fmt: skip
-    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
-    feed = "\n".join(
-        f"{a:.9g} {b:.9g} {c:.9g}" for a, b, c in zip(q[:, 0], u, q[:, 1], strict=True)
-    )
-    out = subprocess.run([str(exe)], input=feed + "\n", capture_output=True, text=True, check=True)
-    y = np.array([[float(v) for v in line.split()] for line in out.stdout.splitlines()])
-    par = est.parameters(H, model, (COUNT, COUNT))
-    E = np.zeros(N_EST_STATE)
-    ref = np.array(
-        [
-            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *WRAPS)
-            for k in range(len(q))
-        ]
-    )
-    scale = np.abs(ref).max(axis=0)
-    assert y.shape == (500, 4)
-    assert np.all(np.abs(y - ref).max(axis=0) <= np.maximum(2e-5 * scale, 2e-6))
-
-
-# -- --fixed: the linear estimators in 32-bit fixed point, within their derived bound ------
-FIXED = [e for e in ESTIMATORS if e.kind != "levant"]
-NO_WRAP = (0.0, 0.0)  # the fixed observers run about the upright at 0 (no 2 pi offset)
-U_MAX = 3.0
 
 
 def _host_run(src, q, u, tmp_path):
@@ -184,15 +114,28 @@ def _host_run(src, q, u, tmp_path):
     return np.array([[float(v) for v in ln.split()] for ln in out.stdout.splitlines()], np.float32)
 
 
+@pytest.mark.parametrize("est", ESTIMATORS, ids=lambda e: f"{e.kind}-{e.order}")
+def test_estimator_c_compiles_warning_free_and_runs_on_the_host(est, tmp_path):
+    """Each estimator's C under the library's strict flags (-Werror), as C99, run on the host
+    (float) over 500 samples: the Python function's outputs within float rounding."""
+    model = _model()
+    q, u = _signal(500)
+    src = estimator_source(est, H, model, (COUNT, COUNT), WRAPS)
+    y = _host_run(src, q, u, tmp_path)
+    ref = _reference(est, q, u, model)
+    scale = np.abs(ref).max(axis=0)
+    assert y.shape == (500, 4)
+    assert np.all(np.abs(y - ref).max(axis=0) <= np.maximum(2e-5 * scale, 2e-6))
+
+
+# -- --fixed: the linear estimators in 32-bit fixed point, within their derived bound ------
+FIXED = [e for e in ESTIMATORS if e.kind != "levant"]
+NO_WRAP = (0.0, 0.0)  # the fixed observers run about the upright at 0 (no 2 pi offset)
+U_MAX = 3.0
+
+
 def _python(est, q, u, model, wraps=NO_WRAP):
-    par = est.parameters(H, model, (COUNT, COUNT))
-    E = np.zeros(N_EST_STATE)
-    return np.array(
-        [
-            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], H, *wraps)
-            for k in range(len(q))
-        ]
-    )
+    return _reference(est, q, u, model, wraps)
 
 
 @pytest.mark.skipif(missing is not None, reason=str(missing))

@@ -12,7 +12,48 @@ from pathlib import Path
 
 import numpy as np
 
-from .avr import compile_firmware, compile_with_main, processor_in_the_loop, run
+from ..sim.estimators import N_EST_STATE, Estimator, estimate
+from .avr import as_fed, compile_firmware, compile_with_main, processor_in_the_loop, run
+
+#: Every estimator kind, with the parameters the chip checks it with
+#: (tests/codegen/test_estimators_c.py) and times it with (benchmarks/estimators_avr.py).
+CHECKED = (
+    Estimator("difference"),
+    Estimator("filtered", order=1, cutoff_hz=20.0),
+    Estimator("filtered", order=2, cutoff_hz=60.0),
+    Estimator("levant", order=1, L=50.0),
+    Estimator("levant", order=2, L=300.0),
+    Estimator("kalman", q_torque=0.05),
+    Estimator("luenberger", poles=(0.8, 0.81, 0.82, 0.83)),
+)
+
+
+def encoder_signal(n: int = 3000, seed: int = 0, h: float = 1e-3, counts_per_rev: int = 2048):
+    """Angles on the encoder's grid (two sines, a count of seeded jitter on x1) and an input,
+    ``n`` samples ``h`` [s] apart, as the float32 values the chip receives: ``(q (n, 2), u
+    (n,))``."""
+    count = 2.0 * np.pi / counts_per_rev
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * h
+    a1 = 0.2 * np.sin(2 * np.pi * 1.3 * t) + count * rng.standard_normal(n)
+    a3 = 0.15 * np.cos(2 * np.pi * 0.7 * t) - 0.05
+    q = np.floor(np.column_stack([a1, a3]) / count + 0.5) * count
+    u = 0.5 * np.sin(2 * np.pi * 2.0 * t)
+    fed = as_fed(np.column_stack([q[:, 0], u, q[:, 1], 0 * u])).astype(float)
+    return fed[:, [0, 2]], fed[:, 1]
+
+
+def python_estimates(est: Estimator, q, u, h: float, model, quantum, wraps) -> np.ndarray:
+    """The simulator's estimator (:func:`hsmc.sim.estimators.estimate`, double) at each
+    sample of ``q`` (n, 2) and ``u`` (n,): the (n, 4) outputs the C is checked against."""
+    par = est.parameters(h, model, quantum)
+    E = np.zeros(N_EST_STATE)
+    return np.array(
+        [
+            estimate(est.code, par, E, k, q[k, 0], 0.0, q[k, 1], 0.0, u[k], h, *wraps)
+            for k in range(len(q))
+        ]
+    )
 
 
 def compile_estimator(c_source: str, work_dir, n_steps: int) -> Path:
