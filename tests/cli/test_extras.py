@@ -27,9 +27,10 @@ def _names(requirements) -> set:
 
 def test_core_and_extras_are_the_documented_ones():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    core = _names(meta["dependencies"]) - {"setuptools"}
-    assert core == {"numpy", "scipy", "sympy", "numba", "matplotlib", "xarray", "typer", "rich",
-                    "control", "cma"}  # fmt: skip
+    core = _names(meta["dependencies"])
+    # llvmlite: numba's compiler, which the ahead-of-time loop uses directly
+    assert core == {"numpy", "scipy", "sympy", "numba", "llvmlite", "matplotlib", "xarray",
+                    "typer", "rich", "control", "cma"}  # fmt: skip
     extras = {k: _names(v) for k, v in meta["optional-dependencies"].items()}
     assert extras["app"] == {"panel"}
     assert extras["dask"] == {"dask", "zarr"} and "distributed" in str(

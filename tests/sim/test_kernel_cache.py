@@ -52,7 +52,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
     capfd.readouterr()
     loop = kernel_cache.load_loop(*_pieces())  # from an empty cache: numba compiles too
-    assert loop is not None, "numba.pycc could not build the extension"
+    assert loop is not None, "the ahead-of-time library could not be built"
     err = capfd.readouterr().err
     notice = "hsmc: compiling the pendubot pfl-smc kernel once, about "
     assert err.count(notice) == 1 and err.count("\n") == 1, err  # one line for both parts

@@ -27,14 +27,15 @@ Location: ``$HSMC_CACHE_DIR/kernels`` (default ``~/.cache/hsmc/kernels``). A rea
 or missing cache only costs the compilation time: :func:`load` returns None and the caller
 compiles for the process. ``HSMC_KERNEL_CACHE=0`` turns the cache off.
 
-Ahead of time: :func:`load_loop` gives ``loop`` from a native extension that numba's
-``pycc`` built from the same module (one per key, ``hsmc_aot_<key>``), so a process that
-only simulates never imports numba; it is imported only when its SHA-256 equals the one
-recorded when hsmc built it.
+Ahead of time: :func:`load_loop` gives ``loop`` from a shared library built from the same
+module's ``loop`` (:mod:`.native_loop`: numba's ``cfunc`` IR compiled by llvmlite; one per
+key, ``hsmc_aot_<key>_<cpu>.so``), so a process that only simulates never imports numba;
+it is opened only when its SHA-256 equals the one recorded when hsmc built it.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import inspect
@@ -48,7 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..jit import numba as load_numba
 from ..systems.mechanical import say_once, write_cache_file
+from . import native_loop
 from .kernel import ENTRIES, NJIT_OPTIONS, PIECE_OPTIONS, PIECES
 
 _LOADED: dict = {}
@@ -323,14 +326,15 @@ def load(affine, law, advance, disturbance):
 #: Build the ahead-of-time module when it is missing (the CLI sets this; a library process
 #: that already has numba loaded gains little from it and only uses one that exists).
 BUILD_AOT = False
-_AOT_EXPORT = "loop_flat"
-# loop(x0, case, run, par, board, out, rec) with its records as flat arrays (see _flat_args)
-_AOT_SIGNATURE = (
-    "void(f8[::1], i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], i8[::1],"
-    " f8[::1], f8[::1], f8[::1],"
-    " f8[::1], f8[::1], f8[::1], f8[::1], i8[::1], f8[::1], f8[:, ::1], f8[:, ::1],"
-    " f8[::1], f8[::1], f8[::1], f8[::1], i8[::1])"
-)
+# loop(x0, case, run, par, board, out, rec) with its records as flat arrays (see _flat_args):
+# the kind of each argument of ``loop_flat``, in order (a float64 or int64 vector, an int64,
+# a C-contiguous float64 matrix)
+_FLAT_KINDS = (
+    "f8[::1]", "i8", "f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]", "f8[::1]", "f8[::1]",
+    "f8[::1]", "i8[::1]", "f8[::1]", "f8[::1]", "f8[::1]",
+    "f8[::1]", "f8[::1]", "f8[::1]", "f8[::1]", "i8[::1]", "f8[::1]", "f8[:, ::1]", "f8[:, ::1]",
+    "f8[::1]", "f8[::1]", "f8[::1]", "f8[::1]", "i8[::1]",
+)  # fmt: skip
 _FLAT_SOURCE = """
 def loop_flat(x0, case, run_f, run_i, plant, model, gains, dp, board_f, board_i, noise_std,
               bias, est_par, final, seen, m, hw, rec_i, T, X, Y, U, Uc, s, S, res):
@@ -344,22 +348,55 @@ def loop_flat(x0, case, run_f, run_i, plant, model, gains, dp, board_f, board_i,
                               Outcome(final, seen, m, hw), rec)
     res[0], res[1], res[2], res[3] = status, code, n, r
 """
+_FLAT_NAMES = tuple(a.arg for a in ast.parse(_FLAT_SOURCE).body[0].args.args)
+#: ``res[0]`` before the call: still there after it, the loop raised (numba's cfunc reports
+#: the exception on stderr and returns)
+_RAISED = -(2**62)
+
+
+def _c_entry() -> tuple[str, list[str]]:
+    """``(source, kinds)`` of ``loop_c``, the C entry point over ``loop_flat``: each vector
+    as (pointer, length), a matrix as (pointer, rows, columns); the kind of each of its
+    parameters is ``"f8*"`` or ``"i8*"`` (a pointer) or ``"i8"``."""
+    params, call, kinds = [], [], []
+    for i, kind in enumerate(_FLAT_KINDS):
+        if kind == "i8":
+            params.append(f"a{i}")
+            call.append(f"a{i}")
+            kinds.append("i8")
+            continue
+        dims = [f"n{i}", f"m{i}"] if kind.startswith("f8[:,") else [f"n{i}"]
+        params += [f"p{i}", *dims]
+        call.append(f"carray(p{i}, ({', '.join(dims)},))")
+        kinds += [kind[:2] + "*"] + ["i8"] * len(dims)
+    return f"def loop_c({', '.join(params)}):\n    loop_flat({', '.join(call)})\n", kinds
+
+
+def _c_args(flat) -> list:
+    """The arguments of ``loop_c`` for ``loop_flat``'s: each array's address and shape, after
+    checking it is what the kind says (a wrong one would be read out of bounds)."""
+    args = []
+    for i, (kind, a) in enumerate(zip(_FLAT_KINDS, flat, strict=True)):
+        if kind == "i8":
+            args.append(int(a))
+            continue
+        dtype, ndim = (np.float64 if kind[0] == "f" else np.int64), kind.count(",") + 1
+        if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.ndim == ndim
+                and a.flags.c_contiguous and a.flags.writeable):  # fmt: skip
+            raise ValueError(
+                f"{_FLAT_NAMES[i]} must be a writable C-contiguous {kind} array of the loop"
+            )
+        args += [a.ctypes.data, *a.shape]
+    return args
 
 
 def _flat_args(x0, case, run, par, board, out, rec) -> tuple:
     """The arguments of ``loop_flat``: inputs copied to fresh float64 (or int64) vectors,
-    outputs the caller's own arrays (written in place, so they must be C-contiguous float64)."""
+    outputs the caller's own arrays (written in place: :func:`_c_args` checks them)."""
 
     def vec(v, dtype=np.float64):
         return np.array(v, dtype=dtype).reshape(-1)
 
-    for name, arr in (
-        *zip(out._fields, out, strict=True),
-        *zip(rec._fields[2:], rec[2:], strict=True),
-    ):
-        if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64
-                and arr.flags.c_contiguous and arr.flags.writeable):  # fmt: skip
-            raise ValueError(f"{name} must be a writable C-contiguous float64 array")
     run_f = vec([run.dt, run.conv_tol, run.div_bound, run.settle_tol, run.wrap1, run.wrap3])
     run_i = vec([run.n_sub, run.n_samples, run.stop_on_converge], np.int64)
     board_f = vec([board.quantum, board.quantum3, board.u_max, board.u_step, board.tau,
@@ -396,8 +433,9 @@ def _cpu_id() -> str:
 
 
 def _build_env() -> str:
-    """What a failed build depends on: hsmc's version, numba's, and the C compiler (its path,
-    size and time): a build that failed is tried again when one of them changes."""
+    """What a failed build depends on: hsmc's version, numba's and llvmlite's, and the C
+    compiler (its path, size and time): a build that failed is tried again when one of them
+    changes."""
     from .. import __version__
     from ..systems.mechanical import release_file
 
@@ -406,8 +444,10 @@ def _build_env() -> str:
         st = os.stat(cc) if cc else None
     except OSError:
         st = None
-    text = f"{__version__}\0{cc}\0{st and (st.st_size, st.st_mtime_ns)}\0"
-    return hashlib.sha256(text.encode() + release_file("numba", "_version.py")).hexdigest()[:16]
+    text = f"{__version__}\0{cc}\0{st and (st.st_size, st.st_mtime_ns)}\0".encode()
+    for package in ("numba", "llvmlite"):
+        text += release_file(package, "_version.py") + b"\0"
+    return hashlib.sha256(text).hexdigest()[:16]
 
 
 def _clean_stale_builds(directory: Path) -> None:
@@ -429,115 +469,59 @@ def _clean_stale_builds(directory: Path) -> None:
 
 
 def _aot_paths(stem: str) -> tuple[str, Path, Path]:
-    import sysconfig
-
     name = stem.replace("hsmc_loop_", "hsmc_aot_", 1) + "_" + _cpu_id()
     directory = cache_dir()
-    return (
-        name,
-        directory / f"{name}{sysconfig.get_config_var('EXT_SUFFIX')}",
-        (directory / f"{name}.aot.json"),
-    )
-
-
-#: C flags of pycc's support code (numba's helper library and its memory manager): called
-#: only to allocate, raise or take the GIL, never on a float, so ``-O1`` without debug
-#: information gives the same numbers and costs a third of the C compiler's time (issue 24)
-_MIXIN_CFLAGS = ("-O1", "-g0")
-
-
-def _pycc_compiler(name: str, build_dir: str):
-    """numba's ``pycc.CC`` for the extension ``name``, with its C support code compiled in a
-    thread of this process while numba compiles the loop (the C compiler runs in child
-    processes: the two overlap on a second core), and only the parts the loop links:
-    ``modulemixin.c`` (numba's helper library) and the memory manager, not the typed
-    dict, list and set of ``numba/cext`` (about 1.5 s of C compiler per build, unused)."""
-    import threading
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
-        from numba.pycc import CC
-
-    class _CC(CC):
-        _mixin_sources = ["modulemixin.c"]
-
-        def _get_extra_cflags(self):
-            flags = list(super()._get_extra_cflags())
-            return flags + list(_MIXIN_CFLAGS) if os.name == "posix" else flags
-
-        def start_mixins(self):
-            self._mixins: dict = {}
-
-            def run():
-                try:
-                    self._mixins["objects"] = CC._compile_mixins(self, build_dir)
-                except BaseException as e:  # noqa: BLE001 (raised again by _compile_mixins)
-                    self._mixins["error"] = e
-
-            self._mixin_thread = threading.Thread(target=run, daemon=True)
-            self._mixin_thread.start()
-
-        def join_mixins(self):
-            self._mixin_thread.join()
-
-        def _compile_mixins(self, _build_dir):
-            self.join_mixins()
-            if "error" in self._mixins:
-                raise self._mixins["error"]
-            return self._mixins["objects"]
-
-    return _CC(name)
+    return name, directory / f"{name}.so", directory / f"{name}.aot.json"
 
 
 def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest: Path) -> None:
-    """Compile ``loop_flat`` over the cached module's ``loop`` with numba's ahead-of-time
-    compiler into the extension ``so`` and record its SHA-256 in ``manifest``."""
+    """Compile ``loop_c`` (a numba ``cfunc`` over ``loop_flat`` over the cached module's
+    ``loop``) into the shared library ``so`` (:func:`.native_loop.build_library`) and record
+    its SHA-256 and the runtime functions it calls in ``manifest``."""
     import tempfile
-    import warnings
 
     module = load(affine, law, advance, disturbance)
     if module is None:
         raise OSError("the kernel cache is not usable")
+    nb = load_numba()
     from . import kernel
 
     scope = {n: getattr(kernel, n) for n in ("Settings", "Board", "Record", "Params", "Outcome")}
-    scope["loop"] = module.loop
+    scope.update(loop=module.loop, carray=nb.carray)
     exec(compile(_FLAT_SOURCE, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
+    scope["loop_flat"] = nb.njit(**NJIT_OPTIONS)(scope["loop_flat"])
+    text, kinds = _c_entry()
+    exec(compile(text, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
+    types = nb.types
+    of = {"f8*": types.CPointer(types.float64), "i8*": types.CPointer(types.int64),
+          "i8": types.int64}  # fmt: skip
+    entry = nb.cfunc(types.void(*(of[k] for k in kinds)), **NJIT_OPTIONS)(scope["loop_c"])
     _clean_stale_builds(so.parent)
     # the builder's pid in the name: a killed build's folder is removed by the next build
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.{os.getpid()}.") as tmp:
-        cc = _pycc_compiler(name, tmp)
-        cc.output_dir = tmp
-        cc.verbose = False
-        cc.target_cpu = "host"  # numba's own JIT does the same; _cpu_id is in the name
-        cc.export(_AOT_EXPORT, _AOT_SIGNATURE)(scope[_AOT_EXPORT])
-        cc.start_mixins()  # the C compiler, beside numba's compilation of the loop
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                cc.compile()
-        finally:
-            cc.join_mixins()  # done with the build folder before it is removed
         built = Path(tmp) / so.name
+        runtime = native_loop.build_library(entry, built, _c_compiler(), Path(tmp))
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
     # numba compiled and cached ``loop`` on the way: vouch for its files (unsealed, the next
     # process that loads the module would remove them and compile again: issue 27)
     seal(module)
-    if not write_cache_file(manifest, {so.name: digest}):
+    if not write_cache_file(manifest, {so.name: digest, "runtime": runtime}):
         raise OSError(f"cannot write {manifest}")
 
 
 def load_loop(affine, law, advance, disturbance):
     """``loop(x0, case, run, par, board, out, rec)`` from the ahead-of-time compiled module
-    of these pieces: a native extension that needs neither numba nor compilation at run time
+    of these pieces: a shared library that needs neither numba nor compilation at run time
     (a whole ``hsmc simulate`` then costs about what importing NumPy does). Built first when
-    missing and :data:`BUILD_AOT` is set (numba's ``pycc``, a C compiler); the extension is
-    imported only when its SHA-256 equals the one hsmc recorded after building it. None when
+    missing and :data:`BUILD_AOT` is set (:func:`_aot_build`, a C compiler to link); the
+    library is opened only when its SHA-256 equals the one hsmc recorded after building it
+    (with the runtime functions it calls, :mod:`.native_loop`). None when
     there is none (the caller compiles ``loop`` with numba instead), so this is only ever a
     faster way to the same numbers: the same text, compiled by the same LLVM, without
-    fast-math (tests/sim/test_kernel_cache.py checks the bits). ``HSMC_AOT=0`` turns it off;
+    fast-math (tests/sim/test_kernel_cache.py checks the bits). An exception inside the
+    library is said on stderr by numba's code, and numba's loop then runs the same inputs and
+    raises it. ``HSMC_AOT=0`` turns it off;
     a build that failed is said once on stderr and recorded (``"failed"``, why, and the
     digest of :func:`_build_env`): not retried on every run, but retried once hsmc, numba
     or the C compiler changes.
@@ -555,11 +539,7 @@ def load_loop(affine, law, advance, disturbance):
     if ("aot", stem) in _LOADED:
         return _LOADED["aot", stem]
     name, so, manifest = _aot_paths(stem)
-    try:
-        recorded = json.loads(manifest.read_text())
-    except (OSError, ValueError):
-        recorded = {}
-    recorded = recorded if isinstance(recorded, dict) else {}
+    recorded = _recorded(manifest)
     fresh = so.is_file() and recorded.get(so.name) == _digest(so)
     if not fresh:
         if not BUILD_AOT or _c_compiler() is None:
@@ -577,7 +557,7 @@ def load_loop(affine, law, advance, disturbance):
             so.parent.mkdir(parents=True, exist_ok=True)
             _aot_build(affine, law, advance, disturbance, name, so, manifest)
             _record_time(kind, time.perf_counter() - t0)
-        except Exception as e:  # noqa: BLE001 (no pycc, a compiler error: numba's loop runs)
+        except Exception as e:  # noqa: BLE001 (no llvmlite, a linker error: numba's loop runs)
             why = f"{type(e).__name__}: {e}"[:2000]
             write_cache_file(manifest, {"failed": why, "env": env})
             say_once(
@@ -588,21 +568,40 @@ def load_loop(affine, law, advance, disturbance):
             return None
         finally:
             _QUIET = False
-    import importlib.machinery
+        recorded = _recorded(manifest)
+    runtime = recorded.get("runtime")
+    if not (isinstance(runtime, list) and all(isinstance(r, str) for r in runtime)):
+        return None
+    import ctypes
 
-    loader = importlib.machinery.ExtensionFileLoader(name, str(so))
-    spec = importlib.util.spec_from_file_location(name, so, loader=loader)
-    ext = importlib.util.module_from_spec(spec)
-    loader.exec_module(ext)
-    fn = getattr(ext, _AOT_EXPORT)
+    of = {"f8*": ctypes.c_void_p, "i8*": ctypes.c_void_p, "i8": ctypes.c_int64}
+    try:
+        fn = native_loop.open_library(so, runtime, [of[k] for k in _c_entry()[1]])
+    except (OSError, ImportError, ValueError) as e:  # another numba's runtime, say
+        say_once(f"the ahead-of-time loop could not be opened ({e}); numba's loop runs instead")
+        return None
 
     def loop(x0, case, run, par, board, out, rec):
-        res = np.zeros(4, np.int64)
-        fn(*_flat_args(x0, case, run, par, board, out, rec), res)
+        res = np.full(4, _RAISED, np.int64)
+        fn(*_c_args((*_flat_args(x0, case, run, par, board, out, rec), res)))
+        if res[0] == _RAISED:  # it raised: numba's loop raises the exception itself
+            module = load(affine, law, advance, disturbance)
+            if module is None:
+                raise RuntimeError("the ahead-of-time loop raised an exception (on stderr)")
+            return module.loop(x0, case, run, par, board, out, rec)
         return int(res[0]), int(res[1]), int(res[2]), int(res[3])
 
     _LOADED["aot", stem] = loop
     return loop
+
+
+def _recorded(manifest: Path) -> dict:
+    """What hsmc recorded about an ahead-of-time library (``{}`` when nothing readable)."""
+    try:
+        recorded = json.loads(manifest.read_text())
+    except (OSError, ValueError):
+        return {}
+    return recorded if isinstance(recorded, dict) else {}
 
 
 # -- compiling ahead, in parallel --------------------------------------------------------------
