@@ -6,6 +6,8 @@ import pytest
 from hsmc import control, systems
 from hsmc.sim import simulate
 from hsmc.sim.batch import run_batch
+from hsmc.sim.compose import build
+from hsmc.sim.disturbance import make
 from hsmc.sim.kernel import STATUS_NAMES
 
 PENDUBOT = systems.get("pendubot")
@@ -108,6 +110,23 @@ def test_blocks_do_not_change_results():
     assert seen == [5, 10, 15, 20, 25, 30, 35, 37]
     np.testing.assert_array_equal(a.final, b.final)
     np.testing.assert_array_equal(a.status, b.status)
+
+
+def test_shared_and_per_case_rows_are_one_compilation():
+    """A shared row (copied from its broadcast) and per-case rows (a view of the caller's
+    array) reach the compiled loop as one type: one signature of the entry point, not two
+    compilations (hsmc benchmark compiled every law twice)."""
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
+    x0 = np.random.default_rng(4).uniform(-0.3, 0.3, (6, 4))
+    kw = dict(t_final=0.05, dt=1e-3, vector=False)  # one case at a time: run_batch
+    shared = run_batch(PENDUBOT, ctrl, x0, **kw)
+    rows = np.tile(PENDUBOT.p, (6, 1))
+    per_case = run_batch(PENDUBOT, ctrl, x0, plant_params=rows, gains=np.tile(
+        ctrl.gains_vector, (6, 1)), **kw)  # fmt: skip
+    np.testing.assert_array_equal(shared.final, per_case.final)
+    k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
+    assert len(k.run_batch.signatures) == 1, k.run_batch.signatures
+    assert rows.flags.writeable  # the caller's array is left as it was
 
 
 @pytest.mark.parametrize(

@@ -182,6 +182,15 @@ class BatchResult:
         return {name: int(np.sum(self.status == code)) for code, name in STATUS_NAMES.items()}
 
 
+def _read_only(rows):
+    """``rows`` as a C-contiguous array that is always read-only: a shared row (copied from
+    its broadcast) and per-case rows (a view of the caller's array) are then one type to
+    numba, not two compilations of every entry point (``hsmc benchmark``: 15 -> 10)."""
+    out = np.ascontiguousarray(rows)
+    out.flags.writeable = False
+    return out
+
+
 def _rows(value, n, width, what):
     """``value`` as an (n, width) float array (one row is shared by all cases)."""
     arr = np.asarray(value, dtype=float)
@@ -405,10 +414,7 @@ def run_batch(
             np.ascontiguousarray(X0[sl]),
             a,
             run,
-            np.ascontiguousarray(P_plant[sl]),
-            np.ascontiguousarray(P_model[sl]),
-            np.ascontiguousarray(G[sl]),
-            np.ascontiguousarray(DP[sl]),
+            *(_read_only(A[sl]) for A in (P_plant, P_model, G, DP)),
             board,
             status[sl],
             code[sl],
