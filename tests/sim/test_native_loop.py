@@ -49,8 +49,11 @@ fn = native_loop.open_library({str(lib)!r}, {runtime!r}, [ctypes.c_void_p, ctype
 out = np.full(4, -1.0)
 fn(out.ctypes.data, 4)
 loaded = "numba" in sys.modules
+import numba  # afterwards, as a process that loads numba later does: its package whole
+numba.njit(lambda n: np.ones(n).sum())(3)
+assert numba._helperlib.c_helpers and numba.core.runtime._nrt_python.c_helpers
 bad = np.full(6, -1.0)
-fn(bad.ctypes.data, 6)  # raises inside: said on stderr (numba unpickles it), returns
+fn(bad.ctypes.data, 6)  # raises inside: said on stderr, returns
 print(json.dumps([out.tolist(), bad.tolist(), loaded]))
 """
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

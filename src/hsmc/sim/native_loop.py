@@ -35,6 +35,7 @@ RUNTIME = {
     "numba_": ("numba._helperlib", ""),
 }
 _POINTER = "hsmc_rt_"
+_LOADED: dict = {}
 
 
 def _runtime_prefix(name: str) -> str | None:
@@ -113,6 +114,8 @@ def _runtime_module(name: str, folder: str):
     from its file without importing numba's package."""
     if name in sys.modules:
         return sys.modules[name]
+    if name in _LOADED:
+        return _LOADED[name]
     spec = importlib.util.find_spec("numba")  # finds the package, imports nothing
     if spec is None or spec.origin is None:
         raise ImportError("numba is not installed: its runtime is needed by the loop")
@@ -127,7 +130,12 @@ def _runtime_module(name: str, folder: str):
         importlib.util.spec_from_file_location(name, path, loader=loader)
     )
     loader.exec_module(module)
-    sys.modules[name] = module  # one instance (one memory manager) if numba loads later
+    # Python files a single-phase extension under its name in sys.modules: taken out, or a
+    # later ``import numba`` would find it there and never set it as the package's
+    # attribute; numba's own import then loads the same shared object (one memory manager)
+    if sys.modules.get(name) is module:
+        del sys.modules[name]
+    _LOADED[name] = module
     return module
 
 
