@@ -9,12 +9,12 @@ import subprocess
 import sys
 
 from hsmc import systems
-from hsmc.design import card_pins, derived
+from hsmc.design import card_pins, derived, shipped
 
 
 def test_every_built_in_system_has_current_pinned_results():
     assert set(card_pins.PINS) == set(systems.names())
-    assert derived.check_cards() == {}
+    assert shipped.check_cards() == {}
     for name in systems.names():
         data = (derived.CARDS_DIR / f"{name}.json").read_bytes()
         assert hashlib.sha256(data).hexdigest() == card_pins.PINS[name]

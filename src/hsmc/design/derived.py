@@ -17,7 +17,7 @@ expression trees of :mod:`hsmc.systems.exprjson`:
 
 The results of each built-in system at its nominal parameter values ship in the package
 (``hsmc/design/cards/NAME.json``, pinned by SHA-256 in :mod:`.card_pins`, keyed as the cache
-is but without sympy's release), written by ``python -m hsmc.design.derived --write`` and
+is but without sympy's release), written by ``python -m hsmc.design.shipped --write`` and
 checked by ``--check`` (CI): a first ``hsmc design pendubot`` imports no sympy either.
 
 The key is the SHA-256 of the system's model key, its parameter values, sympy's release and
@@ -33,7 +33,6 @@ nothing read is evaluated as code.
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
@@ -42,9 +41,9 @@ from pathlib import Path
 import numpy as np
 
 from ..files import CACHE_BYTES, loads, read_json
-from ..systems.exprjson import MAX_DEPTH, evaluate, evaluate_exact, validate
+from ..systems.exprjson import MAX_DEPTH, evaluate, evaluate_exact, to_tree, validate
 from ..systems.mechanical import STATE_NAMES, _cache_dir, sympy_release, write_cache_file
-from . import basis, reduced
+from . import basis, card_pins, reduced
 from .basis import DESIRED_NAMES, _solve_specialized, _specialize, desired_coefficients
 from .reduced import DESIGN_NAMES, characteristic_coefficients, manifold_state, reduced_rate
 
@@ -111,9 +110,7 @@ CARDS_DIR = Path(__file__).resolve().parent / "cards"
 def _shipped(system) -> Derived | None:
     """The shipped results of a built-in system at its nominal values when the file is the
     pinned one, for this key, and passes the numeric checks; else None."""
-    from .card_pins import PINS
-
-    pin = PINS.get(system.name)
+    pin = card_pins.PINS.get(system.name)
     path = CARDS_DIR / f"{system.name}.json"
     if pin is None or not path.is_file():
         return None
@@ -382,8 +379,6 @@ def _derive(system) -> dict:
     """Everything of the module docstring, derived by sympy, as JSON-ready trees."""
     import sympy as sp
 
-    from ..systems.exprjson import to_tree
-
     def entries():
         return [to_tree(sp.sympify(e)) for e in reduced._entries_for(system)]
 
@@ -410,8 +405,6 @@ def _derive(system) -> dict:
 def _derive_singular(system) -> dict:
     import sympy as sp
 
-    from ..systems.exprjson import to_tree
-
     f1, f2, g1, g2 = system.affine_exprs
     A = sp.Dummy("alpha")
     out = {}
@@ -433,72 +426,3 @@ def _derive_singular(system) -> dict:
             monomials.append([to_tree(rest), str(c0), str(c1)])
         out[field] = {"denominator": to_tree(den), "monomials": monomials}
     return out
-
-
-# -- the command: write the shipped results of the built-in systems, or check them ----------
-def write_cards(names=None) -> list[str]:
-    """Derive every built-in system's results at its nominal values with sympy and write
-    them and :mod:`.card_pins`; the names written."""
-    from .. import systems
-
-    CARDS_DIR.mkdir(parents=True, exist_ok=True)
-    pins, written = {}, []
-    for name in names or systems.names():
-        system = systems.get(name)
-        doc = {"format": DESIGN_FORMAT, "key": key_of(system, shipped=True), **_derive(system)}
-        if _from_doc(doc, system) is None:
-            raise RuntimeError(f"derived design results of {name} fail their check")
-        text = json.dumps(doc) + "\n"
-        (CARDS_DIR / f"{name}.json").write_text(text, encoding="utf-8")
-        pins[name] = hashlib.sha256(text.encode("utf-8")).hexdigest()
-        written.append(name)
-    from . import card_pins
-
-    pins = {**card_pins.PINS, **pins}
-    body = "".join(f'    "{k}": "{pins[k]}",\n' for k in sorted(pins))
-    (Path(__file__).resolve().parent / "card_pins.py").write_text(
-        '"""SHA-256 of each built-in system\'s shipped design results '
-        "(``hsmc/design/cards/NAME.json``),\nwritten by ``python -m hsmc.design.derived "
-        '--write``: a file whose bytes differ is not used."""\n\nPINS = {\n' + body + "}\n",
-        encoding="utf-8",
-    )
-    return written
-
-
-def check_cards(names=None) -> dict[str, str]:
-    """Built-in system -> why its shipped results are not used (empty: all current)."""
-    from .. import systems
-
-    bad = {}
-    for name in names or systems.names():
-        if _shipped(systems.get(name)) is None:
-            bad[name] = "missing, not the pinned file, stale, or failing its numeric check"
-    return bad
-
-
-def main(argv=None) -> int:
-    import argparse
-
-    ap = argparse.ArgumentParser(
-        prog="python -m hsmc.design.derived",
-        description="Write the built-in systems' shipped design results, or check them.",
-    )
-    what = ap.add_mutually_exclusive_group(required=True)
-    what.add_argument("--write", action="store_true", help="derive with sympy and write")
-    what.add_argument("--check", action="store_true", help="exit 1 when one is stale")
-    args = ap.parse_args(argv)
-    if args.write:
-        print(f"wrote the design results of {', '.join(write_cards())}")
-        return 0
-    bad = check_cards()
-    for name, why in bad.items():
-        print(f"stale design results of {name}: {why}")
-    if bad:
-        print("run: python -m hsmc.design.derived --write")
-        return 1
-    print("the shipped design results are current")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
