@@ -11,6 +11,7 @@ from hsmc.sim import disturbance as D
 from hsmc.sim import kernel_cache, simulate
 from hsmc.sim.batch import build_batch, run_batch
 from hsmc.sim.compose import build
+from hsmc.sim.kernel import kernel_affine
 
 PEND = systems.get("pendubot")
 CTRL = control.get("pfl-smc", PEND, switch="sat:0.05")
@@ -81,12 +82,12 @@ def fresh_build():
         f.cache_clear()
 
 
-def test_one_compiled_module_for_every_kind(tmp_path, monkeypatch, fresh_build):
+def test_one_compiled_module_for_every_kind(monkeypatch, fresh_build):
     """``simulate`` and ``run_batch`` (lanes and one case at a time) of every kind load the
-    same cached module; the batch gives ``simulate``'s final states."""
-    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
+    same cached module (from the session's cache: compiled once in a suite); the batch
+    gives ``simulate``'s final states."""
     monkeypatch.setattr(kernel_cache, "_LOADED", {})
-    monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
+    monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop: the module itself
     kw = dict(t_final=0.5, dt=1e-3)
     x0 = np.array(X0) + np.linspace(-0.02, 0.02, 6)[:, None]
     for dist in CASES:
@@ -97,8 +98,11 @@ def test_one_compiled_module_for_every_kind(tmp_path, monkeypatch, fresh_build):
                           stop_on_converge=False, **kw)  # fmt: skip
             assert b.info["vector"] is (vector if vector is not None else dist.name != "pulses")
             np.testing.assert_array_equal(b.final[0], tr.x[-1])
-    assert len(list((tmp_path / "kernels").glob("hsmc_loop_*.py"))) == 1
-    assert len(kernel_cache._LOADED) == 1
+    assert list(kernel_cache._LOADED) == [
+        kernel_cache._named(
+            kernel_affine(PEND.affine_kernel), CTRL.spec.law, CTRL.spec.advance, D.builtin
+        )[1]
+    ]
 
 
 @pytest.mark.slow
