@@ -86,6 +86,8 @@ def build_library(cfunc, library: Path, compiler: str, work_dir: Path) -> list[s
         for f in module.functions
         if f.is_declaration and _runtime_prefix(f.name)
     )
+    for name, _ in runtime:  # refused here, once, not at every open
+        _address(name)
     if runtime:
         stubs = "".join(_trampoline(name, t) for name, t in runtime)
         module.link_in(llvm.parse_assembly(stubs))
@@ -139,19 +141,24 @@ def _runtime_module(name: str, folder: str):
     return module
 
 
+def _address(name: str) -> int:
+    """The address of numba's runtime function ``name`` (``NRT_...`` or ``numba_...``)."""
+    prefix = _runtime_prefix(name)
+    if prefix is None:
+        raise ValueError(f"{name!r} is not a function of numba's runtime")
+    helpers = _runtime_module(*RUNTIME[prefix]).c_helpers
+    key = name[len(prefix) :]
+    if key not in helpers:
+        raise ImportError(f"numba's runtime has no {name} (another numba version?)")
+    return helpers[key]
+
+
 def open_library(library: Path, runtime: list[str], argtypes: list):
     """The entry point of a library :func:`build_library` wrote, its runtime pointers set:
     a ``ctypes`` function of ``argtypes`` (the cfunc's signature in ``ctypes`` types)."""
     lib = ctypes.CDLL(str(library))
     for name in runtime:
-        prefix = _runtime_prefix(name)
-        if prefix is None:
-            raise ValueError(f"{name!r} is not a function of numba's runtime")
-        helpers = _runtime_module(*RUNTIME[prefix]).c_helpers
-        key = name[len(prefix) :]
-        if key not in helpers:
-            raise ImportError(f"numba's runtime has no {name} (another numba version?)")
-        ctypes.c_void_p.in_dll(lib, _POINTER + name).value = helpers[key]
+        ctypes.c_void_p.in_dll(lib, _POINTER + name).value = _address(name)
     fn = getattr(lib, ENTRY)
     fn.restype, fn.argtypes = None, argtypes
     return fn
