@@ -262,3 +262,24 @@ def test_compile_ahead_workers_from_the_environment(cache, monkeypatch):
     monkeypatch.setenv("HSMC_KERNEL_CACHE", "0")  # no cache to compile into: nothing to do
     assert kernel_cache.compile_ahead(jobs) == 0
     assert never == [] and not (cache / "__pycache__").exists()
+
+
+def test_idle_cpus_are_what_the_cpus_did_over_the_window(monkeypatch):
+    # (idle, total) jiffies of all CPUs before and after the window
+    monkeypatch.setattr(kernel_cache.os, "cpu_count", lambda: 4)
+    monkeypatch.setattr(kernel_cache.os, "sched_getaffinity", lambda pid: {0, 1, 2, 3})
+    for ticks, want in (
+        ([(1000, 4000), (1400, 4400)], 4),  # all idle
+        ([(1000, 4000), (1150, 4400)], 2),  # 1.5 of 4 idle: rounded
+        ([(1000, 4000), (1000, 4400)], 1),  # all busy: at least this process's one
+    ):
+        seq = iter(ticks)
+        monkeypatch.setattr(kernel_cache, "_cpu_ticks", lambda seq=seq: next(seq))
+        assert kernel_cache._idle_cpus(window=0.0) == want
+    # no /proc/stat: the 1-minute load average less this process
+    monkeypatch.setattr(kernel_cache, "_cpu_ticks", lambda: None)
+    monkeypatch.setattr(kernel_cache.os, "getloadavg", lambda: (2.0, 0.0, 0.0))
+    assert kernel_cache._idle_cpus(window=0.0) == 3
+    # the real file, where there is one: a count of this machine's CPUs
+    monkeypatch.undo()
+    assert 1 <= kernel_cache._idle_cpus(window=0.05) <= (os.cpu_count() or 1)

@@ -636,15 +636,39 @@ def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
     return f"{label}: exit {res.returncode}, {last[0][:200]}"
 
 
-def _idle_cpus() -> int:
-    """The CPUs this process may use less the others' load (the 1-minute load average less
-    this process): compiling in parallel on CPUs that other work keeps busy only adds CPU
+def _cpu_ticks() -> tuple[int, int] | None:
+    """``(idle, total)`` jiffies of all CPUs since boot (Linux's ``/proc/stat``), or None."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != "cpu" or not all(v.isdigit() for v in fields[1:]):
+        return None
+    ticks = [int(v) for v in fields[1:]]
+    return ticks[3] + (ticks[4] if len(ticks) > 4 else 0), sum(ticks[:8])
+
+
+def _idle_cpus(window: float = 0.25) -> int:
+    """The CPUs this process may use that are idle now: the idle share of all CPUs over
+    ``window`` seconds (``/proc/stat``), else the CPUs less the 1-minute load average less
+    this process. Compiling in parallel on CPUs that other work keeps busy only adds CPU
     time (3 kernels at a load of 2.5 on 2 cores, ``bench_startup.py --against``: 27 s of CPU
-    and 27 s wall one after another, 41 s and 36 s two at a time)."""
+    and 27 s wall one after another, 41 s and 36 s two at a time); the load average alone
+    still counted the previous command a minute after it ended, so commands run one after
+    another compiled one module at a time."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cpus = os.cpu_count() or 1
+    total = os.cpu_count() or cpus
+    first = _cpu_ticks()
+    if first is not None:
+        time.sleep(window)
+        last = _cpu_ticks()
+        if last is not None and last[1] > first[1]:
+            idle = total * (last[0] - first[0]) / (last[1] - first[1])
+            return max(1, min(cpus, int(idle + 0.5)))
     try:
         busy = max(0.0, os.getloadavg()[0] - 1.0)
     except (AttributeError, OSError):
