@@ -209,6 +209,10 @@ def test_seal_merges_what_two_processes_wrote(cache):
     assert len(list(pyc.iterdir())) == 2
 
 
+def _fail():
+    raise RuntimeError("no compiler today")
+
+
 def _simulate_briefly(law):
     """A job of compile_ahead (run in a worker process): a few steps of ``law``'s loop."""
     simulate(PEND, control.get(law, PEND), X0, t_final=0.01, dt=1e-3)
@@ -227,11 +231,16 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
          f"pendubot {n}", _simulate_briefly, (n,))
         for n in laws
     ]  # fmt: skip
+    # a job that fails in its worker: said, and the worker's next job still runs
+    lqr = control.REGISTRY["lqr"]
+    broken = ((PEND.affine_kernel, lqr.law, lqr.advance, piece), "pendubot lqr", _fail, ())
     capfd.readouterr()
     # the same kernel asked twice: compiled once; two workers, however busy the machine is
-    assert kernel_cache.compile_ahead(jobs + jobs[:1], workers=2) == 2
+    assert kernel_cache.compile_ahead([jobs[0], broken, jobs[1], jobs[0]], workers=2) == 3
     err = capfd.readouterr().err
-    assert err.count("\n") == 1 and "compiling 2 kernels once (pendubot pfl-smc, pendubot " in err
+    assert err.count("\n") == 2, err
+    assert "compiling 3 kernels once (pendubot pfl-smc, pendubot lqr, pendubot smc-smc)" in err
+    assert "compiling ahead failed for pendubot lqr: RuntimeError: no compiler today" in err
     assert json.loads((cache / "compile-times.json").read_text())["ahead"] > 0
     for n in laws:  # each compiled by a worker and vouched for: loaded here, not compiled
         simulate(PEND, control.get(n, PEND), X0, t_final=0.01, dt=1e-3)

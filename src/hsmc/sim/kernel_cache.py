@@ -609,31 +609,48 @@ def _recorded(manifest: Path) -> dict:
 _WORKER = False
 
 
+#: How a worker says that one of its jobs failed (a line on its stderr).
+_FAILED = "hsmc-compile-ahead-failed: "
+
+
 def _worker_main() -> None:
-    """A worker of :func:`compile_ahead` (``python -c``): runs the pickled ``fn(*args)`` read
-    from stdin, quietly (the parent said what is compiled)."""
+    """A worker of :func:`compile_ahead` (``python -c``): runs the pickled jobs
+    ``[(label, fn, args), ...]`` read from stdin one after another in this one process
+    (numba compiles the helpers they share once), quietly (the parent said what is
+    compiled); a job that fails is said on stderr and the next one runs."""
     import pickle
 
     global _WORKER, _QUIET
     _WORKER = _QUIET = True
-    fn, args = pickle.load(sys.stdin.buffer)
-    fn(*args)
+    failed = False
+    for label, fn, args in pickle.load(sys.stdin.buffer):
+        try:
+            fn(*args)
+        except Exception as e:  # noqa: BLE001 (said to the parent; its kernel compiles there)
+            failed = True
+            why = f"{type(e).__name__}: {e}".splitlines()[0][:200]
+            sys.stderr.write(f"{_FAILED}{label}: {why}\n")
+    raise SystemExit(1 if failed else 0)
 
 
-def _run_worker(label: str, payload: bytes, env: dict) -> str | None:
-    """Run one worker process; None when it succeeded, else why it failed."""
+def _run_worker(jobs: list, env: dict) -> list[str]:
+    """Run one worker process on ``jobs`` (``(label, fn, args)``); why each failed job
+    failed (empty: all compiled)."""
+    import pickle
     import subprocess
 
     code = "from hsmc.sim.kernel_cache import _worker_main; _worker_main()"
+    labels = ", ".join(label for label, _, _ in jobs)
     try:
-        res = subprocess.run([sys.executable, "-c", code], input=payload, env=env,
+        res = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(jobs), env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
     except OSError as e:
-        return f"{label}: {e}"
-    if res.returncode == 0:
-        return None
-    last = res.stderr.decode(errors="replace").strip().splitlines()[-1:] or ["no message"]
-    return f"{label}: exit {res.returncode}, {last[0][:200]}"
+        return [f"{labels}: {e}"]
+    lines = res.stderr.decode(errors="replace").strip().splitlines()
+    said = [ln[len(_FAILED) :] for ln in lines if ln.startswith(_FAILED)]
+    if res.returncode == 0 or said:
+        return said
+    return [f"{labels}: exit {res.returncode}, {(lines[-1:] or ['no message'])[0][:200]}"]
 
 
 def _cpu_ticks() -> tuple[int, int] | None:
@@ -699,8 +716,9 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     int
         The jobs run in workers (0: fewer than two kernels to compile or idle CPUs, the
         cache off, or inside a worker already: the caller compiles as it goes). One line on
-        stderr says what is compiled and about how long it takes; a worker that fails is
-        said there too, and only leaves its kernel to be compiled by the caller.
+        stderr says what is compiled and about how long it takes; a job that fails is said
+        there too, and only leaves its kernel to be compiled by the caller. Each worker
+        process runs its share of the jobs one after another.
     """
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
         return 0
@@ -717,7 +735,6 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         return 0
     import concurrent.futures
     import math
-    import pickle
 
     if workers is None:
         told = os.environ.get("HSMC_COMPILE_WORKERS", "").strip()
@@ -730,7 +747,7 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     n = min(len(todo), workers)
     if n < 2:
         return 0
-    rounds = math.ceil(len(todo) / n)
+    rounds = math.ceil(len(todo) / n)  # the jobs of a worker, one after another
     labels = ", ".join(label for label, _, _ in todo)
     say_once(
         f"compiling {len(todo)} kernels once ({labels}), {n} at a time, about "
@@ -742,12 +759,11 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     path = [p for p in sys.path if p]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
     t0 = time.perf_counter()
+    # one process per worker with its share of the jobs (not one per job: each process
+    # compiles the helpers all kernels share again, a third more CPU for benchmark's five)
+    groups = [todo[w::n] for w in range(n)]
     with concurrent.futures.ThreadPoolExecutor(n) as pool:  # threads that wait on processes
-        failed = [
-            why
-            for why in pool.map(lambda job: _run_worker(job[0], pickle.dumps(job[1:]), env), todo)
-            if why is not None
-        ]
+        failed = [why for whys in pool.map(lambda g: _run_worker(g, env), groups) for why in whys]
     if len(failed) < len(todo):  # seconds per round of kernels, for the next notice
         _record_time("ahead", (time.perf_counter() - t0) / rounds)
     if failed:
