@@ -36,6 +36,7 @@ it is opened only when its SHA-256 equals the one recorded when hsmc built it.
 from __future__ import annotations
 
 import ast
+import ctypes
 import hashlib
 import importlib.util
 import inspect
@@ -52,7 +53,17 @@ import numpy as np
 from ..jit import numba as load_numba
 from ..systems.mechanical import say_once, write_cache_file
 from . import native_loop
-from .kernel import ENTRIES, NJIT_OPTIONS, PIECE_OPTIONS, PIECES
+from .kernel import (
+    ENTRIES,
+    NJIT_OPTIONS,
+    PIECE_OPTIONS,
+    PIECES,
+    Board,
+    Outcome,
+    Params,
+    Record,
+    Settings,
+)
 
 _LOADED: dict = {}
 #: Set while an ahead-of-time build runs: its notice covers numba's part too.
@@ -484,10 +495,8 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     if module is None:
         raise OSError("the kernel cache is not usable")
     nb = load_numba()
-    from . import kernel
-
-    scope = {n: getattr(kernel, n) for n in ("Settings", "Board", "Record", "Params", "Outcome")}
-    scope.update(loop=module.loop, carray=nb.carray)
+    scope = dict(Settings=Settings, Board=Board, Record=Record, Params=Params, Outcome=Outcome,
+                 loop=module.loop, carray=nb.carray)  # fmt: skip
     exec(compile(_FLAT_SOURCE, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
     scope["loop_flat"] = nb.njit(**NJIT_OPTIONS)(scope["loop_flat"])
     text, kinds = _c_entry()
@@ -511,7 +520,7 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
 
 
 def load_loop(affine, law, advance, disturbance):
-    """``loop(x0, case, run, par, board, out, rec)`` from the ahead-of-time compiled module
+    """``loop(x0, case, run, par, board, out, rec)`` from the ahead-of-time compiled library
     of these pieces: a shared library that needs neither numba nor compilation at run time
     (a whole ``hsmc simulate`` then costs about what importing NumPy does). Built first when
     missing and :data:`BUILD_AOT` is set (:func:`_aot_build`, a C compiler to link); the
@@ -572,8 +581,6 @@ def load_loop(affine, law, advance, disturbance):
     runtime = recorded.get("runtime")
     if not (isinstance(runtime, list) and all(isinstance(r, str) for r in runtime)):
         return None
-    import ctypes
-
     of = {"f8*": ctypes.c_void_p, "i8*": ctypes.c_void_p, "i8": ctypes.c_int64}
     try:
         fn = native_loop.open_library(so, runtime, [of[k] for k in _c_entry()[1]])
