@@ -2,8 +2,8 @@
 
 Built from numba's and llvmlite's public pieces only: the cfunc's LLVM IR
 (``cfunc.inspect_llvm()``, the code numba's own JIT runs) is compiled to an object by
-llvmlite for this host CPU with the options numba's JIT uses (no fast-math: the same IR
-gives the same bits), and linked into a shared library by the C compiler Python's
+llvmlite for the CPU, features and optimization level numba's JIT uses (no fast-math: the
+same IR gives the same bits), and linked into a shared library by the C compiler Python's
 extensions are built with. Opened with :mod:`ctypes`, it needs neither numba nor llvmlite.
 
 numba's compiled code calls a few functions of numba's runtime: its memory manager
@@ -92,11 +92,15 @@ def build_library(cfunc, library: Path, compiler: str, work_dir: Path) -> list[s
         stubs = "".join(_trampoline(name, t) for name, t in runtime)
         module.link_in(llvm.parse_assembly(stubs))
     module.verify()
-    # numba's JIT target (host CPU and features, optimization level 3), relocatable
-    target = llvm.Target.from_default_triple().create_target_machine(
-        cpu=llvm.get_host_cpu_name(),
-        features=llvm.get_host_cpu_features().flatten(),
-        opt=3,
+    # numba's own JIT target (its CPU name, features and optimization level, as its config
+    # and ENABLE_AVX set them: numba is loaded, the cfunc was compiled), relocatable
+    from numba.core import config
+    from numba.core.codegen import get_host_cpu_features
+
+    target = llvm.Target.from_triple(llvm.get_process_triple()).create_target_machine(
+        cpu=config.CPU_NAME or llvm.get_host_cpu_name(),
+        features=get_host_cpu_features() if config.CPU_FEATURES is None else config.CPU_FEATURES,
+        opt=int(config.OPT),
         reloc="pic",
         codemodel="default",
     )
