@@ -600,34 +600,87 @@ def _small(protocol: Protocol) -> Protocol:
     return replace(protocol, t_final=min(protocol.t_final, 0.1), roa_samples=2)
 
 
-def _warm(system_name: str, spec_name: str, options: dict, gains: dict, protocol: Protocol):
-    """The benchmark of one controller on :func:`_small` (in a worker process of
-    :func:`hsmc.sim.kernel_cache.compile_ahead`): it compiles that controller's kernels."""
+#: The loss factors of a protocol (the ``model`` category's runs on the plant with losses).
+_LOSS_FIELDS = ("rotor_inertia", "viscous", "coulomb")
+
+
+def _warm(system_name: str, spec_name: str, options: dict, gains: dict, protocol: Protocol,
+          part: str):  # fmt: skip
+    """Compile one controller's kernel for the benchmark (in a worker process of
+    :func:`hsmc.sim.kernel_cache.compile_ahead`): ``part`` ``"plant"``, its benchmark on
+    :func:`_small` without the runs on the plant with losses; ``"losses"``, one of those
+    runs (the other kernel, so that two workers compile a law's two kernels at once)."""
     system = systems.get(system_name)
-    run_benchmark(
-        system, [Controller(control.REGISTRY[spec_name], system, **options, **gains)],
-        protocol=_small(protocol),
-    )  # fmt: skip
+    ctrl = Controller(control.REGISTRY[spec_name], system, **options, **gains)
+    small = _small(protocol)
+    if part == "plant":
+        run_benchmark(system, [ctrl], protocol=replace(small, **dict.fromkeys(_LOSS_FIELDS, ())))
+        return
+    entry = next(e for e in _plan(system, small, initial_states(small), 0) if "losses" in e)
+    plant, law, kw = _entry_run(system, ctrl, ctrl.name, entry, _base(small), 0.0)
+    batch(plant, law, entry["x0"], **kw)
 
 
 def _compile_ahead(system, ctrls, protocol: Protocol, calm) -> None:
     """Compile the controllers' kernels at once in worker processes when two or more are
     missing from the cache (a built-in system and registered laws, which a fresh process
-    can build by name; else each compiles when it first runs)."""
+    can build by name; else each compiles when it first runs): each law's kernel for the
+    plant, and for the plant with losses when the protocol runs it."""
     try:
         if systems.get(system.name) is not system:
             return
     except ValueError:  # a user system: not buildable by name in a worker
         return
+    lossy = losses_plant(system) if any(getattr(protocol, f) for f in _LOSS_FIELDS) else None
     jobs = []
     for c in ctrls:
         if control.REGISTRY.get(c.spec.name) is not c.spec or c.model is not system:
             continue
-        pieces = (system.affine_kernel, c.spec.law, c.spec.advance, calm.piece)
-        label = f"{system.name} {c.spec.name}"
-        jobs.append((pieces, label, _warm, (system.name, c.spec.name, c.options, c.gains,
-                                            protocol)))  # fmt: skip
+        args = (system.name, c.spec.name, c.options, c.gains, protocol)
+        for plant, part in ((system, "plant"), (lossy, "losses")):
+            if plant is not None:
+                pieces = (plant.affine_kernel, c.spec.law, c.spec.advance, calm.piece)
+                jobs.append((pieces, f"{plant.name} {c.spec.name}", _warm, (*args, part)))
     kernel_cache.compile_ahead(jobs)
+
+
+def _base(protocol: Protocol) -> dict:
+    """The keywords every run of the benchmark shares: horizon, steps and the disturbance
+    (every run uses the pulses kernel, none = no pulse: each law compiles once)."""
+    return dict(
+        t_final=protocol.t_final,
+        dt=protocol.dt,
+        control_period=protocol.control_period,
+        disturbance=disturbances.pulses([protocol.pulse_width]),
+    )
+
+
+def _entry_run(system, ctrl, name: str, e: dict, base: dict, peak: float):
+    """``(plant, law, keywords)`` of the batch of one entry of the plan for ``ctrl`` (its
+    name ``name``; ``peak``: its nominal peak |u|, for the entries whose limit is a fraction
+    of it)."""
+    kw = dict(base)
+    if "control_period" in e:
+        kw["control_period"] = e["control_period"]
+    imp = e.get("imperfections", {})
+    law, plant = told(ctrl, e.get("u_max_told")), system
+    if "u_max_fraction" in e:
+        if not peak > 0:
+            raise ValueError(f"{name}: nominal peak |u| is {peak}, no torque limit")
+        imp = dict(imp, u_max=e["u_max_fraction"] * peak)
+        law = told(ctrl, imp["u_max"])
+    if imp:
+        kw["imperfections"] = imp if isinstance(imp, Imperfections) else Imperfections(**imp)
+    for key in ("plant_params", "disturbance", "dp"):
+        if key in e:
+            kw[key] = e[key]
+    if "losses" in e:
+        # the plant with the losses; the law on the same system with them at 0: the
+        # nominal model
+        plant = losses_plant(system)
+        law = Controller(law.spec, plant, **law.options, **law.gains)
+        kw["plant_params"] = np.array([plant.param_vector(d) for d in e["losses"]])
+    return plant, law, kw
 
 
 def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=None, protocol=None):
@@ -677,15 +730,8 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         if progress is not None:
             progress(done, total)
 
-    # why: every run uses the pulses kernel (none = no pulse), so each law compiles once
-    calm = disturbances.pulses([protocol.pulse_width])
-    base = dict(
-        t_final=protocol.t_final,
-        dt=protocol.dt,
-        control_period=protocol.control_period,
-        disturbance=calm,
-    )
-    _compile_ahead(system, ctrls, protocol, calm)
+    base = _base(protocol)
+    _compile_ahead(system, ctrls, protocol, base["disturbance"])
     out = {k: [] for k in ("controller", "category", "value", "detail", "status", "success")}
     out.update(t_end=[], final=[])
     scores, robustness, roa_fraction, roa_wilson, nominal = {}, {}, {}, {}, {}
@@ -723,29 +769,7 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         }
         hits = {c: [] for c in CATEGORIES}
         for e in plan:
-            kw = dict(base)
-            if "control_period" in e:
-                kw["control_period"] = e["control_period"]
-            imp = e.get("imperfections", {})
-            law, plant = told(ctrl, e.get("u_max_told")), system
-            if "u_max_fraction" in e:
-                if not peak > 0:
-                    raise ValueError(f"{name}: nominal peak |u| is {peak}, no torque limit")
-                imp = dict(imp, u_max=e["u_max_fraction"] * peak)
-                law = told(ctrl, imp["u_max"])
-            if imp:
-                kw["imperfections"] = (
-                    imp if isinstance(imp, Imperfections) else Imperfections(**imp)
-                )
-            for key in ("plant_params", "disturbance", "dp"):
-                if key in e:
-                    kw[key] = e[key]
-            if "losses" in e:
-                # the plant with the losses; the law on the same system with them at 0:
-                # the nominal model
-                plant = losses_plant(system)
-                law = Controller(law.spec, plant, **law.options, **law.gains)
-                kw["plant_params"] = np.array([plant.param_vector(d) for d in e["losses"]])
+            plant, law, kw = _entry_run(system, ctrl, name, e, base, peak)
             res = batch(plant, law, e["x0"], **kw)
             ok = band(res)
             hits[e["category"]].append(ok)
