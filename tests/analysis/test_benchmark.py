@@ -327,3 +327,38 @@ def test_cli_board_sets_the_board_category(tmp_path, monkeypatch):
     assert js["controllers"]["lqr"]["scores"] == ref.to_json()["controllers"]["lqr"]["scores"]
     res = CliRunner().invoke(app, [*args, "--board", "nope"])
     assert res.exit_code == 2 and "--board:" in res.output and "neither a preset" in res.output
+
+
+def test_compile_ahead_jobs_are_one_kernel_each(monkeypatch):
+    """Each law's two kernels (the plant, the plant with losses) are two jobs, and each job
+    runs what compiles its kernel and nothing of the other's."""
+    from hsmc.sim import kernel_cache
+
+    pend = systems.get("pendubot")
+    ctrl = control.get("lqr", pend)
+    seen = []
+    monkeypatch.setattr(kernel_cache, "compile_ahead", seen.extend)
+    calm = bm._base(bm.QUICK)["disturbance"]
+    bm._compile_ahead(pend, [ctrl], bm.QUICK, calm)
+    assert [label for _, label, _, _ in seen] == ["pendubot lqr", "pendubot+losses lqr"]
+    assert [pieces[0] for pieces, *_ in seen] == [
+        pend.affine_kernel, bm.losses_plant(pend).affine_kernel]  # fmt: skip
+    ran, real = [], bm.batch
+
+    def batch(plant, law, x0, **kw):
+        ran.append(plant.name)
+        return real(plant, law, x0, **kw)
+
+    monkeypatch.setattr(bm, "batch", batch)
+    jobs = list(seen)
+    monkeypatch.setattr(kernel_cache, "compile_ahead", lambda jobs: 0)  # a worker's own
+    for _, _, fn, args in jobs:
+        ran.clear()
+        fn(*args)
+        want = "pendubot+losses" if args[-1] == "losses" else "pendubot"
+        assert ran and set(ran) == {want}, (args[-1], ran)
+    # a protocol without losses: one job a law
+    seen.clear()
+    monkeypatch.setattr(kernel_cache, "compile_ahead", seen.extend)
+    bm._compile_ahead(pend, [ctrl], replace(bm.QUICK, **dict.fromkeys(bm._LOSS_FIELDS, ())), calm)
+    assert [label for _, label, _, _ in seen] == ["pendubot lqr"]
