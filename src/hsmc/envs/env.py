@@ -443,18 +443,10 @@ class HsmcEnv(gym.Env):
         tau = self._pipeline.tau
         t = k * tc
         x1, x2, x3, x4 = map(float, self._x)
-        p, dp, rk4 = self._p, self.disturbance.dp, self._k.rk4
-        if tau > 0.0:
-            # the lag with the command held, exact at the RK4 stage times (as kernel.loop)
-            ah = math.exp(-0.5 * h / tau)
-            a2 = ah * ah
-        for q in range(self.n_sub):
-            if tau > 0.0:
-                ua, u1 = self._ua, u + (self._ua - u) * a2
-                x1, x2, x3, x4 = rk4(t + q * h, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1, h, p, dp)
-                self._ua = u1
-            else:
-                x1, x2, x3, x4 = rk4(t + q * h, x1, x2, x3, x4, u, u, u, h, p, dp)
+        # the plant over the period through the actuator's lag: the closed loop's own piece
+        x1, x2, x3, x4, self._ua = self._k.held_period(
+            t, x1, x2, x3, x4, u, self._ua, self.n_sub, h, tau, self._p, self.disturbance.dp
+        )
         x = np.array([x1, x2, x3, x4])
         self._step_count += 1
         self._u_sent = sent

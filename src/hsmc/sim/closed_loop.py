@@ -113,6 +113,27 @@ def rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp):
     )
 
 
+def held_period(t, x1, x2, x3, x4, u, ua, n_sub, dt, tau, p, dp):
+    """The plant over one control period from ``t``: ``n_sub`` RK4 steps of ``dt`` with the
+    command ``u`` held, through the actuator's first-order lag of time constant ``tau`` (0:
+    none) from its torque ``ua``: ``ua(t + r) = u + (ua(t) - u) exp(-r / tau)``, exact at
+    the RK4 stage times ``r = dt/2`` and ``dt``. Returns the state and the actuator's
+    torque at the period's end."""
+    if tau > 0.0:
+        ah = np.exp(-0.5 * dt / tau)
+        a = ah * ah
+        for q in range(n_sub):
+            u1 = u + (ua - u) * a
+            x1, x2, x3, x4 = rk4(
+                t + q * dt, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1, dt, p, dp
+            )  # fmt: skip
+            ua = u1
+        return x1, x2, x3, x4, ua
+    for q in range(n_sub):
+        x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, u, u, u, dt, p, dp)
+    return x1, x2, x3, x4, ua
+
+
 def model_step(x1, x2, x3, x4, u, h, p):
     """One RK4 step of the controller's model (no disturbance: it does not know one) with
     the input ``u`` held over ``h``: the predictor's step."""
@@ -236,10 +257,6 @@ def loop(x0, case, run, par, board, out, rec):
     noisy = nstd[0] > 0.0 or nstd[1] > 0.0 or nstd[2] > 0.0 or nstd[3] > 0.0
     s_lo, s_hi = board.seed_lo, board.seed_hi
     w1, w3 = run.wrap1, run.wrap3
-    # the lag with the command held: ua(t + r) = u + (ua(t) - u) exp(-r / tau), exact
-    # at the RK4 stage times r = dt/2 and dt
-    ah = np.exp(-0.5 * dt / tau) if tau > 0.0 else 0.0
-    a = ah * ah
     # a ring of the last estimates: the delay line
     ny = delay + 1
     Y = np.zeros((ny, 4))
@@ -318,16 +335,7 @@ def loop(x0, case, run, par, board, out, rec):
             hw[H_SATURATED] += 1.0
         if abs(uc) > hw[H_PEAK_COMMAND]:
             hw[H_PEAK_COMMAND] = abs(uc)
-        for q in range(n_sub):
-            if tau > 0.0:
-                u1 = u + (ua - u) * a
-                x1, x2, x3, x4 = rk4(
-                    t + q * dt, x1, x2, x3, x4, ua, u + (ua - u) * ah, u1, dt, p_plant,
-                    dp,
-                )  # fmt: skip
-                ua = u1
-            else:
-                x1, x2, x3, x4 = rk4(t + q * dt, x1, x2, x3, x4, u, u, u, dt, p_plant, dp)
+        x1, x2, x3, x4, ua = held_period(t, x1, x2, x3, x4, u, ua, n_sub, dt, tau, p_plant, dp)
         x5, x6 = advance(x5, x6, zeta, tc)
         u_prev = u
     fin = out.final

@@ -193,7 +193,8 @@ def offset(x, wrap):
 #: The functions of the closed-loop template (:mod:`hsmc.sim.closed_loop`): one step's
 #: pieces, then the entry points.
 PIECES = (
-    "plant_rhs", "forced", "rk4", "rk4_after", "model_rhs", "model_step", "control",
+    "plant_rhs", "forced", "rk4", "rk4_after", "held_period", "model_rhs", "model_step",
+    "control",
     "accumulate", "classify", "quantize",
     "no_record", "_retire", "_refill", "_sample_lanes",
 )  # fmt: skip
