@@ -205,7 +205,7 @@ def print_alternating(rows, markdown: bool) -> None:
 
 
 #: A warm ``simulate`` on numba's loop (``HSMC_AOT=0``) taken apart in one fresh process:
-#: what numba's cache costs a process that the ahead-of-time extension does not (issue 24).
+#: what numba's cache costs a process that the ahead-of-time library does not (issue 24).
 _BREAKDOWN = """
 import json, os, resource, sys, time
 def now():

@@ -86,7 +86,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     for name in ("t", "x", "u", "y", "u_command", "s", "S", "actuator", "metrics_vector"):
         np.testing.assert_array_equal(getattr(aot, name), getattr(jit, name), err_msg=name)
     assert aot.summary() == jit.summary()
-    # a process that only simulates never imports numba once the extension exists
+    # a process that only simulates never imports numba once the library exists
     code = (
         "import sys; from hsmc import control, sim, systems;"
         "p = systems.get('pendubot'); c = control.get('pfl-smc', p, switch='sat:0.05');"

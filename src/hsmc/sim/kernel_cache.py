@@ -429,7 +429,7 @@ def _c_compiler() -> str | None:
 
 
 def _cpu_id() -> str:
-    """A digest of this CPU's model and instruction-set flags: the extension is compiled for
+    """A digest of this CPU's model and instruction-set flags: the library is compiled for
     the host CPU (FMA, AVX-512 ...), so a cache shared by other machines keeps one per CPU."""
     text = platform.machine() + platform.processor()
     try:
