@@ -264,7 +264,7 @@ def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
     41 x 41)."""
     import socket
 
-    from hsmc.app.browser import chromium
+    from hsmc.app.browser import chromium, first_view
 
     hsmc = hsmc_argv()
     timed(hsmc + ["warmup", "pendubot", "--controller", "pfl-smc"], env)  # a warm cache
@@ -289,12 +289,7 @@ def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
             context = browser.new_context(viewport={"width": 1500, "height": 1250})
             for k in range(loads + 1):
                 page = context.new_page()
-                start = time.perf_counter()
-                page.goto(url, timeout=300_000, wait_until="commit")
-                page.wait_for_selector(".status [data-run]", timeout=300_000)
-                first = time.perf_counter() - start
-                page.locator(".checks [data-run]").wait_for(timeout=300_000)
-                checks = time.perf_counter() - start
+                first, checks = first_view(page, url, 300_000)
                 if k:  # the first load fills the browser's cache
                     rows.append((f"first view, session {k}: first run shown", first))
                     rows.append((f"first view, session {k}: its checks shown", checks))

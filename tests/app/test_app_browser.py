@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from hsmc import control, design, sim, systems
+from hsmc.app.browser import first_view
 from hsmc.cli import app as cli
 from hsmc.control.gains_file import load_gains
 
@@ -212,12 +213,7 @@ def test_first_view_time(browser, page, app_url, capsys):
     context = browser.new_context(viewport={"width": 1500, "height": 1250})
     for _ in range(4):
         p = context.new_page()
-        start = time.perf_counter()
-        p.goto(app_url, timeout=120_000, wait_until="commit")
-        p.wait_for_selector(".status [data-run]", timeout=120_000)
-        first = time.perf_counter() - start
-        p.locator(".checks [data-run]").wait_for(timeout=120_000)
-        times.append((first, time.perf_counter() - start))
+        times.append(first_view(p, app_url, 120_000))
         # what the first view does not show is not built: the ROA map's figure
         assert p.locator(".roa-plot canvas").count() == 0
         p.close()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import time
 from contextlib import contextmanager
 
 #: Flags of a quiet, sandbox-free headless run (CI containers run as root, no GPU).
@@ -61,3 +62,15 @@ def chromium():
             yield browser
         finally:
             browser.close()
+
+
+def first_view(page, url: str, timeout_ms: int) -> tuple[float, float]:
+    """Open the tuning page at ``url`` in the Playwright ``page``: seconds from the request
+    to its first run shown, and to that run's checks shown (what docs/app.md and
+    ``benchmarks/bench_startup.py --page`` quote)."""
+    start = time.perf_counter()
+    page.goto(url, timeout=timeout_ms, wait_until="commit")
+    page.wait_for_selector(".status [data-run]", timeout=timeout_ms)
+    first = time.perf_counter() - start
+    page.locator(".checks [data-run]").wait_for(timeout=timeout_ms)
+    return first, time.perf_counter() - start
