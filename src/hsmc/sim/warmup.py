@@ -1,0 +1,45 @@
+"""Compiling the closed-loop kernels ahead (``hsmc warmup``, CI, the page): a short run of
+each kernel, into the kernel cache (:mod:`.kernel_cache`)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .. import control, systems
+from . import disturbance as disturbances
+from . import kernel_cache
+from .batch import run_batch
+from .simulate import simulate
+
+
+def compile_one(name: str, law: str, dist: str, batch: bool) -> tuple[float, float | None]:
+    """Compile the kernel of built-in system ``name``, law ``law`` and disturbance ``dist``
+    as ``hsmc warmup`` does (also in a worker process of
+    :func:`.kernel_cache.compile_ahead`): a few steps of the loop (and its ahead-of-time
+    build) and, with ``batch``, of the batch kernels. Returns their seconds (``batch``'s
+    None without it)."""
+    kernel_cache.BUILD_AOT = True  # as a command does: the ahead-of-time loop too
+    plant = systems.get(name)
+    ctrl = control.get(law, plant)
+    x0 = list(control.paper_x0(name, law))
+    t0 = time.perf_counter()
+    simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3, disturbance=dist)
+    loop_s, batch_s = time.perf_counter() - t0, None
+    if batch:
+        t0 = time.perf_counter()
+        run_batch(plant, ctrl, np.array([x0, x0]), t_final=0.01, dt=1e-3, disturbance=dist)
+        batch_s = time.perf_counter() - t0
+    return loop_s, batch_s
+
+
+def jobs(combos, batch: bool) -> list:
+    """The jobs of :func:`.kernel_cache.compile_ahead` for ``combos`` (``(system, law,
+    disturbance)`` names), each :func:`compile_one`."""
+    out = []
+    for name, law, dist in combos:
+        spec, plant = control.REGISTRY[law], systems.get(name)
+        pieces = (plant.affine_kernel, spec.law, spec.advance, disturbances.parse(dist).piece)
+        out.append((pieces, f"{name} {law}", compile_one, (name, law, dist, batch)))
+    return out
