@@ -65,3 +65,24 @@ def test_unknown_experiment_is_named():
     assert E.get("fig7-8") is E.get("fig8")
     short = E.get("fig5").shortened(2.0)
     assert short.t_final == 2.0 and E.get("fig5").t_final == 8.0
+
+
+def test_the_compile_ahead_run_of_every_experiment_is_a_valid_horizon(monkeypatch):
+    # warm_run is what a compile-ahead worker runs; its shortened horizon must be a whole
+    # number of the experiment's sample periods (the quadrotor stand's 5 ms failed with
+    # 10 plant steps of 1 ms, and its kernel was compiled afterwards, one at a time)
+    from hsmc.paper import runner
+    from hsmc.sim.simulate import steps
+
+    seen = []
+
+    def check(experiment, run):
+        _, n_samples, _ = steps(experiment.t_final, experiment.dt, experiment.control_period)
+        seen.append((experiment.key, n_samples))
+
+    monkeypatch.setattr(runner, "simulate_run", check)
+    for e in E.EXPERIMENTS:
+        for r in e.runs:
+            runner.warm_run(e, r)
+    assert len(seen) == sum(len(e.runs) for e in E.EXPERIMENTS)
+    assert {n for _, n in seen} == {10}

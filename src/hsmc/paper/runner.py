@@ -85,10 +85,13 @@ def simulate_run(experiment: Experiment, run: Run) -> RunResult:
 
 
 def warm_run(experiment: Experiment, run: Run) -> None:
-    """``run`` of ``experiment`` over ten steps: what a worker process of
+    """``run`` of ``experiment`` over ten controller periods: what a worker process of
     :func:`hsmc.sim.kernel_cache.compile_ahead` runs to compile that run's kernel (this
     module imports no plotting, so the worker starts quickly)."""
-    simulate_run(experiment.shortened(10 * experiment.dt), run)
+    # a whole number of sample periods, as every horizon must be (the quadrotor stand's
+    # 5 ms, not its 1 ms plant step)
+    period = experiment.control_period or experiment.dt
+    simulate_run(experiment.shortened(10 * period), run)
 
 
 def run_experiment(experiment: Experiment, on_run=None) -> ExperimentResult:
