@@ -362,3 +362,64 @@ def test_compile_ahead_jobs_are_one_kernel_each(monkeypatch):
     monkeypatch.setattr(kernel_cache, "compile_ahead", seen.extend)
     bm._compile_ahead(pend, [ctrl], replace(bm.QUICK, **dict.fromkeys(bm._LOSS_FIELDS, ())), calm)
     assert [label for _, label, _, _ in seen] == ["pendubot lqr"]
+
+
+def test_what_cannot_run_on_the_quadrotor_stand_is_left_out_and_said():
+    """The stand's linearization is not stabilizable (python-control's ctrb: rank 2 of 4),
+    so no LQR gain and no switching baseline (its catching law is LQR) exist: they are left
+    out of the defaults with why, and its input drives no single joint, so the model
+    category's rotor inertia is left out and its friction kept. The pendubot loses nothing."""
+    import control as ct
+
+    from hsmc.design.linear import linearization
+
+    stand, pend = systems.get("quadrotor-stand"), systems.get("pendubot")
+    A, B = linearization(stand)
+    assert np.linalg.matrix_rank(ct.ctrb(A, B)) == 2
+    left = bm.left_out_controllers(stand)
+    assert {"lqr", "switching"} <= set(left) and "not stabilizable" in left["lqr"]
+    assert not {"lqr", "switching"} & set(bm.default_controllers(stand))
+    assert {"pfl-smc", "smc-smc"} <= set(bm.default_controllers(stand))
+    assert {"pfl-smc", "smc-smc", "lqr", "switching"}.isdisjoint(bm.left_out_controllers(pend))
+    assert list(bm.left_out_runs(stand, bm.QUICK)) == ["model: rotor_inertia"]
+    assert "B = (1, 1)" in bm.left_out_runs(stand, bm.QUICK)["model: rotor_inertia"]
+    assert bm.left_out_runs(pend, bm.QUICK) == {}
+    x0 = bm.initial_states(bm.QUICK, 0)
+    for system, want in (
+        (stand, {"viscous", "coulomb"}),
+        (pend, {"rotor_inertia", "viscous", "coulomb"}),
+    ):
+        details = {
+            d for e in bm._plan(system, bm.QUICK, x0, 0) if "losses" in e for d in e["detail"]
+        }
+        assert details == want
+    assert len(bm.system_notes(stand)) == 1 and "rank 2 of 4" in bm.system_notes(stand)[0]
+    assert bm.system_notes(pend) == []
+
+
+@pytest.mark.slow
+def test_the_stand_benchmarks_and_says_what_it_left_out(tmp_path, monkeypatch):
+    """``hsmc benchmark quadrotor-stand`` (exit 2 before: LQR refused) runs the theorems,
+    and its JSON and report say what was left out and why, and what caps the scores."""
+    monkeypatch.setattr(bm, "QUICK", replace(TINY, boards=("ideal",)))
+    res = CliRunner().invoke(
+        app,
+        [
+            "benchmark",
+            "quadrotor-stand",
+            "--quick",
+            "--json",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    js = json.loads(res.stdout)
+    assert list(js["controllers"]) == ["pfl-smc", "smc-smc"]
+    assert set(js["left_out"]["controllers"]) == {"lqr", "switching", "classic-hsmc"}
+    assert list(js["left_out"]["runs"]) == ["model: rotor_inertia"]
+    assert "not stabilizable" in js["notes"][0]
+    report = (tmp_path / "benchmark.md").read_text()
+    assert "## Left out" in report and "- controller lqr: the linearization" in report
+    assert "## Notes" in report

@@ -89,3 +89,24 @@ def test_coulomb_and_viscous_friction_dissipate_the_energy_they_should():
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match=r"already has parameter\(s\) \['b1'"):
         with_joint_losses(LOSSY)
+
+
+def test_without_a_single_actuated_joint_only_the_friction_is_added():
+    """The quadrotor stand (B = (1, 1)): no rotor inertia, and the friction's accelerations
+    are -D^-1 (b q' + fc tanh(q' / v0)) beside the nominal plant (D from the system,
+    solved with numpy)."""
+    stand = systems.get("quadrotor-stand")
+    lossy = with_joint_losses(stand)
+    assert "rotor_inertia" not in lossy.params
+    assert {"b1", "b2", "fc1", "fc2"} <= set(lossy.params)
+    rng = np.random.default_rng(1)
+    b, fc = np.array([0.2, 0.05]), np.array([0.03, 0.01])
+    p = lossy.param_vector({"b1": b[0], "b2": b[1], "fc1": fc[0], "fc2": fc[1]})
+    for _ in range(4):
+        x, u = rng.uniform(-0.5, 0.5, 4), rng.uniform(-1, 1)
+        np.testing.assert_allclose(lossy.dynamics(x, u), stand.dynamics(x, u), rtol=1e-12)
+        v = np.array([x[1], x[3]])
+        extra = -np.linalg.solve(stand.inertia(x), b * v + fc * np.tanh(v / COULOMB_SPEED))
+        got = lossy.dynamics(x, u, p) - stand.dynamics(x, u)
+        np.testing.assert_allclose(got[[1, 3]], extra, rtol=1e-9, atol=1e-13)
+        np.testing.assert_allclose(got[[0, 2]], 0.0, atol=0)

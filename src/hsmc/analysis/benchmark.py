@@ -72,6 +72,7 @@ import numpy as np
 from .. import control, systems
 from ..control import Controller
 from ..design.defaults import OUTER
+from ..design.linear import controllability, stabilizable
 from ..sim import disturbance as disturbances
 from ..sim import kernel_cache
 from ..sim.batch import run_batch
@@ -79,7 +80,7 @@ from ..sim.board import load as load_board
 from ..sim.board import presets
 from ..sim.imperfections import Imperfections
 from ..sim.kernel import DIVERGED, M_TV_U, SINGULAR, STATUS_NAMES
-from ..systems.losses import actuated_joint, with_joint_losses
+from ..systems.losses import rotor_joint, with_joint_losses
 from .stats import wilson_interval
 
 CATEGORIES = (
@@ -202,6 +203,12 @@ class BenchmarkResult:
         Per run: ``controller``, ``category``, ``value``, ``detail``, ``status``,
         ``success``, ``t_end``, ``final`` (n, 4): the NetCDF's variables.
     wall_s : float
+    left_out : dict
+        What cannot run on this system, and why: ``"controllers"`` (registered name -> why,
+        :func:`left_out_controllers`, whichever controllers were chosen) and ``"runs"`` (a
+        category's part -> why, :func:`left_out_runs`).
+    notes : list of str
+        What caps every controller's scores on this system (:func:`system_notes`).
     """
 
     system: str
@@ -215,6 +222,8 @@ class BenchmarkResult:
     seed: int
     outcomes: dict = field(repr=False, default_factory=dict)
     wall_s: float = 0.0
+    left_out: dict = field(default_factory=lambda: {"controllers": {}, "runs": {}})
+    notes: list = field(default_factory=list)
 
     @property
     def categories(self) -> tuple:
@@ -239,6 +248,8 @@ class BenchmarkResult:
             "protocol": self.protocol_used(),
             "seed": self.seed,
             "wall_s": round(self.wall_s, 2),
+            "left_out": {k: dict(v) for k, v in self.left_out.items()},
+            "notes": list(self.notes),
         }
 
     def protocol_used(self) -> dict:
@@ -372,21 +383,56 @@ def resolve(system, controllers) -> list:
 def default_controllers(system) -> list[str]:
     """Every registered controller that has defaults for ``system``: its own, or the defaults
     that belong to any plant (``hsmc.design.defaults``: both theorems placed for the plant,
-    LQR's weights), where they can be built for it."""
+    LQR's weights), where they can be built for it (:func:`left_out_controllers` says why
+    the others are not)."""
 
-    out = []
+    return _default_controllers(system)[0]
+
+
+def left_out_controllers(system) -> dict[str, str]:
+    """The registered controllers :func:`default_controllers` leaves out for ``system``,
+    each with why (no gains for it; a design that does not exist for it, e.g. an LQR gain
+    of a linearization that is not stabilizable)."""
+
+    return _default_controllers(system)[1]
+
+
+def _default_controllers(system) -> tuple[list[str], dict[str, str]]:
+    names, left = [], {}
     for n, spec in control.REGISTRY.items():
-        if system.name in spec.defaults:
-            out.append(n)
+        if system.name not in spec.defaults and "*" not in spec.defaults and n not in OUTER:
+            left[n] = f"no default gains for {system.name}"
             continue
-        if "*" not in spec.defaults and n not in OUTER:
-            continue
-        try:  # e.g. no placement, or a linearization that is not stabilizable: left out
+        try:
             control.get(n, system)
-        except ValueError:
+        except ValueError as e:
+            left[n] = str(e)
             continue
-        out.append(n)
-    return out
+        names.append(n)
+    return names, left
+
+
+def system_notes(system) -> list[str]:
+    """What caps every controller's scores on ``system``: a linearization that is not
+    stabilizable (no controller brings every state near the upright to it)."""
+
+    if stabilizable(system):
+        return []
+    return [
+        f"the linearization of {system.name} is not stabilizable (controllability rank "
+        f"{controllability(system).rank} of 4): no controller brings every state near the "
+        "upright to it; a run whose uncontrollable part starts away from 0 ends off the "
+        "upright and counts as a failure in every category"
+    ]
+
+
+def left_out_runs(system, protocol: Protocol) -> dict[str, str]:
+    """The runs of ``protocol`` that do not apply to ``system``, each with why: the
+    ``model`` category's rotor inertia on a system whose input drives no single joint
+    (:func:`hsmc.systems.losses.rotor_joint`)."""
+
+    j, why = rotor_joint(system)
+    return {"model: rotor_inertia": why} if protocol.rotor_inertia and j is None else {}
 
 
 def physical_parameters(system) -> list[str]:
@@ -421,11 +467,11 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
         )
     )
     losses, details, values = [], [], []
-    if protocol.rotor_inertia:
-        j = actuated_joint(system)
+    j, _ = rotor_joint(system)  # None: no rotor inertia (left_out_runs)
+    if protocol.rotor_inertia and j is not None:
         d_jj = float(system.inertia(np.zeros(4))[j, j])
     for key, factors, unit in (
-        ("rotor_inertia", protocol.rotor_inertia, None),
+        ("rotor_inertia", protocol.rotor_inertia if j is not None else (), None),
         ("viscous", protocol.viscous, scale),
         ("coulomb", protocol.coulomb, scale),
     ):
@@ -713,7 +759,9 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         raise ValueError(f"seed must be an integer, got {seed!r}")
     seed = int(seed)
     protocol = protocol or (QUICK if quick else FULL)
-    ctrls = resolve(system, default_controllers(system) if controllers is None else controllers)
+    usable, left = _default_controllers(system)
+    ctrls = resolve(system, usable if controllers is None else controllers)
+    left_out = {"controllers": left, "runs": left_out_runs(system, protocol)}
     names, seen = [], {}
     for c in ctrls:
         seen[c.name] = seen.get(c.name, 0) + 1
@@ -796,6 +844,8 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
         seed,
         out,
         time.perf_counter() - start,
+        left_out,
+        system_notes(system),
     )
 
 
@@ -833,6 +883,19 @@ def plot(result: BenchmarkResult, path=None):
     return fig
 
 
+def left_out_lines(left_out: dict) -> list[str]:
+    """One line per controller or run left out (``BenchmarkResult.left_out``), with why."""
+    return [
+        f"{what} {name}: {why}"
+        for what, key in (("controller", "controllers"), ("runs", "runs"))
+        for name, why in left_out.get(key, {}).items()
+    ]
+
+
+def _section(title: str, lines: list[str]) -> list[str]:
+    return [f"## {title}", "", *(f"- {line}" for line in lines), ""] if lines else []
+
+
 def markdown(result: BenchmarkResult) -> str:
     """The report of ``--out DIR``: protocol, scores, nominal metrics."""
     p = result.protocol_used()
@@ -853,6 +916,8 @@ def markdown(result: BenchmarkResult) -> str:
         "",
         result.nominal_table(),
         "",
+        *_section("Notes", result.notes),
+        *_section("Left out", left_out_lines(result.left_out)),
         "## Protocol",
         "",
         "```",
@@ -879,4 +944,9 @@ __all__ = [
     "told",
     "untold",
     "losses_plant",
+    "default_controllers",
+    "left_out_controllers",
+    "left_out_runs",
+    "left_out_lines",
+    "system_notes",
 ]

@@ -141,6 +141,10 @@ def benchmark_cmd(
             f"{num(m['control_energy'], '.3g')}, TV(u) {num(m['total_variation_u'], '.3g')} N m",
             highlight=False,
         )
+    for note in res.notes:
+        console.print(f"  note: {note}", highlight=False)
+    for line in bm.left_out_lines(res.left_out):
+        console.print(f"  left out: {line}", highlight=False)
     if out_dir is not None:
         err_console.print(f"wrote {', '.join(summary['out'])}", highlight=False)
 

@@ -6,6 +6,10 @@ default (the system itself, to round-off)::
     D[j, j] += rotor_inertia                      (j: the actuated joint)
     D q'' + C q' + G + b_i q_i' + fc_i tanh(q_i' / COULOMB_SPEED) = B u
 
+A system whose input drives no single joint (``B`` not one constant nonzero entry: the
+quadrotor stand's ``B = (1, 1)``) has no joint for a rotor to sit on: it gets the four
+friction parameters only (:func:`rotor_joint` says why).
+
 ``rotor_inertia`` [kg m^2] is the motor's rotor inertia reflected to the actuated joint
 (times the gear ratio squared); ``b1, b2`` [N m s/rad] viscous and ``fc1, fc2`` [N m]
 Coulomb friction on ``q1, q2``. The Coulomb term is the sign of the joint's rate smoothed
@@ -31,6 +35,15 @@ LOSS_UNITS = {
 }
 
 
+def rotor_joint(system: MechanicalSystem) -> tuple[int | None, str]:
+    """``(j, "")`` with ``j`` the joint the input drives (:func:`actuated_joint`), or
+    ``(None, why)`` when there is none (then no rotor inertia is modelled)."""
+    try:
+        return actuated_joint(system), ""
+    except ValueError as e:
+        return None, str(e)
+
+
 def actuated_joint(system: MechanicalSystem) -> int:
     """The index (0: q1, 1: q2) of the joint the input drives, or ValueError when ``B`` is
     not one constant nonzero entry (a rotor then has no single joint to sit on)."""
@@ -47,23 +60,25 @@ def actuated_joint(system: MechanicalSystem) -> int:
 
 def with_joint_losses(system: MechanicalSystem) -> MechanicalSystem:
     """``system`` with the rotor's inertia and joint friction as parameters (module
-    docstring), all 0: set them with ``param_vector`` / ``with_params``.
+    docstring), all 0: set them with ``param_vector`` / ``with_params``. Without a single
+    actuated joint (:func:`rotor_joint`) the friction only: no ``rotor_inertia``.
 
     Raises
     ------
     ValueError
-        When the system already has a parameter of those names, or no single actuated
-        joint (:func:`actuated_joint`).
+        When the system already has a parameter of those names.
     """
     import sympy as sp
 
     clash = sorted(set(LOSS_UNITS) & set(system.params))
     if clash:
         raise ValueError(f"{system.name} already has parameter(s) {clash}")
-    j = actuated_joint(system)
+    j, _ = rotor_joint(system)
+    units = {k: v for k, v in LOSS_UNITS.items() if j is not None or k != "rotor_inertia"}
     ir, b1, b2, fc1, fc2 = sp.symbols(" ".join(LOSS_UNITS), real=True)
     D = sp.Matrix(system.D)
-    D[j, j] = D[j, j] + ir
+    if j is not None:
+        D[j, j] = D[j, j] + ir
     dq = system.dq
     friction = sp.Matrix(
         [
@@ -79,11 +94,13 @@ def with_joint_losses(system: MechanicalSystem) -> MechanicalSystem:
         system.C,
         sp.Matrix(system.G) + friction,
         system.B,
-        {**system.params, **dict.fromkeys(LOSS_UNITS, 0.0)},
+        {**system.params, **dict.fromkeys(units, 0.0)},
         equilibrium=system.equilibrium,
         x1=system.x1,
-        description=f"{system.description}; with rotor inertia and joint friction",
-        units={**system.units, **LOSS_UNITS},
+        description=f"{system.description}; with "
+        + ("rotor inertia and " if j is not None else "")
+        + "joint friction",
+        units={**system.units, **units},
         revolute=system.revolute,
         coordinate_names=system.coordinate_names,
         coordinate_units=system.coordinate_units,
@@ -112,4 +129,4 @@ def _plain_affine(system: MechanicalSystem) -> tuple:
     return (f[i], f[1 - i], g[i], g[1 - i])
 
 
-__all__ = ["COULOMB_SPEED", "LOSS_UNITS", "actuated_joint", "with_joint_losses"]
+__all__ = ["COULOMB_SPEED", "LOSS_UNITS", "actuated_joint", "rotor_joint", "with_joint_losses"]
