@@ -22,6 +22,7 @@ import numpy as np
 
 from .control.hierarchical import advance_desired
 from .sim import disturbance as disturbances
+from .sim import kernel_cache
 from .sim.compose import build
 from .sim.simulate import SingularLaw, steps
 
@@ -167,7 +168,8 @@ def controller_iosys(controller, *, dt: float | None = None, name: str = "contro
     k = build(
         controller.model.affine_kernel, spec.law, spec.advance, disturbances.make(None).kernel, jit
     )
-    p_model, gains = controller.model.p, controller.gains_vector
+    p_model = controller.model.p
+    gains = kernel_cache.kernel_gains(spec.law, spec.advance, controller.gains_vector)
 
     def law(t, z, y):
         u, zeta, _, _, code = k.control(t, y[0], y[1], y[2], y[3], z[0], z[1], p_model, gains)

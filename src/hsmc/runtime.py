@@ -34,6 +34,7 @@ import numpy as np
 from .control.controller import Controller
 from .control.hierarchical import advance_desired
 from .sim import disturbance as disturbances
+from .sim import kernel_cache
 from .sim.compose import build
 from .sim.estimators import N_EST_STATE, Estimator, estimate
 from .sim.kernel import TWO_PI
@@ -164,7 +165,7 @@ class RuntimeController:
         self._control = kernels.control
         self._advance = spec.advance
         self._p_model = controller.model.p
-        self._gains = controller.gains_vector
+        self._gains = kernel_cache.kernel_gains(spec.law, spec.advance, controller.gains_vector)
         self._estimator(estimator, period, quantum)
         self.x5 = self.x6 = math.nan
         self._reset_clock()

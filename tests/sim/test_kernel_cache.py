@@ -63,7 +63,7 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     loop = kernel_cache.load_loop(*_pieces())  # from an empty cache: numba compiles too
     assert loop is not None, "the ahead-of-time library could not be built"
     err = capfd.readouterr().err
-    notice = "hsmc: compiling the pendubot pfl-smc kernel once, about "
+    notice = "hsmc: compiling the pendubot built-in laws kernel once, about "
     assert err.count(notice) == 1 and err.count("\n") == 1, err  # one line for both parts
     times = json.loads((cache / "compile-times.json").read_text())
     assert times["jit+aot"] > 0
@@ -213,9 +213,11 @@ def _fail():
     raise RuntimeError("no compiler today")
 
 
-def _simulate_briefly(law):
+def _simulate_briefly(system, law):
     """A job of compile_ahead (run in a worker process): a few steps of ``law``'s loop."""
-    simulate(PEND, control.get(law, PEND), X0, t_final=0.01, dt=1e-3)
+    plant = systems.get(system)
+    simulate(plant, control.get(law, plant), control.paper_x0(system, law), t_final=0.01,
+             dt=1e-3)  # fmt: skip
 
 
 @pytest.mark.slow  # two kernels compiled from an empty cache in two fresh processes
@@ -224,31 +226,36 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
 
     monkeypatch.setattr(mechanical, "_SAID", set())
     compose.build.cache_clear()  # kernels built by earlier tests, from another cache
-    laws = ("pfl-smc", "smc-smc")
     piece = make("none").piece
-    jobs = [
-        ((PEND.affine_kernel, control.REGISTRY[n].law, control.REGISTRY[n].advance, piece),
-         f"pendubot {n}", _simulate_briefly, (n,))
-        for n in laws
-    ]  # fmt: skip
+
+    def job(system, law, fn=_simulate_briefly):
+        spec = control.REGISTRY[law]
+        pieces = (systems.get(system).affine_kernel, spec.law, spec.advance, piece)
+        return pieces, f"{system} {law}", fn, (system, law) if fn is _simulate_briefly else ()
+
+    runs = [("pendubot", "pfl-smc"), ("furuta", "pfl-smc")]
+    jobs = [job(*r) for r in runs]
     # a job that fails in its worker: said, and the worker's next job still runs
-    lqr = control.REGISTRY["lqr"]
-    broken = ((PEND.affine_kernel, lqr.law, lqr.advance, piece), "pendubot lqr", _fail, ())
+    broken = job("acrobot", "lqr", _fail)
     capfd.readouterr()
-    # the same kernel asked twice: compiled once; two workers, however busy the machine is
-    assert kernel_cache.compile_ahead([jobs[0], broken, jobs[1], jobs[0]], workers=2) == 3
+    # the same kernel asked twice (and another built-in law on the same system: the same
+    # module of every built-in law): compiled once; two workers, however busy the machine is
+    asked = [jobs[0], broken, jobs[1], jobs[0], job("pendubot", "smc-smc")]
+    assert kernel_cache.compile_ahead(asked, workers=2) == 3
     err = capfd.readouterr().err
     assert err.count("\n") == 2, err
-    assert "compiling 3 kernels once (pendubot pfl-smc, pendubot lqr, pendubot smc-smc)" in err
-    assert "compiling ahead failed for pendubot lqr: RuntimeError: no compiler today" in err
+    want = "compiling 3 kernels once (pendubot built-in laws, acrobot built-in laws, furuta"
+    assert want in err
+    assert "compiling ahead failed for acrobot built-in laws: RuntimeError: no compiler" in err
     assert json.loads((cache / "compile-times.json").read_text())["ahead"] > 0
-    for n in laws:  # each compiled by a worker and vouched for: loaded here, not compiled
-        simulate(PEND, control.get(n, PEND), X0, t_final=0.01, dt=1e-3)
-        stem = kernel_cache._named(kernel_affine(PEND.affine_kernel), control.REGISTRY[n].law,
-                                   control.REGISTRY[n].advance, piece)[1]  # fmt: skip
+    for system, law in [*runs, ("pendubot", "smc-smc")]:  # compiled by a worker, vouched for
+        _simulate_briefly(system, law)  # loaded here, not compiled
+        spec = control.REGISTRY[law]
+        affine = kernel_affine(systems.get(system).affine_kernel)
+        stem = kernel_cache._named(affine, spec.law, spec.advance, piece)[1]
         loop = kernel_cache._LOADED[stem].loop
-        assert sum(loop.stats.cache_misses.values()) == 0, n
-        assert sum(loop.stats.cache_hits.values()) == 1, n
+        assert sum(loop.stats.cache_misses.values()) == 0, system
+        assert sum(loop.stats.cache_hits.values()) >= 1, system
     assert capfd.readouterr().err == ""  # no second notice: nothing compiled here
     assert kernel_cache.compile_ahead(jobs, workers=2) == 0  # all compiled: no workers
 
@@ -256,10 +263,11 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
 def test_compile_ahead_workers_from_the_environment(cache, monkeypatch):
     piece = make("none").piece
     never = []
+    lqr = control.REGISTRY["lqr"]
     jobs = [
-        ((PEND.affine_kernel, control.REGISTRY[n].law, control.REGISTRY[n].advance, piece),
-         f"pendubot {n}", never.append, (n,))
-        for n in ("lqr", "classic-hsmc")
+        ((systems.get(n).affine_kernel, lqr.law, lqr.advance, piece), f"{n} lqr",
+         never.append, (n,))
+        for n in ("pendubot", "furuta")
     ]  # fmt: skip
     monkeypatch.setenv("HSMC_COMPILE_WORKERS", "two")
     with pytest.raises(ValueError, match="HSMC_COMPILE_WORKERS must be a whole number.*'two'"):

@@ -172,10 +172,16 @@ def test_kernel_cache_is_verified_before_use(tmp_path, monkeypatch):
     mod = kernel_cache.load(*pieces)
     assert mod is not None and (d / f"{stem}.py").read_text() == text
     assert not planted.exists()
-    # another law's source is another key
+    # another built-in law is the same module (every built-in law in one, chosen at run
+    # time); the lanes kernel's module holds one law: another law's is another key
     other = kernel_cache.generated_text(PEND.affine_kernel, _smc_law(), CTRL.spec.advance,
                                         _none_kernel())  # fmt: skip
-    assert kernel_cache.key_of(*other) != kernel_cache.key_of(text, modules)
+    assert kernel_cache.key_of(*other) == kernel_cache.key_of(text, modules)
+    lanes = [kernel_cache.generated_text(PEND.affine_kernel, law, CTRL.spec.advance,
+                                         _none_kernel(), lanes=True)
+             for law in (CTRL.spec.law, _smc_law())]  # fmt: skip
+    assert kernel_cache.key_of(*lanes[0]) != kernel_cache.key_of(*lanes[1])
+    assert kernel_cache.key_of(*lanes[0]) != kernel_cache.key_of(text, modules)
     # a piece that cannot be imported by name is not cached (compiled for the process)
     assert kernel_cache.load(PEND.affine_kernel, lambda *a: a, CTRL.spec.advance,
                              _none_kernel()) is None  # fmt: skip

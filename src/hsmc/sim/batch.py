@@ -24,7 +24,7 @@ import numpy as np
 from . import disturbance as disturbances
 from . import kernel_cache
 from .closed_loop import LANES
-from .compose import build
+from .compose import build, build_lanes
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -325,7 +325,12 @@ def run_batch(
     P_model = _rows(
         model_p if model_params is None else model_params, n, model_p.size, "model_params"
     )
+    pieces = (system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece)
     G = _rows(gv if gains is None else gains, n, gv.size, "gains")
+    # with the law's mark among the built-in laws (kernel_cache.kernel_gains), still one
+    # shared row where it was one
+    G = kernel_cache.kernel_gains(*pieces[1:3], G[:1] if G.strides[0] == 0 else G)
+    G = np.broadcast_to(G, (n, G.shape[1]))
     DP = _rows(dist.dp if dp is None else dp, n, dist.dp.size, "dp")
     # the rows the one built-in piece reads (kind first): one shared row stays one row
     KDP = dist.kernel_dp(DP[:1] if DP.strides[0] == 0 else DP)
@@ -333,14 +338,6 @@ def run_batch(
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
-    runner = build_batch(
-        system.affine_kernel,
-        controller.spec.law,
-        controller.spec.advance,
-        dist.piece,
-        use_jit,
-        parallel,
-    )
     revolute = revolute_of(system)
     run = settings(
         dt, n_sub, n_samples, converge_tol, diverge_bound, settle_tol, stop_on_converge, revolute
@@ -372,9 +369,7 @@ def run_batch(
                 "torque noise)"
             )
     if groups is not None:
-        kernels = build(
-            system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece, True
-        )
+        kernels = build_lanes(*pieces)
         if kernels.run_batch_lanes in _NO_LANES:
             groups = None
     if groups is not None:
@@ -406,6 +401,9 @@ def run_batch(
                     progress(done)
             if groups is None:
                 break
+    if groups is None:
+        runner = build_batch(*pieces, use_jit, parallel)
+        kernels = build(*pieces, use_jit)
     for a in range(0, n, block) if groups is None else ():
         b = min(n, a + block)
         sl = slice(a, b)
@@ -426,10 +424,7 @@ def run_batch(
         )
         if progress is not None:
             progress(b)
-    kernels = build(
-        system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece, use_jit
-    )
-    if kernels.jit:
+    if kernels.jit:  # the module that ran
         kernel_cache.seal(kernels.module)
     info = {
         "system": system.name,

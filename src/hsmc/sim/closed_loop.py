@@ -3,7 +3,9 @@
 This module is a template: its functions call ``affine``, ``law``, ``advance`` and
 ``disturbance`` (and the batch runner ``prange``) as globals, which
 :func:`hsmc.sim.compose.build` binds to a system's affine form, a control law, its internal
-state update and a disturbance kernel. The plain path runs a fresh instance of this module
+state update (called with the gains too, ``advance(x5, x6, zeta, h, gains)``: a module of
+every built-in law picks the law's own by the index the gains carry) and a disturbance
+kernel. The plain path runs a fresh instance of this module
 with the plain pieces bound; the compiled path runs the same text, followed by the pieces
 and their compilation, as one generated module that numba caches on disk
 (:mod:`hsmc.sim.kernel_cache`). There is no other copy of these equations.
@@ -336,7 +338,7 @@ def loop(x0, case, run, par, board, out, rec):
         if abs(uc) > hw[H_PEAK_COMMAND]:
             hw[H_PEAK_COMMAND] = abs(uc)
         x1, x2, x3, x4, ua = held_period(t, x1, x2, x3, x4, u, ua, n_sub, dt, tau, p_plant, dp)
-        x5, x6 = advance(x5, x6, zeta, tc)
+        x5, x6 = advance(x5, x6, zeta, tc, gains)
         u_prev = u
     fin = out.final
     fin[0], fin[1], fin[2], fin[3], fin[4], fin[5] = x1, x2, x3, x4, x5, x6
@@ -483,7 +485,7 @@ def _sample_lanes(L, na, run, par, u_max):
         L[R_K, i] = k + 1.0 if going else k
         L[R_U, i] = u
         # the internal state over the hold (RK4 does not read it): where loop moves it
-        y5, y6 = advance(x5, x6, zeta, tc)
+        y5, y6 = advance(x5, x6, zeta, tc, gains)
         L[R_X + 4, i] = y5 if going else x5
         L[R_X + 5, i] = y6 if going else x6
     return running

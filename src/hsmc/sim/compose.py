@@ -29,6 +29,25 @@ def _namespace(mod, jit) -> SimpleNamespace:
     return SimpleNamespace(**{n: getattr(mod, n) for n in names}, jit=jit, module=mod)
 
 
+def _with_gains(advance):
+    """``advance(x5, x6, zeta, h)`` as the template calls it, with the gains (unused: the
+    law's own update; a module of every built-in law picks one by them)."""
+
+    def advance_with_gains(x5, x6, zeta, h, gains):
+        return advance(x5, x6, zeta, h)
+
+    return advance_with_gains
+
+
+@lru_cache(maxsize=64)
+def build_lanes(affine, law, advance, disturbance) -> SimpleNamespace:
+    """:func:`build`'s compiled kernels from the module of this law alone (the lanes kernel,
+    ``run_batch_lanes``, vectorizes across cases over one law: :func:`build`'s module of
+    every built-in law chooses the law at run time, which keeps the lanes scalar)."""
+    mod = kernel_cache.load(kernel_affine(affine), law, advance, disturbance, lanes=True)
+    return build(affine, law, advance, disturbance) if mod is None else _namespace(mod, True)
+
+
 @lru_cache(maxsize=64)
 def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespace:
     """Compose the closed-loop kernels of :mod:`hsmc.sim.closed_loop` over four pieces.
@@ -52,7 +71,11 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         The template's functions (``loop``, ``run_batch``, ``run_batch_serial``, ``rk4``,
         ``control``...), ``jit`` and ``module``. Compiled, they come from the on-disk
         cache of :mod:`hsmc.sim.kernel_cache` when the four pieces are importable functions
-        (every built-in law and disturbance), else they are compiled for this process.
+        (every built-in law and disturbance), else they are compiled for this process. A
+        built-in law's compiled kernels are the module of every built-in law on this
+        system and disturbance (one compilation for all): they take the gains with the
+        law's index appended (:func:`hsmc.sim.kernel_cache.kernel_gains`); its lanes
+        kernel is :func:`build_lanes`'s.
     """
     affine = kernel_affine(affine)
     if jit:
@@ -61,7 +84,8 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
             return _namespace(mod, True)
     mod = template_instance()
     if not jit:
-        mod.affine, mod.law, mod.advance, mod.disturbance = affine, law, advance, disturbance
+        mod.affine, mod.law, mod.disturbance = affine, law, disturbance
+        mod.advance = _with_gains(advance)
         mod.run_batch_serial = mod.run_batch
         return _namespace(mod, False)
     numba = load_numba()
@@ -70,9 +94,10 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     def njit(fn, **kw):
         return numba.njit(fn, **{**NJIT_OPTIONS, **kw})
 
-    mod.affine, mod.law, mod.advance, mod.disturbance = (
+    mod.affine, mod.law, jit_advance, mod.disturbance = (
         numba.njit(f, **PIECE_OPTIONS) for f in (affine, law, advance, disturbance)
     )
+    mod.advance = numba.njit(_with_gains(jit_advance), **PIECE_OPTIONS)
     mod.prange = numba.prange
     for name in PIECES:
         setattr(mod, name, numba.njit(getattr(mod, name), **PIECE_OPTIONS))

@@ -41,6 +41,9 @@ from ..jit import JITABLE_OPTIONS, register_jitable
 
 #: Run status codes.
 FINISHED, CONVERGED, DIVERGED, SINGULAR = 0, 1, 2, 3
+#: The law code of a module of every built-in law called with gains that carry no law's
+#: mark (``hsmc.sim.kernel_cache.kernel_gains``): no law runs, the run stops and says so.
+NO_LAW_MARK = 99
 STATUS_NAMES = {
     FINISHED: "finished",
     CONVERGED: "converged",

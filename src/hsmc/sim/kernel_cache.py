@@ -50,6 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import control
+from ..control.hierarchical import N_TAIL
 from ..jit import numba as load_numba
 from ..systems.mechanical import say_once, write_cache_file
 from . import native_loop
@@ -92,11 +94,73 @@ def _source_file(module: str) -> bytes:
     return Path(path).read_bytes() if path else b""
 
 
-def generated_text(affine, law, advance, disturbance) -> tuple[str, list[str]] | None:
+def law_set(law, advance) -> tuple[tuple, int] | None:
+    """``(pairs, index)``: every built-in law with its internal-state update (``(law,
+    advance)`` of each controller hsmc registers itself, in the order of their names) and
+    the place of ``(law, advance)`` among them; None for a law of one's own. One kernel
+    module of a system and disturbance holds them all, the law chosen at run time by its
+    index: a command that runs several laws compiles once (``hsmc reproduce``, ``hsmc
+    benchmark``), not once a law."""
+    specs = sorted(
+        (s for s in control.REGISTRY.values() if s.law.__module__.startswith("hsmc.control.")),
+        key=lambda s: s.name,
+    )
+    pairs = tuple(dict.fromkeys((s.law, s.advance) for s in specs))
+    return (pairs, pairs.index((law, advance))) if (law, advance) in pairs else None
+
+
+def kernel_gains(law, advance, gains) -> np.ndarray:
+    """The gains vector a compiled kernel takes for this law: ``gains`` with the law's mark
+    ``LAW_MARK - index`` (its index among the built-in laws, :func:`law_set`) inserted
+    before the tail that every built-in law's vector ends with
+    (:data:`hsmc.control.hierarchical.N_TAIL` entries, read from the end), where the
+    module's dispatcher reads it: a law reads its own entries from the start and the tail
+    from the end, so the plain path and a module of one law pass over it. ``gains``
+    itself for a law of one's own. ``gains`` (n_g,) or (n, n_g)."""
+    found = law_set(law, advance)
+    gains = np.asarray(gains, dtype=np.float64)
+    if found is None:
+        return gains
+    mark = np.full(gains.shape[:-1] + (1,), LAW_MARK - found[1])
+    return np.concatenate([gains[..., :-N_TAIL], mark, gains[..., -N_TAIL:]], axis=-1)
+
+
+#: The marks of the built-in laws in the gains' last entry (:func:`kernel_gains`): far from
+#: any gain, so gains without one meet no law but the dispatcher's refusal (NO_LAW_MARK).
+LAW_MARK = -1.0e6
+
+
+def _set_dispatch(n: int) -> list[str]:
+    """The module's ``law`` and ``advance`` over the ``n`` built-in laws imported as
+    ``_law_<i>`` and ``_advance_<i>``: the one whose mark (:func:`kernel_gains`) is the
+    gains vector's entry before its tail (a run-time branch a sample, not a compilation a law); no
+    mark, the law answers the code ``NO_LAW_MARK`` (the run stops and says so)."""
+    lines = []
+    for name, args, none in (
+        ("law", "t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains",
+         "math.nan, 0.0, math.nan, math.nan, NO_LAW_MARK"),
+        ("advance", "x5, x6, zeta, h", "x5, x6"),
+    ):  # fmt: skip
+        lines += [f"def _{name}_set({args}{', gains' if name == 'advance' else ''}):",
+                  f"    k = gains[len(gains) - {N_TAIL + 1}]"]  # fmt: skip
+        for i in range(n):
+            lines += [f"    if k == {LAW_MARK - i!r}:", f"        return _{name}_{i}({args})"]
+        lines += [f"    return {none}", "", ""]
+    return lines
+
+
+def generated_text(affine, law, advance, disturbance, lanes: bool = False):
     """The module text for these pieces and the modules whose source determines it, or None
-    when a piece cannot be imported by name (then the caller compiles for the process)."""
+    when a piece cannot be imported by name (then the caller compiles for the process).
+
+    A built-in law (:func:`law_set`) gets the module of every built-in law on this system
+    and disturbance, its index a run-time entry of the gains (:func:`kernel_gains`), except
+    with ``lanes``: the lanes kernel vectorizes across cases only over one law (a branch in
+    its lane loops keeps it scalar: 2.9 times slower), so its module holds that law alone."""
     affine_src = getattr(affine, "__hsmc_source__", None)
-    refs = [_importable(f) for f in (law, advance, disturbance)]
+    found = None if lanes else law_set(law, advance)
+    pairs = found[0] if found else ((law, advance),)
+    refs = [_importable(f) for pair in pairs for f in pair] + [_importable(disturbance)]
     if affine_src is None or any(r is None for r in refs):
         return None
     import hsmc.sim.closed_loop as template
@@ -113,19 +177,32 @@ def generated_text(affine, law, advance, disturbance) -> tuple[str, list[str]] |
         "",
         "_numba = _load_numba()  # with hsmc's helpers registered",
     ]
-    aliases = ("_law_fn", "_advance_fn", "_disturbance_fn")
-    for (mod, name), alias in zip(refs, aliases, strict=True):
-        lines.append(f"from {mod} import {name} as {alias}  # noqa: E402")
+    for i in range(len(pairs)):
+        for (mod, name), kind in zip(refs[2 * i : 2 * i + 2], ("law", "advance"), strict=True):
+            lines.append(f"from {mod} import {name} as _{kind}_fn_{i}  # noqa: E402")
+    mod, name = refs[-1]
+    lines.append(f"from {mod} import {name} as _disturbance_fn  # noqa: E402")
     lines += ["", "", affine_src.replace("def affine(", "def _affine_fn(", 1).rstrip(), ""]
     lines += [
         f"_OPTIONS = {NJIT_OPTIONS!r}",
         f"_PIECE = {PIECE_OPTIONS!r}",
         "affine = _numba.njit(**_PIECE)(_affine_fn)",
-        "law = _numba.njit(**_PIECE)(_law_fn)",
-        "advance = _numba.njit(**_PIECE)(_advance_fn)",
         "disturbance = _numba.njit(**_PIECE)(_disturbance_fn)",
         "prange = _numba.prange",
     ]
+    for i in range(len(pairs)):
+        lines += [f"_law_{i} = _numba.njit(**_PIECE)(_law_fn_{i})",
+                  f"_advance_{i} = _numba.njit(**_PIECE)(_advance_fn_{i})"]  # fmt: skip
+    if found:
+        lines += ["from hsmc.sim.kernel import NO_LAW_MARK  # noqa: E402", "", ""]
+        lines += _set_dispatch(len(pairs))
+        lines += ["law = _numba.njit(**_PIECE)(_law_set)",
+                  "advance = _numba.njit(**_PIECE)(_advance_set)"]  # fmt: skip
+    else:
+        # the template passes the gains to advance (a module of every law needs them)
+        lines += ["", "", "def _advance_one(x5, x6, zeta, h, gains):",
+                  "    return _advance_0(x5, x6, zeta, h)", "", "",
+                  "law = _law_0", "advance = _numba.njit(**_PIECE)(_advance_one)"]  # fmt: skip
     lines += [f"{n} = _numba.njit(**_PIECE)({n})" for n in PIECES]
     lines.append("run_batch_serial = _numba.njit(**_OPTIONS)(run_batch)")
     lines += [f"{n} = _numba.njit(cache=True, **_OPTIONS)({n})" for n in ENTRIES[:-1]]
@@ -233,9 +310,10 @@ def seal(module) -> None:
 _FIRST_GUESS = 20.0
 
 
-def _label(affine, law, disturbance) -> str:
-    """``"pendubot pfl-smc"`` (``"... with the paper-sin disturbance"``): the system's name
-    (:data:`.mechanical.AFFINE_NAMES`) and the law's, for the compile notice."""
+def _label(affine, law, disturbance, advance=None, lanes: bool = False) -> str:
+    """``"pendubot pfl-smc"`` (``"... with the paper-sin disturbance"``; ``"pendubot
+    built-in laws"`` for the module of every built-in law, :func:`law_set`): the system's
+    name (:data:`.mechanical.AFFINE_NAMES`) and the law's, for the compile notice."""
     from ..systems.mechanical import AFFINE_NAMES
     from .kernel import kernel_affine
 
@@ -243,11 +321,13 @@ def _label(affine, law, disturbance) -> str:
         (n for f, n in list(AFFINE_NAMES.items()) if f is affine or kernel_affine(f) is affine),
         "a user system's",
     )
-    control = sys.modules.get("hsmc.control")
-    specs = getattr(control, "REGISTRY", {}).values()
-    name = next((spec.name for spec in specs if spec.law is law), None)
+    name = next((spec.name for spec in control.REGISTRY.values() if spec.law is law), None)
     if name is None:
         name = getattr(law, "__module__", "law").rsplit(".", 1)[-1].replace("_", "-")
+    if not lanes and law_set(law, advance) is not None:
+        name = "built-in laws"
+    elif lanes:
+        name += " lanes"
     dist = getattr(disturbance, "__name__", "").strip("_").replace("_", "-")
     # ``builtin`` is every built-in disturbance at once (its kind is a run-time argument)
     named = dist and dist not in ("none", "builtin")
@@ -281,23 +361,24 @@ def _notice(what: str, kind: str) -> None:
     say_once(f"compiling the {what} kernel once, about {_guess(kind):.0f} s ({cache_dir()})")
 
 
-def _named(affine, law, advance, disturbance) -> tuple[str, str] | None:
+def _named(affine, law, advance, disturbance, lanes: bool = False) -> tuple[str, str] | None:
     """``(text, stem)`` of the cached module for these pieces, or None when the cache is off
     or a piece cannot be imported by name."""
     if os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
         return None
-    gen = generated_text(affine, law, advance, disturbance)
+    gen = generated_text(affine, law, advance, disturbance, lanes)
     if gen is None:
         return None
     text, modules = gen
     return text, f"hsmc_loop_{key_of(text, modules)}"
 
 
-def load(affine, law, advance, disturbance):
+def load(affine, law, advance, disturbance, lanes: bool = False):
     """The compiled closed-loop module for these pieces (from the disk cache, written there
     first if needed), or None when they cannot be cached (a piece not importable by name,
-    the cache off or not writable)."""
-    named = _named(affine, law, advance, disturbance)
+    the cache off or not writable). A built-in law's is the module of every built-in law
+    (:func:`generated_text`; ``lanes``: of that law alone, for the lanes kernel)."""
+    named = _named(affine, law, advance, disturbance, lanes)
     if named is None:
         return None
     text, stem = named
@@ -327,7 +408,7 @@ def load(affine, law, advance, disturbance):
     module.__hsmc_cache__ = {"dir": directory, "stem": stem, "sealed_misses": 0}
     if not _numba_files(directory, stem):  # nothing compiled yet: the first call compiles
         if not _QUIET:
-            _notice(_label(affine, law, disturbance), "jit")
+            _notice(_label(affine, law, disturbance, advance, lanes), "jit")
         module.__hsmc_cache__["compiling_since"] = time.perf_counter()
     _LOADED[stem] = module
     return module
@@ -560,7 +641,7 @@ def load_loop(affine, law, advance, disturbance):
             return None
         global _QUIET
         kind = "jit+aot" if not _numba_files(cache_dir(), stem) else "aot"
-        _notice(_label(affine, law, disturbance), kind)
+        _notice(_label(affine, law, disturbance, advance), kind)
         t0, _QUIET = time.perf_counter(), True  # one notice for the build and its numba part
         try:
             so.parent.mkdir(parents=True, exist_ok=True)
@@ -737,6 +818,8 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         if named is None or named[1] in seen or _numba_files(cache_dir(), named[1]):
             continue  # not cacheable, asked already, or compiled
         seen.add(named[1])
+        if law_set(*rest[:2]) is not None:  # the module of every built-in law
+            label = _label(kernel_affine(affine), rest[0], rest[2], rest[1])
         todo.append((label, fn, args))
     if len(todo) < 2:
         return 0

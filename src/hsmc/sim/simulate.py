@@ -19,6 +19,7 @@ from .kernel import (
     DIVERGED,
     FINISHED,
     N_HW,
+    NO_LAW_MARK,
     SINGULAR,
     STATUS_NAMES,
     TWO_PI,
@@ -106,6 +107,11 @@ def singular_reason(controller, x, code) -> str:
         return (
             f"singular set: |alpha g2/g1 + 1| = {abs(den):.3g} below {tol:g} at {where} "
             "(zeta divides by it)"
+        )
+    if code == NO_LAW_MARK:  # a caller's bug, not the plant's: said as one
+        return (
+            f"the compiled kernel of every built-in law got gains without {controller.name}'s "
+            "mark (hsmc.sim.kernel_cache.kernel_gains): no law ran"
         )
     what = controller.spec.singular_codes.get(code, f"law code {code}")
     return f"singular set: {what} at {where}"
@@ -310,7 +316,8 @@ def simulate(
     X, Y = np.empty((n_rec_max, 6)), np.empty((n_rec_max, 4))
     rec = Record(True, int(record_every), T, X, Y, U, Uc, s, S)
     out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
-    par = Params(p_plant, p_model, controller.gains_vector, dist.kernel_dp())
+    gains = kernel_cache.kernel_gains(*pieces[1:3], controller.gains_vector)
+    par = Params(p_plant, p_model, gains, dist.kernel_dp())
     status, code, _, n_rec = (loop or k.loop)(z0, 0, run, par, board, out, rec)
     if k is not None and k.jit:
         kernel_cache.seal(k.module)
