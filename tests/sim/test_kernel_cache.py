@@ -300,3 +300,33 @@ def test_idle_cpus_are_what_the_cpus_did_over_the_window(monkeypatch):
     # the real file, where there is one: a count of this machine's CPUs
     monkeypatch.undo()
     assert 1 <= kernel_cache._idle_cpus(window=0.05) <= (os.cpu_count() or 1)
+
+
+def test_the_module_of_every_built_in_law_runs_the_law_its_gains_mark():
+    """Every built-in law through the one compiled module of the pendubot (its mark in the
+    gains) gives the plain path's run of that law alone; gains without a mark meet no law:
+    the loop answers NO_LAW_MARK, and simulate's reason names it."""
+    from hsmc.sim.kernel import NO_LAW_MARK
+    from hsmc.sim.simulate import singular_reason
+
+    stems = set()
+    for name, spec in control.REGISTRY.items():
+        ctrl = control.get(name, PEND)
+        x0 = control.paper_x0("pendubot", name)
+        fast = simulate(PEND, ctrl, x0, t_final=0.5, dt=1e-3)
+        plain = simulate(PEND, ctrl, x0, t_final=0.5, dt=1e-3, jit=False)
+        np.testing.assert_allclose(fast.x, plain.x, rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(fast.u, plain.u, rtol=0, atol=1e-10, err_msg=name)
+        found = kernel_cache.law_set(spec.law, spec.advance)
+        assert found is not None and found[0][found[1]] == (spec.law, spec.advance)
+        stems.add(kernel_cache._named(kernel_affine(PEND.affine_kernel), spec.law,
+                                      spec.advance, make("none").piece)[1])  # fmt: skip
+    assert len(stems) == 1  # one module for them all
+    k = compose.build(PEND.affine_kernel, CTRL.spec.law, CTRL.spec.advance, make("none").piece)
+    run = settings(1e-3, 1, 10, 1e-3, 1e2, 1e-2, False, (True, True))
+    out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
+    par = Params(PEND.p, PEND.p, CTRL.gains_vector, make("none").kernel_dp())
+    z0 = np.array([*X0, X0[0], X0[1]])
+    _, code, n, _ = k.loop(z0, 0, run, par, neutral_board(), out, k.module.no_record())
+    assert code == NO_LAW_MARK and n == 1
+    assert "without pfl-smc's mark" in singular_reason(CTRL, z0, code)

@@ -607,8 +607,8 @@ def losses_plant(system):
 
 def batch(system, controller, x0, **kw):
     """:func:`hsmc.sim.batch.run_batch` with every per-case input given as a full (n, k)
-    array: the engine then sees one array layout in every call and compiles each law once
-    (shared rows and per-case rows reach it with different read-only flags)."""
+    array: the engine then sees one array layout in every call and compiles each entry
+    point once (shared rows and per-case rows reach it with different read-only flags)."""
 
     x0 = np.asarray(x0, dtype=float)
     n = x0.shape[0]
@@ -671,7 +671,8 @@ def _compile_ahead(system, ctrls, protocol: Protocol, calm) -> None:
     """Compile the controllers' kernels at once in worker processes when two or more are
     missing from the cache (a built-in system and registered laws, which a fresh process
     can build by name; else each compiles when it first runs): each law's kernel for the
-    plant, and for the plant with losses when the protocol runs it."""
+    plant, and for the plant with losses when the protocol runs it (the built-in laws share
+    one module a plant: :func:`hsmc.sim.kernel_cache.compile_ahead` runs one job each)."""
     try:
         if systems.get(system.name) is not system:
             return
@@ -692,7 +693,8 @@ def _compile_ahead(system, ctrls, protocol: Protocol, calm) -> None:
 
 def _base(protocol: Protocol) -> dict:
     """The keywords every run of the benchmark shares: horizon, steps and the disturbance
-    (every run uses the pulses kernel, none = no pulse: each law compiles once)."""
+    (every run uses the pulses kernel, none = no pulse: one module for every law, compiled
+    once)."""
     return dict(
         t_final=protocol.t_final,
         dt=protocol.dt,

@@ -159,14 +159,18 @@ REMARK4_SCALES = (0.5, 0.75, 1.0, 1.5, 2.0)
 
 
 def remark4_region(
-    system_name: str = "pendubot", scales=REMARK4_SCALES, n: int = 3000, seed: int = 0
+    system_name: str = "pendubot",
+    scales=REMARK4_SCALES,
+    n: int = 3000,
+    seed: int = 0,
+    t_final: float = 5.0,
 ) -> list[dict]:
     """Theorem 1's measured region for slower, the paper's and faster inner-loop eigenvalues.
 
     Each scale ``s`` places ``s * {-7, -8, -9}`` (:func:`hsmc.design.place`, the positive
     design), and Theorem 1 (other gains the paper's, ``sat:0.05``) runs from ``n`` seeded
     states uniform in the benchmark's ROA box (:func:`hsmc.analysis.benchmark.roa_states`)
-    on the batch engine, 5 s at a 1 ms step; success as in the benchmark.
+    on the batch engine, ``t_final`` = 5 s at a 1 ms step; success as in the benchmark.
 
     Returns
     -------
@@ -192,7 +196,7 @@ def remark4_region(
         ctrl = control.get(
             "pfl-smc", plant, switch=bm.DEFAULT_SWITCH, alpha=d.alpha, c1=d.c1, c2=d.c2
         )
-        res = bm.batch(plant, ctrl, x0, t_final=5.0, dt=1e-3)
+        res = bm.batch(plant, ctrl, x0, t_final=t_final, dt=1e-3)
         k = int(np.sum(bm.success(plant, res)))
         rows.append(
             {
@@ -209,6 +213,13 @@ def remark4_region(
             }
         )
     return rows
+
+
+def warm_remark4() -> None:
+    """:func:`remark4_region` in small (its kernel, the lanes of Theorem 1 on the pendubot:
+    sixteen states, the fewest that run in lanes, over ten steps): what a compile-ahead
+    worker of ``hsmc reproduce`` runs."""
+    remark4_region(scales=(1.0,), n=16, t_final=0.01)
 
 
 def ref28_speeds(experiment, lams=None) -> list[dict]:

@@ -77,8 +77,9 @@ def select(only=None, t_final=None) -> list:
     return chosen
 
 
-def _compile_ahead(chosen: list) -> int:
-    """Compile the kernels of the experiments' runs (one per system and law) at once in
+def _compile_ahead(chosen: list, with_remark4: bool) -> int:
+    """Compile the kernels of the experiments' runs (one per system: every built-in law in
+    it) and of Remark 4's region (the lanes of Theorem 1 on the pendubot) at once in
     worker processes when two or more are missing from the cache."""
     jobs = []
     for e in chosen:
@@ -88,6 +89,10 @@ def _compile_ahead(chosen: list) -> int:
             pieces = (plant.affine_kernel, spec.law, spec.advance,
                       disturbances.parse(r.disturbance).piece)  # fmt: skip
             jobs.append((pieces, f"{e.system} {r.controller}", warm_run, (e, r)))
+    if with_remark4:
+        spec, pend = control.REGISTRY["pfl-smc"], systems.get("pendubot")
+        lanes = (pend.affine_kernel, spec.law, spec.advance, disturbances.make(None).piece, True)
+        jobs.append((lanes, "pendubot pfl-smc lanes", facts.warm_remark4, ()))
     return kernel_cache.compile_ahead(jobs)
 
 
@@ -122,7 +127,7 @@ def reproduce(
     # + the open choices, the x1d, design and ref. [28] speed facts, and (when asked) Remark 4
     n_total = sum(len(e.runs) for e in chosen) + n_spread + 3 + with_remark4
     results, written = {}, []
-    _compile_ahead(chosen)
+    _compile_ahead(chosen, with_remark4)
     with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
         done = 0
 

@@ -229,7 +229,8 @@ class Disturbance:
     @property
     def piece(self) -> Callable:
         """The disturbance piece the simulation kernels are built with: :func:`builtin` for
-        every built-in kind (one compiled module per system and law), else :attr:`kernel`.
+        every built-in kind (one compiled module per system for every built-in kind and law),
+        else :attr:`kernel`.
         Its parameters: :meth:`kernel_dp`."""
         return self.kernel if self.kind is None else builtin
 

@@ -1,12 +1,16 @@
 """Compiled closed loops cached on disk across processes, verified before use.
 
 numba cannot cache closures, so each (system, law, advance, disturbance) combination gets
-one generated, importable module (the simulation paths pass every built-in disturbance as
-one piece, :func:`hsmc.sim.disturbance.builtin`, its kind a run-time entry of ``dp``: one
-module per system and law): the text of the closed-loop template
-(:mod:`hsmc.sim.closed_loop`, verbatim), then the system's generated affine form, imports of
-the law, advance and disturbance functions from their modules, and their compilation with
-``numba.njit(cache=True)`` for the entry points (``loop``, ``run_batch``). numba stores the
+a generated, importable module, shared where a run-time entry tells the pieces apart: the
+simulation paths pass every built-in disturbance as one piece
+(:func:`hsmc.sim.disturbance.builtin`, its kind an entry of ``dp``), and one module holds
+every built-in law (:func:`law_set`, the law's mark an entry of the gains:
+:func:`kernel_gains`), so a system and a disturbance piece are one module for them all
+(the lanes kernel excepted: a module of one law, ``lanes=True``). The text: the closed-loop
+template (:mod:`hsmc.sim.closed_loop`, verbatim), then the system's generated affine form,
+imports of the law(s), advance(s) and disturbance functions from their modules, the law's
+dispatcher, and their compilation with ``numba.njit(cache=True)`` for the entry points
+(``loop``, ``run_batch``). numba stores the
 machine code beside the module (``__pycache__``), so a second process loads it instead of
 compiling.
 
@@ -789,8 +793,10 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     Parameters
     ----------
     jobs : list of (pieces, label, fn, args)
-        ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles
-        (jobs whose kernel is compiled already are left out); ``label``: its name in the
+        ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles,
+        with ``True`` after them for the module of the lanes kernel
+        (:func:`hsmc.sim.compose.build_lanes`; jobs whose kernel is compiled already are
+        left out); ``label``: its name in the
         notice (``"pendubot pfl-smc"``); ``fn(*args)``: an importable function and picklable
         arguments that a fresh process runs to compile what the caller will need (a small
         run of the same code path, with the same types).
@@ -818,8 +824,8 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
         if named is None or named[1] in seen or _numba_files(cache_dir(), named[1]):
             continue  # not cacheable, asked already, or compiled
         seen.add(named[1])
-        if law_set(*rest[:2]) is not None:  # the module of every built-in law
-            label = _label(kernel_affine(affine), rest[0], rest[2], rest[1])
+        if law_set(*rest[:2]) is not None:  # the module of every built-in law, or lanes
+            label = _label(kernel_affine(affine), rest[0], rest[2], rest[1], *rest[3:])
         todo.append((label, fn, args))
     if len(todo) < 2:
         return 0
