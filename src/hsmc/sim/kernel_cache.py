@@ -583,7 +583,9 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     scope = dict(Settings=Settings, Board=Board, Record=Record, Params=Params, Outcome=Outcome,
                  loop=module.loop, carray=nb.carray)  # fmt: skip
     exec(compile(_FLAT_SOURCE, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
-    scope["loop_flat"] = nb.njit(**NJIT_OPTIONS)(scope["loop_flat"])
+    # inlined into loop_c by numba (not a library of its own: one optimization and code
+    # generation of the whole loop fewer)
+    scope["loop_flat"] = nb.njit(inline="always", **NJIT_OPTIONS)(scope["loop_flat"])
     text, kinds = _c_entry()
     exec(compile(text, f"<{name}>", "exec"), scope)  # noqa: S102 (hsmc's own text)
     types = nb.types
