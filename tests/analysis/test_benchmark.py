@@ -402,18 +402,8 @@ def test_the_stand_benchmarks_and_says_what_it_left_out(tmp_path, monkeypatch):
     """``hsmc benchmark quadrotor-stand`` (exit 2 before: LQR refused) runs the theorems,
     and its JSON and report say what was left out and why, and what caps the scores."""
     monkeypatch.setattr(bm, "QUICK", replace(TINY, boards=("ideal",)))
-    res = CliRunner().invoke(
-        app,
-        [
-            "benchmark",
-            "quadrotor-stand",
-            "--quick",
-            "--json",
-            "--no-progress",
-            "--out",
-            str(tmp_path),
-        ],
-    )
+    args = ["benchmark", "quadrotor-stand", "--quick", "--json", "--no-progress"]
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     js = json.loads(res.stdout)
     assert list(js["controllers"]) == ["pfl-smc", "smc-smc"]

@@ -74,8 +74,8 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
         (every built-in law and disturbance), else they are compiled for this process. A
         built-in law's compiled kernels are the module of every built-in law on this
         system and disturbance (one compilation for all): they take the gains with the
-        law's index appended (:func:`hsmc.sim.kernel_cache.kernel_gains`); its lanes
-        kernel is :func:`build_lanes`'s.
+        law's mark (:func:`hsmc.sim.kernel_cache.kernel_gains`); its lanes kernel is
+        :func:`build_lanes`'s.
     """
     affine = kernel_affine(affine)
     if jit:

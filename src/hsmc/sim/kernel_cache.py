@@ -129,16 +129,17 @@ def kernel_gains(law, advance, gains) -> np.ndarray:
     return np.concatenate([gains[..., :-N_TAIL], mark, gains[..., -N_TAIL:]], axis=-1)
 
 
-#: The marks of the built-in laws in the gains' last entry (:func:`kernel_gains`): far from
-#: any gain, so gains without one meet no law but the dispatcher's refusal (NO_LAW_MARK).
+#: The marks of the built-in laws, the gains' entry before their tail (:func:`kernel_gains`):
+#: far from any gain, so gains without one meet no law but the dispatcher's refusal
+#: (``NO_LAW_MARK``).
 LAW_MARK = -1.0e6
 
 
 def _set_dispatch(n: int) -> list[str]:
     """The module's ``law`` and ``advance`` over the ``n`` built-in laws imported as
     ``_law_<i>`` and ``_advance_<i>``: the one whose mark (:func:`kernel_gains`) is the
-    gains vector's entry before its tail (a run-time branch a sample, not a compilation a law); no
-    mark, the law answers the code ``NO_LAW_MARK`` (the run stops and says so)."""
+    gains vector's entry before its tail (a run-time branch a sample, not a compilation a
+    law); no mark, the law answers the code ``NO_LAW_MARK`` (the run stops and says so)."""
     lines = []
     for name, args, none in (
         ("law", "t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains",
