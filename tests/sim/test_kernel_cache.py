@@ -330,3 +330,29 @@ def test_the_module_of_every_built_in_law_runs_the_law_its_gains_mark():
     _, code, n, _ = k.loop(z0, 0, run, par, neutral_board(), out, k.module.no_record())
     assert code == NO_LAW_MARK and n == 1
     assert "without pfl-smc's mark" in singular_reason(CTRL, z0, code)
+
+
+def test_a_law_of_ones_own_keeps_a_module_and_gains_of_its_own():
+    """A law outside hsmc's registry is no member of the built-in set: its gains reach the
+    kernel as they are, its module holds it alone (the template's gains-taking advance
+    wrapped around its own), and the built-in laws' marks sit before the gains' tail, the
+    entries every law reads from the end, which keep their places from the end."""
+    from hsmc.control.hierarchical import N_TAIL, U_MAX
+
+    def my_law(t, x1, x2, x3, x4, x5, x6, f1, f2, g1, g2, gains):
+        return 0.0, 0.0, 0.0, 0.0, 0
+
+    gv = CTRL.gains_vector
+    assert kernel_cache.law_set(my_law, CTRL.spec.advance) is None
+    np.testing.assert_array_equal(kernel_cache.kernel_gains(my_law, CTRL.spec.advance, gv), gv)
+    marked = kernel_cache.kernel_gains(CTRL.spec.law, CTRL.spec.advance, np.stack([gv, gv]))
+    assert marked.shape == (2, gv.size + 1)
+    index = kernel_cache.law_set(CTRL.spec.law, CTRL.spec.advance)[1]
+    np.testing.assert_array_equal(marked[:, -N_TAIL - 1], kernel_cache.LAW_MARK - index)
+    np.testing.assert_array_equal(marked[:, U_MAX], gv[U_MAX])  # the tail, from the end
+    for row in marked:  # the law's own entries, from the start
+        np.testing.assert_array_equal(row[: gv.size - N_TAIL], gv[: gv.size - N_TAIL])
+    lqr = control.REGISTRY["lqr"]
+    text, _ = kernel_cache.generated_text(PEND.affine_kernel, lqr.law, lqr.advance,
+                                          make("none").piece, lanes=True)  # fmt: skip
+    assert "def _advance_one(x5, x6, zeta, h, gains):" in text and "_law_set" not in text
