@@ -125,8 +125,30 @@ def test_shared_and_per_case_rows_are_one_compilation():
         ctrl.gains_vector, (6, 1)), **kw)  # fmt: skip
     np.testing.assert_array_equal(shared.final, per_case.final)
     k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
-    assert len(k.run_batch.signatures) == 1, k.run_batch.signatures
+    # a small block: the serial kernel in Python threads (batch.PRANGE_MIN)
+    assert len(k.run_cases.signatures) == 1, k.run_cases.signatures
     assert rows.flags.writeable  # the caller's array is left as it was
+
+
+def test_a_large_block_takes_numbas_threads_with_the_same_numbers(monkeypatch):
+    """From PRANGE_MIN cases a block runs numba's parallel kernel (run_batch), below in
+    Python threads over the serial one (run_cases): the same numbers, case for case, and
+    one signature of each."""
+    from hsmc.sim import batch
+
+    ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
+    x0 = np.random.default_rng(5).uniform(-0.3, 0.3, (7, 4))
+    kw = dict(t_final=0.2, dt=1e-3, vector=False, imperfections=None)
+    small = run_batch(PENDUBOT, ctrl, x0, **kw)
+    monkeypatch.setattr(batch, "PRANGE_MIN", 4)
+    large = run_batch(PENDUBOT, ctrl, x0, **kw)
+    serial = run_batch(PENDUBOT, ctrl, x0, parallel=False, **kw)
+    for res in (large, serial):
+        np.testing.assert_array_equal(res.final, small.final)
+        np.testing.assert_array_equal(res.status, small.status)
+        np.testing.assert_array_equal(res.metrics_vector, small.metrics_vector)
+    k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
+    assert len(k.run_batch.signatures) == 1 and len(k.run_cases.signatures) == 1
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,9 @@ parameters, gains vector (so switching function, D2, alpha, c1, c2...) and distu
 parameters: each is given as one row (shared) or ``n_cases`` rows.
 
 Cases are spread over numba's threads with ``prange`` in an interleaved order, so that blocks
-of cases that stop early (singular, diverged) do not leave one thread idle.
+of cases that stop early (singular, diverged) do not leave one thread idle; a block of fewer
+than :data:`PRANGE_MIN` cases runs in Python threads over the serial kernel instead (its
+compilation is seconds less; the cases' numbers are the same).
 """
 
 from __future__ import annotations
@@ -47,6 +49,13 @@ from .trajectory import metric_values
 DEFAULT_BLOCK = 8192
 #: Lanes run when the cases form groups of at least this many on average.
 MIN_GROUP = 16
+#: Cases of a block from which the one-case-at-a-time path takes numba's threads
+#: (``closed_loop.run_batch``, ``prange``); fewer run in Python threads over the serial
+#: kernel (``run_cases``): numba's parallel kernel of a module of every built-in law costs
+#: 5-10 s of CPU more to compile than the serial one (measured), more than such a block
+#: takes, and the serial kernel is up to 12% slower a case (the parallel one's arrays are
+#: marked not to alias), a few milliseconds on a block this small.
+PRANGE_MIN = 512
 #: ``Board`` fields (quantum, quantum3, estimator, delay, u_step, tau, torque_std) of the
 #: ideal pipeline (and no noise, no bias).
 NEUTRAL_PIPELINE = (0.0, 0.0, 0, 0, 0.0, 0.0, 0.0)
@@ -104,7 +113,7 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
         ``kernel.new_metrics``), H (n, N_HW) actuator counts (zeros).
     """
     kernels = build(affine, law, advance, disturbance, jit)
-    return kernels.run_batch if parallel else kernels.run_batch_serial
+    return kernels.run_batch if parallel else kernels.run_cases
 
 
 @dataclass
@@ -402,26 +411,21 @@ def run_batch(
             if groups is None:
                 break
     if groups is None:
-        runner = build_batch(*pieces, use_jit, parallel)
         kernels = build(*pieces, use_jit)
+        threads = _threads() if parallel and kernels.jit else 1
     for a in range(0, n, block) if groups is None else ():
         b = min(n, a + block)
-        sl = slice(a, b)
-        # contiguous copies of each block's rows: the compiled loop sees (n, k) C arrays
-        runner(
-            np.ascontiguousarray(X0[sl]),
-            a,
-            run,
-            *(_read_only(A[sl]) for A in (P_plant, P_model, G, DP)),
-            board,
-            status[sl],
-            code[sl],
-            n_rec[sl],
-            final[sl],
-            seen[sl],
-            M[sl],
-            H[sl],
-        )
+        # numba's threads for a large block; a small one in Python threads over the serial
+        # kernel, whose compilation is 5-10 s of CPU less a module (PRANGE_MIN)
+        pool = threads > 1 and b - a < PRANGE_MIN
+        runner = kernels.run_batch if threads > 1 and not pool else kernels.run_cases
+        step = -(-(b - a) // threads) if pool else b - a
+        calls = []
+        for c in range(a, b, step):
+            e = min(b, c + step)
+            outs = (A[c:e] for A in (status, code, n_rec, final, seen, M, H))
+            calls.append((runner, (*_block(c, e, X0, run, P_plant, P_model, G, DP, board), *outs)))
+        _in_threads(calls)
         if progress is not None:
             progress(b)
     if kernels.jit:  # the module that ran
@@ -454,6 +458,27 @@ def _typing_error():
     from numba.core.errors import TypingError
 
     return TypingError
+
+
+def _block(a, b, X0, run, P_plant, P_model, G, DP, board) -> tuple:
+    """The inputs of rows ``a:b`` for ``run_batch`` / ``run_cases``: contiguous copies (the
+    compiled loop sees (n, k) C arrays, the parameter rows read-only: one signature)."""
+    rows = (_read_only(A[a:b]) for A in (P_plant, P_model, G, DP))
+    return (np.ascontiguousarray(X0[a:b]), a, run, *rows, board)
+
+
+def _in_threads(calls) -> None:
+    """``fn(*args)`` for each of ``calls``, in Python threads when more than one (the
+    kernels run without the GIL)."""
+    if len(calls) == 1:
+        fn, args = calls[0]
+        fn(*args)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(calls)) as pool:
+        for f in [pool.submit(fn, *args) for fn, args in calls]:
+            f.result()
 
 
 def _threads() -> int:

@@ -357,6 +357,24 @@ def run_case(x0, case, run, par, board, out):
     return st, cd, n
 
 
+def _cases(w, stride, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec,
+           final, seen, M, H):  # fmt: skip
+    """Cases ``w, w + stride, ...`` of a batch (``run_batch``'s arguments)."""
+    for i in range(w, X0.shape[0], stride):
+        par = Params(P_plant[i], P_model[i], G[i], DP[i])
+        out = Outcome(final[i], seen[i], M[i], H[i])
+        st, cd, nr = run_case(X0[i], first + i, run, par, board, out)
+        status[i], code[i], n_rec[i] = st, cd, nr
+
+
+def run_cases(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
+              seen, M, H):  # fmt: skip
+    """``run_batch``'s cases one after another in this thread (a small batch: the threads'
+    kernel costs more to compile than its cases take)."""
+    _cases(0, 1, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
+           seen, M, H)  # fmt: skip
+
+
 def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
               seen, M, H):  # fmt: skip
     """Cases ``first + i`` (their noise streams) of a batch, rows ``i`` of the arrays
@@ -366,11 +384,8 @@ def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_re
     # stop at similar times) land on different threads
     stride = min(n, 256)
     for w in prange(stride):
-        for i in range(w, n, stride):
-            par = Params(P_plant[i], P_model[i], G[i], DP[i])
-            out = Outcome(final[i], seen[i], M[i], H[i])
-            st, cd, nr = run_case(X0[i], first + i, run, par, board, out)
-            status[i], code[i], n_rec[i] = st, cd, nr
+        _cases(w, stride, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec,
+               final, seen, M, H)  # fmt: skip
 
 
 def run_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):

@@ -25,7 +25,7 @@ def template_instance():
 
 
 def _namespace(mod, jit) -> SimpleNamespace:
-    names = (*PIECES, *ENTRIES, "run_batch_serial")
+    names = (*PIECES, *ENTRIES)
     return SimpleNamespace(**{n: getattr(mod, n) for n in names}, jit=jit, module=mod)
 
 
@@ -68,7 +68,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     Returns
     -------
     SimpleNamespace
-        The template's functions (``loop``, ``run_batch``, ``run_batch_serial``, ``rk4``,
+        The template's functions (``loop``, ``run_batch``, ``run_cases``, ``rk4``,
         ``control``...), ``jit`` and ``module``. Compiled, they come from the on-disk
         cache of :mod:`hsmc.sim.kernel_cache` when the four pieces are importable functions
         (every built-in law and disturbance), else they are compiled for this process. A
@@ -86,7 +86,6 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     if not jit:
         mod.affine, mod.law, mod.disturbance = affine, law, disturbance
         mod.advance = _with_gains(advance)
-        mod.run_batch_serial = mod.run_batch
         return _namespace(mod, False)
     numba = load_numba()
 
@@ -101,8 +100,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     mod.prange = numba.prange
     for name in PIECES:
         setattr(mod, name, numba.njit(getattr(mod, name), **PIECE_OPTIONS))
-    for name in ("loop", "run_case", "run_lanes", "run_batch_lanes"):
+    for name in ENTRIES[:-1]:
         setattr(mod, name, njit(getattr(mod, name)))
-    mod.run_batch_serial = njit(mod.run_batch)
     mod.run_batch = njit(mod.run_batch, parallel=True)
     return _namespace(mod, True)

@@ -199,9 +199,9 @@ PIECES = (
     "plant_rhs", "forced", "rk4", "rk4_after", "held_period", "model_rhs", "model_step",
     "control",
     "accumulate", "classify", "quantize",
-    "no_record", "_retire", "_refill", "_sample_lanes",
+    "no_record", "_retire", "_refill", "_sample_lanes", "_cases",
 )  # fmt: skip
-ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_batch")
+ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_cases", "run_batch")
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
 #: The pieces are compiled as the helpers are (``JITABLE_OPTIONS``): always inlined into
 #: the entry points by LLVM, so the lane loops of

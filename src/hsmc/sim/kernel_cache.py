@@ -209,7 +209,6 @@ def generated_text(affine, law, advance, disturbance, lanes: bool = False):
                   "    return _advance_0(x5, x6, zeta, h)", "", "",
                   "law = _law_0", "advance = _numba.njit(**_PIECE)(_advance_one)"]  # fmt: skip
     lines += [f"{n} = _numba.njit(**_PIECE)({n})" for n in PIECES]
-    lines.append("run_batch_serial = _numba.njit(**_OPTIONS)(run_batch)")
     lines += [f"{n} = _numba.njit(cache=True, **_OPTIONS)({n})" for n in ENTRIES[:-1]]
     lines.append("run_batch = _numba.njit(cache=True, parallel=True, **_OPTIONS)(run_batch)")
     modules = sorted(
