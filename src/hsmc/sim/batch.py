@@ -217,6 +217,13 @@ def _rows(value, n, width, what):
     return np.broadcast_to(arr, (n, width))
 
 
+def _mapped_rows(rows, fn):
+    """``fn`` of (n, k) rows as (n, k') rows: a shared row (a broadcast) mapped once and
+    still one shared row."""
+    out = fn(rows[:1] if rows.strides[0] == 0 else rows)
+    return np.broadcast_to(out, (rows.shape[0], out.shape[1]))
+
+
 def augmented(x0) -> np.ndarray:
     """Initial states (n, 4) or (n, 6) as (n, 6): ``x5(0) = x1(0)``, ``x6(0) = x2(0)`` by
     default (no initial tracking error, as :func:`hsmc.sim.simulate.augmented_x0`)."""
@@ -336,14 +343,11 @@ def run_batch(
     )
     pieces = (system.affine_kernel, controller.spec.law, controller.spec.advance, dist.piece)
     G = _rows(gv if gains is None else gains, n, gv.size, "gains")
-    # with the law's mark among the built-in laws (kernel_cache.kernel_gains), still one
-    # shared row where it was one
-    G = kernel_cache.kernel_gains(*pieces[1:3], G[:1] if G.strides[0] == 0 else G)
-    G = np.broadcast_to(G, (n, G.shape[1]))
+    # with the law's mark among the built-in laws (kernel_cache.kernel_gains)
+    G = _mapped_rows(G, lambda g: kernel_cache.kernel_gains(*pieces[1:3], g))
     DP = _rows(dist.dp if dp is None else dp, n, dist.dp.size, "dp")
-    # the rows the one built-in piece reads (kind first): one shared row stays one row
-    KDP = dist.kernel_dp(DP[:1] if DP.strides[0] == 0 else DP)
-    DP = np.broadcast_to(KDP, (n, KDP.shape[1]))
+    # the rows the one built-in piece reads (kind first)
+    DP = _mapped_rows(DP, dist.kernel_dp)
     use_jit = dist.compilable if jit is None else jit
     if use_jit and not dist.compilable:
         raise ValueError("a Python-callable disturbance runs on the plain path only (jit=False)")
@@ -425,7 +429,7 @@ def run_batch(
             e = min(b, c + step)
             outs = (A[c:e] for A in (status, code, n_rec, final, seen, M, H))
             calls.append((runner, (*_block(c, e, X0, run, P_plant, P_model, G, DP, board), *outs)))
-        _in_threads(calls)
+        _in_threads(calls, threads)
         if progress is not None:
             progress(b)
     if kernels.jit:  # the module that ran
@@ -467,16 +471,18 @@ def _block(a, b, X0, run, P_plant, P_model, G, DP, board) -> tuple:
     return (np.ascontiguousarray(X0[a:b]), a, run, *rows, board)
 
 
-def _in_threads(calls) -> None:
-    """``fn(*args)`` for each of ``calls``, in Python threads when more than one (the
-    kernels run without the GIL)."""
-    if len(calls) == 1:
-        fn, args = calls[0]
-        fn(*args)
+def _in_threads(calls, threads: int) -> None:
+    """``fn(*args)`` for each of ``calls``, over ``threads`` Python threads when there are
+    more calls than one (the kernels run without the GIL)."""
+    if threads < 2 or len(calls) < 2:
+        for fn, args in calls:
+            fn(*args)
         return
+    # here, not at the top: 20 ms of import, a tenth of a whole warm `hsmc simulate`, which
+    # imports this module and never runs threads
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(len(calls)) as pool:
+    with ThreadPoolExecutor(min(threads, len(calls))) as pool:
         for f in [pool.submit(fn, *args) for fn, args in calls]:
             f.result()
 
@@ -505,20 +511,11 @@ def _run_lanes(runner, X0, run, par, u_max, M, rows, threads):
     fin, Mb, Hb = np.empty((m, 6)), np.ascontiguousarray(M[rows]), np.zeros((m, N_HW))
     st, cd, nr = (np.empty(m, dtype=np.int64) for _ in range(3))
 
-    def work(a):
-        b = min(m, a + chunk)
-        runner(X0[a:b], run, par, u_max, st[a:b], cd[a:b], nr[a:b], fin[a:b], Mb[a:b],
-               Hb[a:b])  # fmt: skip
-
-    starts = range(0, m, chunk)
-    if threads > 1 and m > chunk:
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(work, starts))
-    else:
-        for a in starts:
-            work(a)
+    calls = []
+    for a in range(0, m, chunk):
+        outs = (A[a : a + chunk] for A in (st, cd, nr, fin, Mb, Hb))
+        calls.append((runner, (X0[a : a + chunk], run, par, u_max, *outs)))
+    _in_threads(calls, threads)
     M[rows] = Mb
     return fin, st, cd, nr, Hb
 
