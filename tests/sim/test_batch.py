@@ -139,10 +139,21 @@ def test_a_large_block_takes_numbas_threads_with_the_same_numbers(monkeypatch):
     ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
     x0 = np.random.default_rng(5).uniform(-0.3, 0.3, (7, 4))
     kw = dict(t_final=0.2, dt=1e-3, vector=False, imperfections=None)
+    ran, real = [], batch._in_threads
+
+    def record(calls, threads):  # which kernel ran, in how many calls
+        ran.append(([fn.py_func.__name__ for fn, _ in calls], threads))
+        real(calls, threads)
+
+    monkeypatch.setattr(batch, "_in_threads", record)
     small = run_batch(PENDUBOT, ctrl, x0, **kw)
     monkeypatch.setattr(batch, "PRANGE_MIN", 4)
     large = run_batch(PENDUBOT, ctrl, x0, **kw)
     serial = run_batch(PENDUBOT, ctrl, x0, parallel=False, **kw)
+    threads = batch._threads()
+    chunks = len(range(0, 7, -(-7 // threads)))  # the small block's, one a thread
+    big = "run_batch" if threads > 1 else "run_cases"  # one thread: no parallel kernel
+    assert ran == [(["run_cases"] * chunks, threads), ([big], threads), (["run_cases"], 1)]
     for res in (large, serial):
         np.testing.assert_array_equal(res.final, small.final)
         np.testing.assert_array_equal(res.status, small.status)
