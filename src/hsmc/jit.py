@@ -18,7 +18,10 @@ from __future__ import annotations
 #: gives inf or NaN, as in the kernels that call it) instead of raising ZeroDivisionError,
 #: and the function is always inlined (numba's LLVM inliner leaves many small helpers
 #: calls): a call, or a check and exit, in a loop over lanes keeps it from vectorizing.
-JITABLE_OPTIONS = {"error_model": "numpy", "forceinline": True}
+#: No C-callable wrapper (numba makes one for every function by default, for use as a
+#: first-class function value, which hsmc never does): generating and compiling those
+#: wrappers was about a tenth of a kernel's first compilation.
+JITABLE_OPTIONS = {"error_model": "numpy", "forceinline": True, "no_cfunc_wrapper": True}
 
 # ("jitable", fn, None, options) or ("overload", target, impl, options), in marking order
 _PENDING: list = []

@@ -202,7 +202,9 @@ PIECES = (
     "no_record", "_retire", "_refill", "_sample_lanes", "_cases",
 )  # fmt: skip
 ENTRIES = ("loop", "run_case", "run_lanes", "run_batch_lanes", "run_cases", "run_batch")
-NJIT_OPTIONS = {"error_model": "numpy", "nogil": True}
+#: The entry points' options: IEEE division (as ``JITABLE_OPTIONS``), no GIL held (the
+#: batch engine's threads), no C-callable wrapper (as ``JITABLE_OPTIONS``).
+NJIT_OPTIONS = {"error_model": "numpy", "nogil": True, "no_cfunc_wrapper": True}
 #: The pieces are compiled as the helpers are (``JITABLE_OPTIONS``): always inlined into
 #: the entry points by LLVM, so the lane loops of
 #: ``run_lanes`` hold no calls and vectorize (numba's own IR inlining, ``inline="always"``,
