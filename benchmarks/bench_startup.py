@@ -17,6 +17,8 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --against OLD/src --match simulate --runs 3
                                         # first runs, before and after alternating
     python benchmarks/bench_startup.py --page           # the page: first view, ROA map
+    python benchmarks/bench_startup.py --compile --against OLD/src --runs 5
+                                        # one kernel's compilation, in-process, alternating
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
 the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
@@ -193,14 +195,14 @@ def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | Non
     return [(label, tree, times) for (label, tree), times in found.items()]
 
 
-def print_alternating(rows, markdown: bool) -> None:
+def print_alternating(rows, markdown: bool, title: str = "first runs") -> None:
     def med(values):
         return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
     header = ("command", "tree", "cold wall [s]", "cold CPU [s]", "load")
     lines = [(label, tree, med([t[0] for t in times]), med([t[1] for t in times]),
               med([t[2] for t in times])) for label, tree, times in rows]  # fmt: skip
-    print("first runs, each from a new empty cache, the two trees alternating: medians (range)")
+    print(f"{title}, each from a new empty cache, the two trees alternating: medians (range)")
     _table(header, lines, markdown)
 
 
@@ -254,6 +256,61 @@ def breakdown(env: dict) -> list[tuple[str, float, float]]:
         raise SystemExit(f"the breakdown failed: {out.stderr[-800:]}")
     marks = json.loads(out.stdout.splitlines()[-1])
     return [(b[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(marks[:-1], marks[1:], strict=True)]
+
+
+#: One kernel compiled from an empty cache in a fresh process, numba's JIT only (no
+#: ahead-of-time library): the pendubot module's ``loop`` (what ``simulate`` runs) or its
+#: ``run_cases`` (the batch engine one case at a time: what ``benchmark --quick`` runs).
+_COMPILE = """
+import json, os, resource, sys, time
+import numpy as np
+from hsmc import control, systems
+from hsmc.sim import simulate
+from hsmc.sim.batch import run_batch
+plant = systems.get("pendubot")
+ctrl = control.get("pfl-smc", plant)
+x0 = list(control.paper_x0("pendubot", "pfl-smc"))
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+t0, c0 = time.perf_counter(), cpu()
+if sys.argv[1] == "loop":
+    simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3)
+else:
+    run_batch(plant, ctrl, np.array([x0] * 4), t_final=0.01, dt=1e-3, vector=False)
+print(json.dumps([time.perf_counter() - t0, cpu() - c0]))
+"""
+#: The kernels :data:`_COMPILE` compiles, with their labels.
+COMPILE_KERNELS = (
+    ("loop", "pendubot module: loop (simulate)"),
+    ("run_cases", "pendubot module: run_cases (batch, one case at a time)"),
+)
+
+
+def compile_rows(env: dict, against: Path, runs: int) -> list:
+    """``(label, tree, [(wall, CPU, load)...])`` as :func:`alternating_rows`, of one kernel's
+    compilation (:data:`_COMPILE`) in a fresh process from an empty cache, this tree's and
+    ``against``'s alternating."""
+    import json
+
+    found: dict = {}
+    for kernel, label in COMPILE_KERNELS:
+        for _ in range(runs):
+            for tree, src in (("before", against), ("after", None)):
+                run_env = {**env, "HSMC_AOT": "0"}
+                if src is not None:
+                    path = [str(src.resolve()), env.get("PYTHONPATH", "")]
+                    run_env["PYTHONPATH"] = os.pathsep.join(path)
+                with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
+                    run_env["HSMC_CACHE_DIR"] = str(Path(tmp) / "cache")
+                    load = os.getloadavg()[0]
+                    out = subprocess.run([sys.executable, "-c", _COMPILE, kernel], env=run_env,
+                                         capture_output=True, text=True)  # fmt: skip
+                if out.returncode != 0:
+                    raise SystemExit(f"compiling {kernel} failed: {out.stderr[-800:]}")
+                wall_s, cpu = json.loads(out.stdout.splitlines()[-1])
+                found.setdefault((label, tree), []).append((wall_s, cpu, load))
+    return [(label, tree, times) for (label, tree), times in found.items()]
 
 
 def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
@@ -377,6 +434,9 @@ def main(argv=None):
         action="store_true",
         help="only the tuning page on a warm cache: first view, first ROA map (Chromium)",
     )
+    ap.add_argument("--compile", action="store_true",
+                    help="with --against: one kernel's compilation in a fresh process (numba's "
+                    "JIT, empty cache), --runs each, the two trees alternating")  # fmt: skip
     ap.add_argument("--full", action="store_true",
                     help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
                     "(minutes)")  # fmt: skip
@@ -408,9 +468,16 @@ def main(argv=None):
     if args.against is not None:
         if not (args.against / "hsmc" / "__init__.py").is_file():
             ap.error(f"--against {args.against} holds no hsmc package")
-        rows = alternating_rows(hsmc_argv(), env, args.against, args.runs, args.match)
-        print_alternating(rows, args.markdown)
+        if args.compile:
+            rows = compile_rows(env, args.against, args.runs)
+            title = "one kernel compiled in a fresh process (numba's JIT: HSMC_AOT=0)"
+        else:
+            rows = alternating_rows(hsmc_argv(), env, args.against, args.runs, args.match)
+            title = "first runs"
+        print_alternating(rows, args.markdown, title)
         return
+    if args.compile:
+        ap.error("--compile needs --against (the tree to compare with)")
     if args.cold:
         numpy_argv = [sys.executable, "-c", "import numpy"]
         timed(numpy_argv, env)
