@@ -17,8 +17,8 @@ was before (compare with ``--src`` pointing at an older checkout's ``src``). Run
     python benchmarks/bench_startup.py --against OLD/src --match simulate --runs 3
                                         # first runs, before and after alternating
     python benchmarks/bench_startup.py --page           # the page: first view, ROA map
-    python benchmarks/bench_startup.py --compile --against OLD/src --runs 5
-                                        # one kernel's compilation, in-process, alternating
+    python benchmarks/bench_startup.py --compile --runs 3  # one kernel's compilation
+    python benchmarks/bench_startup.py --compile --against OLD/src --runs 5  # alternating
 
 ``--cold`` runs each command of :data:`COLD` from an empty ``HSMC_CACHE_DIR``, then again on
 the cache it filled (warm), and prints wall and CPU seconds (the process and its children:
@@ -195,14 +195,15 @@ def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | Non
     return [(label, tree, times) for (label, tree), times in found.items()]
 
 
-def print_alternating(rows, markdown: bool, title: str = "first runs") -> None:
+def print_alternating(rows, markdown: bool, title: str | None = "first runs") -> None:
     def med(values):
         return f"{statistics.median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
     header = ("command", "tree", "cold wall [s]", "cold CPU [s]", "load")
     lines = [(label, tree, med([t[0] for t in times]), med([t[1] for t in times]),
               med([t[2] for t in times])) for label, tree, times in rows]  # fmt: skip
-    print(f"{title}, each from a new empty cache, the two trees alternating: medians (range)")
+    if title is not None:
+        print(f"{title}, each from a new empty cache, the two trees alternating: medians (range)")
     _table(header, lines, markdown)
 
 
@@ -287,16 +288,17 @@ COMPILE_KERNELS = (
 )
 
 
-def compile_rows(env: dict, against: Path, runs: int) -> list:
+def compile_rows(env: dict, against: Path | None, runs: int) -> list:
     """``(label, tree, [(wall, CPU, load)...])`` as :func:`alternating_rows`, of one kernel's
-    compilation (:data:`_COMPILE`) in a fresh process from an empty cache, this tree's and
-    ``against``'s alternating."""
+    compilation (:data:`_COMPILE`) in a fresh process from an empty cache: this tree's, and
+    ``against``'s alternating with it when given."""
     import json
 
     found: dict = {}
     for kernel, label in COMPILE_KERNELS:
         for _ in range(runs):
-            for tree, src in (("before", against), ("after", None)):
+            trees = (("before", against), ("after", None)) if against else (("this", None),)
+            for tree, src in trees:
                 run_env = {**env, "HSMC_AOT": "0"}
                 if src is not None:
                     path = [str(src.resolve()), env.get("PYTHONPATH", "")]
@@ -435,8 +437,8 @@ def main(argv=None):
         help="only the tuning page on a warm cache: first view, first ROA map (Chromium)",
     )
     ap.add_argument("--compile", action="store_true",
-                    help="with --against: one kernel's compilation in a fresh process (numba's "
-                    "JIT, empty cache), --runs each, the two trees alternating")  # fmt: skip
+                    help="only one kernel's compilation in a fresh process (numba's JIT, empty "
+                    "cache), --runs each; with --against, the two trees alternating")  # fmt: skip
     ap.add_argument("--full", action="store_true",
                     help="with --cold: also hsmc benchmark pendubot --quick and hsmc reproduce "
                     "(minutes)")  # fmt: skip
@@ -477,7 +479,10 @@ def main(argv=None):
         print_alternating(rows, args.markdown, title)
         return
     if args.compile:
-        ap.error("--compile needs --against (the tree to compare with)")
+        print("one kernel compiled in a fresh process (numba's JIT: HSMC_AOT=0), each from a "
+              "new empty cache: medians (range)")  # fmt: skip
+        print_alternating(compile_rows(env, None, args.runs), args.markdown, None)
+        return
     if args.cold:
         numpy_argv = [sys.executable, "-c", "import numpy"]
         timed(numpy_argv, env)

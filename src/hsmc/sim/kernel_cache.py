@@ -310,8 +310,10 @@ def seal(module) -> None:
 
 
 # -- saying what is compiled ---------------------------------------------------------------
-#: Seconds a first compilation is said to take before one was timed on this machine.
-_FIRST_GUESS = 20.0
+#: Seconds a first compilation is said to take before one was timed on this machine: a
+#: module's ``loop`` took 8.7 s of CPU, its ``run_cases`` 13.1 s on a 2-core AMD EPYC
+#: (``python benchmarks/bench_startup.py --compile``), rounded up.
+_FIRST_GUESS = 12.0
 
 
 def _label(affine, law, disturbance, advance=None, lanes: bool = False) -> str:
