@@ -260,8 +260,8 @@ def breakdown(env: dict) -> list[tuple[str, float, float]]:
 
 
 #: One kernel compiled from an empty cache in a fresh process, numba's JIT only (no
-#: ahead-of-time library): the pendubot module's ``loop`` (what ``simulate`` runs) or its
-#: ``run_cases`` (the batch engine one case at a time: what ``benchmark --quick`` runs).
+#: ahead-of-time library): what ``simulate`` compiles, what a small batch one case at a time
+#: does (``benchmark --quick``'s blocks), or a batch in lanes (ROA maps).
 _COMPILE = """
 import json, os, resource, sys, time
 import numpy as np
@@ -275,16 +275,18 @@ def cpu():
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
 t0, c0 = time.perf_counter(), cpu()
-if sys.argv[1] == "loop":
+if sys.argv[1] == "simulate":
     simulate(plant, ctrl, x0, t_final=0.01, dt=1e-3)
 else:
-    run_batch(plant, ctrl, np.array([x0] * 4), t_final=0.01, dt=1e-3, vector=False)
+    run_batch(plant, ctrl, np.array([x0] * 4), t_final=0.01, dt=1e-3,
+              vector=sys.argv[1] == "lanes")
 print(json.dumps([time.perf_counter() - t0, cpu() - c0]))
 """
 #: The kernels :data:`_COMPILE` compiles, with their labels.
 COMPILE_KERNELS = (
-    ("loop", "pendubot module: loop (simulate)"),
-    ("run_cases", "pendubot module: run_cases (batch, one case at a time)"),
+    ("simulate", "simulate pendubot pfl-smc"),
+    ("small-batch", "run_batch, 4 cases one at a time"),
+    ("lanes", "run_batch, 4 cases in lanes"),
 )
 
 

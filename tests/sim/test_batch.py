@@ -125,15 +125,31 @@ def test_shared_and_per_case_rows_are_one_compilation():
         ctrl.gains_vector, (6, 1)), **kw)  # fmt: skip
     np.testing.assert_array_equal(shared.final, per_case.final)
     k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
-    # a small block: the serial kernel in Python threads (batch.PRANGE_MIN)
-    assert len(k.run_cases.signatures) == 1, k.run_cases.signatures
+    # a small block: loop called case by case in Python threads (batch.PRANGE_MIN)
+    assert len(k.loop.signatures) == 1, k.loop.signatures
     assert rows.flags.writeable  # the caller's array is left as it was
+
+
+def test_a_small_batch_runs_the_loop_simulate_compiled(monkeypatch):
+    """A small block calls the very ``loop`` ``simulate`` runs (batch.one_at_a_time), with
+    the same argument types: one compilation for both, and case i of the batch is
+    ``simulate`` from the same state, bit for bit."""
+    ctrl = control.get("smc-smc", PENDUBOT)
+    x0 = np.random.default_rng(6).uniform(-0.2, 0.2, (3, 4))
+    res = run_batch(PENDUBOT, ctrl, x0, t_final=0.3, dt=1e-3, vector=False)
+    k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
+    before = set(k.loop.signatures)
+    monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop for simulate too: its types counted
+    for i in range(3):
+        traj = simulate(PENDUBOT, ctrl, x0[i], t_final=0.3, dt=1e-3)
+        np.testing.assert_array_equal(traj.x[-1], res.final[i])
+    assert len(before) == 1 and set(k.loop.signatures) == before, k.loop.signatures
 
 
 def test_a_large_block_takes_numbas_threads_with_the_same_numbers(monkeypatch):
     """From PRANGE_MIN cases a block runs numba's parallel kernel (run_batch), below in
-    Python threads over the serial one (run_cases): the same numbers, case for case, and
-    one signature of each."""
+    Python threads calling loop case by case (one_at_a_time): the same numbers, case for
+    case, and one signature of each."""
     from hsmc.sim import batch
 
     ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
@@ -142,7 +158,7 @@ def test_a_large_block_takes_numbas_threads_with_the_same_numbers(monkeypatch):
     ran, real = [], batch._in_threads
 
     def record(calls, threads):  # which kernel ran, in how many calls
-        ran.append(([fn.py_func.__name__ for fn, _ in calls], threads))
+        ran.append(([getattr(fn, "py_func", fn).__name__ for fn, _ in calls], threads))
         real(calls, threads)
 
     monkeypatch.setattr(batch, "_in_threads", record)
@@ -152,14 +168,15 @@ def test_a_large_block_takes_numbas_threads_with_the_same_numbers(monkeypatch):
     serial = run_batch(PENDUBOT, ctrl, x0, parallel=False, **kw)
     threads = batch._threads()
     chunks = len(range(0, 7, -(-7 // threads)))  # the small block's, one a thread
-    big = "run_batch" if threads > 1 else "run_cases"  # one thread: no parallel kernel
-    assert ran == [(["run_cases"] * chunks, threads), ([big], threads), (["run_cases"], 1)]
+    one = "run_one_at_a_time"
+    big = "run_batch" if threads > 1 else one  # one thread: no parallel kernel
+    assert ran == [([one] * chunks, threads), ([big], threads), ([one], 1)]
     for res in (large, serial):
         np.testing.assert_array_equal(res.final, small.final)
         np.testing.assert_array_equal(res.status, small.status)
         np.testing.assert_array_equal(res.metrics_vector, small.metrics_vector)
     k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
-    assert len(k.run_batch.signatures) == 1 and len(k.run_cases.signatures) == 1
+    assert len(k.run_batch.signatures) == 1 and len(k.loop.signatures) == 1
 
 
 @pytest.mark.parametrize(

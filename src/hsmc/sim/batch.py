@@ -50,11 +50,10 @@ DEFAULT_BLOCK = 8192
 #: Lanes run when the cases form groups of at least this many on average.
 MIN_GROUP = 16
 #: Cases of a block from which the one-case-at-a-time path takes numba's threads
-#: (``closed_loop.run_batch``, ``prange``); fewer run in Python threads over the serial
-#: kernel (``run_cases``): numba's parallel kernel of a module of every built-in law costs
-#: 5-10 s of CPU more to compile than the serial one (measured), more than such a block
-#: takes, and the serial kernel is up to 12% slower a case (the parallel one's arrays are
-#: marked not to alias), a few milliseconds on a block this small.
+#: (``closed_loop.run_batch``, ``prange``); fewer run in Python threads, one ``loop`` call a
+#: case (:func:`one_at_a_time`): numba's parallel kernel of a module of every built-in law
+#: costs 18-24 s of CPU to compile (measured), more than such a block takes, and ``loop``
+#: is the one ``simulate`` compiles anyway.
 PRANGE_MIN = 512
 #: ``Board`` fields (quantum, quantum3, estimator, delay, u_step, tau, torque_std) of the
 #: ideal pipeline (and no noise, no bias).
@@ -113,7 +112,25 @@ def build_batch(affine, law, advance, disturbance, jit: bool = True, parallel: b
         ``kernel.new_metrics``), H (n, N_HW) actuator counts (zeros).
     """
     kernels = build(affine, law, advance, disturbance, jit)
-    return kernels.run_batch if parallel else kernels.run_cases
+    return kernels.run_batch if parallel else one_at_a_time(kernels)
+
+
+def one_at_a_time(kernels):
+    """``run_batch``'s cases one after another in this thread, as the template's own
+    ``_cases`` run as Python over the compiled ``loop`` of ``kernels`` (a
+    :func:`hsmc.sim.compose.build` namespace): no batch kernel to compile, the ``loop`` that
+    ``simulate`` runs (one compilation for both), and about 20 us of Python a case (numba's
+    dispatch), next to the milliseconds a case takes. Returns a callable with
+    ``run_batch``'s arguments (:func:`build_batch`); without the GIL while a case runs."""
+    cases = getattr(kernels._cases, "py_func", kernels._cases)
+    skipped = getattr(kernels.no_record, "py_func", kernels.no_record)()
+
+    def run_one_at_a_time(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec,
+                          final, seen, M, H):  # fmt: skip
+        cases(0, 1, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
+              seen, M, H, skipped)  # fmt: skip
+
+    return run_one_at_a_time
 
 
 @dataclass
@@ -191,13 +208,13 @@ class BatchResult:
         return {name: int(np.sum(self.status == code)) for code, name in STATUS_NAMES.items()}
 
 
-def _read_only(rows):
-    """``rows`` as a C-contiguous array that is always read-only: a shared row (copied from
-    its broadcast) and per-case rows (a view of the caller's array) are then one type to
-    numba, not two compilations of every entry point (``hsmc benchmark``: 15 -> 10)."""
-    out = np.ascontiguousarray(rows)
-    out.flags.writeable = False
-    return out
+def _c_rows(rows):
+    """``rows`` as a writable C-contiguous array (itself when it is one, else a copy): a
+    shared row (copied from its broadcast) and per-case rows (a view of the caller's array)
+    are then one type to numba, and the type ``simulate`` gives ``loop``: one compilation of
+    each entry point (``hsmc benchmark`` compiled every law twice), and the small blocks run
+    ``simulate``'s own ``loop`` (:func:`one_at_a_time`). The kernels never write them."""
+    return np.require(rows, requirements=["C", "W"])
 
 
 def _rows(value, n, width, what):
@@ -419,10 +436,10 @@ def run_batch(
         threads = _threads() if parallel and kernels.jit else 1
     for a in range(0, n, block) if groups is None else ():
         b = min(n, a + block)
-        # numba's threads for a large block; a small one in Python threads over the serial
-        # kernel, whose compilation is 5-10 s of CPU less a module (PRANGE_MIN)
+        # numba's threads for a large block; a small one in Python threads, a loop call a
+        # case: no parallel kernel to compile (PRANGE_MIN)
         pool = threads > 1 and b - a < PRANGE_MIN
-        runner = kernels.run_batch if threads > 1 and not pool else kernels.run_cases
+        runner = kernels.run_batch if threads > 1 and not pool else one_at_a_time(kernels)
         step = -(-(b - a) // threads) if pool else b - a
         calls = []
         for c in range(a, b, step):
@@ -465,9 +482,9 @@ def _typing_error():
 
 
 def _block(a, b, X0, run, P_plant, P_model, G, DP, board) -> tuple:
-    """The inputs of rows ``a:b`` for ``run_batch`` / ``run_cases``: contiguous copies (the
-    compiled loop sees (n, k) C arrays, the parameter rows read-only: one signature)."""
-    rows = (_read_only(A[a:b]) for A in (P_plant, P_model, G, DP))
+    """The inputs of rows ``a:b`` for ``run_batch`` / :func:`one_at_a_time`: C-contiguous
+    (n, k) arrays of one type whatever the caller gave (:func:`_c_rows`)."""
+    rows = (_c_rows(A[a:b]) for A in (P_plant, P_model, G, DP))
     return (np.ascontiguousarray(X0[a:b]), a, run, *rows, board)
 
 
@@ -543,6 +560,7 @@ def _lane_groups(given, rows, n, jit, b):
 __all__ = [
     "BatchResult",
     "build_batch",
+    "one_at_a_time",
     "run_batch",
     "augmented",
     "steps",

@@ -16,7 +16,7 @@ Functions
 pieces; ``model_step``: the predictor's step on the controller's model; ``loop``: one run
 (docs in :func:`loop`: the board's sensors, the estimator of :mod:`hsmc.sim.estimators`,
 the delay and the predictor, the law, the actuator's limit, steps, noise and lag);
-``run_batch``: many runs over threads, one case after another; ``run_lanes``,
+``run_batch``: many runs over threads, one case after another (``_cases``); ``run_lanes``,
 ``run_batch_lanes``: the ideal loop (no board pipeline but the actuator limit) for many
 cases at once, cases innermost in a structure of arrays so that the compiler vectorizes
 the law and the RK4 stage across cases (one lane a case), finished cases masked. They call
@@ -351,28 +351,16 @@ def no_record():
     return Record(False, 1, one, np.empty((1, 6)), np.empty((1, 4)), one, one, one, one)
 
 
-def run_case(x0, case, run, par, board, out):
-    """``loop`` without records; returns ``(status, code, n)``."""
-    st, cd, n, _ = loop(x0, case, run, par, board, out, no_record())
-    return st, cd, n
-
-
 def _cases(w, stride, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec,
-           final, seen, M, H):  # fmt: skip
-    """Cases ``w, w + stride, ...`` of a batch (``run_batch``'s arguments)."""
+           final, seen, M, H, rec):  # fmt: skip
+    """Cases ``w, w + stride, ...`` of a batch (``run_batch``'s arguments; ``rec`` the record
+    they skip, :func:`no_record`), one ``loop`` each. The batch engine also runs it as
+    Python over the compiled ``loop`` (:func:`hsmc.sim.batch.one_at_a_time`)."""
     for i in range(w, X0.shape[0], stride):
         par = Params(P_plant[i], P_model[i], G[i], DP[i])
         out = Outcome(final[i], seen[i], M[i], H[i])
-        st, cd, nr = run_case(X0[i], first + i, run, par, board, out)
+        st, cd, nr, _ = loop(X0[i], first + i, run, par, board, out, rec)
         status[i], code[i], n_rec[i] = st, cd, nr
-
-
-def run_cases(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
-              seen, M, H):  # fmt: skip
-    """``run_batch``'s cases one after another in this thread (a small batch: the threads'
-    kernel costs more to compile than its cases take)."""
-    _cases(0, 1, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
-           seen, M, H)  # fmt: skip
 
 
 def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec, final,
@@ -384,8 +372,9 @@ def run_batch(X0, first, run, P_plant, P_model, G, DP, board, status, code, n_re
     # stop at similar times) land on different threads
     stride = min(n, 256)
     for w in prange(stride):
+        # the record made here: numba's parallel loop cannot take a tuple from outside
         _cases(w, stride, X0, first, run, P_plant, P_model, G, DP, board, status, code, n_rec,
-               final, seen, M, H)  # fmt: skip
+               final, seen, M, H, no_record())  # fmt: skip
 
 
 def run_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):

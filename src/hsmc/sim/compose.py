@@ -68,7 +68,7 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     Returns
     -------
     SimpleNamespace
-        The template's functions (``loop``, ``run_batch``, ``run_cases``, ``rk4``,
+        The template's functions (``loop``, ``run_batch``, ``_cases``, ``rk4``,
         ``control``...), ``jit`` and ``module``. Compiled, they come from the on-disk
         cache of :mod:`hsmc.sim.kernel_cache` when the four pieces are importable functions
         (every built-in law and disturbance), else they are compiled for this process. A

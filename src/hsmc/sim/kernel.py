@@ -199,9 +199,9 @@ PIECES = (
     "plant_rhs", "forced", "rk4", "rk4_after", "held_period", "model_rhs", "model_step",
     "control",
     "accumulate", "classify", "quantize",
-    "no_record", "run_case", "_cases", "run_lanes", "_retire", "_refill", "_sample_lanes",
+    "no_record", "_cases", "run_lanes", "_retire", "_refill", "_sample_lanes",
 )  # fmt: skip
-ENTRIES = ("loop", "run_batch_lanes", "run_cases", "run_batch")
+ENTRIES = ("loop", "run_batch_lanes", "run_batch")
 #: The entry points' options: IEEE division (as ``JITABLE_OPTIONS``), no GIL held (the
 #: batch engine's threads), no C-callable wrapper (as ``JITABLE_OPTIONS``).
 NJIT_OPTIONS = {"error_model": "numpy", "nogil": True, "no_cfunc_wrapper": True}
