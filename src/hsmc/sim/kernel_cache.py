@@ -311,8 +311,8 @@ def seal(module) -> None:
 
 # -- saying what is compiled ---------------------------------------------------------------
 #: Seconds a first compilation is said to take before one was timed on this machine: a
-#: module's ``loop`` took 8.7 s of CPU, its ``run_cases`` 13.1 s on a 2-core AMD EPYC
-#: (``python benchmarks/bench_startup.py --compile``), rounded up.
+#: module's ``loop`` took 8.5 s of CPU, a lanes module 6.7 s, the ahead-of-time build about
+#: 11 s on a 2-core AMD EPYC (``python benchmarks/bench_startup.py --compile``), rounded up.
 _FIRST_GUESS = 12.0
 
 
