@@ -58,11 +58,15 @@ def _done(path) -> np.ndarray:
     return zarr.open_group(str(path), mode="r")["done"][:]
 
 
-def _n_markers(path) -> int:
-    """Completion markers written so far (cheap: one storage object per marker)."""
+def _n_marked(path) -> int:
+    """Chunks marked done so far, read as values: zarr writes each marker to a temporary
+    file beside it first (``*.partial``, then renamed), which the folder lists too
+    (counting its files, a kill in between left 2 marked where 3 were counted)."""
+    if not (Path(path) / "done" / "c").is_dir():
+        return 0
     try:
-        return len(os.listdir(Path(path) / "done" / "c"))
-    except FileNotFoundError:
+        return int(_done(path).sum())
+    except Exception:  # noqa: BLE001 (a store being written: not marked yet)
         return 0
 
 
@@ -75,7 +79,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     )
     deadline = time.monotonic() + 120
     try:
-        while time.monotonic() < deadline and _n_markers(store) < 3:
+        while time.monotonic() < deadline and _n_marked(store) < 3:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.005)
     finally:

@@ -119,8 +119,8 @@ def one_at_a_time(kernels):
     """``run_batch``'s cases one after another in this thread, as the template's own
     ``_cases`` run as Python over the compiled ``loop`` of ``kernels`` (a
     :func:`hsmc.sim.compose.build` namespace): no batch kernel to compile, the ``loop`` that
-    ``simulate`` runs (one compilation for both), and about 20 us of Python a case (numba's
-    dispatch), next to the milliseconds a case takes. Returns a callable with
+    ``simulate`` runs (one compilation for both), and microseconds of Python a case
+    (numba's dispatch), beside the milliseconds of a case's run. Returns a callable with
     ``run_batch``'s arguments (:func:`build_batch`); without the GIL while a case runs."""
     cases = getattr(kernels._cases, "py_func", kernels._cases)
     skipped = getattr(kernels.no_record, "py_func", kernels.no_record)()
