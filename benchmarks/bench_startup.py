@@ -171,15 +171,14 @@ def cold_rows(hsmc: list[str], env: dict, full: bool) -> list[tuple]:
     return rows
 
 
-def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | None) -> list:
-    """``(label, tree, [(wall, CPU, load)...])``: each command of :data:`COLD` (those whose
-    label holds ``match``) from a new empty cache, ``runs`` times for each tree, the other
-    tree's (``against``) and this one alternating, so that both see the same load."""
-    trees = (("before", against), ("after", None))
+def _alternate(items, runs: int, env: dict, against: Path | None, measure) -> list:
+    """``(label, tree, [(wall, CPU, load)...])``: ``measure(item, run_env, tmp)`` (wall and
+    CPU seconds) of each ``(label, item)``, ``runs`` times a tree, each from a new empty
+    cache; ``against``'s tree ("before") and this one ("after") alternating so that both
+    see the same load, or this tree alone ("this") without it."""
+    trees = (("before", against), ("after", None)) if against else (("this", None),)
     found: dict = {}
-    for label, cmd, _heavy in COLD:
-        if match and match not in label:
-            continue
+    for label, item in items:
         for _ in range(runs):
             for tree, src in trees:
                 run_env = dict(env)
@@ -189,10 +188,20 @@ def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | Non
                 with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
                     run_env["HSMC_CACHE_DIR"] = str(Path(tmp) / "cache")
                     load = os.getloadavg()[0]
-                    wall_s, cpu, _ = timed(hsmc + [c.replace("{tmp}", tmp) for c in cmd],
-                                           run_env)  # fmt: skip
+                    wall_s, cpu = measure(item, run_env, tmp)
                 found.setdefault((label, tree), []).append((wall_s, cpu, load))
     return [(label, tree, times) for (label, tree), times in found.items()]
+
+
+def alternating_rows(hsmc, env: dict, against: Path, runs: int, match: str | None) -> list:
+    """:func:`_alternate` of each command of :data:`COLD` (those whose label holds
+    ``match``), this tree's and ``against``'s."""
+    items = [(label, cmd) for label, cmd, _heavy in COLD if not match or match in label]
+
+    def measure(cmd, run_env, tmp):
+        return timed(hsmc + [c.replace("{tmp}", tmp) for c in cmd], run_env)[:2]
+
+    return _alternate(items, runs, env, against, measure)
 
 
 def print_alternating(rows, markdown: bool, title: str | None = "first runs") -> None:
@@ -291,30 +300,19 @@ COMPILE_KERNELS = (
 
 
 def compile_rows(env: dict, against: Path | None, runs: int) -> list:
-    """``(label, tree, [(wall, CPU, load)...])`` as :func:`alternating_rows`, of one kernel's
-    compilation (:data:`_COMPILE`) in a fresh process from an empty cache: this tree's, and
-    ``against``'s alternating with it when given."""
+    """:func:`_alternate` of one kernel's compilation (:data:`_COMPILE`) in a fresh process,
+    numba's JIT alone (``HSMC_AOT=0``): this tree's, and ``against``'s when given."""
     import json
 
-    found: dict = {}
-    for kernel, label in COMPILE_KERNELS:
-        for _ in range(runs):
-            trees = (("before", against), ("after", None)) if against else (("this", None),)
-            for tree, src in trees:
-                run_env = {**env, "HSMC_AOT": "0"}
-                if src is not None:
-                    path = [str(src.resolve()), env.get("PYTHONPATH", "")]
-                    run_env["PYTHONPATH"] = os.pathsep.join(path)
-                with tempfile.TemporaryDirectory(prefix="hsmc-cold-") as tmp:
-                    run_env["HSMC_CACHE_DIR"] = str(Path(tmp) / "cache")
-                    load = os.getloadavg()[0]
-                    out = subprocess.run([sys.executable, "-c", _COMPILE, kernel], env=run_env,
-                                         capture_output=True, text=True)  # fmt: skip
-                if out.returncode != 0:
-                    raise SystemExit(f"compiling {kernel} failed: {out.stderr[-800:]}")
-                wall_s, cpu = json.loads(out.stdout.splitlines()[-1])
-                found.setdefault((label, tree), []).append((wall_s, cpu, load))
-    return [(label, tree, times) for (label, tree), times in found.items()]
+    def measure(kernel, run_env, tmp):
+        out = subprocess.run([sys.executable, "-c", _COMPILE, kernel], env=run_env,
+                             capture_output=True, text=True)  # fmt: skip
+        if out.returncode != 0:
+            raise SystemExit(f"compiling {kernel} failed: {out.stderr[-800:]}")
+        return tuple(json.loads(out.stdout.splitlines()[-1]))
+
+    items = [(label, kernel) for kernel, label in COMPILE_KERNELS]
+    return _alternate(items, runs, {**env, "HSMC_AOT": "0"}, against, measure)
 
 
 def page_times(env: dict, loads: int = 3) -> list[tuple[str, float]]:
