@@ -34,6 +34,7 @@ script is installed), with the ``PYTHONPATH`` of this process.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -256,8 +257,6 @@ print(json.dumps(marks))
 def breakdown(env: dict) -> list[tuple[str, float, float]]:
     """``(part, wall s, CPU s)`` of :data:`_BREAKDOWN` run in a fresh process with
     ``HSMC_AOT=0`` on a warm cache (filled first by one ``hsmc simulate`` with it off)."""
-    import json
-
     run_env = {**env, "HSMC_AOT": "0"}
     timed(hsmc_argv() + ["simulate", "pendubot", "--json"], run_env)  # the cache filled
     out = subprocess.run([sys.executable, "-c", _BREAKDOWN], capture_output=True, text=True,
@@ -272,7 +271,7 @@ def breakdown(env: dict) -> list[tuple[str, float, float]]:
 #: ahead-of-time library): what ``simulate`` compiles, what a small batch one case at a time
 #: does (``benchmark --quick``'s blocks), or a batch in lanes (ROA maps).
 _COMPILE = """
-import json, os, resource, sys, time
+import json, resource, sys, time
 import numpy as np
 from hsmc import control, systems
 from hsmc.sim import simulate
@@ -302,8 +301,6 @@ COMPILE_KERNELS = (
 def compile_rows(env: dict, against: Path | None, runs: int) -> list:
     """:func:`_alternate` of one kernel's compilation (:data:`_COMPILE`) in a fresh process,
     numba's JIT alone (``HSMC_AOT=0``): this tree's, and ``against``'s when given."""
-    import json
-
     def measure(kernel, run_env, tmp):
         out = subprocess.run([sys.executable, "-c", _COMPILE, kernel], env=run_env,
                              capture_output=True, text=True)  # fmt: skip
