@@ -301,6 +301,7 @@ COMPILE_KERNELS = (
 def compile_rows(env: dict, against: Path | None, runs: int) -> list:
     """:func:`_alternate` of one kernel's compilation (:data:`_COMPILE`) in a fresh process,
     numba's JIT alone (``HSMC_AOT=0``): this tree's, and ``against``'s when given."""
+
     def measure(kernel, run_env, tmp):
         out = subprocess.run([sys.executable, "-c", _COMPILE, kernel], env=run_env,
                              capture_output=True, text=True)  # fmt: skip
