@@ -355,4 +355,4 @@ def test_a_law_of_ones_own_keeps_a_module_and_gains_of_its_own():
     lqr = control.REGISTRY["lqr"]
     text, _ = kernel_cache.generated_text(PEND.affine_kernel, lqr.law, lqr.advance,
                                           make("none").piece, lanes=True)  # fmt: skip
-    assert "def _advance_one(x5, x6, zeta, h, gains):" in text and "_law_set" not in text
+    assert "own_advance = _advance_0" in text and "_law_set" not in text

@@ -4,7 +4,8 @@ This module is a template: its functions call ``affine``, ``law``, ``advance`` a
 ``disturbance`` (and the batch runner ``prange``) as globals, which
 :func:`hsmc.sim.compose.build` binds to a system's affine form, a control law, its internal
 state update (called with the gains too, ``advance(x5, x6, zeta, h, gains)``: a module of
-every built-in law picks the law's own by the index the gains carry) and a disturbance
+every built-in law picks the law's own by the index the gains carry; for one law it is
+``advance_one`` over that law's own update) and a disturbance
 kernel. The plain path runs a fresh instance of this module
 with the plain pieces bound; the compiled path runs the same text, followed by the pieces
 and their compilation, as one generated module that numba caches on disk
@@ -57,8 +58,9 @@ from hsmc.sim.kernel import (
 )
 from hsmc.sim.kmath import max2, min2, wide_vectors
 
-# bound by hsmc.sim.compose.build (plain functions, or numba dispatchers when compiled)
-affine = law = advance = disturbance = None
+# bound by hsmc.sim.compose.build (plain functions, or numba dispatchers when compiled);
+# ``own_advance``: a law's own update, when ``advance`` is :func:`advance_one` over it
+affine = law = advance = disturbance = own_advance = None
 prange = range
 
 #: Cases a block of lanes runs at once (``run_lanes``): a constant, so the block has a
@@ -73,6 +75,13 @@ R_H = R_M + N_METRICS
 R_K = R_H + N_HW
 R_T = R_K + 1
 N_ROWS = R_T + 1
+
+
+def advance_one(x5, x6, zeta, h, gains):
+    """``advance`` for a module of one law: the law's own update ``own_advance(x5, x6,
+    zeta, h)``, the gains unused (a module of every built-in law picks the law's update by
+    them, so the template passes them)."""
+    return own_advance(x5, x6, zeta, h)
 
 
 def plant_rhs(t, x1, x2, x3, x4, u, p, dp):

@@ -29,16 +29,6 @@ def _namespace(mod, jit) -> SimpleNamespace:
     return SimpleNamespace(**{n: getattr(mod, n) for n in names}, jit=jit, module=mod)
 
 
-def _with_gains(advance):
-    """``advance(x5, x6, zeta, h)`` as the template calls it, with the gains (unused: the
-    law's own update; a module of every built-in law picks one by them)."""
-
-    def advance_with_gains(x5, x6, zeta, h, gains):
-        return advance(x5, x6, zeta, h)
-
-    return advance_with_gains
-
-
 @lru_cache(maxsize=64)
 def build_lanes(affine, law, advance, disturbance) -> SimpleNamespace:
     """:func:`build`'s compiled kernels from the module of this law alone (the lanes kernel,
@@ -84,8 +74,8 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
             return _namespace(mod, True)
     mod = template_instance()
     if not jit:
-        mod.affine, mod.law, mod.disturbance = affine, law, disturbance
-        mod.advance = _with_gains(advance)
+        mod.affine, mod.law, mod.own_advance, mod.disturbance = affine, law, advance, disturbance
+        mod.advance = mod.advance_one
         return _namespace(mod, False)
     numba = load_numba()
 
@@ -93,10 +83,10 @@ def build(affine, law, advance, disturbance, jit: bool = True) -> SimpleNamespac
     def njit(fn, **kw):
         return numba.njit(fn, **{**NJIT_OPTIONS, **kw})
 
-    mod.affine, mod.law, jit_advance, mod.disturbance = (
+    mod.affine, mod.law, mod.own_advance, mod.disturbance = (
         numba.njit(f, **PIECE_OPTIONS) for f in (affine, law, advance, disturbance)
     )
-    mod.advance = numba.njit(_with_gains(jit_advance), **PIECE_OPTIONS)
+    mod.advance = numba.njit(mod.advance_one, **PIECE_OPTIONS)
     mod.prange = numba.prange
     for name in PIECES:
         setattr(mod, name, numba.njit(getattr(mod, name), **PIECE_OPTIONS))

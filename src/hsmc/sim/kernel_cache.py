@@ -204,10 +204,9 @@ def generated_text(affine, law, advance, disturbance, lanes: bool = False):
         lines += ["law = _numba.njit(**_PIECE)(_law_set)",
                   "advance = _numba.njit(**_PIECE)(_advance_set)"]  # fmt: skip
     else:
-        # the template passes the gains to advance (a module of every law needs them)
-        lines += ["", "", "def _advance_one(x5, x6, zeta, h, gains):",
-                  "    return _advance_0(x5, x6, zeta, h)", "", "",
-                  "law = _law_0", "advance = _numba.njit(**_PIECE)(_advance_one)"]  # fmt: skip
+        # the template's advance_one: the law's own update, without the gains
+        lines += ["law = _law_0", "own_advance = _advance_0",
+                  "advance = _numba.njit(**_PIECE)(advance_one)"]  # fmt: skip
     lines += [f"{n} = _numba.njit(**_PIECE)({n})" for n in PIECES]
     lines += [f"{n} = _numba.njit(cache=True, **_OPTIONS)({n})" for n in ENTRIES[:-1]]
     lines.append("run_batch = _numba.njit(cache=True, parallel=True, **_OPTIONS)(run_batch)")
