@@ -340,9 +340,9 @@ def test_compile_ahead_jobs_are_one_kernel_each(monkeypatch):
     monkeypatch.setattr(kernel_cache, "compile_ahead", seen.extend)
     calm = bm._base(bm.QUICK)["disturbance"]
     bm._compile_ahead(pend, [ctrl], bm.QUICK, calm)
-    assert [label for _, label, _, _ in seen] == ["pendubot lqr", "pendubot+losses lqr"]
-    assert [pieces[0] for pieces, *_ in seen] == [
-        pend.affine_kernel, bm.losses_plant(pend).affine_kernel]  # fmt: skip
+    lossy = bm.losses_plant(pend)
+    assert [pieces[:2] for pieces, *_ in seen] == [
+        (pend.affine_kernel, ctrl.spec.law), (lossy.affine_kernel, ctrl.spec.law)]  # fmt: skip
     ran, real = [], bm.batch
 
     def batch(plant, law, x0, **kw):
@@ -352,7 +352,7 @@ def test_compile_ahead_jobs_are_one_kernel_each(monkeypatch):
     monkeypatch.setattr(bm, "batch", batch)
     jobs = list(seen)
     monkeypatch.setattr(kernel_cache, "compile_ahead", lambda jobs: 0)  # a worker's own
-    for _, _, fn, args in jobs:
+    for _, fn, args in jobs:
         ran.clear()
         fn(*args)
         want = "pendubot+losses" if args[-1] == "losses" else "pendubot"
@@ -361,7 +361,7 @@ def test_compile_ahead_jobs_are_one_kernel_each(monkeypatch):
     seen.clear()
     monkeypatch.setattr(kernel_cache, "compile_ahead", seen.extend)
     bm._compile_ahead(pend, [ctrl], replace(bm.QUICK, **dict.fromkeys(bm._LOSS_FIELDS, ())), calm)
-    assert [label for _, label, _, _ in seen] == ["pendubot lqr"]
+    assert [pieces[:2] for pieces, *_ in seen] == [(pend.affine_kernel, ctrl.spec.law)]
 
 
 def test_what_cannot_run_on_the_quadrotor_stand_is_left_out_and_said():

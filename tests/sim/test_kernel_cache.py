@@ -231,7 +231,7 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
     def job(system, law, fn=_simulate_briefly):
         spec = control.REGISTRY[law]
         pieces = (systems.get(system).affine_kernel, spec.law, spec.advance, piece)
-        return pieces, f"{system} {law}", fn, (system, law) if fn is _simulate_briefly else ()
+        return pieces, fn, (system, law) if fn is _simulate_briefly else ()
 
     runs = [("pendubot", "pfl-smc"), ("furuta", "pfl-smc")]
     jobs = [job(*r) for r in runs]
@@ -265,8 +265,7 @@ def test_compile_ahead_workers_from_the_environment(cache, monkeypatch):
     never = []
     lqr = control.REGISTRY["lqr"]
     jobs = [
-        ((systems.get(n).affine_kernel, lqr.law, lqr.advance, piece), f"{n} lqr",
-         never.append, (n,))
+        ((systems.get(n).affine_kernel, lqr.law, lqr.advance, piece), never.append, (n,))
         for n in ("pendubot", "furuta")
     ]  # fmt: skip
     monkeypatch.setenv("HSMC_COMPILE_WORKERS", "two")

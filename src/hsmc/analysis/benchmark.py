@@ -687,7 +687,7 @@ def _compile_ahead(system, ctrls, protocol: Protocol, calm) -> None:
         for plant, part in ((system, "plant"), (lossy, "losses")):
             if plant is not None:
                 pieces = (plant.affine_kernel, c.spec.law, c.spec.advance, calm.piece)
-                jobs.append((pieces, f"{plant.name} {c.spec.name}", _warm, (*args, part)))
+                jobs.append((pieces, _warm, (*args, part)))
     kernel_cache.compile_ahead(jobs)
 
 

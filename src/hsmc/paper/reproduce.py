@@ -88,11 +88,11 @@ def _compile_ahead(chosen: list, with_remark4: bool) -> int:
             spec = control.REGISTRY[r.controller]
             pieces = (plant.affine_kernel, spec.law, spec.advance,
                       disturbances.parse(r.disturbance).piece)  # fmt: skip
-            jobs.append((pieces, f"{e.system} {r.controller}", warm_run, (e, r)))
+            jobs.append((pieces, warm_run, (e, r)))
     if with_remark4:
         spec, pend = control.REGISTRY["pfl-smc"], systems.get("pendubot")
         lanes = (pend.affine_kernel, spec.law, spec.advance, disturbances.make(None).piece, True)
-        jobs.append((lanes, "pendubot pfl-smc lanes", facts.warm_remark4, ()))
+        jobs.append((lanes, facts.warm_remark4, ()))
     return kernel_cache.compile_ahead(jobs)
 
 

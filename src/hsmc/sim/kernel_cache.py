@@ -795,12 +795,12 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
 
     Parameters
     ----------
-    jobs : list of (pieces, label, fn, args)
+    jobs : list of (pieces, fn, args)
         ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles,
         with ``True`` after them for the module of the lanes kernel
         (:func:`hsmc.sim.compose.build_lanes`; jobs whose kernel is compiled already are
-        left out); ``label``: its name in the
-        notice (``"pendubot pfl-smc"``); ``fn(*args)``: an importable function and picklable
+        left out; named in the notice as the module is, ``"pendubot built-in laws"``:
+        :func:`_label`); ``fn(*args)``: an importable function and picklable
         arguments that a fresh process runs to compile what the caller will need (a small
         run of the same code path, with the same types).
     workers : int, optional
@@ -822,14 +822,14 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
     from .kernel import kernel_affine
 
     todo, seen = [], set()
-    for (affine, *rest), label, fn, args in jobs:
-        named = _named(kernel_affine(affine), *rest)
+    for (affine, *rest), fn, args in jobs:
+        affine = kernel_affine(affine)
+        named = _named(affine, *rest)
         if named is None or named[1] in seen or _numba_files(cache_dir(), named[1]):
             continue  # not cacheable, asked already, or compiled
         seen.add(named[1])
-        if law_set(*rest[:2]) is not None:  # the module of every built-in law, or lanes
-            label = _label(kernel_affine(affine), rest[0], rest[2], rest[1], *rest[3:])
-        todo.append((label, fn, args))
+        law, advance, disturbance, *lanes = rest
+        todo.append((_label(affine, law, disturbance, advance, *lanes), fn, args))
     if len(todo) < 2:
         return 0
     import concurrent.futures

@@ -49,8 +49,7 @@ def jobs(combos, batch: bool) -> list:
     for name, law, dist in combos:
         spec, plant = control.REGISTRY[law], systems.get(name)
         pieces = (plant.affine_kernel, spec.law, spec.advance, disturbances.parse(dist).piece)
-        out.append((pieces, f"{name} {law}", compile_one, (name, law, dist, False)))
+        out.append((pieces, compile_one, (name, law, dist, False)))
         if batch:
-            lanes = ((*pieces, True), f"{name} {law} lanes", compile_batch, (name, law, dist))
-            out.append(lanes)
+            out.append(((*pieces, True), compile_batch, (name, law, dist)))
     return out
