@@ -468,10 +468,11 @@ def _plan(system, protocol: Protocol, x0: np.ndarray, seed: int) -> list[dict]:
     )
     losses, details, values = [], [], []
     j, _ = rotor_joint(system)  # None: no rotor inertia (left_out_runs)
-    if protocol.rotor_inertia and j is not None:
+    inertia = protocol.rotor_inertia if j is not None else ()
+    if inertia:
         d_jj = float(system.inertia(np.zeros(4))[j, j])
     for key, factors, unit in (
-        ("rotor_inertia", protocol.rotor_inertia if j is not None else (), None),
+        ("rotor_inertia", inertia, None),
         ("viscous", protocol.viscous, scale),
         ("coulomb", protocol.coulomb, scale),
     ):

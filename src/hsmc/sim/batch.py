@@ -12,8 +12,9 @@ parameters: each is given as one row (shared) or ``n_cases`` rows.
 
 Cases are spread over numba's threads with ``prange`` in an interleaved order, so that blocks
 of cases that stop early (singular, diverged) do not leave one thread idle; a block of fewer
-than :data:`PRANGE_MIN` cases runs in Python threads over the serial kernel instead (its
-compilation is seconds less; the cases' numbers are the same).
+than :data:`PRANGE_MIN` cases runs in Python threads instead, a call of the compiled
+``loop`` a case (:func:`one_at_a_time`: nothing to compile beyond ``simulate``'s own loop;
+the cases' numbers are the same).
 """
 
 from __future__ import annotations
