@@ -101,20 +101,18 @@ def rk4(t, x1, x2, x3, x4, u0, uh, u1, h, p, dp):
     ``u0, uh, u1`` (all equal for a held input; an actuator lag's exact values keep the
     step fourth order)."""
     a1, a2, a3, a4 = plant_rhs(t, x1, x2, x3, x4, u0, p, dp)
-    return rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp)
+    return rk4_after(plant_rhs, t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp)
 
 
-def rk4_after(t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp):
-    """``rk4`` given its first stage ``a = x'(t)`` (the lanes take it from the affine form
-    the law was evaluated on, when the model is the plant)."""
+def rk4_after(rhs, t, x1, x2, x3, x4, a1, a2, a3, a4, uh, u1, h, p, dp):
+    """One RK4 step of ``x' = rhs(t, x1, x2, x3, x4, u, p, dp)`` given its first stage ``a =
+    x'(t)``: of the plant (``rk4``; the lanes take ``a`` from the affine form the law was
+    evaluated on, when the model is the plant) and of the controller's model
+    (``model_step``)."""
     hh = 0.5 * h
-    b1, b2, b3, b4 = plant_rhs(
-        t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, uh, p, dp
-    )
-    c1, c2, c3, c4 = plant_rhs(
-        t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, uh, p, dp
-    )
-    e1, e2, e3, e4 = plant_rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u1, p, dp)
+    b1, b2, b3, b4 = rhs(t + hh, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, uh, p, dp)
+    c1, c2, c3, c4 = rhs(t + hh, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, uh, p, dp)
+    e1, e2, e3, e4 = rhs(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u1, p, dp)
     w = h / 6.0
     return (
         x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
@@ -148,24 +146,13 @@ def held_period(t, x1, x2, x3, x4, u, ua, n_sub, dt, tau, p, dp):
 def model_step(x1, x2, x3, x4, u, h, p):
     """One RK4 step of the controller's model (no disturbance: it does not know one) with
     the input ``u`` held over ``h``: the predictor's step."""
-    a1, a2, a3, a4 = model_rhs(x1, x2, x3, x4, u, p)
-    b1, b2, b3, b4 = model_rhs(
-        x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, x3 + 0.5 * h * a3, x4 + 0.5 * h * a4, u, p
-    )
-    c1, c2, c3, c4 = model_rhs(
-        x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, x3 + 0.5 * h * b3, x4 + 0.5 * h * b4, u, p
-    )
-    e1, e2, e3, e4 = model_rhs(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u, p)
-    w = h / 6.0
-    return (
-        x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
-        x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
-        x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + e3),
-        x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + e4),
-    )
+    a1, a2, a3, a4 = model_rhs(0.0, x1, x2, x3, x4, u, p, None)
+    return rk4_after(model_rhs, 0.0, x1, x2, x3, x4, a1, a2, a3, a4, u, u, h, p, None)
 
 
-def model_rhs(x1, x2, x3, x4, u, p):
+def model_rhs(t, x1, x2, x3, x4, u, p, dp):
+    """The model's ``x'`` with input ``u`` (``t`` and ``dp`` unused: :func:`rk4_after`'s
+    ``rhs``)."""
     f1, f2, g1, g2 = affine(x1, x2, x3, x4, p)
     return x2, f1 + g1 * u, x4, f2 + g2 * u
 
@@ -430,7 +417,7 @@ def run_lanes(X0, run, par, u_max, status, code, n_rec, final, M, H):
                     f1, f2, g1, g2 = L[R_F, i], L[R_F + 1, i], L[R_F + 2, i], L[R_F + 3, i]
                     a1, a2, a3, a4 = forced(tq, x1, x2, x3, x4, u, f1, f2, g1, g2, dp)
                     y1, y2, y3, y4 = rk4_after(
-                        tq, x1, x2, x3, x4, a1, a2, a3, a4, u, u, dt, p_plant, dp
+                        plant_rhs, tq, x1, x2, x3, x4, a1, a2, a3, a4, u, u, dt, p_plant, dp
                     )
                     on = L[R_LIVE, i] > 0.0
                     L[R_X, i] = y1 if on else x1
