@@ -101,6 +101,8 @@ def test_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     assert summary["complete"]
     assert summary["chunks_run"] == N_CHUNKS - int(done.sum())
     assert summary["chunks_skipped"] == int(done.sum())
+    # the kill's unfinished Zarr writes, if any, are gone with the resume
+    assert sorted(store.rglob("*.partial")) == [], summary["partial_writes_removed"]
 
     # the uninterrupted run, in this process (no Dask): the same spec as the CLI built
     spec = SweepSpec(

@@ -1,6 +1,8 @@
 """Sweeps: each case equals a single-trajectory run with that case's inputs; the store's
 resume bookkeeping; seeded draws."""
 
+import uuid
+
 import numpy as np
 import pytest
 import zarr
@@ -124,6 +126,25 @@ def test_store_resume_runs_only_pending_chunks(tmp_path):
     np.testing.assert_array_equal(zarr.open_group(str(tmp_path / "a.zarr"))["final"][:], before)
     # nothing left to do
     assert run_sweep(spec, tmp_path / "a.zarr", scheduler="serial", resume=True)["chunks_run"] == 0
+
+
+def test_resume_removes_the_unfinished_writes_of_zarr_and_nothing_else(tmp_path):
+    """A killed writer leaves Zarr's temporary files (``NAME.<uuid hex>.partial``, renamed
+    to NAME once written): resume removes those of the store's entries, and keeps a file of
+    another name, or of that form beside no entry of the store."""
+    spec, store = _spec(), tmp_path / "a.zarr"
+    run_sweep(spec, store, scheduler="serial")
+    hexes = [uuid.uuid4().hex for _ in range(4)]
+    zarrs = [f"zarr.{hexes[0]}.partial", f"done/c/2.{hexes[1]}.partial",
+             f"final/zarr.{hexes[2]}.partial"]  # fmt: skip
+    kept = ["done/c/notes.partial", f"mine.{hexes[3]}.partial", f"done/c/3.{hexes[3]}.partialx"]
+    for name in zarrs + kept:
+        (store / name).write_bytes(b"half")
+    again = run_sweep(spec, store, scheduler="serial", resume=True)
+    assert again["partial_writes_removed"] == 3 and again["complete"]
+    assert [n for n in zarrs if (store / n).exists()] == []
+    assert [n for n in kept if (store / n).exists()] == kept
+    assert run_sweep(spec, store, scheduler="serial", resume=True)["partial_writes_removed"] == 0
 
 
 def test_store_refuses_other_spec_and_existing_path(tmp_path):

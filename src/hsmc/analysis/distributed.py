@@ -18,7 +18,10 @@ Store layout (Zarr v3 group at ``path``):
   ``zarr.json`` (:data:`STORE_FORMAT`). ``overwrite`` replaces only a folder that has it
   (or is empty) and holds nothing but the store's own entries: a user's folder is never
   deleted. ``PATH.hsmc-lock`` beside the store: held by the one process writing it
-  (created exclusively; a second writer is refused while the first runs).
+  (created exclusively; a second writer is refused while the first runs);
+- Zarr writes each object to a temporary file beside it first
+  (``NAME.<32 hex digits>.partial``), then renames it: a killed writer leaves them.
+  ``resume`` removes those of the store's own entries (:func:`remove_partial_writes`).
 
 Workers open the store by path: on a remote cluster it must be on storage they all see.
 """
@@ -29,6 +32,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import shutil
 import socket
 from contextlib import contextmanager
@@ -272,6 +276,34 @@ def open_store(path, spec: SweepSpec | None = None):
     return group
 
 
+#: Zarr's name for an object being written (``zarr.storage.LocalStore``: the object's path
+#: with the suffix ``.<uuid4 hex>.partial``, renamed to the object once written).
+_PARTIAL_WRITE = re.compile(r"\.[0-9a-f]{32}\.partial")
+
+
+def remove_partial_writes(path, spec: SweepSpec) -> list[str]:
+    """Remove the temporary files of Zarr's unfinished writes that a killed writer left in
+    the store at ``path`` (held by this process: :func:`store_lock`) and return their paths
+    relative to it: only files named as Zarr names them (:data:`_PARTIAL_WRITE`) inside
+    the store's own entries, or beside its top-level ones (``zarr.json``: ``zarr.<hex>
+    .partial``). Anything else in the folder stays."""
+    path = Path(path)
+    entries = store_entries(spec)
+    stems = {Path(e).stem for e in entries}
+    removed = []
+    for root, _, files in os.walk(path):
+        rel = Path(root).relative_to(path)
+        for name in files:
+            m = _PARTIAL_WRITE.search(name)
+            if m is None or m.end() != len(name):
+                continue
+            inside = rel.parts and rel.parts[0] in entries
+            if inside or (not rel.parts and name[: m.start()] in stems):
+                (Path(root) / name).unlink(missing_ok=True)
+                removed.append(str(rel / name))
+    return sorted(removed)
+
+
 def repair_store(group, spec: SweepSpec) -> list[str]:
     """Make the arrays a store lacks (removed by hand) again, empty, and return their
     names: the chunks they held then fail their digests (:func:`verify_chunks`) and are
@@ -457,6 +489,7 @@ def _remove_if_unfinished(path: Path, spec: SweepSpec, remove_folder: bool) -> N
 def _run_locked(spec, path, scheduler, n_workers, resume, overwrite, progress):
     group = open_store(path, spec) if resume else create_store(path, spec, overwrite)
     recreated = repair_store(group, spec) if resume else []
+    leftovers = remove_partial_writes(path, spec) if resume else []
     done_marked = {int(c) for c in np.flatnonzero(group["done"][:])}
     _, damaged = verify_chunks(group, spec) if resume else ([], {})
     for c in damaged:
@@ -484,6 +517,7 @@ def _run_locked(spec, path, scheduler, n_workers, resume, overwrite, progress):
         "damaged_recomputed": [chunk_name(spec, c) + f": {why}" for c, why in damaged.items()],
         "resumed_from_chunks": len(done_marked - set(damaged)) if resume else 0,
         "recreated_arrays": recreated,
+        "partial_writes_removed": len(leftovers),
         **summarize(text),
     }
 
