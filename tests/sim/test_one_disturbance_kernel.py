@@ -10,7 +10,7 @@ from hsmc.jit import numba as load_numba
 from hsmc.sim import disturbance as D
 from hsmc.sim import kernel_cache, simulate
 from hsmc.sim.batch import build_batch, run_batch
-from hsmc.sim.compose import build
+from hsmc.sim.compose import build, build_lanes
 from hsmc.sim.kernel import kernel_affine
 
 PEND = systems.get("pendubot")
@@ -73,19 +73,20 @@ def test_the_one_piece_gives_each_kinds_bits(dist):
 
 @pytest.fixture
 def fresh_build():
-    """``compose.build`` and ``build_batch`` forget the kernels of earlier tests (and this
-    test's, after it): the modules are loaded from the cache folder the test names."""
-    for f in (build, build_batch):
+    """``compose.build``, ``build_lanes`` and ``build_batch`` forget the kernels of earlier
+    tests (and this test's, after it): the modules are loaded again, whatever ran before."""
+    for f in (build, build_lanes, build_batch):
         f.cache_clear()
     yield
-    for f in (build, build_batch):
+    for f in (build, build_lanes, build_batch):
         f.cache_clear()
 
 
 def test_one_compiled_module_for_every_kind(monkeypatch, fresh_build):
     """``simulate`` and ``run_batch`` (lanes and one case at a time) of every kind load the
-    same cached module (from the session's cache: compiled once in a suite); the batch
-    gives ``simulate``'s final states."""
+    same two cached modules (from the session's cache: compiled once in a suite): the
+    module of every built-in law, and the lanes' module of this law; the batch gives
+    ``simulate``'s final states."""
     monkeypatch.setattr(kernel_cache, "_LOADED", {})
     monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop: the module itself
     kw = dict(t_final=0.5, dt=1e-3)
@@ -98,11 +99,9 @@ def test_one_compiled_module_for_every_kind(monkeypatch, fresh_build):
                           stop_on_converge=False, **kw)  # fmt: skip
             assert b.info["vector"] is (vector if vector is not None else dist.name != "pulses")
             np.testing.assert_array_equal(b.final[0], tr.x[-1])
-    assert list(kernel_cache._LOADED) == [
-        kernel_cache._named(
-            kernel_affine(PEND.affine_kernel), CTRL.spec.law, CTRL.spec.advance, D.builtin
-        )[1]
-    ]
+    pieces = (kernel_affine(PEND.affine_kernel), CTRL.spec.law, CTRL.spec.advance, D.builtin)
+    stems = {kernel_cache._named(*pieces, lanes)[1] for lanes in (False, True)}
+    assert len(stems) == 2 and set(kernel_cache._LOADED) == stems
 
 
 @pytest.mark.slow
