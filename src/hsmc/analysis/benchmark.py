@@ -73,6 +73,7 @@ from .. import control, systems
 from ..control import Controller
 from ..design.defaults import OUTER
 from ..design.linear import controllability, stabilizable
+from ..inputs import seed_value
 from ..sim import disturbance as disturbances
 from ..sim import kernel_cache
 from ..sim.batch import run_batch
@@ -758,9 +759,7 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
     start = time.perf_counter()
     if isinstance(system, str):
         system = systems.get(system)
-    if int(seed) != seed:
-        raise ValueError(f"seed must be an integer, got {seed!r}")
-    seed = int(seed)
+    seed = seed_value(seed)
     protocol = protocol or (QUICK if quick else FULL)
     usable, left = _default_controllers(system)
     ctrls = resolve(system, usable if controllers is None else controllers)

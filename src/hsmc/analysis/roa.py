@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from ..inputs import seed_value
 from ..sim.batch import run_batch
 from ..sim.board import load as load_board
 from ..sim.kernel import CONVERGED, FINISHED, M_LAST_ABOVE, STATUS_NAMES
@@ -325,7 +326,7 @@ def roa_sample(
     _check_state_names(list(box), "box coordinates")
     if isinstance(n, bool) or not (isinstance(n, int | np.integer) and n > 0):
         raise ValueError(f"n must be a positive integer, got {n!r}")
-    n = int(n)
+    n, seed = int(n), seed_value(seed)
     check_memory(n, "roa samples")
     rng = np.random.default_rng(seed)
     x0 = np.zeros((n, 4))

@@ -31,6 +31,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..inputs import seed_value
 from ..sim.batch import run_batch
 from ..sim.kernel import N_METRICS
 
@@ -206,6 +207,7 @@ def _validate(spec, system, ctrl, dist):
         raise ValueError(
             f"samples must be an integer in [0, {MAX_CASES:.3e}], got {spec.samples!r}"
         )
+    seed_value(spec.seed)
     steps(spec.t_final, spec.dt, spec.control_period)  # the step sizes, as simulate checks them
     _ = spec.n_cases  # a grid too large to index is refused here
     if spec.x0 is not None and len(spec.x0) != 4:

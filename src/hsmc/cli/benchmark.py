@@ -9,6 +9,7 @@ from rich.table import Table
 
 from ._app import app, console, err_console, fail, print_json
 from .format import num
+from .options import checked_seed
 from .paths import results_dir
 from .setup import board_record, build_setup
 
@@ -29,7 +30,10 @@ def benchmark_cmd(
     quick: Annotated[
         bool, typer.Option(help="fewer states, values and samples, 5 s horizon (CI, a first look)")
     ] = False,
-    seed: Annotated[int, typer.Option(help="seed of the states, noise, pulses, ROA samples")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option(help="seed of the states, noise, pulses, ROA samples", callback=checked_seed),
+    ] = 0,
     out: Annotated[
         str | None,
         typer.Option(

@@ -14,6 +14,8 @@ from typing import Annotated
 
 import typer
 
+from ..inputs import seed_value
+
 #: Built-in systems (``hsmc.systems.names()``).
 SYSTEMS = (
     "pendubot",
@@ -95,7 +97,20 @@ ControlPeriodOpt = Annotated[
     float | None,
     typer.Option(help="sampled-data: controller period [s], a multiple of dt (default dt)"),
 ]
-SeedOpt = Annotated[int, typer.Option(help="seed of the random draws (numpy default_rng)")]
+
+
+def checked_seed(value: int) -> int:
+    """``--seed`` through the one seed validator (:func:`hsmc.inputs.seed_value`), refused
+    (exit 2) before the command starts."""
+    try:
+        return seed_value(value)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from None
+
+
+SeedOpt = Annotated[
+    int, typer.Option(help="seed of the random draws (numpy default_rng)", callback=checked_seed)
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON object")]
 PlotOpt = Annotated[
     str | None, typer.Option(help="write a plot to this file (.png, .svg, .pdf)", metavar="FILE")
@@ -141,7 +156,9 @@ UMaxOpt = Annotated[
     ),
 ]
 TauOpt = Annotated[float, typer.Option(help="first-order actuator lag time constant [s]")]
-NoiseSeedOpt = Annotated[int, typer.Option("--seed", help="seed of the measurement noise")]
+NoiseSeedOpt = Annotated[
+    int, typer.Option("--seed", help="seed of the measurement noise", callback=checked_seed)
+]
 PlantParamOpt = Annotated[
     list[str] | None,
     typer.Option(
@@ -179,6 +196,7 @@ __all__ = [
     "UMaxOpt",
     "VelocityOpt",
     "X0Opt",
+    "checked_seed",
 ]
 
 #: The law's singular policy and gains file (simulate, roa, tune, codegen, benchmark).

@@ -69,6 +69,7 @@ import gymnasium as gym
 import numpy as np
 
 from .. import systems as _systems
+from ..inputs import seed_value
 from ..interop import plant_kernels
 from ..sim import board as boards
 from ..sim.estimators import N_EST_STATE, estimate
@@ -359,10 +360,8 @@ class HsmcEnv(gym.Env):
                 raise ValueError(
                     f"x0 = {x0.tolist()} is outside state_bound = {self.state_bound.tolist()}"
                 )
-        if seed is not None and not (
-            isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
-        ):
-            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        if seed is not None:
+            seed_value(seed, "seed (or None)")
         # everything below may still fail (a measurement outside the bounds): keep what to
         # restore, so that a refused reset changes no state
         saved = dict(self.__dict__)

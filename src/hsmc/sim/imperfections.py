@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..inputs import seed_value
 from .estimators import KINDS, Estimator
 from .kernel import Board, normal
 
@@ -148,10 +149,7 @@ class Imperfections:
         tn = self.torque_noise_std
         if not (isinstance(tn, int | float) and math.isfinite(tn) and tn >= 0):
             raise ValueError(f"torque_noise_std must be a finite number >= 0, got {tn!r}")
-        if not (
-            isinstance(self.seed, int | np.integer) and not isinstance(self.seed, bool)
-        ) or not (0 <= int(self.seed) < 2**64):
-            raise ValueError(f"seed must be an integer in [0, 2^64), got {self.seed!r}")
+        seed_value(self.seed)
         if not isinstance(self.predictor, bool | np.bool_):
             raise ValueError(f"predictor must be True or False, got {self.predictor!r}")
         ps = self.pwm_steps

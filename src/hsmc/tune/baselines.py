@@ -31,6 +31,7 @@ from ..control.baselines.lqr import PARAMETERS as LQR_PARAMETERS
 from ..control.baselines.switched import collocated_gains, first_phase_gains
 from ..control.hierarchical import N_COMMON
 from ..design.defaults import DEFAULTS
+from ..inputs import seed_value
 
 #: Seeded states of the metric: uniform in |x1|, |x3| <= 0.3 rad, |x2|, |x4| <= 0.3 rad/s.
 BOX = (0.3, 0.3, 0.3, 0.3)
@@ -193,7 +194,7 @@ def roa_level(system, controller, n: int = 400, seed: int = 0, box=(0.6, 0.5, 0.
     """
     weights = {k: controller.gains[k] for k in LQR_PARAMETERS}
     stage = control.get("lqr", system, **weights)
-    x = np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 4)) * np.asarray(box, float)
+    x = np.random.default_rng(seed_value(seed)).uniform(-1.0, 1.0, (n, 4)) * np.asarray(box, float)
     ok = success(system, batch(system, stage, x, t_final=5.0, dt=1e-3))
     p_off = N_COMMON + len(LQR_PARAMETERS) + 4
     P = stage.gains_vector[p_off : p_off + 16].reshape(4, 4)

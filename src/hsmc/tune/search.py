@@ -45,6 +45,7 @@ from ..analysis.benchmark import QUICK, batch, run_benchmark, success, told, unt
 from ..analysis.roa import ROA_DEFAULTS, STATE, roa_sample
 from ..control import Controller
 from ..design import check, place
+from ..inputs import seed_value
 from ..sim.batch import run_batch
 from ..sim.board import load
 from ..sim.kernel import CONVERGED
@@ -499,6 +500,7 @@ def tune(
         raise ValueError(f"unknown objective {objective!r}; accepted: {list(OBJECTIVES)}")
     if not (isinstance(budget, int) and budget >= 2):
         raise ValueError(f"budget must be an integer >= 2 evaluations, got {budget!r}")
+    seed = seed_value(seed)
     for name, v in (("n_samples", n_samples), ("fresh_samples", fresh_samples)):
         if not (isinstance(v, int) and v >= 1):
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
