@@ -66,7 +66,7 @@ def test_pulses_are_gaussian_bumps_in_time():
     b = disturbances.pulses_dp(np.random.default_rng(3), 5, 2, 1.0, (0.5, 3.0), 0.02)
     assert a.shape == (5, 7) and np.array_equal(a, b)
     assert np.all((a[:, 1::3] >= 0.5) & (a[:, 1::3] <= 3.0)) and np.all(a[:, 0] == 0.02)
-    with pytest.raises(ValueError, match="pulse width must be > 0"):
+    with pytest.raises(ValueError, match="pulse width must be a finite number > 0"):
         disturbances.pulses([0.0])
     with pytest.raises(ValueError, match=r"\[width, time, a1, a2"):
         disturbances.pulses([0.1, 1.0])

@@ -102,6 +102,12 @@ def _pulses_bound(dp):
 PULSE_FIELDS = ("time", "a1", "a2")
 
 
+def _check_width(width) -> None:
+    """The pulses' width [s]: a finite number > 0 (each pulse divides by it)."""
+    if not (math.isfinite(width) and width > 0):
+        raise ValueError(f"pulse width must be a finite number > 0 [s], got {width}")
+
+
 def pulses_dp(rng, n_cases: int, n_pulses: int, amplitude: float, t_range, width: float):
     """Per-case parameter vectors of the ``pulses`` disturbance, drawn from ``rng``.
 
@@ -124,8 +130,7 @@ def pulses_dp(rng, n_cases: int, n_pulses: int, amplitude: float, t_range, width
     ndarray, shape (n_cases, 1 + 3 n_pulses)
         Rows ``[width, t_1, a1_1, a2_1, ...]`` for ``run_batch(..., dp=...)``.
     """
-    if not (math.isfinite(width) and width > 0):
-        raise ValueError(f"pulse width must be > 0 s, got {width}")
+    _check_width(width)
     if not (math.isfinite(amplitude) and amplitude >= 0):
         raise ValueError(f"pulse amplitude must be >= 0, got {amplitude}")
     lo, hi = map(float, t_range)
@@ -278,7 +283,8 @@ def make(spec: str | Callable | Disturbance | None = None, **params: float) -> D
     Raises
     ------
     ValueError
-        For an unknown name or parameter, or a non-finite parameter.
+        For an unknown name or parameter, a non-finite parameter, or a pulse width that is
+        not > 0 s.
     """
     if isinstance(spec, Disturbance):
         return spec
@@ -300,6 +306,8 @@ def make(spec: str | Callable | Disturbance | None = None, **params: float) -> D
         if not math.isfinite(float(v)):
             raise ValueError(f"disturbance parameter {k}={v} is not finite")
         values[k] = float(v)
+    if spec == "pulses":  # its width, checked as for any number of pulses
+        return pulses(list(values.values()))
     return Disturbance(spec, named.kernel, np.array(list(values.values()), dtype=float))
 
 
@@ -312,8 +320,7 @@ def pulses(dp) -> Disturbance:
             "pulses parameters must be finite [width, time, a1, a2, time, a1, a2, ...], "
             f"got {dp.tolist()}"
         )
-    if not dp[0] > 0:
-        raise ValueError(f"pulse width must be > 0 s, got {dp[0]}")
+    _check_width(dp[0])
     return Disturbance("pulses", _pulses, dp)
 
 
