@@ -285,11 +285,14 @@ def test_tiny_dt_message_has_no_300_digit_number():
 
 
 def test_overflowing_disturbance_is_reported_not_a_typeerror():
-    """TypeError in cli/simulate.py on today's main: the run ends singular (exit 1) and its
-    report shows what it has."""
+    """TypeError in cli/simulate.py on today's main: the run ends diverged (exit 1: the
+    state overflowed, not the singular set its NaN made the law report) and its report
+    shows what it has."""
     res = run("simulate", "pendubot", "--t-final", "0.01", "--disturbance", "constant:d1=1e308")
     assert res.exit_code == 1, res.output
-    assert "closest to singular set" in res.stdout and "singular" in res.stderr
+    assert "closest to singular set" in res.stdout
+    assert "diverged" in res.stderr and "not finite" in res.stderr
+    assert "singular set:" not in res.stderr
 
 
 def test_report_formats_none_as_a_dash():

@@ -208,13 +208,28 @@ def classify(x1, x2, x3, x4, x5, x6, run):
     """DIVERGED if any state is non-finite or beyond ``div_bound``, CONVERGED if the
     plant state is within ``conv_tol`` of the equilibrium or of an equivalent one
     (a revolute coordinate 2 pi k away), else FINISHED (still running)."""
-    big = max(max(max(abs(x1), abs(x2)), max(abs(x3), abs(x4))), max(abs(x5), abs(x6)))
-    if not big <= run.div_bound:
+    # each coordinate compared (a NaN fails its own comparison; max() would pass over it),
+    # without branches (the lanes vectorize)
+    b = run.div_bound
+    inside = (abs(x1) <= b) & (abs(x2) <= b) & (abs(x3) <= b) & (abs(x4) <= b)
+    if not (inside & (abs(x5) <= b) & (abs(x6) <= b)):
         return DIVERGED
     e1, e3 = offset(x1, run.wrap1), offset(x3, run.wrap3)
     if max(max(abs(e1), abs(x2)), max(abs(e3), abs(x4))) < run.conv_tol:
         return CONVERGED
     return FINISHED
+
+
+def verdict(code, x1, x2, x3, x4, x5, x6, run):
+    """``(status, law code)`` of a sample whose law answered ``code``: SINGULAR with the
+    code when the law met its singular set at a finite state, else :func:`classify` with
+    code 0 (a state that went non-finite over the last period is DIVERGED, not the singular
+    set its NaN makes the law report)."""
+    finite = (x1 - x1 == 0.0) & (x2 - x2 == 0.0) & (x3 - x3 == 0.0) & (x4 - x4 == 0.0)
+    finite = finite & (x5 - x5 == 0.0) & (x6 - x6 == 0.0)
+    if code != 0 and finite:
+        return SINGULAR, code
+    return classify(x1, x2, x3, x4, x5, x6, run), 0
 
 
 def quantize(v, q):
@@ -307,10 +322,7 @@ def loop(x0, case, run, par, board, out, rec):
         if code == 0 and tstd > 0.0:
             # torque noise: what the actuator adds to what it was told
             u = u + tstd * normal(s_lo, s_hi, case, k, CH_TORQUE)
-        if code != 0:
-            status, law_code = SINGULAR, code
-        else:
-            status = classify(x1, x2, x3, x4, x5, x6, run)
+        status, law_code = verdict(code, x1, x2, x3, x4, x5, x6, run)
         last = (
             code != 0
             or k == n_samples
@@ -466,7 +478,7 @@ def _sample_lanes(L, na, run, par, u_max):
         u = (u_max if uc > 0.0 else -u_max) if saturated and uc == uc else uc
         if cd != 0:
             u, uc, saturated = L[R_U, i], L[R_U, i], False
-        st = SINGULAR if cd != 0 else classify(x1, x2, x3, x4, x5, x6, run)
+        st, cd = verdict(cd, x1, x2, x3, x4, x5, x6, run)
         last = cd != 0 or final or st == DIVERGED or (stop_on_converge and st == CONVERGED)
         accumulate(m, i, k, t, x1, x2, x3, x4, u, not last, tc, run, on)
         # every row written, its old value where nothing changes (no conditional

@@ -198,7 +198,7 @@ def offset(x, wrap):
 PIECES = (
     "plant_rhs", "forced", "rk4", "rk4_after", "held_period", "model_rhs", "model_step",
     "control",
-    "accumulate", "classify", "quantize",
+    "accumulate", "classify", "verdict", "quantize",
     "no_record", "_cases", "run_lanes", "_retire", "_refill", "_sample_lanes",
 )  # fmt: skip
 ENTRIES = ("loop", "run_batch_lanes", "run_batch")
