@@ -6,7 +6,8 @@
 - ``plant_rhs``: the plant's ``x'`` with input and disturbance,
 - ``rk4``: one fixed RK4 step of the plant (input held, or given at the stage times),
 - ``accumulate``: the online metrics of one sample,
-- ``classify``: diverged / converged / still running,
+- ``classify``: diverged / converged / still running; ``verdict``: that, or the law's
+  singular set at a finite state,
 - ``loop``: a whole run, with the board's measurement and actuator pipeline (neutral for
   the ideal loop), recorded (every sample, or every ``every``-th) or not at all (batches).
 
