@@ -113,6 +113,13 @@ def test_bad_input_exits_2_naming_it():
         ],
     )
     assert res.exit_code == 2 and "--plot draws maps" in res.output
+    # what one mode takes is refused in the other, not ignored (a --box ran the default map)
+    res = runner.invoke(app, ["roa", "pendubot", "--box", "x9=0:1", "--no-progress"])
+    assert res.exit_code == 2, res.output
+    assert "--box 'x9=0:1' is the box of --samples" in " ".join(res.output.split())
+    res = runner.invoke(app, ["roa", "pendubot", "--samples", "10", "--box", "x1=0:1",
+                              "--fixed", "x2=0.1", "--no-progress"])  # fmt: skip
+    assert res.exit_code == 2 and "--fixed holds the coordinates a map" in res.output
     res = runner.invoke(
         app,
         [

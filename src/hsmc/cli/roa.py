@@ -182,6 +182,11 @@ def roa_cmd(
             _unique(spans, "--box")
             if not spans:
                 raise ValueError("--samples needs at least one --box NAME=LO:HI")
+            if fixed:
+                raise ValueError(
+                    "--fixed holds the coordinates a map (--grid) does not span; with "
+                    "--samples a coordinate the --box does not name is 0"
+                )
             check_memory(samples, "roa samples")
             with progress_bar(samples, "roa samples", enabled=progress) as bar:
                 res = roa_sample(
@@ -215,6 +220,11 @@ def roa_cmd(
             if out:
                 wrote(out, "samples", json_out=json_out)
             return
+        if box:
+            raise ValueError(
+                f"--box {' '.join(box)!r} is the box of --samples N random initial states; "
+                "a map spans --grid NAME=LO:HI:N"
+            )
         ranges = [parse_range(g) for g in _split(grid)] or [
             ("x1", -1.0, 1.0, 201),
             ("x3", -1.0, 1.0, 201),
