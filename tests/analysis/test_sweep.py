@@ -185,6 +185,66 @@ def test_parse_axis_forms():
         parse_axis("switch=sgn", monte_carlo=True)
     with pytest.raises(ValueError, match="is not NAME=VALUES"):
         parse_axis("x1")
+    # the fields counted, not Python's unpacking message
+    for text, mc, words in (
+        ("x1=0:1:3", True, "a Monte-Carlo axis's LO:HI has 2 fields separated by ':', got 3"),
+        ("x1=0:1", False, "a grid range LO:HI:N has 3 fields separated by ':', got 2"),
+        ("x1=0:1:3:4", False, "a grid range LO:HI:N has 3 fields separated by ':', got 4"),
+    ):
+        with pytest.raises(ValueError) as e:
+            parse_axis(text, monte_carlo=mc)
+        assert words in str(e.value) and "unpack" not in str(e.value)
+
+
+def _junk_server():
+    """A TCP server on 127.0.0.1 that answers every connection with an HTTP error (not
+    Dask's protocol), and its port."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+
+    def serve():
+        while True:
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                return
+            with conn:
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 4)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv, srv.getsockname()[1]
+
+
+def test_a_server_that_is_not_dask_is_said_not_a_memory_error(tmp_path):
+    """What answers at --scheduler speaks another protocol: Dask read its reply as a frame of
+    exabytes (numpy's MemoryError, a traceback); now the sweep and tune say what it is,
+    exit 1, and write nothing."""
+    from typer.testing import CliRunner
+
+    from hsmc.analysis.distributed import connect
+    from hsmc.cli import app
+
+    srv, port = _junk_server()
+    address = f"tcp://127.0.0.1:{port}"
+    try:
+        with pytest.raises(RuntimeError, match=f"what answers at {address} is not a Dask sch"):
+            connect(address)
+        out = tmp_path / "s.zarr"
+        for args in (
+            ["sweep", "pendubot", "--axis", "x1=0:0.1:2", "--out", str(out)],
+            ["tune", "pendubot", "--budget", "2", "--samples", "2", "--fresh-samples", "2"],
+        ):
+            res = CliRunner().invoke(app, [*args, "--scheduler", address, "--no-progress"])
+            assert res.exit_code == 1, res.output
+            assert "is not a Dask scheduler" in " ".join(res.output.split())
+            assert "Traceback" not in res.output and "EiB" not in res.output
+        assert not out.exists()
+    finally:
+        srv.close()
 
 
 def test_marginals_by_axis(tmp_path):

@@ -522,6 +522,32 @@ def _run_locked(spec, path, scheduler, n_workers, resume, overwrite, progress):
     }
 
 
+def connect(scheduler: str):
+    """A ``dask.distributed.Client`` of the running scheduler at ``scheduler``
+    (``tcp://HOST:PORT``, :data:`ADDRESS_SCHEMES`), or RuntimeError saying why not: nothing
+    answered within :data:`CONNECT_TIMEOUT` s, or what answered is not a Dask scheduler."""
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as e:
+        raise RuntimeError(
+            f"cannot reach the Dask scheduler at {scheduler} within {CONNECT_TIMEOUT} s: {e}"
+        ) from e
+    except Exception as e:  # noqa: BLE001
+        # another server's reply read as Dask's frames: a length of exabytes (numpy's
+        # MemoryError), a failed decode...
+        how = (
+            "its first bytes read as a message too large to allocate"
+            if isinstance(e, MemoryError)
+            else f"{type(e).__name__}: {str(e)[:200]}"
+        )
+        raise RuntimeError(
+            f"what answers at {scheduler} is not a Dask scheduler: its reply is not Dask's "
+            f"protocol ({how})"
+        ) from e
+
+
 def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progress):
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -537,12 +563,7 @@ def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progres
         )  # fmt: skip
         client = Client(cluster)
     else:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as e:
-            raise RuntimeError(
-                f"cannot reach the Dask scheduler at {scheduler} within {CONNECT_TIMEOUT} s: {e}"
-            ) from e
+        client = connect(scheduler)
     try:
         text = spec.to_json()
         futures = [client.submit(chunk_task, text, path, c, pure=False) for c in todo]

@@ -128,6 +128,13 @@ class SweepSpec:
         return c * self.chunk, min(self.n_cases, (c + 1) * self.chunk)
 
 
+def _fields(rest: str, n: int, what: str) -> list[str]:
+    parts = rest.split(":")
+    if len(parts) != n:
+        raise ValueError(f"{what} has {n} fields separated by ':', got {len(parts)}")
+    return parts
+
+
 def parse_axis(text: str, monte_carlo: bool = False) -> list:
     """CLI axis to ``[name, values]``.
 
@@ -148,10 +155,10 @@ def parse_axis(text: str, monte_carlo: bool = False) -> list:
                 raise ValueError("poles can only be a grid axis")
             return [name, [[float(p) for p in t.split(",")] for t in rest.split("/")]]
         if monte_carlo:
-            lo, hi = (float(v) for v in rest.split(":"))
-            return [name, [lo, hi]]
+            lo, hi = _fields(rest, 2, "a Monte-Carlo axis's LO:HI")
+            return [name, [float(lo), float(hi)]]
         if ":" in rest:
-            lo, hi, n = rest.split(":")
+            lo, hi, n = _fields(rest, 3, "a grid range LO:HI:N")
             if not 1 <= int(n) <= MAX_AXIS_VALUES:
                 raise ValueError(f"N = {int(n)} must be in [1, {MAX_AXIS_VALUES}]")
             return [name, np.linspace(float(lo), float(hi), int(n)).tolist()]

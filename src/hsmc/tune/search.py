@@ -42,6 +42,7 @@ import numpy as np
 
 from .. import control, systems
 from ..analysis.benchmark import QUICK, batch, run_benchmark, success, told, untold
+from ..analysis.distributed import ADDRESS_SCHEMES, connect
 from ..analysis.roa import ROA_DEFAULTS, STATE, roa_sample
 from ..control import Controller
 from ..design import check, place
@@ -343,11 +344,8 @@ class _Evaluator:
                 dashboard_address=None,
             )
             self.client = Client(self.cluster)
-        elif str(scheduler).startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-            try:
-                self.client = Client(scheduler, timeout=20)
-            except (OSError, TimeoutError) as e:
-                raise RuntimeError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from e
+        elif str(scheduler).startswith(ADDRESS_SCHEMES):
+            self.client = connect(scheduler)
         else:
             raise ValueError(f"scheduler {scheduler!r}: give 'serial', 'local' or tcp://HOST:PORT")
 
