@@ -116,6 +116,18 @@ def test_codegen_rejects_bad_input(tmp_path):
         result = runner.invoke(app, ["codegen", "pendubot", "--out", str(tmp_path), *args])
         assert result.exit_code == 2
         assert word in result.output
+    # a rate whose period rounds to 0 us: refused before the folder is made (it was a raw
+    # ValueError, exit 1, after the C files were written)
+    out = tmp_path / "fast"
+    result = runner.invoke(app, ["codegen", "pendubot", "--out", str(out), "--rate", "1e9"])
+    assert result.exit_code == 2, result.output
+    assert "a sketch's period is a whole number of microseconds" in result.output
+    assert not out.exists()
+    # without a sketch, the C alone at that rate
+    result = runner.invoke(app, ["codegen", "pendubot", "--out", str(out), "--rate", "1e9",
+                                 "--no-sketch", "--no-check"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == ["hsmc_controller.c", "hsmc_controller.h"]
 
 
 def test_rate_sweep_shows_where_the_pendubot_loop_stops_converging():

@@ -115,6 +115,7 @@ def codegen_cmd(
     if not (math.isfinite(rate) and rate > 0):
         fail(f"--rate must be a positive number of Hz, got {rate}")
     from .. import codegen
+    from ..codegen.arduino import sketch_period_us
     from ..codegen.build import LIBRARY, file_names
     from .paths import output_dir, results_dir
 
@@ -169,12 +170,20 @@ def codegen_cmd(
             bs = board_sketch.settings(rec, sysm, ctrl)
         except ValueError as e:
             fail(f"--board: {e}")
+    if sketch_name != "":
+        try:  # the sketch's period, before its folder is made
+            sketch_period_us(rate)
+        except ValueError as e:
+            fail(str(e))
     # the folder may be the user's: none of the files written may be there already
     results_dir(out, [*file_names(gen, out, sketch_name), *([LIBRARY] if check else [])], overwrite)
-    if bs is not None:
-        paths = board_sketch.write(gen, out, bs, sketch_name=sketch_name)
-    else:
-        paths = codegen.write(gen, out, sketch_name=sketch_name)
+    try:  # a sketch refused (its rate, say) writes nothing
+        if bs is not None:
+            paths = board_sketch.write(gen, out, bs, sketch_name=sketch_name)
+        else:
+            paths = codegen.write(gen, out, sketch_name=sketch_name)
+    except ValueError as e:
+        fail(str(e))
     cycles, fraction, why = None, None, None
     if target == "atmega2560" and precision != "double":
         why = codegen.avr.available()

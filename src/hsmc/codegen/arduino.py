@@ -88,9 +88,7 @@ def sketch(
         raise ValueError(f"delay_periods must be an integer in 0..255, got {delay_periods!r}")
     if predictor is not None and delay_periods == 0:
         raise ValueError("the predictor carries the estimate over a delay: delay_periods >= 1")
-    period_us = int(round(1e6 / gen.rate_hz))
-    if period_us < 1:
-        raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
+    period_us = sketch_period_us(gen.rate_hz)
     if not pins.u_full > 0:
         raise ValueError(f"u_full must be > 0, got {pins.u_full}")
     what = f"{gen.controller} for {gen.system}"
@@ -430,12 +428,21 @@ class Stand:
 STAND_CODES = {"IMU_ABSENT": 100, "IMU_READ": 101}
 
 
+def sketch_period_us(rate_hz: float) -> int:
+    """The sketch's period in whole microseconds (it waits on ``micros()``), at least 1."""
+    period_us = int(round(1e6 / rate_hz))
+    if period_us < 1:
+        raise ValueError(
+            f"rate {rate_hz:g} Hz: a sketch's period is a whole number of microseconds "
+            f"(micros()), at least 1 us; give a rate of at most 2e6 Hz"
+        )
+    return period_us
+
+
 def stand_sketch(gen, name: str, stand: Stand = Stand()) -> str:
     """Text of ``name.ino`` for the quadrotor stand: the IMU over I2C (``Wire``), a
     complementary filter, four ESCs with the paper's mixing u1 = u2 = u."""
-    period_us = int(round(1e6 / gen.rate_hz))
-    if period_us < 1:
-        raise ValueError(f"rate {gen.rate_hz} Hz is beyond micros() resolution")
+    period_us = sketch_period_us(gen.rate_hz)
     if tuple(stand.esc_pins) != (5, 2, 3, 6):
         raise ValueError(f"esc_pins: the stand sketch drives 5, 2, 3, 6; got {stand.esc_pins}")
     if not (50.0 <= stand.esc_hz <= 490.0):

@@ -137,10 +137,9 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
             f"{bs.rate_hz:g} Hz"
         )
     out = Path(out_dir)
-    paths = write_c(gen, out, sketch_name="")
     ident = _sketch_ident(out, sketch_name)
-    if ident:
-        path = out / f"{ident}.ino"
+    text = None
+    if ident:  # made first: a sketch refused leaves no file written
         est_c = bs.estimator_c
         if gen.precision == "fixed":  # the --fixed law gets the --fixed estimator
             if isinstance(bs.estimator_fixed, str):
@@ -154,6 +153,9 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
             delay_periods=bs.delay_periods,
             predictor=bs.predictor_c,
         )
+    paths = write_c(gen, out, sketch_name="")
+    if text is not None:
+        path = out / f"{ident}.ino"
         path.write_text(text)
         paths.append(path)
     return paths

@@ -44,16 +44,15 @@ def write(gen, out_dir, sketch_name: str | None = None) -> list[Path]:
     the ``.ino`` to share a name). Returns the paths written.
     """
     out = Path(out_dir)
+    texts = dict(gen.files)
+    ident = _sketch_ident(out, sketch_name)
+    if ident:  # made first: a sketch refused (its rate, say) leaves no file written
+        texts[f"{ident}.ino"] = sketch(gen, ident)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, text in gen.files.items():
+    for name, text in texts.items():
         (out / name).write_text(text)
         paths.append(out / name)
-    ident = _sketch_ident(out, sketch_name)
-    if ident:
-        path = out / f"{ident}.ino"
-        path.write_text(sketch(gen, ident))
-        paths.append(path)
     return paths
 
 
