@@ -80,6 +80,8 @@ def test_toml_and_json_files_load_the_same_record(tmp_path):
         ({"actuator": {"pwm_steps": 255}}, "pwm_steps = 255 needs u_max"),
         ({"actuator": {"tau": -0.01}}, r"tau \[s\] must be a finite number >= 0"),
         ({"speed": 3}, r"unknown key\(s\) \['speed'\]; accepted"),
+        ({"name": 5}, "board 5: name must be text, got 5"),
+        ({"description": [1]}, r"description must be text, got \[1\]"),
     ],
 )  # fmt: skip
 def test_bad_fields_are_refused_with_the_value_and_what_is_accepted(data, match):

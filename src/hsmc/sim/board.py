@@ -134,6 +134,9 @@ class BoardRecord:
 
     def __post_init__(self):
         where = f"board {self.name!r}"
+        for key in ("name", "description", "source"):
+            if not isinstance(getattr(self, key), str):
+                raise ValueError(f"{where}: {key} must be text, got {getattr(self, key)!r}")
         _number(f"{where}: rate_hz [Hz]", self.rate_hz, positive=True)
         _number(f"{where}: delay_s [s]", self.delay_s)
         if self.sensor not in SENSORS:
