@@ -526,10 +526,21 @@ def connect(scheduler: str):
     """A ``dask.distributed.Client`` of the running scheduler at ``scheduler``
     (``tcp://HOST:PORT``, :data:`ADDRESS_SCHEMES`), or RuntimeError saying why not: nothing
     answered within :data:`CONNECT_TIMEOUT` s, or what answered is not a Dask scheduler."""
+    import asyncio
+
     from dask.distributed import Client
+    from distributed.comm import connect as open_comm
+
+    async def handshake():
+        comm = await open_comm(scheduler, timeout=CONNECT_TIMEOUT)
+        await comm.close()
 
     try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT)
+        # Dask's handshake on a connection of its own first: a Client whose start fails
+        # there is left half made (its __del__ waits 40 s at exit, and dask's default
+        # scheduler stays set to it: xarray's next write refused to run)
+        asyncio.run(handshake())
+        return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as e:
         raise RuntimeError(
             f"cannot reach the Dask scheduler at {scheduler} within {CONNECT_TIMEOUT} s: {e}"
@@ -567,7 +578,7 @@ def _run_dask(spec, path, todo, scheduler, n_workers, sizes, done_cases, progres
     try:
         text = spec.to_json()
         futures = [client.submit(chunk_task, text, path, c, pure=False) for c in todo]
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):  # the client may not be the default
             try:
                 c, _ = fut.result()
             except Exception as e:

@@ -43,7 +43,7 @@ from .kernel import (
     new_metrics,
     settings,
 )
-from .simulate import _flag, _positive, revolute_of, steps
+from .simulate import _flag, _positive, check_pieces, revolute_of, steps
 from .trajectory import metric_values
 
 #: Cases per compiled call: progress is reported between calls, memory stays bounded.
@@ -328,6 +328,7 @@ def run_batch(
     -------
     BatchResult
     """
+    check_pieces(system, controller, jit)
     for name, value in (
         ("converge_tol", converge_tol),
         ("settle_tol", settle_tol),

@@ -7,7 +7,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..control.controller import Controller
 from ..control.hierarchical import SINGULAR_DEN, SINGULAR_G1, SINGULAR_TOL, advance_desired
+from ..systems.mechanical import MechanicalSystem
 from . import disturbance as disturbances
 from . import kernel_cache
 from .board import BoardRecord
@@ -83,6 +85,22 @@ def _positive(name, value):
     ):
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
     return float(value)
+
+
+def check_pieces(system, controller, jit) -> None:
+    """The system, the controller and ``jit`` of a run (``simulate``, ``run_batch``), or
+    ValueError naming the one that is not what is accepted."""
+    if not isinstance(system, MechanicalSystem):
+        raise ValueError(
+            f"system must be a MechanicalSystem (hsmc.systems.get(NAME) or one's own), got "
+            f"{system!r}"
+        )
+    if not isinstance(controller, Controller):
+        raise ValueError(
+            f"controller must be a Controller (hsmc.control.get(NAME, system)), got {controller!r}"
+        )
+    if jit is not None:
+        _flag("jit", jit)
 
 
 def _flag(name, value) -> bool:
@@ -234,6 +252,7 @@ def simulate(
     -------
     Trajectory
     """
+    check_pieces(system, controller, jit)
     rec_board = None
     if board is not None:
         rec_board = load_board(board)
