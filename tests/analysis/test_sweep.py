@@ -267,3 +267,28 @@ def test_marginals_by_axis(tmp_path):
     sw = out["by_axis"]["switch"]
     assert [r[0] for r in sw] == ["sgn", "sat:0.05"]
     assert sw[1][1] == pytest.approx(conv[g["axis_switch"][:] == 1].mean())
+
+
+def test_connect_works_inside_a_running_event_loop():
+    """A notebook runs an event loop in the caller's thread: connect's handshake runs in a
+    thread of its own (asyncio.run there refused: 'cannot be called from a running event
+    loop'), and the Client is not made the process's default."""
+    import asyncio
+
+    import dask
+    from dask.distributed import LocalCluster
+
+    from hsmc.analysis.distributed import connect
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+
+        async def inside():
+            client = connect(cluster.scheduler_address)
+            try:
+                return client.submit(sum, [1, 2, 3]).result(), dask.config.get("scheduler", None)
+            finally:
+                client.close()
+
+        assert asyncio.run(inside()) == (6, None)

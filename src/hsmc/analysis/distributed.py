@@ -527,6 +527,7 @@ def connect(scheduler: str):
     (``tcp://HOST:PORT``, :data:`ADDRESS_SCHEMES`), or RuntimeError saying why not: nothing
     answered within :data:`CONNECT_TIMEOUT` s, or what answered is not a Dask scheduler."""
     import asyncio
+    from concurrent.futures import ThreadPoolExecutor
 
     from dask.distributed import Client
     from distributed.comm import connect as open_comm
@@ -539,7 +540,9 @@ def connect(scheduler: str):
         # Dask's handshake on a connection of its own first: a Client whose start fails
         # there is left half made (its __del__ waits 40 s at exit, and dask's default
         # scheduler stays set to it: xarray's next write refused to run)
-        asyncio.run(handshake())
+        # (in a thread of its own: the caller's thread may run an event loop, a notebook's)
+        with ThreadPoolExecutor(1) as pool:
+            pool.submit(asyncio.run, handshake()).result()
         return Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as e:
         raise RuntimeError(
