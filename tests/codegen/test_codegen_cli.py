@@ -232,3 +232,23 @@ def test_simulate_cli_bad_imperfection_exits_2():
         result = runner.invoke(app, ["simulate", "pendubot", "--t-final", "0.1", *args])
         assert result.exit_code == 2, (args, result.output)
         assert word in result.output
+
+
+def test_a_board_estimator_without_a_fixed_point_form_is_refused_before_the_folder(tmp_path):
+    """pendubot-2048 with a Kalman filter under --fixed: no bound holds for its wrapped
+    angles, so no sketch; said with exit 2 before --out is made (it was made, then left
+    empty)."""
+    from importlib import resources
+
+    text = (resources.files("hsmc.sim") / "boards" / "pendubot-2048.toml").read_text()
+    text = text.replace('kind = "filtered"', 'kind = "kalman"')
+    text = "\n".join(k for k in text.splitlines() if not k.startswith(("order", "cutoff_hz")))
+    board = tmp_path / "kalman.toml"
+    board.write_text(text)
+    out = tmp_path / "sketch"
+    args = ["codegen", "pendubot", "--board", str(board), "--fixed", "--out", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2, result.output
+    said = " ".join(result.output.split())
+    assert "--fixed kalman: the observer's nearest-upright offset" in said
+    assert not out.exists()

@@ -171,8 +171,10 @@ def codegen_cmd(
         except ValueError as e:
             fail(f"--board: {e}")
     if sketch_name != "":
-        try:  # the sketch's period, before its folder is made
+        try:  # the sketch's period and estimator, before its folder is made
             sketch_period_us(rate)
+            if bs is not None:
+                board_sketch.sketch_estimator(bs, precision)
         except ValueError as e:
             fail(str(e))
     # the folder may be the user's: none of the files written may be there already

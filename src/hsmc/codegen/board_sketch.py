@@ -128,6 +128,16 @@ def _predictor_cost(rec: BoardRecord, controller, where: str) -> int | None:
     return cycles
 
 
+def sketch_estimator(bs: BoardSketch, precision: str) -> str:
+    """The C of the board's estimator for a law of ``precision``: the ``--fixed`` law gets
+    the fixed-point estimator, or ValueError saying why there is none."""
+    if precision != "fixed":
+        return bs.estimator_c
+    if isinstance(bs.estimator_fixed, str):
+        raise ValueError(bs.estimator_fixed)
+    return bs.estimator_fixed.source
+
+
 def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list[Path]:
     """The C files of ``gen`` and the sketch with ``bs``'s settings (as
     :func:`hsmc.codegen.build.write`); ``gen`` must run at the board's rate."""
@@ -140,16 +150,11 @@ def write(gen, out_dir, bs: BoardSketch, sketch_name: str | None = None) -> list
     ident = _sketch_ident(out, sketch_name)
     text = None
     if ident:  # made first: a sketch refused leaves no file written
-        est_c = bs.estimator_c
-        if gen.precision == "fixed":  # the --fixed law gets the --fixed estimator
-            if isinstance(bs.estimator_fixed, str):
-                raise ValueError(bs.estimator_fixed)
-            est_c = bs.estimator_fixed.source
         text = sketch(
             gen,
             ident,
             bs.pins,
-            estimator=est_c,
+            estimator=sketch_estimator(bs, gen.precision),
             delay_periods=bs.delay_periods,
             predictor=bs.predictor_c,
         )
