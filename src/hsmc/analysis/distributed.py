@@ -526,6 +526,8 @@ def connect(scheduler: str):
     """A ``dask.distributed.Client`` of the running scheduler at ``scheduler``
     (``tcp://HOST:PORT``, :data:`ADDRESS_SCHEMES`), or RuntimeError saying why not: nothing
     answered within :data:`CONNECT_TIMEOUT` s, or what answered is not a Dask scheduler."""
+    # here, not at the top: Dask is the [dask] extra, and the event loop and thread only
+    # serve its handshake (this module is imported by every tune and sweep)
     import asyncio
     from concurrent.futures import ThreadPoolExecutor
 

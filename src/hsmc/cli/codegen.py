@@ -114,6 +114,8 @@ def codegen_cmd(
         fail(f"codegen supports --controller pfl-smc or smc-smc, got {controller!r}")
     if not (math.isfinite(rate) and rate > 0):
         fail(f"--rate must be a positive number of Hz, got {rate}")
+    # the code generator here, not at the top: `hsmc --help` and the other commands load
+    # none of it (cli/_app.py)
     from .. import codegen
     from ..codegen.arduino import sketch_period_us
     from ..codegen.build import LIBRARY, file_names

@@ -468,8 +468,8 @@ def sweep_cmd(
     _report(summary, json_out, _units(sysm))
     for name in summary.get("recreated_arrays", []):
         warn(f"the store had no {name} array: made again, its chunks recomputed")
-    if summary.get("partial_writes_removed"):
-        n = summary["partial_writes_removed"]
+    n = summary.get("partial_writes_removed", 0)
+    if n:
         warn(f"removed {n} unfinished Zarr write{'s' * (n != 1)} (*.partial) a stopped run left")
     for entry in summary.get("damaged_recomputed", []):
         warn(f"damaged and recomputed: {entry}")

@@ -14,9 +14,10 @@ and their compilation, as one generated module that numba caches on disk
 Functions
 ---------
 ``plant_rhs``, ``rk4``, ``control``, ``accumulate``, ``classify``, ``verdict``, ``quantize``:
-one step's pieces; ``model_step``: the predictor's step on the controller's model; ``loop``: one run
-(docs in :func:`loop`: the board's sensors, the estimator of :mod:`hsmc.sim.estimators`,
-the delay and the predictor, the law, the actuator's limit, steps, noise and lag);
+one step's pieces; ``model_step``: the predictor's step on the controller's model;
+``loop``: one run (docs in :func:`loop`: the board's sensors, the estimator of
+:mod:`hsmc.sim.estimators`, the delay and the predictor, the law, the actuator's limit,
+steps, noise and lag);
 ``run_batch``: many runs over threads, one case after another (``_cases``); ``run_lanes``,
 ``run_batch_lanes``: the ideal loop (no board pipeline but the actuator limit) for many
 cases at once, cases innermost in a structure of arrays so that the compiler vectorizes
