@@ -112,10 +112,11 @@ def test_blocks_do_not_change_results():
     np.testing.assert_array_equal(a.status, b.status)
 
 
-def test_shared_and_per_case_rows_are_one_compilation():
+def test_shared_and_per_case_rows_are_one_compilation(monkeypatch):
     """A shared row (copied from its broadcast) and per-case rows (a view of the caller's
     array) reach the compiled loop as one type: one signature of the entry point, not two
     compilations (hsmc benchmark compiled every law twice)."""
+    monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop (not a library built from it)
     ctrl = control.get("pfl-smc", PENDUBOT, switch="sat:0.05")
     x0 = np.random.default_rng(4).uniform(-0.3, 0.3, (6, 4))
     kw = dict(t_final=0.05, dt=1e-3, vector=False)  # one case at a time: run_batch
@@ -134,12 +135,12 @@ def test_a_small_batch_runs_the_loop_simulate_compiled(monkeypatch):
     """A small block calls the very ``loop`` ``simulate`` runs (batch.one_at_a_time), with
     the same argument types: one compilation for both, and case i of the batch is
     ``simulate`` from the same state, bit for bit."""
+    monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop for both: its types counted
     ctrl = control.get("smc-smc", PENDUBOT)
     x0 = np.random.default_rng(6).uniform(-0.2, 0.2, (3, 4))
     res = run_batch(PENDUBOT, ctrl, x0, t_final=0.3, dt=1e-3, vector=False)
     k = build(PENDUBOT.affine_kernel, ctrl.spec.law, ctrl.spec.advance, make(None).piece)
     before = set(k.loop.signatures)
-    monkeypatch.setenv("HSMC_AOT", "0")  # numba's loop for simulate too: its types counted
     for i in range(3):
         traj = simulate(PENDUBOT, ctrl, x0[i], t_final=0.3, dt=1e-3)
         np.testing.assert_array_equal(traj.x[-1], res.final[i])

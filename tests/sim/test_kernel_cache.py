@@ -50,6 +50,8 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(kernel_cache, "_LOADED", {})
     monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
+    # numba's own route to the library (tests/sim/test_shipped_loops.py: the shipped IR's)
+    monkeypatch.setattr(kernel_cache, "_shipped", lambda *pieces: None)
     return tmp_path / "kernels"
 
 

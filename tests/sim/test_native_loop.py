@@ -32,10 +32,15 @@ def _cfunc():
     return nb.cfunc(sig)(fill)
 
 
+def _build(cf, lib, tmp_path, compiler=None):
+    return native_loop.build_library(*native_loop.cfunc_ir(cf), lib, compiler or _c_compiler(),
+                                     tmp_path, native_loop.numba_target())  # fmt: skip
+
+
 def test_the_library_runs_numbas_code_without_numba(tmp_path):
     cf = _cfunc()
     lib = tmp_path / "fill.so"
-    runtime = native_loop.build_library(cf, lib, _c_compiler(), tmp_path)
+    runtime = _build(cf, lib, tmp_path)
     # it allocates and can raise: both runtimes are called through pointers
     assert any(r.startswith("NRT_") for r in runtime)
     assert any(r.startswith("numba_") for r in runtime)
@@ -69,10 +74,10 @@ print(json.dumps([out.tolist(), bad.tolist(), loaded]))
 def test_a_library_without_its_runtime_pointer_is_refused(tmp_path):
     cf = _cfunc()
     lib = tmp_path / "fill.so"
-    runtime = native_loop.build_library(cf, lib, _c_compiler(), tmp_path)
+    runtime = _build(cf, lib, tmp_path)
     with pytest.raises(ValueError, match="'printf' is not a function of numba's runtime"):
         native_loop.open_library(lib, [*runtime, "printf"], [])
     with pytest.raises(ImportError, match="numba's runtime has no numba_no_such_helper"):
         native_loop.open_library(lib, ["numba_no_such_helper"], [])
     with pytest.raises(OSError, match="linking the loop failed"):
-        native_loop.build_library(cf, lib, shutil.which("false") or "false", tmp_path)
+        _build(cf, lib, tmp_path, shutil.which("false") or "false")

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, console, fail, require_extra
+from .setup import build_loops_ahead
 
 
 @app.command("app")
@@ -30,6 +31,7 @@ def app_cmd(
     require_extra("app", "hsmc app")
     from ..app import server
 
+    build_loops_ahead()
     if screenshot is not None:
         if screenshot.suffix.lower() != ".png":
             fail(f"--screenshot {str(screenshot)!r} must end in .png")

@@ -11,7 +11,7 @@ from ._app import app, console, err_console, fail, print_json
 from .format import num
 from .options import checked_seed
 from .paths import results_dir
-from .setup import board_record, build_setup
+from .setup import board_record, build_loops_ahead, build_setup
 
 #: What ``--out DIR`` writes.
 OUT_FILES = ("benchmark.nc", "benchmark.md", "benchmark.png", "benchmark.json")
@@ -78,6 +78,8 @@ def benchmark_cmd(
     from .. import systems
     from ..analysis import benchmark as bm
     from ..analysis.progress import progress_bar
+
+    build_loops_ahead()
 
     try:
         plant = systems.get(system)

@@ -30,7 +30,14 @@ from .options import (
     VelocityOpt,
 )
 from .paths import FIGURE_SUFFIXES, output_file
-from .setup import build_setup, check_plant_params, given_on_command_line, imperfections, law_limit
+from .setup import (
+    build_loops_ahead,
+    build_setup,
+    check_plant_params,
+    given_on_command_line,
+    imperfections,
+    law_limit,
+)
 
 
 @app.command("rate-sweep")
@@ -66,6 +73,8 @@ def rate_sweep_cmd(
     status, settling, chattering, offsets and ripple per rate."""
     from .. import control
     from ..sim import hardware
+
+    build_loops_ahead()
 
     plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)
     try:

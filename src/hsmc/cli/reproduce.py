@@ -21,7 +21,7 @@ from .options import (
     X0Opt,
 )
 from .paths import output_file, results_dir
-from .setup import build_setup
+from .setup import build_loops_ahead, build_setup
 
 #: Frames per second ``animate`` accepts (a GIF frame lasts at least 10 ms).
 FPS_RANGE = (1, 100)
@@ -67,6 +67,8 @@ def reproduce_cmd(
     from ..paper import reproduce
     from ..paper.figures import names
     from ..paper.reproduce import select
+
+    build_loops_ahead()
 
     if fmt not in ("png", "svg", "pdf"):
         fail(f"--format {fmt!r}: accepted: png, svg, pdf")
@@ -166,6 +168,8 @@ def animate_cmd(
     from ..paper.animation import SYSTEMS, animate
     from ..sim import disturbance as disturbances
     from ..sim import simulate
+
+    build_loops_ahead()
 
     out = output_file(out, "--out", (".gif",), overwrite=overwrite)
     if system not in SYSTEMS:

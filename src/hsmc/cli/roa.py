@@ -30,6 +30,7 @@ from .options import (
 from .paths import FIGURE_SUFFIXES, distinct, output_dir, output_file
 from .setup import (
     board_record,
+    build_loops_ahead,
     build_setup,
     check_workers,
     given_on_command_line,
@@ -143,6 +144,8 @@ def roa_cmd(
     from ..analysis.roa import parse_range, plot_roa, roa_grid, roa_sample
     from ..analysis.sizes import check_memory, count_cases
     from ..sim import disturbance as disturbances
+
+    build_loops_ahead()
 
     out = output_file(out, "--out", (".nc",), overwrite=overwrite)
     plot = output_file(plot, "--plot", FIGURE_SUFFIXES, overwrite=overwrite)

@@ -298,3 +298,14 @@ def warn_singular_approach(system, controller, traj) -> dict | None:
             "gain grows without bound there"
         )
     return near
+
+
+def build_loops_ahead() -> None:
+    """Let this command build the ahead-of-time loop where it is missing
+    (:data:`hsmc.sim.kernel_cache.BUILD_AOT`): a command is a fresh process, which the
+    library spares numba (built once: from the shipped IR in about half a second for a
+    built-in system, :mod:`hsmc.sim.shipped_loops`, else by numba beside its own compile)."""
+    # here, not at the top: the engine's modules, which `hsmc --help` does not need
+    from ..sim import kernel_cache
+
+    kernel_cache.BUILD_AOT = True

@@ -35,6 +35,7 @@ from .options import (
 from .paths import FIGURE_SUFFIXES, output_file
 from .setup import (
     board_record,
+    build_loops_ahead,
     build_setup,  # noqa: F401  (re-exported: commands of other modules use it)
     check_plant_params,
     given_on_command_line,
@@ -355,7 +356,7 @@ def simulate_cmd(
 def _run(o: dict):
     """``simulate`` with its options in the dict ``o`` (parameter names as keys)."""
     from .. import control
-    from ..sim import check_x0, kernel_cache
+    from ..sim import check_x0
     from ..sim import disturbance as disturbances
     from ..sim import simulate as run_simulation
     from ._app import parse_params
@@ -391,8 +392,7 @@ def _run(o: dict):
     try:
         x0 = check_x0(list(x0)).tolist()
         dist = disturbances.parse(o["disturbance"])
-        # a command is a fresh process: the ahead-of-time loop spares it numba (built once)
-        kernel_cache.BUILD_AOT = True
+        build_loops_ahead()
         traj = run_simulation(
             sysm,
             ctrl,

@@ -26,7 +26,14 @@ from .options import (
     TFinalOpt,
     UMaxOpt,
 )
-from .setup import board_record, build_setup, check_workers, given_on_command_line, law_limit
+from .setup import (
+    board_record,
+    build_loops_ahead,
+    build_setup,
+    check_workers,
+    given_on_command_line,
+    law_limit,
+)
 
 #: Files ``hsmc tune --out DIR`` writes.
 OUT_FILES = ("gains.json", "history.nc", "objective.png", "roa_before.png", "roa_after.png")
@@ -171,6 +178,8 @@ def _register():
         from ..analysis.sizes import check_memory, count_cases
         from ..tune import tune
         from .paths import results_dir
+
+        build_loops_ahead()
         from .roa import _split
 
         check_workers(workers)

@@ -77,10 +77,11 @@ def select(only=None, t_final=None) -> list:
     return chosen
 
 
-def _compile_ahead(chosen: list, with_remark4: bool) -> int:
+def _compile_ahead(chosen: list, with_remark4: bool):
     """Compile the kernels of the experiments' runs (one per system: every built-in law in
-    it) and of Remark 4's region (the lanes of Theorem 1 on the pendubot) at once in
-    worker processes when two or more are missing from the cache."""
+    it; none where the loop is built from the shipped IR) in worker processes when two or
+    more are missing from the cache, and start Remark 4's (the lanes of Theorem 1 on the
+    pendubot) in the background: wait on what this returns before Remark 4 runs."""
     jobs = []
     for e in chosen:
         plant = systems.get(e.system)
@@ -89,11 +90,14 @@ def _compile_ahead(chosen: list, with_remark4: bool) -> int:
             pieces = (plant.affine_kernel, spec.law, spec.advance,
                       disturbances.parse(r.disturbance).piece)  # fmt: skip
             jobs.append((pieces, warm_run, (e, r)))
+    later = []
     if with_remark4:
         spec, pend = control.REGISTRY["pfl-smc"], systems.get("pendubot")
         lanes = (pend.affine_kernel, spec.law, spec.advance, disturbances.make(None).piece, True)
-        jobs.append((lanes, facts.warm_remark4, ()))
-    return kernel_cache.compile_ahead(jobs)
+        later.append((lanes, facts.warm_remark4, ()))
+    kernel_cache.compile_ahead(jobs)
+    # beside the experiments, which need it last
+    return kernel_cache.start_compiling(later, background=True)
 
 
 def reproduce(
@@ -127,7 +131,7 @@ def reproduce(
     # + the open choices, the x1d, design and ref. [28] speed facts, and (when asked) Remark 4
     n_total = sum(len(e.runs) for e in chosen) + n_spread + 3 + with_remark4
     results, written = {}, []
-    _compile_ahead(chosen, with_remark4)
+    remark4_kernel = _compile_ahead(chosen, with_remark4)
     with progress_bar(n_total, "hsmc reproduce", unit="runs", enabled=progress) as update:
         done = 0
 
@@ -147,6 +151,7 @@ def reproduce(
         step()
         region = None
         if with_remark4:
+            remark4_kernel.wait()
             region = facts.remark4_region()
             step()
         spread = variants(chosen, on_run=step)

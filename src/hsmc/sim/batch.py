@@ -19,6 +19,8 @@ the cases' numbers are the same).
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -27,7 +29,7 @@ import numpy as np
 from . import disturbance as disturbances
 from . import kernel_cache
 from .closed_loop import LANES
-from .compose import build, build_lanes
+from .compose import build, build_lanes, over_loop
 from .imperfections import Imperfections
 from .kernel import (
     CONVERGED,
@@ -434,8 +436,13 @@ def run_batch(
             if groups is None:
                 break
     if groups is None:
-        kernels = build(*pieces, use_jit)
-        threads = _threads() if parallel and kernels.jit else 1
+        threads = _threads() if parallel and use_jit else 1
+        # the ahead-of-time library's loop where every block runs one case at a time and
+        # it is there or shipped (the same numbers; nothing for numba to compile or load)
+        wide = threads > 1 and any(min(n, a + block) - a >= PRANGE_MIN
+                                   for a in range(0, n, block))  # fmt: skip
+        library = kernel_cache.load_loop(*pieces, by_numba=False) if use_jit and not wide else None
+        kernels = build(*pieces, use_jit) if library is None else over_loop(library)
     for a in range(0, n, block) if groups is None else ():
         b = min(n, a + block)
         # numba's threads for a large block; a small one in Python threads, a loop call a
@@ -507,9 +514,12 @@ def _in_threads(calls, threads: int) -> None:
 
 
 def _threads() -> int:
-    from ..jit import numba
-
-    return int(numba().get_num_threads())
+    """numba's threads (``NUMBA_NUM_THREADS``, else every CPU), without importing numba
+    where it is not loaded (the ahead-of-time library's cases run in Python threads)."""
+    if "numba" in sys.modules:
+        return int(sys.modules["numba"].get_num_threads())
+    told = os.environ.get("NUMBA_NUM_THREADS", "").strip()
+    return int(told) if told.isdigit() and int(told) > 0 else (os.cpu_count() or 1)
 
 
 def lane_chunk(n_cases: int, threads: int) -> int:

@@ -24,6 +24,15 @@ def template_instance():
     return mod
 
 
+def over_loop(loop) -> SimpleNamespace:
+    """The template's plain ``_cases`` and ``no_record`` over ``loop`` (the ahead-of-time
+    library's, :func:`hsmc.sim.kernel_cache.load_loop`, which runs without the GIL): a batch's
+    cases one at a time without numba (:func:`hsmc.sim.batch.one_at_a_time`)."""
+    mod = template_instance()
+    mod.loop = loop
+    return SimpleNamespace(_cases=mod._cases, no_record=mod.no_record, jit=False, module=mod)
+
+
 def _namespace(mod, jit) -> SimpleNamespace:
     names = (*PIECES, *ENTRIES)
     return SimpleNamespace(**{n: getattr(mod, n) for n in names}, jit=jit, module=mod)

@@ -58,7 +58,7 @@ from .. import control
 from ..control.hierarchical import N_TAIL
 from ..jit import numba as load_numba
 from ..systems.mechanical import say_once, write_cache_file
-from . import native_loop
+from . import native_loop, shipped_loops
 from .kernel import (
     ENTRIES,
     NJIT_OPTIONS,
@@ -211,16 +211,15 @@ def generated_text(affine, law, advance, disturbance, lanes: bool = False):
     lines += [f"{n} = _numba.njit(cache=True, **_OPTIONS)({n})" for n in ENTRIES[:-1]]
     lines.append("run_batch = _numba.njit(cache=True, parallel=True, **_OPTIONS)(run_batch)")
     modules = sorted(
-        {r[0] for r in refs} | {"hsmc.sim.kernel", "hsmc.sim.kmath", "hsmc.sim.estimators"}
+        {r[0] for r in refs}
+        | {"hsmc.jit", "hsmc.sim.kernel", "hsmc.sim.kmath", "hsmc.sim.estimators"}
     )
     return "\n".join(lines) + "\n", modules
 
 
-def key_of(text: str, modules) -> str:
-    import numpy
-
-    from ..systems.mechanical import release_file
-
+def source_key(text: str, modules) -> str:
+    """A SHA-256 over a module's generated ``text`` and the sources its code comes from:
+    ``modules`` (:func:`generated_text`) and all of ``hsmc.control``."""
     h = hashlib.sha256(text.encode())
     for name in modules:
         h.update(name.encode() + b"\0" + _source_file(name))
@@ -228,6 +227,26 @@ def key_of(text: str, modules) -> str:
     control_dir = Path(__file__).resolve().parent.parent / "control"
     for path in sorted(control_dir.rglob("*.py")):
         h.update(str(path.relative_to(control_dir)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def library_key(text: str, modules) -> str:
+    """The key of the ahead-of-time library's code, by which the shipped IR is looked up
+    (:mod:`.shipped_loops`): :func:`source_key` and the text of the library's entry point
+    (``loop_flat``, ``loop_c``)."""
+    h = hashlib.sha256(source_key(text, modules).encode())
+    h.update(_FLAT_SOURCE.encode() + b"\0" + _c_entry()[0].encode())
+    return h.hexdigest()
+
+
+def key_of(text: str, modules) -> str:
+    """The cached module's key: :func:`source_key` and the numba, NumPy and Python versions
+    (numba's cache files depend on them all)."""
+    import numpy
+
+    from ..systems.mechanical import release_file
+
+    h = hashlib.sha256(source_key(text, modules).encode())
     h.update(release_file("numba", "_version.py") + b"\0")  # numba's version, not imported
     for v in (numpy.__version__, sys.version, platform.machine()):
         h.update(v.encode() + b"\0")
@@ -311,8 +330,10 @@ def seal(module) -> None:
 # -- saying what is compiled ---------------------------------------------------------------
 #: Seconds a first compilation is said to take before one was timed on this machine: a
 #: module's ``loop`` took 8.5 s of CPU, a lanes module 6.7 s, the ahead-of-time build about
-#: 11 s on a 2-core AMD EPYC (``python benchmarks/bench_startup.py --compile``), rounded up.
+#: 11 s on a 2-core AMD EPYC (``python benchmarks/bench_startup.py --compile``), rounded up;
+#: the library from the shipped IR 0.4 s.
 _FIRST_GUESS = 12.0
+_FIRST_GUESS_SHIPPED = 1.0
 
 
 def _label(affine, law, disturbance, advance=None, lanes: bool = False) -> str:
@@ -344,12 +365,15 @@ def _times_file() -> Path:
 
 
 def _guess(kind: str) -> float:
-    """Seconds the last compilation of this kind took here (``"jit"`` or ``"aot"``)."""
+    """Seconds the last compilation of this kind took here (``"jit"``, ``"aot"``,
+    ``"jit+aot"``, ``"shipped"``, ``"ahead"``)."""
     try:
         value = json.loads(_times_file().read_text()).get(kind)
-        return float(value) if value and 0 < float(value) < 3600 else _FIRST_GUESS
+        if value and 0 < float(value) < 3600:
+            return float(value)
     except (OSError, ValueError, TypeError, AttributeError):
-        return _FIRST_GUESS
+        pass
+    return _FIRST_GUESS_SHIPPED if kind == "shipped" else _FIRST_GUESS
 
 
 def _record_time(kind: str, seconds: float) -> None:
@@ -362,8 +386,15 @@ def _record_time(kind: str, seconds: float) -> None:
     write_cache_file(_times_file(), known)
 
 
+def _seconds(guess: float) -> str:
+    """``"about N s"``'s N s, 1 s at the least (a build of 0.4 s is not "0 s")."""
+    return f"{max(1, round(guess))} s"
+
+
 def _notice(what: str, kind: str) -> None:
-    say_once(f"compiling the {what} kernel once, about {_guess(kind):.0f} s ({cache_dir()})")
+    how = " from its shipped IR" if kind == "shipped" else ""
+    about = _seconds(_guess(kind))
+    say_once(f"compiling the {what} kernel once{how}, about {about} ({cache_dir()})")
 
 
 def _named(affine, law, advance, disturbance, lanes: bool = False) -> tuple[str, str] | None:
@@ -571,12 +602,9 @@ def _aot_paths(stem: str) -> tuple[str, Path, Path]:
     return name, directory / f"{name}.so", directory / f"{name}.aot.json"
 
 
-def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest: Path) -> None:
-    """Compile ``loop_c`` (a numba ``cfunc`` over ``loop_flat`` over the cached module's
-    ``loop``) into the shared library ``so`` (:func:`.native_loop.build_library`) and record
-    its SHA-256 and the runtime functions it calls in ``manifest``."""
-    import tempfile
-
+def loop_cfunc(affine, law, advance, disturbance, name: str):
+    """``loop_c``: a numba ``cfunc`` over ``loop_flat`` over the cached module's ``loop`` of
+    these pieces (compiled here), the entry point of the ahead-of-time library."""
     module = load(affine, law, advance, disturbance)
     if module is None:
         raise OSError("the kernel cache is not usable")
@@ -592,22 +620,48 @@ def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest:
     types = nb.types
     of = {"f8*": types.CPointer(types.float64), "i8*": types.CPointer(types.int64),
           "i8": types.int64}  # fmt: skip
-    entry = nb.cfunc(types.void(*(of[k] for k in kinds)), **NJIT_OPTIONS)(scope["loop_c"])
+    return nb.cfunc(types.void(*(of[k] for k in kinds)), **NJIT_OPTIONS)(scope["loop_c"])
+
+
+def _shipped(affine, law, advance, disturbance) -> tuple[str, str, str] | None:
+    """``(ir, entry, label)`` of these pieces' loop shipped in the package
+    (:mod:`.shipped_loops`), or None."""
+    gen = generated_text(affine, law, advance, disturbance)
+    return None if gen is None else shipped_loops.find(library_key(*gen))
+
+
+def _aot_build(affine, law, advance, disturbance, name: str, so: Path, manifest: Path,
+               shipped: tuple[str, str, str] | None) -> None:  # fmt: skip
+    """Build the shared library ``so`` (:func:`.native_loop.build_library`) from the
+    ``shipped`` IR for this CPU, else from ``loop_c`` (:func:`loop_cfunc`) as numba compiles
+    it here, and record its SHA-256 and the runtime functions it calls in ``manifest``."""
+    import tempfile
+
+    module = None
+    if shipped is not None:
+        ir, entry, _ = shipped
+        target = native_loop.host_target()
+    else:
+        module = load(affine, law, advance, disturbance)
+        ir, entry = native_loop.cfunc_ir(loop_cfunc(affine, law, advance, disturbance, name))
+        target = native_loop.numba_target()
     _clean_stale_builds(so.parent)
     # the builder's pid in the name: a killed build's folder is removed by the next build
     with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".{name}.{os.getpid()}.") as tmp:
         built = Path(tmp) / so.name
-        runtime = native_loop.build_library(entry, built, _c_compiler(), Path(tmp))
+        runtime = native_loop.build_library(ir, entry, built, _c_compiler(), Path(tmp), target)
         digest = _digest(built)
         built.replace(so)  # atomic: a concurrent process sees the old file or the whole new one
-    # numba compiled and cached ``loop`` on the way: vouch for its files (unsealed, the next
-    # process that loads the module would remove them and compile again: issue 27)
-    seal(module)
-    if not write_cache_file(manifest, {so.name: digest, "runtime": runtime}):
+    if module is not None:
+        # numba compiled and cached ``loop`` on the way: vouch for its files (unsealed, the
+        # next process that loads the module would remove them and compile again: issue 27)
+        seal(module)
+    made = {so.name: digest, "runtime": runtime, "from": "numba" if module else "shipped"}
+    if not write_cache_file(manifest, made):
         raise OSError(f"cannot write {manifest}")
 
 
-def load_loop(affine, law, advance, disturbance):
+def load_loop(affine, law, advance, disturbance, by_numba: bool = True):
     """``loop(x0, case, run, par, board, out, rec)`` from the ahead-of-time compiled library
     of these pieces: a shared library that needs neither numba nor compilation at run time
     (a whole ``hsmc simulate`` then costs about what importing NumPy does). Built first when
@@ -618,7 +672,9 @@ def load_loop(affine, law, advance, disturbance):
     faster way to the same numbers: the same text, compiled by the same LLVM, without
     fast-math (tests/sim/test_kernel_cache.py checks the bits). An exception inside the
     library is said on stderr by numba's code, and numba's loop then runs the same inputs and
-    raises it. ``HSMC_AOT=0`` turns it off;
+    raises it. ``by_numba=False``: built only from the shipped IR (:mod:`.shipped_loops`),
+    not by numba (which compiles the whole loop once more for it: the batch engine, whose
+    cases run numba's loop as well). ``HSMC_AOT=0`` turns it off;
     a build that failed is said once on stderr and recorded (``"failed"``, why, and the
     digest of :func:`_build_env`): not retried on every run, but retried once hsmc, numba
     or the C compiler changes.
@@ -647,12 +703,18 @@ def load_loop(affine, law, advance, disturbance):
         if "failed" in recorded and recorded.get("env") == env:
             return None
         global _QUIET
-        kind = "jit+aot" if not _numba_files(cache_dir(), stem) else "aot"
+        shipped = _shipped(affine, law, advance, disturbance)
+        if shipped is None and not by_numba:
+            return None
+        if shipped is not None:
+            kind = "shipped"  # numba's part done already, where the package was made
+        else:
+            kind = "jit+aot" if not _numba_files(cache_dir(), stem) else "aot"
         _notice(_label(affine, law, disturbance, advance), kind)
         t0, _QUIET = time.perf_counter(), True  # one notice for the build and its numba part
         try:
             so.parent.mkdir(parents=True, exist_ok=True)
-            _aot_build(affine, law, advance, disturbance, name, so, manifest)
+            _aot_build(affine, law, advance, disturbance, name, so, manifest, shipped)
             _record_time(kind, time.perf_counter() - t0)
         except Exception as e:  # noqa: BLE001 (no llvmlite, a linker error: numba's loop runs)
             why = f"{type(e).__name__}: {e}"[:2000]
@@ -678,7 +740,10 @@ def load_loop(affine, law, advance, disturbance):
 
     def loop(x0, case, run, par, board, out, rec):
         res = np.full(4, _RAISED, np.int64)
-        fn(*_c_args((*_flat_args(x0, case, run, par, board, out, rec), res)))
+        # the arrays held until the call returns: it gets their addresses only (freed
+        # before it, their memory was another thread's next array: wrong numbers)
+        flat = (*_flat_args(x0, case, run, par, board, out, rec), res)
+        fn(*_c_args(flat))
         if res[0] == _RAISED:  # it raised: numba's loop raises the exception itself
             module = load(affine, law, advance, disturbance)
             if module is None:
@@ -788,37 +853,70 @@ def _idle_cpus(window: float = 0.25) -> int:
     return max(1, int(cpus - busy + 0.5))
 
 
-def compile_ahead(jobs, workers: int | None = None) -> int:
-    """Compile the kernels of independent jobs into the cache at once, in worker processes
-    (numba compiles under a lock per process: threads would take turns), before the caller
-    runs them one after another from the cache.
+class Compiling:
+    """Worker processes compiling kernels into the cache (:func:`start_compiling`);
+    :meth:`wait` for them before running what they compile."""
+
+    def __init__(self, todo: list, groups: list, env: dict, rounds: int):
+        self.jobs, self._rounds, self._t0 = len(todo), rounds, time.perf_counter()
+        self._pool = None
+        if groups:
+            import concurrent.futures
+
+            # threads that wait on processes
+            self._pool = concurrent.futures.ThreadPoolExecutor(len(groups))
+            self._futures = [self._pool.submit(_run_worker, g, env) for g in groups]
+
+    def wait(self) -> int:
+        """Wait for the workers; the jobs they ran (0: none started). A job that failed is
+        said on stderr and only leaves its kernel to be compiled by the caller."""
+        if self._pool is None:
+            return 0
+        failed = [why for f in self._futures for why in f.result()]
+        self._pool.shutdown()
+        self._pool = None
+        if len(failed) < self.jobs:  # seconds per round of kernels, for the next notice
+            _record_time("ahead", (time.perf_counter() - self._t0) / self._rounds)
+        if failed:
+            say_once(f"compiling ahead failed for {'; '.join(failed)}: compiled as they run")
+        return self.jobs
+
+
+def start_compiling(jobs, workers: int | None = None, background: bool = False) -> Compiling:
+    """Start compiling the kernels of independent jobs into the cache at once, in worker
+    processes (numba compiles under a lock per process: threads would take turns), for the
+    caller to run them from the cache after :meth:`Compiling.wait`.
 
     Parameters
     ----------
     jobs : list of (pieces, fn, args)
         ``pieces``: ``(affine, law, advance, disturbance)`` of the kernel a job compiles,
         with ``True`` after them for the module of the lanes kernel
-        (:func:`hsmc.sim.compose.build_lanes`; jobs whose kernel is compiled already are
-        left out; named in the notice as the module is, ``"pendubot built-in laws"``:
+        (:func:`hsmc.sim.compose.build_lanes`; jobs whose kernel is compiled already, or
+        whose loop is built from the shipped IR (:data:`BUILD_AOT`, :mod:`.shipped_loops`),
+        are left out; named in the notice as the module is, ``"pendubot built-in laws"``:
         :func:`_label`); ``fn(*args)``: an importable function and picklable
         arguments that a fresh process runs to compile what the caller will need (a small
         run of the same code path, with the same types).
     workers : int, optional
         Processes at once (default: ``$HSMC_COMPILE_WORKERS``, else the idle CPUs,
-        :func:`_idle_cpus`; at most one per job; fewer than two: none, the caller compiles
-        as it goes).
+        :func:`_idle_cpus`, one fewer with ``background``; at most one per job).
+    background : bool
+        The caller works on meanwhile (one job is then worth a worker: it compiles beside
+        the caller's work); else it waits at once (two jobs and two workers at least, or
+        none start: the caller compiles as it goes).
 
     Returns
     -------
-    int
-        The jobs run in workers (0: fewer than two kernels to compile or idle CPUs, the
-        cache off, or inside a worker already: the caller compiles as it goes). One line on
-        stderr says what is compiled and about how long it takes; a job that fails is said
-        there too, and only leaves its kernel to be compiled by the caller. Each worker
-        process runs its share of the jobs one after another.
+    Compiling
+        Its ``jobs``: the jobs started in workers (0: too few kernels to compile or idle
+        CPUs, the cache off, or inside a worker already). One line on stderr says what is
+        compiled and about how long it takes. Each worker process runs its share of the
+        jobs one after another.
     """
+    least = 1 if background else 2
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
-        return 0
+        return Compiling([], [], {}, 1)
     from .kernel import kernel_affine
 
     todo, seen = [], set()
@@ -829,42 +927,42 @@ def compile_ahead(jobs, workers: int | None = None) -> int:
             continue  # not cacheable, asked already, or compiled
         seen.add(named[1])
         law, advance, disturbance, *lanes = rest
+        if not lanes and BUILD_AOT and _shipped(affine, law, advance, disturbance):
+            continue  # its library is built from the shipped IR, numba compiles none of it
         todo.append((_label(affine, law, disturbance, advance, *lanes), fn, args))
-    if len(todo) < 2:
-        return 0
-    import concurrent.futures
+    if len(todo) < least:
+        return Compiling([], [], {}, 1)
     import math
 
     if workers is None:
         told = os.environ.get("HSMC_COMPILE_WORKERS", "").strip()
         try:
-            workers = int(told) if told else _idle_cpus()
+            workers = int(told) if told else _idle_cpus() - background
         except ValueError:
             raise ValueError(
                 f"HSMC_COMPILE_WORKERS must be a whole number of processes, got {told!r}"
             ) from None
     n = min(len(todo), workers)
-    if n < 2:
-        return 0
+    if n < least:
+        return Compiling([], [], {}, 1)
     rounds = math.ceil(len(todo) / n)  # the jobs of a worker, one after another
     labels = ", ".join(label for label, _, _ in todo)
+    where = " in the background" if background else ""
     say_once(
-        f"compiling {len(todo)} kernels once ({labels}), {n} at a time, about "
-        f"{_guess('ahead') * rounds:.0f} s ({cache_dir()})"
+        f"compiling {len(todo)} kernel{'s' * (len(todo) > 1)} once ({labels}){where}, {n} at "
+        f"a time, about {_seconds(_guess('ahead') * rounds)} ({cache_dir()})"
     )
     # fresh interpreters (``python -c``: not forked, which can hang a process with numba's
     # threads and LLVM, and not multiprocessing's spawn, which imports the caller's
     # ``__main__`` again) that find what this process finds
     path = [p for p in sys.path if p]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
-    t0 = time.perf_counter()
     # one process per worker with its share of the jobs (not one per job: each process
     # compiles the helpers all kernels share again, a third more CPU for benchmark's five)
-    groups = [todo[w::n] for w in range(n)]
-    with concurrent.futures.ThreadPoolExecutor(n) as pool:  # threads that wait on processes
-        failed = [why for whys in pool.map(lambda g: _run_worker(g, env), groups) for why in whys]
-    if len(failed) < len(todo):  # seconds per round of kernels, for the next notice
-        _record_time("ahead", (time.perf_counter() - t0) / rounds)
-    if failed:
-        say_once(f"compiling ahead failed for {'; '.join(failed)}: compiled as they run")
-    return len(todo)
+    return Compiling(todo, [todo[w::n] for w in range(n)], env, rounds)
+
+
+def compile_ahead(jobs, workers: int | None = None) -> int:
+    """:func:`start_compiling` and wait: the jobs run in workers (0: the caller compiles
+    as it goes)."""
+    return start_compiling(jobs, workers).wait()

@@ -56,19 +56,56 @@ def _trampoline(name: str, fn_type) -> str:
     )
 
 
-def build_library(cfunc, library: Path, compiler: str, work_dir: Path) -> list[str]:
-    """Compile the numba ``cfunc`` into the shared library ``library``.
+def cfunc_ir(cfunc) -> tuple[str, str]:
+    """``(ir, entry)``: the LLVM IR numba's JIT runs for the compiled ``cfunc``
+    (``cfunc.inspect_llvm()``, optimized for the CPU numba targets) and the name of its
+    entry point there."""
+    return cfunc.inspect_llvm(), cfunc.native_name
+
+
+def numba_target() -> tuple[str, str, int]:
+    """``(cpu, features, opt)`` of numba's own JIT, as its config and ENABLE_AVX set them
+    (numba is loaded: the cfunc was compiled)."""
+    import llvmlite.binding as llvm
+    from numba.core import config
+    from numba.core.codegen import get_host_cpu_features
+
+    features = get_host_cpu_features() if config.CPU_FEATURES is None else config.CPU_FEATURES
+    return config.CPU_NAME or llvm.get_host_cpu_name(), features, int(config.OPT)
+
+
+def host_target() -> tuple[str, str, int]:
+    """``(cpu, features, opt)`` of this CPU at numba's default optimization level (3), read
+    from llvmlite without importing numba: for IR optimized elsewhere (shipped)."""
+    import llvmlite.binding as llvm
+
+    try:
+        features = llvm.get_host_cpu_features().flatten()
+    except RuntimeError:  # llvmlite cannot read them here: the CPU's baseline
+        features = ""
+    return llvm.get_host_cpu_name(), features, 3
+
+
+def build_library(ir: str, entry: str, library: Path, compiler: str, work_dir: Path,
+                  target: tuple[str, str, int]) -> list[str]:  # fmt: skip
+    """Compile the LLVM IR of a numba ``cfunc`` into the shared library ``library``.
 
     Parameters
     ----------
-    cfunc : numba.core.ccallback.CFunc
-        Compiled already (``numba.cfunc(signature)(fn)``).
+    ir : str
+        The module's IR (:func:`cfunc_ir`, or shipped: :mod:`.shipped_loops`).
+    entry : str
+        The name of the cfunc's entry point in ``ir``: :data:`ENTRY` in the library.
     library : Path
         The ``.so`` to write (through ``work_dir``: the caller moves it into place).
     compiler : str
         The C compiler, used as the linker.
     work_dir : Path
         A folder for the object file.
+    target : (str, str, int)
+        CPU name, features and optimization level of the code generation
+        (:func:`numba_target`, :func:`host_target`). Without fast-math they choose
+        instructions, not results: the same IR gives the same bits on any of them.
 
     Returns
     -------
@@ -79,8 +116,8 @@ def build_library(cfunc, library: Path, compiler: str, work_dir: Path) -> list[s
 
     llvm.initialize_native_target()
     llvm.initialize_native_asmprinter()
-    module = llvm.parse_assembly(cfunc.inspect_llvm())
-    module.get_function(cfunc.native_name).name = ENTRY
+    module = llvm.parse_assembly(ir)
+    module.get_function(entry).name = ENTRY
     runtime = sorted(
         (f.name, f.global_value_type)
         for f in module.functions
@@ -92,20 +129,12 @@ def build_library(cfunc, library: Path, compiler: str, work_dir: Path) -> list[s
         stubs = "".join(_trampoline(name, t) for name, t in runtime)
         module.link_in(llvm.parse_assembly(stubs))
     module.verify()
-    # numba's own JIT target (its CPU name, features and optimization level, as its config
-    # and ENABLE_AVX set them: numba is loaded, the cfunc was compiled), relocatable
-    from numba.core import config
-    from numba.core.codegen import get_host_cpu_features
-
-    target = llvm.Target.from_triple(llvm.get_process_triple()).create_target_machine(
-        cpu=config.CPU_NAME or llvm.get_host_cpu_name(),
-        features=get_host_cpu_features() if config.CPU_FEATURES is None else config.CPU_FEATURES,
-        opt=int(config.OPT),
-        reloc="pic",
-        codemodel="default",
+    cpu, features, opt = target
+    machine = llvm.Target.from_triple(llvm.get_process_triple()).create_target_machine(
+        cpu=cpu, features=features, opt=opt, reloc="pic", codemodel="default"
     )
     obj = work_dir / "loop.o"
-    obj.write_bytes(target.emit_object(module))
+    obj.write_bytes(machine.emit_object(module))
     # libm for sin, cos, pow ...; Python's own symbols are resolved by the process that
     # opens it, as for an extension module
     res = subprocess.run([compiler, "-shared", "-o", str(library), str(obj), "-lm"],

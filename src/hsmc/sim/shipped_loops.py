@@ -1,0 +1,122 @@
+"""The built-in closed loops as LLVM IR, shipped in the package: a first run builds its
+loop's library from it in about half a second (:func:`.kernel_cache.load_loop`) instead of
+compiling the loop with numba (about 11 s of CPU on a 2-core AMD EPYC).
+
+What is shipped (``loops/``): for each built-in system and its joint-loss variant
+(``NAME+losses``, the benchmark's plant), the module of every built-in law with every
+built-in disturbance (:func:`.kernel_cache.generated_text`), as the IR of its ``loop_c``
+cfunc that numba optimizes for a generic CPU of this architecture (``NUMBA_CPU_NAME=generic``:
+the same text on every machine), xz-compressed; and ``index.json``: the key each file serves
+(:func:`.kernel_cache.library_key`: the module's text, the sources it is made of and the
+library's entry point), the file's SHA-256, its entry point, and the versions it was made
+with.
+
+Used only where it is what numba would compile: the module's key is in the index and
+this process runs the recorded numba, llvmlite, NumPy (major.minor), Python (major.minor),
+platform and machine (:func:`environment`); anywhere else numba compiles, as without it. A
+file is read only when its SHA-256 is the recorded one. The library built from it gives
+numba's bits (tests/sim/test_shipped_loops.py): without fast-math the optimizer and the code
+generator choose instructions, not results.
+
+Made by ``python -m hsmc.sim.warmup --ship`` (:func:`.warmup.ship`), each module in a fresh
+process, whenever the kernels' sources change; ``--check`` (CI) makes them again and compares,
+and fails when the installed versions are not the recorded ones (``constraints.txt`` at the
+repository's root installs them: the README's first command and CI use it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import json
+import lzma
+import platform
+import re
+import sys
+from pathlib import Path
+
+#: The shipped files and their index.
+FOLDER = Path(__file__).resolve().parent / "loops"
+INDEX = FOLDER / "index.json"
+#: numba names a function specialized on another by that one's address (``function
+#: plant_rhs at 0x7f...``, mangled): a number of its first appearance in the text instead,
+#: so that the text is the same in every process (names only: no address is dereferenced)
+_ADDRESS = re.compile(r"_20at_200x[0-9a-f]+_3e")
+#: the cached module's name in its functions' names (``hsmc_loop_<key>``, the key over the
+#: installed versions, Python's build among them: :func:`.kernel_cache.key_of`): zeros of
+#: the same length instead, so that the text is the same wherever the versions agree
+_MODULE = re.compile(r"hsmc_loop_[0-9a-f]{32}")
+_MODULE_AS = "hsmc_loop_" + "0" * 32
+
+
+def environment() -> dict:
+    """What the IR depends on besides hsmc's sources, read without importing numba:
+    ``{"numba", "llvmlite", "numpy", "python", "platform", "machine"}`` (NumPy's and
+    Python's as major.minor)."""
+
+    def version(package: str) -> str:
+        try:
+            return importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            return "missing"
+
+    return {
+        "numba": version("numba"),
+        "llvmlite": version("llvmlite"),
+        "numpy": ".".join(version("numpy").split(".")[:2]),
+        "python": f"{sys.version_info.major}.{sys.version_info.minor}",
+        "platform": sys.platform,
+        "machine": platform.machine(),
+    }
+
+
+def normalized(ir: str) -> str:
+    """``ir`` with the addresses in numba's names numbered (:data:`_ADDRESS`) and the
+    module's name zeroed (:data:`_MODULE`): names only, the code is the same."""
+    seen: dict[str, str] = {}
+    ir = _ADDRESS.sub(lambda m: seen.setdefault(m.group(0), f"_20at_20{len(seen) + 1}_3e"), ir)
+    return _MODULE.sub(_MODULE_AS, ir)
+
+
+def read_index() -> dict:
+    """The index (``{"made_with": {...}, "loops": [...]}``); empty entries when there is
+    none or it is not hsmc's."""
+    try:
+        index = json.loads(INDEX.read_text())
+    except (OSError, ValueError):
+        return {"made_with": {}, "loops": []}
+    ok = (
+        isinstance(index, dict)
+        and isinstance(index.get("made_with"), dict)
+        and isinstance(index.get("loops"), list)
+        and all(isinstance(e, dict) for e in index["loops"])
+    )
+    return index if ok else {"made_with": {}, "loops": []}
+
+
+def mismatch(made_with: dict) -> list[str]:
+    """What differs between ``made_with`` and this process (:func:`environment`), one
+    ``"numba 0.68.1 (made with 0.67.0)"`` each; empty when nothing does."""
+    here = environment()
+    return [f"{k} {here[k]} (made with {made_with.get(k)})" for k in here
+            if made_with.get(k) != here[k]]  # fmt: skip
+
+
+def find(key: str) -> tuple[str, str, str] | None:
+    """``(ir, entry, label)`` shipped for the library of this key, or None: not
+    shipped, made with other versions than this process runs (:func:`mismatch`), or its
+    file unreadable or not the recorded one."""
+    index = read_index()
+    entry = next((e for e in index["loops"] if e.get("key") == key), None)
+    if entry is None or mismatch(index["made_with"]):
+        return None
+    name = str(entry.get("file", ""))
+    if Path(name).name != name or not name.endswith(".ll.xz"):
+        return None  # a file of this folder only
+    try:
+        data = (FOLDER / name).read_bytes()
+        if hashlib.sha256(data).hexdigest() != entry.get("sha256"):
+            return None
+        return lzma.decompress(data).decode(), str(entry["entry"]), str(entry.get("label", ""))
+    except (OSError, KeyError, ValueError, lzma.LZMAError):
+        return None

@@ -1,0 +1,227 @@
+"""The built-in loops shipped as LLVM IR (hsmc.sim.shipped_loops): current, used only where
+they are what numba would compile, and the same bits as numba's loop."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hsmc import control, systems
+from hsmc.sim import batch, compose, kernel_cache, shipped_loops, simulate, warmup
+from hsmc.sim.batch import run_batch
+from hsmc.sim.disturbance import make
+from hsmc.sim.estimators import Estimator
+from hsmc.sim.imperfections import Imperfections
+from hsmc.sim.kernel import kernel_affine
+
+PEND = systems.get("pendubot")
+REPO = Path(__file__).resolve().parents[2]
+SAME = not shipped_loops.mismatch(shipped_loops.read_index()["made_with"])
+needs_same = pytest.mark.skipif(
+    not SAME or kernel_cache._c_compiler() is None,
+    reason="the shipped loops serve other versions than these ("
+    + "; ".join(shipped_loops.mismatch(shipped_loops.read_index()["made_with"]))
+    + "), or no C compiler",
+)
+# every stage of the board's pipeline (tests/sim/test_kernel_cache.py's board)
+BOARD = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=(4096, 2048),
+                      velocity=Estimator("kalman", q_torque=0.1), delay=1, u_max=3.0, tau=2e-3,
+                      seed=7, torque_noise_std=0.01, bias=(1e-4, 2e-3, -1e-4, -2e-3),
+                      pwm_steps=255, predictor=True)  # fmt: skip
+
+
+def _pieces(plant=PEND, dist="paper-sin"):
+    spec = control.REGISTRY["pfl-smc"]
+    return kernel_affine(plant.affine_kernel), spec.law, spec.advance, make(dist).piece
+
+
+@pytest.fixture
+def library(tmp_path, monkeypatch):
+    """The ahead-of-time library built afresh in ``tmp_path`` (numba's own files stay in the
+    suite's kernel cache, compiled once)."""
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
+    real = kernel_cache._aot_paths
+
+    def paths(stem):
+        name, so, manifest = real(stem)
+        return name, tmp_path / so.name, tmp_path / manifest.name
+
+    monkeypatch.setattr(kernel_cache, "_aot_paths", paths)
+    monkeypatch.setattr(kernel_cache, "_times_file", lambda: tmp_path / "compile-times.json")
+    compose.build.cache_clear()
+    yield tmp_path
+    compose.build.cache_clear()
+
+
+def _numbas(monkeypatch):
+    """From here on, numba's loop (the library turned off)."""
+    monkeypatch.setenv("HSMC_AOT", "0")
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
+    compose.build.cache_clear()
+
+
+def test_every_shipped_loop_is_the_one_the_current_sources_give():
+    # the keys only (the IR itself: `python -m hsmc.sim.warmup --check`, in CI)
+    index = shipped_loops.read_index()
+    by_system = {e["system"]: e for e in index["loops"]}
+    plants = warmup.shipped_plants()
+    assert len(plants) == 16 and sorted(by_system) == sorted(p.name for p in plants)
+    for plant in plants:
+        text, modules = kernel_cache.generated_text(*_pieces(plant))
+        entry = by_system[plant.name]
+        assert entry["key"] == kernel_cache.library_key(text, modules), plant.name
+        assert (shipped_loops.FOLDER / entry["file"]).is_file()
+    # and constraints.txt installs the versions they were made with
+    pins = {}
+    for line in (REPO / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[name.strip()] = version.strip()
+    made = index["made_with"]
+    assert pins == {"numba": made["numba"], "llvmlite": made["llvmlite"],
+                    "numpy": made["numpy"] + ".*"}  # fmt: skip
+
+
+def test_find_takes_only_what_the_index_vouches_for(tmp_path, monkeypatch):
+    folder = tmp_path / "loops"
+    shutil.copytree(shipped_loops.FOLDER, folder)
+    monkeypatch.setattr(shipped_loops, "FOLDER", folder)
+    monkeypatch.setattr(shipped_loops, "INDEX", folder / "index.json")
+    index = shipped_loops.read_index()
+    entry = next(e for e in index["loops"] if e["system"] == "pendubot")
+    here = shipped_loops.environment()
+    monkeypatch.setattr(shipped_loops, "environment", lambda: dict(index["made_with"]))
+    found = shipped_loops.find(entry["key"])
+    assert found is not None and found[1] == entry["entry"] and found[2] == "pendubot built-in laws"
+    assert found[1] in found[0] and "_20at_200x" not in found[0]  # numbered, not addresses
+    assert shipped_loops.find("0" * 64) is None  # not shipped
+    # made with other versions than this process runs: not used, and said what differs
+    other = {**index["made_with"], "numba": "0.1.0"}
+    monkeypatch.setattr(shipped_loops, "environment", lambda: other)
+    assert shipped_loops.find(entry["key"]) is None
+    assert shipped_loops.mismatch(index["made_with"]) == [
+        f"numba 0.1.0 (made with {index['made_with']['numba']})"
+    ]
+    assert warmup.ship(check=True) == 1  # --check refuses before making anything
+    monkeypatch.setattr(shipped_loops, "environment", lambda: dict(index["made_with"]))
+    # a file changed by one byte: not the recorded one
+    path = folder / entry["file"]
+    data = bytearray(path.read_bytes())
+    data[100] ^= 1
+    path.write_bytes(bytes(data))
+    assert shipped_loops.find(entry["key"]) is None
+    # an entry naming a file outside the folder is not read
+    index["loops"][0]["file"] = "../" + entry["file"]
+    (folder / "index.json").write_text(json.dumps(index))
+    assert shipped_loops.find(index["loops"][0]["key"]) is None
+    (folder / "index.json").write_text("[1, 2]")  # not hsmc's index
+    assert shipped_loops.read_index() == {"made_with": {}, "loops": []}
+    assert set(here) == {"numba", "llvmlite", "numpy", "python", "platform", "machine"}
+
+
+def test_addresses_and_the_module_in_names_are_normalized_and_nothing_else():
+    key = "f245433d071e0b7c55a2c4d71718c933"
+    ir = (
+        "@f_20at_200x7f00aa_3e = global double 0x400921FB54442D18\n"
+        f"call @g_20at_200x7f00bb_3e(@f_20at_200x7f00aa_3e) ; 0x7f00cc 42hsmc_loop_{key}4loop\n"
+    )
+    assert shipped_loops.normalized(ir) == (
+        "@f_20at_201_3e = global double 0x400921FB54442D18\n"
+        f"call @g_20at_202_3e(@f_20at_201_3e) ; 0x7f00cc 42hsmc_loop_{'0' * 32}4loop\n"
+    )
+
+
+@needs_same
+def test_the_library_from_the_shipped_ir_gives_numbas_bits(library, monkeypatch, capfd):
+    from hsmc.systems import mechanical
+
+    monkeypatch.setattr(mechanical, "_SAID", set())
+    capfd.readouterr()
+    loop = kernel_cache.load_loop(*_pieces())
+    assert loop is not None
+    err = capfd.readouterr().err
+    assert err.startswith("hsmc: compiling the pendubot built-in laws kernel once from its "
+                          "shipped IR, about 1 s (") and err.count("\n") == 1, err  # fmt: skip
+    (manifest,) = library.glob("*.aot.json")
+    assert json.loads(manifest.read_text())["from"] == "shipped"
+    assert json.loads((library / "compile-times.json").read_text())["shipped"] > 0
+    runs = []
+    for name in ("pfl-smc", "smc-smc", "lqr", "switching", "classic-hsmc"):
+        limits = control.REGISTRY[name].limits  # told the board's limit, where it takes one
+        ctrl = control.get(name, PEND, **(dict(u_max=3.0, anti_windup=True) if limits else {}))
+        x0 = list(control.paper_x0("pendubot", name))
+        runs.append((ctrl, x0, dict(t_final=1.0, disturbance="paper-sin")))
+        runs.append((ctrl, x0, dict(t_final=1.0, control_period=2e-3, imperfections=BOARD,
+                                    disturbance=make("constant", d1=0.2))))  # fmt: skip
+    shipped = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
+    assert ("aot", kernel_cache._named(*_pieces())[1]) in kernel_cache._LOADED
+    _numbas(monkeypatch)
+    jit = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
+    statuses = {a.status for a in shipped}
+    assert len(statuses) > 1, statuses  # outcomes of more than one kind
+    for a, b in zip(shipped, jit, strict=True):
+        assert a.status == b.status and a.reason == b.reason
+        arrays = [k for k, v in vars(b).items() if isinstance(v, np.ndarray)]
+        assert {"t", "x", "u"} <= set(arrays), arrays
+        for name in arrays:  # (what the law saw, the command, with a board)
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert a.summary() == b.summary()
+
+
+@needs_same
+def test_batch_cases_on_the_library_in_threads_give_numbas_numbers(library, monkeypatch):
+    # four Python threads at once on the library: each call's arrays held until it returns
+    # (freed before it, another thread's arrays took their memory: wrong numbers)
+    monkeypatch.setattr(batch, "_threads", lambda: 4)
+    ctrl = control.get("smc-smc", PEND)
+    rng = np.random.default_rng(3)
+    x0 = rng.uniform([-0.3, -1, -0.3, -1], [0.3, 1, 0.3, 1], (48, 4))
+    args = dict(t_final=2.0, dt=1e-3, vector=False, disturbance="paper-sin")
+    built = []
+    monkeypatch.setattr(batch, "over_loop", lambda loop: built.append(loop) or
+                        compose.over_loop(loop))  # fmt: skip
+    shipped = run_batch(PEND, ctrl, x0, **args)
+    assert len(built) == 1  # the cases ran on the library
+    _numbas(monkeypatch)
+    jit = run_batch(PEND, ctrl, x0, **args)
+    assert len(built) == 1
+    counts = shipped.counts()
+    assert counts["converged"] > 0 and counts["diverged"] + counts["singular"] > 0, counts
+    np.testing.assert_array_equal(shipped.status, jit.status)
+    np.testing.assert_array_equal(shipped.final, jit.final)
+    np.testing.assert_array_equal(shipped.metrics_vector, jit.metrics_vector)
+
+
+@needs_same
+def test_compile_ahead_leaves_out_the_loops_that_are_shipped(monkeypatch):
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
+    jobs = [(_pieces(systems.get(n)), print, ()) for n in ("pendubot", "furuta")]
+    started = kernel_cache.start_compiling(jobs, workers=2)
+    assert started.jobs == 0 and started.wait() == 0  # nothing for numba to compile
+
+
+@needs_same
+def test_a_first_simulate_builds_its_loop_from_the_shipped_ir_without_numba(tmp_path):
+    env = {**os.environ, "HSMC_CACHE_DIR": str(tmp_path)}
+    cli = "import sys; from hsmc.cli import main; sys.argv = ['hsmc', *sys.argv[1:]]; main()"
+    res = subprocess.run([sys.executable, "-c", cli, "simulate", "pendubot", "--json"],
+                         capture_output=True, text=True, env=env)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "pendubot built-in laws kernel once from its shipped IR" in res.stderr
+    code = (
+        "import sys; from hsmc import control, sim, systems;"
+        "p = systems.get('furuta'); c = control.get('smc-smc', p);"
+        "from hsmc.sim import kernel_cache; kernel_cache.BUILD_AOT = True;"
+        "t = sim.simulate(p, c, [0.1, 0, 0.1, 0], t_final=0.5, dt=1e-3);"
+        "print(t.status, 'numba' in sys.modules)"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[-1] == "False"  # built and run without importing numba
+    assert "furuta built-in laws kernel once from its shipped IR" in res.stderr
