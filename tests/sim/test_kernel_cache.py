@@ -262,6 +262,27 @@ def test_compile_ahead_compiles_independent_kernels_in_workers_once(cache, monke
     assert kernel_cache.compile_ahead(jobs, workers=2) == 0  # all compiled: no workers
 
 
+def test_one_kernel_compiles_in_the_background_beside_the_caller(cache, monkeypatch, capfd):
+    from hsmc.systems import mechanical
+
+    monkeypatch.setattr(mechanical, "_SAID", set())
+    lqr = control.REGISTRY["lqr"]
+    job = ((systems.get("acrobot").affine_kernel, lqr.law, lqr.advance, make("none").piece),
+           _fail, ())  # fmt: skip
+    # one kernel waited on at once: no worker, the caller compiles it as it goes
+    assert kernel_cache.compile_ahead([job], workers=2) == 0
+    capfd.readouterr()
+    started = kernel_cache.start_compiling([job], workers=1, background=True)
+    assert started.jobs == 1  # one worker beside the caller
+    err = capfd.readouterr().err
+    assert "compiling 1 kernel once (acrobot built-in laws) in the background, 1 at a time" in err
+    assert started.wait() == 1
+    err = capfd.readouterr().err
+    assert "compiling ahead failed for acrobot built-in laws: RuntimeError: no compiler" in err
+    # none when the caller leaves no CPU for it
+    assert kernel_cache.start_compiling([job], workers=0, background=True).jobs == 0
+
+
 def test_compile_ahead_workers_from_the_environment(cache, monkeypatch):
     piece = make("none").piece
     never = []

@@ -225,3 +225,30 @@ def test_a_first_simulate_builds_its_loop_from_the_shipped_ir_without_numba(tmp_
     assert res.returncode == 0, res.stderr
     assert res.stdout.split()[-1] == "False"  # built and run without importing numba
     assert "furuta built-in laws kernel once from its shipped IR" in res.stderr
+
+
+def test_the_path_in_numbas_pickled_exceptions_is_made_relative():
+    import hashlib
+    import pickle
+
+    raised = (ValueError, ("too big",), ("impl", "/opt/x/site-packages/numba/np/a.py", 7))
+    data = pickle.dumps(raised, protocol=4)
+    sha = hashlib.sha1(data).hexdigest()
+    ir = (
+        f"@.const.pickledata.{sha} = internal constant [{len(data)} x i8] "
+        f'c"{shipped_loops._text_of(data)}"\n'
+        f"@.const.pickledata.{sha}.sha1 = internal constant [20 x i8] "
+        f'c"{shipped_loops._text_of(hashlib.sha1(data).digest())}"\n'
+        f"  call ptr @numba_unpickle(ptr @.const.pickledata.{sha}, i32 {len(data)}, "
+        f"ptr @.const.pickledata.{sha}.sha1)\n"
+    )
+    assert shipped_loops._bytes_of(shipped_loops._text_of(data)) == data
+    out = shipped_loops.normalized(ir, roots=["/", "/opt/x", "/opt/x/site-packages/"])
+    fixed = (ValueError, ("too big",), ("impl", "numba/np/a.py", 7))
+    new = pickle.dumps(fixed, protocol=4)
+    new_sha = hashlib.sha1(new).hexdigest()
+    assert sha not in out and out.count(new_sha) == 4  # the constant, its SHA-1, two uses
+    (m,) = list(shipped_loops._PICKLE.finditer(out))
+    assert pickle.loads(shipped_loops._bytes_of(m.group("data"))) == fixed
+    assert f'c"{shipped_loops._text_of(hashlib.sha1(new).digest())}"' in out
+    assert shipped_loops.normalized(ir) == ir  # without roots: left as it is

@@ -857,10 +857,14 @@ class Compiling:
     """Worker processes compiling kernels into the cache (:func:`start_compiling`);
     :meth:`wait` for them before running what they compile."""
 
-    def __init__(self, todo: list, groups: list, env: dict, rounds: int):
+    def __init__(self, todo=(), groups=(), env=None, rounds: int = 1):
+        """``todo``: the jobs; ``groups``: each worker's share of them; ``env``: the
+        workers' environment; ``rounds``: jobs a worker runs one after another. Without
+        ``groups``: nothing to wait for."""
         self.jobs, self._rounds, self._t0 = len(todo), rounds, time.perf_counter()
         self._pool = None
         if groups:
+            # here, not at the top: a command that compiles nothing never imports it
             import concurrent.futures
 
             # threads that wait on processes
@@ -916,7 +920,7 @@ def start_compiling(jobs, workers: int | None = None, background: bool = False) 
     """
     least = 1 if background else 2
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
-        return Compiling([], [], {}, 1)
+        return Compiling()
     from .kernel import kernel_affine
 
     todo, seen = [], set()
@@ -931,7 +935,7 @@ def start_compiling(jobs, workers: int | None = None, background: bool = False) 
             continue  # its library is built from the shipped IR, numba compiles none of it
         todo.append((_label(affine, law, disturbance, advance, *lanes), fn, args))
     if len(todo) < least:
-        return Compiling([], [], {}, 1)
+        return Compiling()
     import math
 
     if workers is None:
@@ -944,7 +948,7 @@ def start_compiling(jobs, workers: int | None = None, background: bool = False) 
             ) from None
     n = min(len(todo), workers)
     if n < least:
-        return Compiling([], [], {}, 1)
+        return Compiling()
     rounds = math.ceil(len(todo) / n)  # the jobs of a worker, one after another
     labels = ", ".join(label for label, _, _ in todo)
     where = " in the background" if background else ""

@@ -30,6 +30,7 @@ import hashlib
 import importlib.metadata
 import json
 import lzma
+import pickle
 import platform
 import re
 import sys
@@ -70,12 +71,90 @@ def environment() -> dict:
     }
 
 
-def normalized(ir: str) -> str:
+#: numba's pickled exception (class, arguments, where it is raised: a function, the path of
+#: its file, a line), a constant of the IR named by the SHA-1 of its bytes
+_PICKLE = re.compile(
+    r"@\.const\.pickledata\.(?P<sha>[0-9a-f]{40}) = internal constant \[\d+ x i8\] "
+    r'c"(?P<data>(?:[^"\\]|\\\\|\\[0-9A-F]{2})*)"'
+)
+
+
+def _bytes_of(text: str) -> bytes:
+    """The bytes of an LLVM ``c"..."`` string (``\\XX`` a byte in hex, ``\\\\`` a backslash)."""
+    out, i = bytearray(), 0
+    while i < len(text):
+        if text[i] == "\\":
+            if text[i + 1] == "\\":
+                out.append(0x5C)
+                i += 2
+                continue
+            out.append(int(text[i + 1 : i + 3], 16))
+            i += 3
+        else:
+            out += text[i].encode()
+            i += 1
+    return bytes(out)
+
+
+def _text_of(data: bytes) -> str:
+    """``data`` as LLVM prints a ``c"..."`` string."""
+    return "".join(chr(b) if 32 <= b < 127 and b not in (0x22, 0x5C) else f"\\{b:02X}"
+                   for b in data)  # fmt: skip
+
+
+def _relative(obj, roots):
+    """``obj`` (numba's exception tuple) with every absolute path in a folder of ``roots``
+    made relative to it (``numba/np/arrayobj.py``)."""
+    if isinstance(obj, tuple):
+        return tuple(_relative(o, roots) for o in obj)
+    if isinstance(obj, str) and obj.startswith("/"):
+        # the deepest folder that holds it (site-packages, not a folder above it)
+        found = [r for r in (r.rstrip("/") for r in roots) if r and obj.startswith(r + "/")]
+        return obj[len(max(found, key=len)) + 1 :] if found else obj
+    return obj
+
+
+def _portable_pickles(ir: str, roots) -> str:
+    """numba's pickled exceptions in ``ir`` with the path of the file that raises made
+    relative (:func:`_relative`), renamed by their new SHA-1, their ``.sha1`` constants too.
+
+    Unpickles what numba made in this process (:func:`.warmup.ship` calls it on the IR it
+    just compiled), never anything read from disk."""
+    renamed = {}
+
+    def portable(m):
+        data = _bytes_of(m.group("data"))
+        obj = pickle.loads(data)  # noqa: S301 (numba's constant, made in this process)
+        fixed = _relative(obj, roots)
+        if fixed == obj:
+            return m.group(0)
+        new = pickle.dumps(fixed, protocol=data[1])  # numba's protocol (its second byte)
+        sha = hashlib.sha1(new).hexdigest()  # noqa: S324 (numba's name for it, not security)
+        renamed[m.group("sha")] = (sha, hashlib.sha1(new).digest())  # noqa: S324
+        return f'@.const.pickledata.{sha} = internal constant [{len(new)} x i8] c"{_text_of(new)}"'
+
+    ir = _PICKLE.sub(portable, ir)
+    for old, (sha, digest) in renamed.items():
+        ir = re.sub(
+            rf'(@\.const\.pickledata\.){old}\.sha1 = internal constant \[20 x i8\] c"[^"]*"',
+            lambda m, sha=sha, digest=digest: (
+                f'{m.group(1)}{sha}.sha1 = internal constant [20 x i8] c"{_text_of(digest)}"'
+            ),
+            ir,
+        )
+        ir = ir.replace(f"pickledata.{old}", f"pickledata.{sha}")
+    return ir
+
+
+def normalized(ir: str, roots=()) -> str:
     """``ir`` with the addresses in numba's names numbered (:data:`_ADDRESS`) and the
-    module's name zeroed (:data:`_MODULE`): names only, the code is the same."""
+    module's name zeroed (:data:`_MODULE`): names only, the code is the same; with
+    ``roots`` (the folders Python imports from), the paths in numba's pickled exceptions
+    made relative to them (:func:`_portable_pickles`: where numba is installed)."""
     seen: dict[str, str] = {}
     ir = _ADDRESS.sub(lambda m: seen.setdefault(m.group(0), f"_20at_20{len(seen) + 1}_3e"), ir)
-    return _MODULE.sub(_MODULE_AS, ir)
+    ir = _MODULE.sub(_MODULE_AS, ir)
+    return _portable_pickles(ir, roots) if roots else ir
 
 
 def read_index() -> dict:

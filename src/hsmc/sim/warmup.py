@@ -89,7 +89,7 @@ def _make_one(name: str, losses: str, out: str) -> None:
     cf = kernel_cache.loop_cfunc(*pieces, f"hsmc_ship_{name}")
     ir, entry = native_loop.cfunc_ir(cf)
     doc = {"key": kernel_cache.library_key(text, modules), "entry": entry,
-           "ir": shipped_loops.normalized(ir)}  # fmt: skip
+           "ir": shipped_loops.normalized(ir, roots=sys.path)}  # fmt: skip
     Path(out).write_text(json.dumps(doc))
 
 
