@@ -239,15 +239,19 @@ def test_the_path_in_numbas_pickled_exceptions_is_made_relative():
         f'c"{shipped_loops._text_of(data)}"\n'
         f"@.const.pickledata.{sha}.sha1 = internal constant [20 x i8] "
         f'c"{shipped_loops._text_of(hashlib.sha1(data).digest())}"\n'
-        f"  call ptr @numba_unpickle(ptr @.const.pickledata.{sha}, i32 {len(data)}, "
-        f"ptr @.const.pickledata.{sha}.sha1)\n"
+        f"@.const.picklebuf.{sha} = internal constant {{ ptr, i32, ptr, ptr, i32 }} {{ ptr "
+        f"@.const.pickledata.{sha}, i32 {len(data)}, ptr @.const.pickledata.{sha}.sha1, "
+        "ptr null, i32 0 }\n"
+        f"  store ptr @.const.picklebuf.{sha}, ptr %excinfo, align 8\n"
     )
     assert shipped_loops._bytes_of(shipped_loops._text_of(data)) == data
     out = shipped_loops.normalized(ir, roots=["/", "/opt/x", "/opt/x/site-packages/"])
     fixed = (ValueError, ("too big",), ("impl", "numba/np/a.py", 7))
     new = pickle.dumps(fixed, protocol=4)
     new_sha = hashlib.sha1(new).hexdigest()
-    assert sha not in out and out.count(new_sha) == 4  # the constant, its SHA-1, two uses
+    # the constant, its SHA-1, the record that points at both (with the new size), its use
+    assert sha not in out and out.count(new_sha) == 6
+    assert f"@.const.pickledata.{new_sha}, i32 {len(new)}, ptr" in out
     (m,) = list(shipped_loops._PICKLE.finditer(out))
     assert pickle.loads(shipped_loops._bytes_of(m.group("data"))) == fixed
     assert f'c"{shipped_loops._text_of(hashlib.sha1(new).digest())}"' in out

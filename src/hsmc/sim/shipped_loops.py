@@ -116,7 +116,8 @@ def _relative(obj, roots):
 
 def _portable_pickles(ir: str, roots) -> str:
     """numba's pickled exceptions in ``ir`` with the path of the file that raises made
-    relative (:func:`_relative`), renamed by their new SHA-1, their ``.sha1`` constants too.
+    relative (:func:`_relative`), renamed by their new SHA-1, their ``.sha1`` constants and
+    the records that point at them (``picklebuf``, with the data's size) too.
 
     Unpickles what numba made in this process (:func:`.warmup.ship` calls it on the IR it
     just compiled), never anything read from disk."""
@@ -130,11 +131,21 @@ def _portable_pickles(ir: str, roots) -> str:
             return m.group(0)
         new = pickle.dumps(fixed, protocol=data[1])  # numba's protocol (its second byte)
         sha = hashlib.sha1(new).hexdigest()  # noqa: S324 (numba's name for it, not security)
-        renamed[m.group("sha")] = (sha, hashlib.sha1(new).digest())  # noqa: S324
+        renamed[m.group("sha")] = (sha, hashlib.sha1(new).digest(), len(new))  # noqa: S324
         return f'@.const.pickledata.{sha} = internal constant [{len(new)} x i8] c"{_text_of(new)}"'
 
     ir = _PICKLE.sub(portable, ir)
-    for old, (sha, digest) in renamed.items():
+    for old, (sha, digest, size) in renamed.items():
+        # the record numba raises from: the data's pointer and size, its SHA-1's pointer
+        ir = re.sub(
+            rf"@\.const\.picklebuf\.{old} = internal constant (.*?) \{{ ptr "
+            rf"@\.const\.pickledata\.{old}, i32 \d+, ",
+            lambda m, old=old, sha=sha, size=size: (
+                f"@.const.picklebuf.{sha} = internal constant {m.group(1)} {{ ptr "
+                f"@.const.pickledata.{old}, i32 {size}, "
+            ),
+            ir,
+        )
         ir = re.sub(
             rf'(@\.const\.pickledata\.){old}\.sha1 = internal constant \[20 x i8\] c"[^"]*"',
             lambda m, sha=sha, digest=digest: (
@@ -143,6 +154,7 @@ def _portable_pickles(ir: str, roots) -> str:
             ir,
         )
         ir = ir.replace(f"pickledata.{old}", f"pickledata.{sha}")
+        ir = ir.replace(f"picklebuf.{old}", f"picklebuf.{sha}")
     return ir
 
 
