@@ -17,7 +17,16 @@ from hsmc.sim.batch import run_batch
 from hsmc.sim.disturbance import make
 from hsmc.sim.estimators import Estimator
 from hsmc.sim.imperfections import Imperfections
-from hsmc.sim.kernel import kernel_affine
+from hsmc.sim.kernel import (
+    N_HW,
+    Outcome,
+    Params,
+    Record,
+    kernel_affine,
+    neutral_board,
+    new_metrics,
+    settings,
+)
 
 PEND = systems.get("pendubot")
 REPO = Path(__file__).resolve().parents[2]
@@ -161,6 +170,17 @@ def test_the_library_from_the_shipped_ir_gives_numbas_bits(library, monkeypatch,
                                     disturbance=make("constant", d1=0.2))))  # fmt: skip
     shipped = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
     assert ("aot", kernel_cache._named(*_pieces())[1]) in kernel_cache._LOADED
+    # an exception inside it (numpy's refusal of a negative size: a delay line of -1
+    # samples) is said by numba's code and raised by numba's own loop
+    run = settings(1e-3, 1, 10, 1e-3, 100.0, 1e-2, False, (False, False))
+    par = Params(PEND.p, PEND.p, runs[0][0].gains_vector, make("paper-sin").kernel_dp())
+    out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
+    rec = Record(False, 1, *(np.empty(1), np.empty((1, 6)), np.empty((1, 4))), *[np.empty(1)] * 4)
+    said = []
+    monkeypatch.setattr(sys, "unraisablehook", said.append)
+    with pytest.raises(ValueError, match="negative dimensions"):
+        loop(np.zeros(6), 0, run, par, neutral_board()._replace(delay=-2), out, rec)
+    assert [type(u.exc_value) for u in said] == [ValueError]
     _numbas(monkeypatch)
     jit = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
     statuses = {a.status for a in shipped}
