@@ -276,3 +276,44 @@ def test_the_path_in_numbas_pickled_exceptions_is_made_relative():
     assert pickle.loads(shipped_loops._bytes_of(m.group("data"))) == fixed
     assert f'c"{shipped_loops._text_of(hashlib.sha1(new).digest())}"' in out
     assert shipped_loops.normalized(ir) == ir  # without roots: left as it is
+
+
+def test_ship_writes_what_it_made_and_check_finds_each_difference(tmp_path, monkeypatch, capsys):
+    # the modules as made (here: the shipped ones, read back; making them takes minutes)
+    import lzma
+
+    index, real = shipped_loops.read_index(), shipped_loops.FOLDER
+    by_system = {e["system"]: e for e in index["loops"]}
+
+    def made(job):
+        e = by_system[job[0] + ("+losses" if job[1] else "")]
+        ir = lzma.decompress((real / e["file"]).read_bytes()).decode()
+        return {"key": e["key"], "entry": e["entry"], "ir": ir}
+
+    monkeypatch.setattr(warmup, "_make", made)
+    plants = [systems.get("pendubot"), systems.get("tora")]  # two of them: quicker
+    monkeypatch.setattr(warmup, "shipped_plants", lambda: plants)
+    folder = tmp_path / "loops"
+    folder.mkdir()
+    (folder / "gone.ll.xz").write_bytes(b"an old loop")  # hsmc's kind of file: replaced
+    (folder / "notes.txt").write_text("not hsmc's")  # left alone
+    monkeypatch.setattr(shipped_loops, "FOLDER", folder)
+    monkeypatch.setattr(shipped_loops, "INDEX", folder / "index.json")
+    assert warmup.ship() == 0
+    assert "wrote 2 loops" in capsys.readouterr().out
+    assert not (folder / "gone.ll.xz").exists() and (folder / "notes.txt").exists()
+    written = shipped_loops.read_index()
+    assert written["made_with"] == shipped_loops.environment()
+    assert [e["key"] for e in written["loops"]] == [by_system[p.name]["key"] for p in plants]
+    assert [e["sha256"] for e in written["loops"]] == [by_system[p.name]["sha256"] for p in plants]
+    assert warmup.ship(check=True) == 0
+    # a file not the one its entry records
+    (folder / "tora.ll.xz").write_bytes(lzma.compress(b"define void @f() { ret void }"))
+    assert warmup.ship(check=True) == 1
+    assert "tora (its file)" in capsys.readouterr().out
+    # a module the sources now make otherwise
+    assert warmup.ship() == 0
+    monkeypatch.setattr(warmup, "_make", lambda job: {**made(job), "ir": made(job)["ir"] + " "})
+    assert warmup.ship(check=True) == 1
+    out = capsys.readouterr().out
+    assert "the shipped loops of pendubot, tora are not the ones" in out

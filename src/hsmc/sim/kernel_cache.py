@@ -34,7 +34,9 @@ compiles for the process. ``HSMC_KERNEL_CACHE=0`` turns the cache off.
 Ahead of time: :func:`load_loop` gives ``loop`` from a shared library built from the same
 module's ``loop`` (:mod:`.native_loop`: numba's ``cfunc`` IR compiled by llvmlite; one per
 key, ``hsmc_aot_<key>_<cpu>.so``), so a process that only simulates never imports numba;
-it is opened only when its SHA-256 equals the one recorded when hsmc built it.
+it is opened only when its SHA-256 equals the one recorded when hsmc built it. For a
+built-in system that IR ships in the package (:mod:`.shipped_loops`): a first run builds
+the library from it in about 0.4 s, numba compiling nothing.
 """
 
 from __future__ import annotations

@@ -66,6 +66,7 @@ def cfunc_ir(cfunc) -> tuple[str, str]:
 def numba_target() -> tuple[str, str, int]:
     """``(cpu, features, opt)`` of numba's own JIT, as its config and ENABLE_AVX set them
     (numba is loaded: the cfunc was compiled)."""
+    # here, not at the top: a process that only opens a library imports neither
     import llvmlite.binding as llvm
     from numba.core import config
     from numba.core.codegen import get_host_cpu_features
@@ -77,6 +78,7 @@ def numba_target() -> tuple[str, str, int]:
 def host_target() -> tuple[str, str, int]:
     """``(cpu, features, opt)`` of this CPU at numba's default optimization level (3), read
     from llvmlite without importing numba: for IR optimized elsewhere (shipped)."""
+    # here, not at the top: a process that only opens a library does not import it
     import llvmlite.binding as llvm
 
     try:

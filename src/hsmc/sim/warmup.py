@@ -1,5 +1,7 @@
 """Compiling the closed-loop kernels ahead (``hsmc warmup``, CI, the page): a short run of
-each kernel, into the kernel cache (:mod:`.kernel_cache`)."""
+each kernel, into the kernel cache (:mod:`.kernel_cache`); and for the package, the built-in
+loops' IR that ships in it (:mod:`.shipped_loops`): ``python -m hsmc.sim.warmup --ship``
+makes them, ``--check`` checks they are current."""
 
 from __future__ import annotations
 
@@ -126,27 +128,35 @@ def ship(check: bool = False, workers: int = 2) -> int:
     jobs = [(p.name.removesuffix("+losses"), p.name.endswith("+losses")) for p in plants]
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:  # threads that wait on processes
         docs = list(pool.map(_make, jobs))
-    entries, blobs = [], {}
-    for plant, doc in zip(plants, docs, strict=True):
-        stem = plant.name.replace("+", "-")
-        file = f"{stem}.ll.xz"
-        blobs[file] = lzma.compress(doc["ir"].encode(), preset=9 | lzma.PRESET_EXTREME)
-        entries.append({"system": plant.name, "label": f"{plant.name} built-in laws",
-                        "key": doc["key"], "entry": doc["entry"], "file": file,
-                        "ir_sha256": hashlib.sha256(doc["ir"].encode()).hexdigest(),
-                        "sha256": hashlib.sha256(blobs[file]).hexdigest()})  # fmt: skip
+    entries = [{"system": plant.name, "label": f"{plant.name} built-in laws",
+                "key": doc["key"], "entry": doc["entry"],
+                "file": plant.name.replace("+", "-") + ".ll.xz",
+                "ir_sha256": hashlib.sha256(doc["ir"].encode()).hexdigest()}
+               for plant, doc in zip(plants, docs, strict=True)]  # fmt: skip
     if check:
         shipped = {e.get("system"): e for e in index["loops"]}
         bad = [e["system"] for e in entries
                if (shipped.get(e["system"]) or {}).get("ir_sha256") != e["ir_sha256"]
                or shipped[e["system"]].get("key") != e["key"]]  # fmt: skip
         bad += sorted(set(shipped) - {e["system"] for e in entries})
+        for name, e in shipped.items():  # each file the IR its index entry records
+            try:
+                blob = (shipped_loops.FOLDER / str(e.get("file"))).read_bytes()
+                ir_sha = hashlib.sha256(lzma.decompress(blob)).hexdigest()
+            except (OSError, lzma.LZMAError):
+                blob, ir_sha = b"", None
+            if hashlib.sha256(blob).hexdigest() != e.get("sha256") or ir_sha != e.get("ir_sha256"):
+                bad.append(f"{name} (its file)")
         if bad:
             print(f"the shipped loops of {', '.join(bad)} are not the ones the current sources "
                   "give: make them again (python -m hsmc.sim.warmup --ship)")  # fmt: skip
             return 1
         print(f"the {len(entries)} shipped loops are current")
         return 0
+    blobs = {}
+    for e, doc in zip(entries, docs, strict=True):
+        blobs[e["file"]] = lzma.compress(doc["ir"].encode(), preset=9 | lzma.PRESET_EXTREME)
+        e["sha256"] = hashlib.sha256(blobs[e["file"]]).hexdigest()
     shipped_loops.FOLDER.mkdir(exist_ok=True)
     for old in shipped_loops.FOLDER.glob("*.ll.xz"):  # hsmc's own files only: *.ll.xz of its folder
         if old.name not in blobs:
@@ -168,4 +178,8 @@ if __name__ == "__main__":
     group.add_argument("--ship", action="store_true", help="make and write the shipped loops")
     group.add_argument("--check", action="store_true", help="check the shipped loops are current")
     args = parser.parse_args()
-    raise SystemExit(ship(check=args.check))
+    try:
+        raise SystemExit(ship(check=args.check))
+    except RuntimeError as e:  # a module that did not compile: said, exit 1
+        print(e, file=sys.stderr)
+        raise SystemExit(1) from None
