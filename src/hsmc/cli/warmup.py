@@ -10,6 +10,7 @@ import typer
 
 from ._app import app, console, fail, print_json
 from .options import CONTROLLERS, DISTURBANCES, SYSTEMS, JsonOpt
+from .setup import build_loops_ahead
 
 #: What ``hsmc warmup`` compiles without arguments: the paper's systems and laws.
 DEFAULT_SYSTEMS = ("pendubot", "furuta", "quadrotor-stand")
@@ -64,6 +65,7 @@ def warmup_cmd(
     # modules), which `hsmc --help` does not need
     from ..sim import kernel_cache, warmup
 
+    build_loops_ahead()  # a loop that ships is built from its IR: nothing for numba there
     combos = [(n, law, d) for n in names for law in laws for d in dists]
     t0 = time.perf_counter()
     # two or more missing: in parallel, first
