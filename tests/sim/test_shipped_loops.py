@@ -121,11 +121,13 @@ def test_find_takes_only_what_the_index_vouches_for(tmp_path, monkeypatch):
     monkeypatch.setattr(shipped_loops, "environment", lambda: dict(index["made_with"]))
     # a file changed by one byte: not the recorded one
     path = folder / entry["file"]
-    data = bytearray(path.read_bytes())
+    good = path.read_bytes()
+    data = bytearray(good)
     data[100] ^= 1
     path.write_bytes(bytes(data))
     assert shipped_loops.find(entry["key"]) is None
-    # an entry naming a file outside the folder is not read
+    # an entry naming a file outside the folder is not read (the right bytes there)
+    (tmp_path / entry["file"]).write_bytes(good)
     index["loops"][0]["file"] = "../" + entry["file"]
     (folder / "index.json").write_text(json.dumps(index))
     assert shipped_loops.find(index["loops"][0]["key"]) is None
