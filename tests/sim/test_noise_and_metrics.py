@@ -197,11 +197,14 @@ def _smc_law():
     return control.get("smc-smc", PEND).spec.law
 
 
-def test_a_second_process_loads_the_compiled_loop_from_the_cache():
+def test_a_second_process_loads_the_compiled_loop_from_the_cache(monkeypatch):
     import os
     import subprocess
     import sys
 
+    # numba's loop here too: a library another test built (from the shipped IR, numba
+    # compiling nothing) would run instead, and leave numba's loop uncompiled
+    monkeypatch.setenv("HSMC_AOT", "0")
     simulate(PEND, CTRL, X0, t_final=0.01, dt=1e-3)  # compiled (and cached) in this process
     code = (
         "from hsmc import control, sim, systems; from hsmc.sim.compose import build;"
