@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+# every stage of the board's pipeline, as the numba route's test runs it
+from test_kernel_cache import BOARD
+
 from hsmc import control, systems
 from hsmc.sim import batch, compose, kernel_cache, shipped_loops, simulate, warmup
 from hsmc.sim.batch import run_batch
 from hsmc.sim.disturbance import make
-from hsmc.sim.estimators import Estimator
-from hsmc.sim.imperfections import Imperfections
 from hsmc.sim.kernel import (
     N_HW,
     Outcome,
@@ -37,11 +38,6 @@ needs_same = pytest.mark.skipif(
     + "; ".join(shipped_loops.mismatch(shipped_loops.read_index()["made_with"]))
     + "), or no C compiler",
 )
-# every stage of the board's pipeline (tests/sim/test_kernel_cache.py's board)
-BOARD = Imperfections(noise_std=(1e-4, 1e-3, 1e-4, 1e-3), counts_per_rev=(4096, 2048),
-                      velocity=Estimator("kalman", q_torque=0.1), delay=1, u_max=3.0, tau=2e-3,
-                      seed=7, torque_noise_std=0.01, bias=(1e-4, 2e-3, -1e-4, -2e-3),
-                      pwm_steps=255, predictor=True)  # fmt: skip
 
 
 def _pieces(plant=PEND, dist="paper-sin"):
@@ -221,11 +217,18 @@ def test_batch_cases_on_the_library_in_threads_give_numbas_numbers(library, monk
 
 
 @needs_same
-def test_compile_ahead_leaves_out_the_loops_that_are_shipped(monkeypatch):
-    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
+def test_compile_ahead_leaves_out_the_loops_that_are_shipped(tmp_path, monkeypatch):
+    # an empty cache: nothing left out for being compiled already
+    monkeypatch.setenv("HSMC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(kernel_cache, "_LOADED", {})
     jobs = [(_pieces(systems.get(n)), print, ()) for n in ("pendubot", "furuta")]
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", True)
     started = kernel_cache.start_compiling(jobs, workers=2)
     assert started.jobs == 0 and started.wait() == 0  # nothing for numba to compile
+    # a library process (no library built): numba compiles both, in workers
+    monkeypatch.setattr(kernel_cache, "BUILD_AOT", False)
+    started = kernel_cache.start_compiling(jobs, workers=2)
+    assert started.jobs == 2 and started.wait() == 2
 
 
 @needs_same

@@ -47,6 +47,7 @@ import hashlib
 import importlib.util
 import inspect
 import json
+import math
 import os
 import platform
 import shutil
@@ -59,7 +60,13 @@ import numpy as np
 from .. import control
 from ..control.hierarchical import N_TAIL
 from ..jit import numba as load_numba
-from ..systems.mechanical import say_once, write_cache_file
+from ..systems.mechanical import (
+    AFFINE_NAMES,
+    _cache_dir,
+    release_file,
+    say_once,
+    write_cache_file,
+)
 from . import native_loop, shipped_loops
 from .kernel import (
     ENTRIES,
@@ -71,6 +78,7 @@ from .kernel import (
     Params,
     Record,
     Settings,
+    kernel_affine,
 )
 
 _LOADED: dict = {}
@@ -79,8 +87,6 @@ _QUIET = False
 
 
 def cache_dir() -> Path:
-    from ..systems.mechanical import _cache_dir
-
     return _cache_dir() / "kernels"
 
 
@@ -244,13 +250,9 @@ def library_key(text: str, modules) -> str:
 def key_of(text: str, modules) -> str:
     """The cached module's key: :func:`source_key` and the numba, NumPy and Python versions
     (numba's cache files depend on them all)."""
-    import numpy
-
-    from ..systems.mechanical import release_file
-
     h = hashlib.sha256(source_key(text, modules).encode())
     h.update(release_file("numba", "_version.py") + b"\0")  # numba's version, not imported
-    for v in (numpy.__version__, sys.version, platform.machine()):
+    for v in (np.__version__, sys.version, platform.machine()):
         h.update(v.encode() + b"\0")
     return h.hexdigest()[:32]
 
@@ -342,9 +344,6 @@ def _label(affine, law, disturbance, advance=None, lanes: bool = False) -> str:
     """``"pendubot pfl-smc"`` (``"... with the paper-sin disturbance"``; ``"pendubot
     built-in laws"`` for the module of every built-in law, :func:`law_set`): the system's
     name (:data:`.mechanical.AFFINE_NAMES`) and the law's, for the compile notice."""
-    from ..systems.mechanical import AFFINE_NAMES
-    from .kernel import kernel_affine
-
     system = next(
         (n for f, n in list(AFFINE_NAMES.items()) if f is affine or kernel_affine(f) is affine),
         "a user system's",
@@ -567,7 +566,6 @@ def _build_env() -> str:
     compiler (its path, size and time): a build that failed is tried again when one of them
     changes."""
     from .. import __version__
-    from ..systems.mechanical import release_file
 
     cc = _c_compiler()
     try:
@@ -682,8 +680,6 @@ def load_loop(affine, law, advance, disturbance, by_numba: bool = True):
     or the C compiler changes.
 
     ``affine`` as ``build`` takes it (``MechanicalSystem.affine_kernel``)."""
-    from .kernel import kernel_affine
-
     if os.environ.get("HSMC_AOT", "1") == "0":
         return None
     affine = kernel_affine(affine)
@@ -923,8 +919,6 @@ def start_compiling(jobs, workers: int | None = None, background: bool = False) 
     least = 1 if background else 2
     if _WORKER or os.environ.get("HSMC_KERNEL_CACHE", "1") == "0":
         return Compiling()
-    from .kernel import kernel_affine
-
     todo, seen = [], set()
     for (affine, *rest), fn, args in jobs:
         affine = kernel_affine(affine)
@@ -938,8 +932,6 @@ def start_compiling(jobs, workers: int | None = None, background: bool = False) 
         todo.append((_label(affine, law, disturbance, advance, *lanes), fn, args))
     if len(todo) < least:
         return Compiling()
-    import math
-
     if workers is None:
         told = os.environ.get("HSMC_COMPILE_WORKERS", "").strip()
         try:
