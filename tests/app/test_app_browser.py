@@ -19,6 +19,9 @@ from hsmc.cli import app as cli
 from hsmc.control.gains_file import load_gains
 
 pytestmark = pytest.mark.slow  # a real browser: CI's second pass (`pytest -m slow`)
+PlaywrightTimeout = pytest.importorskip(
+    "playwright.sync_api", reason="playwright is not installed: pip install -e .[dev]"
+).TimeoutError
 
 X0 = [0.4, 0.2, -0.55, 0.2]  # the paper's pendubot x(0), Fig. 3 (the page's default)
 
@@ -39,19 +42,46 @@ def run_id(page) -> int:
     return int(page.locator(".status [data-run]").get_attribute("data-run"))
 
 
+def _attribute(page, selector, name):
+    """``name`` of the first element at ``selector`` now, None where there is none (the
+    pane may be replaced between finding and reading it)."""
+    try:
+        return page.locator(selector).first.get_attribute(name, timeout=1_000)
+    except PlaywrightTimeout:
+        return None
+
+
 def set_field(page, key, value, new_run=True):
+    """Type ``value`` into field ``key`` and press Enter; with ``new_run``, wait for the run
+    it starts and return its status (:func:`wait_run`)."""
     before = run_id(page)
     box = page.locator(f".field-{key} input")
     box.fill(str(value))
     box.press("Enter")
-    if new_run:
-        wait_run(page, before)
+    return wait_run(page, before) if new_run else None
 
 
-def wait_run(page, before):
-    """Until a run after ``before`` is shown, its design checks included."""
-    page.locator(f".status [data-run]:not([data-run='{before}'])").wait_for()
-    page.locator(f".checks [data-run='{run_id(page)}']").wait_for()
+def wait_run(page, before, timeout_s=60.0) -> str:
+    """Until a run after ``before`` is shown, its design checks included: the status and the
+    checks name the same run, not ``before`` (a run a newer one overtook is not waited for:
+    its checks are skipped); its status (``converged``...). The status read at that moment:
+    a later query may catch the pane between two renders. On a timeout, what the page shows
+    instead."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        run = _attribute(page, ".status [data-run]", "data-run")
+        status = _attribute(page, ".status [data-run]", "data-status")
+        checks = _attribute(page, ".checks [data-run]", "data-run")
+        if run not in (None, str(before)) and status != "running" and checks == run:
+            return status
+        if time.monotonic() > deadline:
+            crash = page.locator(".crash pre")
+            pytest.fail(
+                f"no run after {before} shown with its checks within {timeout_s:.0f} s: the "
+                f"status shows run {run} ({status}), the checks run {checks}; crash report: "
+                + (crash.first.text_content() if crash.count() else "none")
+            )
+        time.sleep(0.05)
 
 
 def error_text(page, key) -> str:
@@ -84,7 +114,7 @@ def library_verdicts(check) -> dict:
 
 def test_page_loads_with_the_paper_design(page):
     plant, chosen, traj = expected(-7.0)
-    page.locator(f".checks [data-run='{run_id(page)}']").wait_for()
+    wait_run(page, 0)  # the first run, checks included
     status = page.locator(".status [data-run]")
     assert status.get_attribute("data-status") == traj.status == "converged"
     data = page.evaluate(JS_TRAJECTORY)
@@ -242,10 +272,9 @@ def test_positive_pole_gets_the_cli_message_and_the_plots_go_stale(page, tmp_pat
     shot(page, "app-bad-value.png", tmp_path)
     before = run_id(page)
     set_field(page, "pole-1", "-7", new_run=False)
-    wait_run(page, before)
+    assert wait_run(page, before) == "converged"
     assert error_text(page, "poles") == ""
     assert page.locator(".status [data-stale='1']").count() == 0
-    assert page.locator(".status [data-status='converged']").count() == 1
     shot(page, "app-good-value.png", tmp_path)
 
 
@@ -262,18 +291,18 @@ def test_singular_policy_is_a_choice_list_and_symbols_are_explained(page):
     set_field(page, "singular-delta", "-1", new_run=False)
     page.locator(".error-singular-policy .message").wait_for()
     assert "the band must be > 0" in error_text(page, "singular-policy")
+    before = run_id(page)
     page.locator(".field-singular-policy select").select_option("stop")
-    page.locator(".status [data-stale='1']").wait_for(state="detached")
+    wait_run(page, before)  # the next test starts from this run, not from one on its way
+    assert page.locator(".status [data-stale='1']").count() == 0
     assert error_text(page, "singular-policy") == ""
 
 
 def test_huge_values_give_messages_not_crashes(page):
     before = run_id(page)
     set_field(page, "gain-k", "1e308", new_run=False)
-    wait_run(page, before)  # it runs: the simulator reports where it broke down
-    assert page.locator(
-        ".status [data-status='singular'], .status [data-status='diverged']"
-    ).count()
+    # it runs: the simulator reports where it broke down
+    assert wait_run(page, before) in ("singular", "diverged")
     assert page.locator(".crash pre").count() == 0
     set_field(page, "delay", "1e9", new_run=False)  # the library's refusal, before allocating
     page.locator(".error-delay .message").wait_for()
@@ -282,8 +311,7 @@ def test_huge_values_give_messages_not_crashes(page):
     page.locator(".error-delay .message:has-text('at most 100000')").wait_for()
     assert "delay = 200000 samples is longer than the run" in error_text(page, "delay")
     set_field(page, "delay", "0")  # valid again: it runs (k still 1e308)
-    set_field(page, "gain-k", "2.5")
-    assert page.locator(".status [data-status='converged']").count() == 1
+    assert set_field(page, "gain-k", "2.5") == "converged"
     assert page.locator(".crash pre").count() == 0
 
 
@@ -303,9 +331,8 @@ def test_board_choice_shows_the_boards_run(page):
     want = sim.simulate(plant, ctrl, X0, t_final=10.0, dt=1e-4, board="pendubot-2048")
     before = run_id(page)
     page.locator(".field-board select").select_option("pendubot-2048")
-    wait_run(page, before)
+    assert wait_run(page, before) == want.status
     status = page.locator(".status [data-run]")
-    assert status.get_attribute("data-status") == want.status
     assert page.locator(".status .board").text_content() == "pendubot-2048"
     band = want.info["band"]
     held = page.locator(".status .band")
