@@ -25,6 +25,7 @@ from .sim import disturbance as disturbances
 from .sim import kernel_cache
 from .sim.compose import build
 from .sim.simulate import SingularLaw, steps
+from .systems import as_system
 
 STATE_NAMES = ("x1", "x2", "x3", "x4")
 INTERNAL_NAMES = ("x5", "x6")
@@ -35,7 +36,8 @@ def linearize(system, x=None, u: float = 0.0, *, p=None, name: str | None = None
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
     x : array_like, shape (4,), optional
         Operating state ``[x1, x2, x3, x4]`` [rad, rad/s, rad, rad/s]; default the
         equilibrium 0.
@@ -52,6 +54,7 @@ def linearize(system, x=None, u: float = 0.0, *, p=None, name: str | None = None
         ``dx' = A dx + B du``, ``y = x`` (C = I, D = 0); states and outputs ``x1..x4``,
         input ``u``.
     """
+    system = as_system(system)
     return system.linearize(x, u, p=p, name=name)
 
 
@@ -61,6 +64,7 @@ def plant_kernels(system, disturbance=None, jit: bool | None = None):
 
     ``jit`` defaults to compiled unless the disturbance is a Python callable.
     """
+    system = as_system(system)
     dist = disturbances.make(disturbance)
     use_jit = dist.compilable if jit is None else bool(jit)
     if use_jit and not dist.compilable:
@@ -91,7 +95,8 @@ def plant_iosys(
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
     disturbance : str, callable or Disturbance, optional
         Added as in :func:`hsmc.sim.simulate` (:func:`hsmc.sim.disturbance.make`).
     plant_params : mapping, optional
@@ -106,6 +111,7 @@ def plant_iosys(
     jit : bool, optional
         Compiled kernels (default, unless the disturbance is a Python callable) or plain.
     """
+    system = as_system(system)
     import control as ct
 
     k, dist = plant_kernels(system, disturbance, jit)
@@ -222,6 +228,7 @@ def closed_loop_iosys(
     sampled with that period (the plant by ``n_sub`` held-input RK4 steps), as the fixed-step
     loop of :func:`hsmc.sim.simulate` with ``dt = dt / n_sub``, ``control_period = dt``.
     """
+    system = as_system(system)
     import control as ct
 
     plant = plant_iosys(

@@ -317,8 +317,8 @@ def test_api_refuses_bool_step_and_malformed_flag():
             run_batch(plant, ctrl, [x0], t_final=0.01, dt=1e-3, stop_on_converge=bad)
     # the pieces of a run named when they are not what it takes (was an AttributeError)
     for run in (sim.simulate, run_batch):
-        with pytest.raises(ValueError, match="system must be a MechanicalSystem .* got 'pendu"):
-            run("pendubot", ctrl, [x0], t_final=0.01, dt=1e-3)
+        with pytest.raises(ValueError, match="system must be a MechanicalSystem .* got 3.5"):
+            run(3.5, ctrl, [x0], t_final=0.01, dt=1e-3)
         with pytest.raises(ValueError, match="controller must be a Controller .* got 'pfl-smc'"):
             run(plant, "pfl-smc", [x0], t_final=0.01, dt=1e-3)
         with pytest.raises(ValueError, match="jit must be True or False, got 'yes'"):

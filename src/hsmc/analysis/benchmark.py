@@ -757,8 +757,7 @@ def run_benchmark(system, controllers=None, *, quick=False, seed=0, progress=Non
     """
 
     start = time.perf_counter()
-    if isinstance(system, str):
-        system = systems.get(system)
+    system = systems.as_system(system)
     seed = seed_value(seed)
     protocol = protocol or (QUICK if quick else FULL)
     usable, left = _default_controllers(system)

@@ -29,6 +29,7 @@ from ..inputs import seed_value
 from ..sim.batch import run_batch
 from ..sim.board import load as load_board
 from ..sim.kernel import CONVERGED, FINISHED, M_LAST_ABOVE, STATUS_NAMES
+from ..systems import as_system
 from .sizes import check_memory, count_cases
 from .stats import wilson_interval
 
@@ -188,7 +189,8 @@ def roa_grid(
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
     controller : Controller
     grid : dict
         Exactly two of ``x1..x4``, each ``name -> (lo, hi, n)``: ``n`` evenly spaced values
@@ -216,6 +218,7 @@ def roa_grid(
         3 singular), ``code`` (the law's singular code), ``settling_time`` [s] (NaN where
         not settled), ``t_end`` [s]. Attributes record the setup.
     """
+    system = as_system(system)
     import xarray as xr
 
     grid = _state_keys(system, grid)
@@ -322,6 +325,7 @@ def roa_sample(
         ``n``, ``seed``, ``box``, ``counts`` (per status), ``converged_fraction``,
         ``wilson`` (low, high), ``level``, and the arrays ``x0`` (n, 4), ``status`` (n,).
     """
+    system = as_system(system)
     box = _state_keys(system, box)
     _check_state_names(list(box), "box coordinates")
     if isinstance(n, bool) or not (isinstance(n, int | np.integer) and n > 0):

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from ..design.defaults import DEFAULTS
+from ..systems import as_system
 from . import pfl_smc, smc_smc
 from .controller import Controller, LawSpec
 
@@ -56,4 +57,5 @@ def get(name: str, system, switch="sgn", singular_tol: float = 1e-3, **gains) ->
     of :class:`Controller`."""
     if name not in REGISTRY:
         raise ValueError(f"unknown controller {name!r}; accepted: {names()}")
+    system = as_system(system)
     return Controller(REGISTRY[name], system, switch=switch, singular_tol=singular_tol, **gains)

@@ -2,12 +2,12 @@
 written by ``python -m hsmc.design.shipped --write``: a file whose bytes differ is not used."""
 
 PINS = {
-    "acrobot": "4e41eb1b3c26b3b570dbbaa65ed1cf2983d4e03877915c33f59225b9f15bdebe",
-    "cart-pole": "26568840293c4be09739c6085eb9dc456fcacb3d866c263dd055a53750db21fb",
-    "crane": "aebc3d14632cd38333b4a30606c23f12abadbbd618da7383f1646ddfab9fe248",
-    "furuta": "cded2aa5896a8f35fc500b481e262ec15bab4f8b2672892efb5c4e17d31278a3",
-    "inertia-wheel": "0b4105ac909483976b870cfc469eee19843d3152e8d9e2246b78b6dea7a9e2b8",
-    "pendubot": "046db280a1cf5cac0bae147091855c34760f1c4ecab932aff3c28074e220c3f3",
-    "quadrotor-stand": "3817edf9a7829b41d1adc61ee6caaccfd9b4433179ba6c310827662cb97c9601",
-    "tora": "7ccd601ef428f4e41c9c60bb87761a3ffee44c007bd2730fde11e39997ce0b82",
+    "acrobot": "d0440c57bd6741848034be7640167b2a17a2c298dbc0d6672fa555abc10d0171",
+    "cart-pole": "850673b3afeac1113ba9bc9485c0d02b4fd7c50f9e0202e0d506d3153ac9d5ff",
+    "crane": "e3010d73a2d60679dbc0369851b357202e665a36c1ba2e751a42339a52676da7",
+    "furuta": "f115ff7c8da984da49c9378ddfc504b5eb69cf43347c4c36cce3b94f50c63b22",
+    "inertia-wheel": "a141cc76058e2905330c61261e56e0a71d61637cabd9dae37e18c74d87e0a53e",
+    "pendubot": "01ddb5d32ad1334966b334bbcfd5aa6623b6bf88a916aa84e11df2acbf160ff7",
+    "quadrotor-stand": "23e5cd41d125e0d6594616acd939304849c24fd532337f72ca0e970708ce50ab",
+    "tora": "ce0e6d22d5f803c5f0beb1564472bf5486236a07848ba6faadced5b4f49d3275",
 }

@@ -16,6 +16,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..systems import as_system
 from . import reduced
 from .derived import entries
 
@@ -210,7 +211,8 @@ def check(system, alpha: float, c1: float, c2: float, mu2: float = 0.0) -> Desig
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         On its nominal parameters.
     alpha, c1, c2 : float
         The inner-loop design (Theorem 1 names).
@@ -223,6 +225,7 @@ def check(system, alpha: float, c1: float, c2: float, mu2: float = 0.0) -> Desig
         For a negative or non-finite ``mu2``, or a design with the origin on the singular
         set.
     """
+    system = as_system(system)
     if not (np.isfinite(mu2) and mu2 >= 0):
         raise ValueError(f"mu2 must be a finite number >= 0, got {mu2!r}")
     a = entries(system, alpha, c1, c2)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from ..systems import BUILTIN, get
+from ..systems import BUILTIN, as_system, get
 from .placement import place
 
 _PENDUBOT_INNER = dict(alpha=0.619, c1=7.5676, c2=5.6899)  # (50), eigenvalues {-7, -8, -9}
@@ -82,15 +82,17 @@ PAPER_POLES = (-7.0, -8.0, -9.0)
 POLE_SCALES = (1.0, 1.5, 2.0, 3.0, 5.0, 10.0)
 
 
-def paper_x0(system: str, controller: str = "pfl-smc") -> tuple:
-    """The default initial plant state for a system (and controller): the paper's, or
-    :data:`X0` for the systems it does not treat.
+def paper_x0(system, controller: str = "pfl-smc") -> tuple:
+    """The default initial plant state for a system (a MechanicalSystem or a built-in one's
+    name, :func:`hsmc.systems.as_system`; looked up by its name) and controller: the
+    paper's, or :data:`X0` for the systems it does not treat.
 
     Raises
     ------
     ValueError
         For a system with no default initial state.
     """
+    system = as_system(system).name
     key = (controller, system) if (controller, system) in DEFAULTS else ("pfl-smc", system)
     if key in DEFAULTS:
         return DEFAULTS[key][1]

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import CACHE_BYTES, loads, read_json
+from ..systems import as_system
 from ..systems.exprjson import MAX_DEPTH, evaluate, evaluate_exact, to_tree, validate
 from ..systems.mechanical import STATE_NAMES, _cache_dir, sympy_release, write_cache_file
 from . import basis, card_pins, reduced
@@ -165,6 +166,7 @@ def entries(system, alpha, c1, c2) -> tuple:
         If ``alpha g2/g1 + 1`` vanishes at the origin (``zeta`` is undefined there), or a
         value is not finite.
     """
+    system = as_system(system)
     design = dict(
         zip(DESIGN_NAMES, (reduced.exact(alpha), reduced.exact(c1), reduced.exact(c2)), strict=True)
     )
@@ -185,7 +187,8 @@ def reduced_jacobian(system, alpha: float, c1: float, c2: float) -> np.ndarray:
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         Evaluated on its nominal parameter values.
     alpha, c1, c2 : float
         Inner-loop constants (Theorem 1 names; Theorem 2's ``alpha, c2, c3``).
@@ -195,6 +198,7 @@ def reduced_jacobian(system, alpha: float, c1: float, c2: float) -> np.ndarray:
     ndarray, shape (3, 3)
         Jacobian of the reduced dynamics in the coordinates ``(x3, x4, x5)``.
     """
+    system = as_system(system)
     a1, a2, a3, a4, a5, a6 = (float(v) for v in entries(system, alpha, c1, c2))
     return np.array([[0.0, 1.0, 0.0], [a1, a2, a3], [a4, a5, a6]])
 

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..systems import as_system
+
 
 def linearization(
     system, p: np.ndarray | None = None, *, x=None, u: float = 0.0
@@ -19,6 +21,7 @@ def linearization(
     """``(A, B)`` of ``system`` at state ``x`` and input ``u``:
     :meth:`hsmc.systems.MechanicalSystem.linearization` (shapes (4, 4) and (4, 1)), with the
     parameter vector ``p`` first as the design functions take it."""
+    system = as_system(system)
     return system.linearization(x, u, p=p)
 
 
@@ -37,6 +40,7 @@ class Controllability:
 
 def controllability(system, tol: float | None = None) -> Controllability:
     """Controllability of the linearization at the equilibrium."""
+    system = as_system(system)
     A, B = linearization(system)
     # [B, AB, A^2 B, A^3 B], as python-control's ctrb: written out so that a design check
     # does not load python-control (with scipy.signal and matplotlib, 2 s of start-up)
@@ -50,6 +54,7 @@ def uncontrollable_modes(system, tol: float = 1e-9) -> list[complex]:
     """Distinct eigenvalues ``l`` of ``A`` with ``rank [A - l I, B] < n`` (PBH test), at the
     equilibrium. ``tol`` is relative to the largest singular value of ``[A - l I, B]``.
     """
+    system = as_system(system)
     A, B = linearization(system)
     n = A.shape[0]
     modes: list[complex] = []
@@ -64,6 +69,7 @@ def uncontrollable_modes(system, tol: float = 1e-9) -> list[complex]:
 
 def stabilizable(system, tol: float = 1e-9) -> bool:
     """True when every uncontrollable mode of the linearization has a negative real part."""
+    system = as_system(system)
     return all(m.real < -tol for m in uncontrollable_modes(system, tol))
 
 
@@ -88,6 +94,7 @@ def lqr_gain(system, Q=None, R=1.0) -> np.ndarray:
         a gain without complaint for the quadrotor stand, whose modes at 0 are not
         controllable), or the closed loop ``A - B K`` is not Hurwitz.
     """
+    system = as_system(system)
     bad = [m for m in uncontrollable_modes(system) if m.real >= -1e-9]
     if bad:
         raise ValueError(

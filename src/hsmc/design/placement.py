@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..systems import as_system
 from . import reduced
 from .basis import (
     _DIGITS,
@@ -178,7 +179,8 @@ def place(system, poles) -> list[Placement]:
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         On its nominal parameters.
     poles : sequence of 3 numbers
         Three reals, or a real and a complex-conjugate pair.
@@ -194,6 +196,7 @@ def place(system, poles) -> list[Placement]:
         When no real design exists (with the reason), or the poles are malformed.
     """
 
+    system = as_system(system)
     poles = check_poles(poles, 3)
     want = desired_coefficients(poles)
     polys = _specialize(derived(system).basis, want)
@@ -224,6 +227,7 @@ def _matches(system, p: Placement, want, rtol: float = 1e-8) -> bool:
 def place_exact(system, poles) -> list[Placement]:
     """:func:`place` computed by sympy for these poles (no design cache): the lex Groebner
     basis with rational coefficients, exact real roots, 50-digit back-substitution."""
+    system = as_system(system)
     import sympy as sp
 
     from .reduced import ALPHA, C1, C2

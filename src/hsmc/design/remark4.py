@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..systems import as_system
 from .placement import place
 from .singular import distance_to_singular
 
@@ -32,7 +33,8 @@ def remark4(system, pole_sets) -> list[dict]:
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
     pole_sets : sequence of sequences of 3 numbers
         Eigenvalues of ``A_nominal`` for each design.
 
@@ -44,6 +46,7 @@ def remark4(system, pole_sets) -> list[dict]:
         no singular point within pi rad). A pole set without a positive real design gives
         one entry with ``alpha = c1 = c2 = distance = None`` and the ``reason``.
     """
+    system = as_system(system)
     rows = []
     for poles in pole_sets:
         pairs = [[complex(p).real, complex(p).imag] for p in poles]

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..systems import as_system
 from .conditions import check
 from .defaults import DEFAULTS, is_paper_plant, placed_inner
 from .linear import controllability, uncontrollable_modes
@@ -41,6 +42,7 @@ def design_report(
         ``initial_states`` (distance of each ``x0``), ``controllable``,
         ``controllability_rank``, ``uncontrollable_modes`` (``[re, im]``).
     """
+    system = as_system(system)
     result = check(system, alpha, c1, c2, mu2)
     out = result.to_dict()
     ctrb = controllability(system)
@@ -105,6 +107,7 @@ def applicability(system) -> dict:
         the origin: near 0, zeta's gain is huge there); ``singular`` (:func:`describe_singular`
         of the default design); ``applies`` and ``reasons`` (why not, in sentences).
     """
+    system = as_system(system)
     B = list(system.input_entries)
     i = system.outer
     out = {

@@ -26,6 +26,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..systems import as_system
+
 #: Names of the two sets, as reported.
 DEN, G1 = "alpha g2/g1 + 1 = 0", "g1 = 0"
 
@@ -55,7 +57,8 @@ def singular_terms(system, alpha: float, x):
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         Evaluated on its nominal parameters.
     alpha : float
     x : array_like, shape (4,) or (N, 4)
@@ -67,6 +70,7 @@ def singular_terms(system, alpha: float, x):
         ``alpha g2/g1 + 1`` (``inf`` with the sign of ``alpha g2`` where ``g1 == 0``).
     g1 : float or ndarray, shape (N,)
     """
+    system = as_system(system)
     x = _states(x)
     alpha = _alpha(alpha)
     _, _, g1, g2 = system.affine(x)
@@ -206,6 +210,7 @@ def nearest_singular(
     list of 2 SingularPoint
         For ``DEN`` then ``G1``.
     """
+    system = as_system(system)
     x = _states(x)
     if x.ndim != 1:
         raise ValueError(f"x must be one state of shape (4,), got {x.shape}")
@@ -247,12 +252,14 @@ def distance_to_singular(system, alpha: float, x, window: float = math.pi) -> fl
     The metric: Euclidean distance in the (x1, x3) plane [rad] (both sets are curves
     there, see the module docstring), ``inf`` if neither set lies within ``window`` rad.
     """
+    system = as_system(system)
     return min(s.distance for s in nearest_singular(system, alpha, x, window))
 
 
 def warn_near_singular(system, alpha: float, x0, margin: float = 0.2) -> float:
     """Warn (:class:`SingularSetWarning`) when ``x0`` is within ``margin`` rad of a singular
     set; returns the distance."""
+    system = as_system(system)
     d = nearest_singular(system, alpha, x0)
     near = min(d, key=lambda s: s.distance)
     if near.distance < margin:
@@ -336,6 +343,7 @@ def describe_singular(system, alpha: float) -> dict:
         ``[-pi, pi]``), ``nearest_to_equilibrium`` (:class:`SingularPoint` as a dict),
         ``distance_from_equilibrium`` [rad] and a one-line ``text``.
     """
+    system = as_system(system)
     alpha = _alpha(alpha)
     near = nearest_singular(system, alpha, np.zeros(4))
     out = {}
@@ -412,6 +420,7 @@ def plot_singular_sets(
     -------
     matplotlib.axes.Axes
     """
+    system = as_system(system)
     from matplotlib.lines import Line2D
 
     if ax is None:

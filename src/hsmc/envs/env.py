@@ -207,7 +207,7 @@ class HsmcEnv(gym.Env):
                 f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.system = _systems.get(system) if isinstance(system, str) else system
+        self.system = _systems.as_system(system)
         name = self.system.name
         if render_mode is not None and name not in drawing.SYSTEMS:
             raise ValueError(

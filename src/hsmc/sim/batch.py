@@ -26,6 +26,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..systems import as_system
 from . import disturbance as disturbances
 from . import kernel_cache
 from .closed_loop import LANES
@@ -284,7 +285,8 @@ def run_batch(
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         The plant (its parameter vector unless ``plant_params`` is given).
     controller : Controller
         Law and defaults for the model parameters and the gains vector.
@@ -330,7 +332,8 @@ def run_batch(
     -------
     BatchResult
     """
-    check_pieces(system, controller, jit)
+    system = as_system(system)
+    check_pieces(controller, jit)
     for name, value in (
         ("converge_tol", converge_tol),
         ("settle_tol", settle_tol),

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..control.controller import Controller
 from ..control.hierarchical import SINGULAR_DEN, SINGULAR_G1, SINGULAR_TOL, advance_desired
-from ..systems.mechanical import MechanicalSystem
+from ..systems import as_system
 from . import disturbance as disturbances
 from . import kernel_cache
 from .board import BoardRecord
@@ -87,14 +87,10 @@ def _positive(name, value):
     return float(value)
 
 
-def check_pieces(system, controller, jit) -> None:
-    """The system, the controller and ``jit`` of a run (``simulate``, ``run_batch``), or
-    ValueError naming the one that is not what is accepted."""
-    if not isinstance(system, MechanicalSystem):
-        raise ValueError(
-            f"system must be a MechanicalSystem (hsmc.systems.get(NAME) or one's own), got "
-            f"{system!r}"
-        )
+def check_pieces(controller, jit) -> None:
+    """The controller and ``jit`` of a run (``simulate``, ``run_batch``; the system is
+    :func:`hsmc.systems.as_system`'s), or ValueError naming the one that is not what is
+    accepted."""
     if not isinstance(controller, Controller):
         raise ValueError(
             f"controller must be a Controller (hsmc.control.get(NAME, system)), got {controller!r}"
@@ -187,7 +183,8 @@ def simulate(
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         The plant. Its parameters (with ``plant_params`` applied) are the true plant's; the
         controller keeps its own model's values.
     controller : Controller
@@ -252,7 +249,8 @@ def simulate(
     -------
     Trajectory
     """
-    check_pieces(system, controller, jit)
+    system = as_system(system)
+    check_pieces(controller, jit)
     rec_board = None
     if board is not None:
         rec_board = load_board(board)
@@ -463,6 +461,7 @@ def closed_loop_rhs(system, controller, disturbance=None, plant_params=None):
     callable
         ``rhs(t, z) -> list of 6 floats``, order ``[x1', x2', x3', x4', x5', x6']``.
     """
+    system = as_system(system)
     dist = disturbances.make(disturbance)
     k = build(
         system.affine_kernel, controller.spec.law, controller.spec.advance, dist.kernel, False

@@ -113,6 +113,27 @@ def get(name: str, **params: float) -> MechanicalSystem:
     return new
 
 
+def as_system(system: MechanicalSystem | str) -> MechanicalSystem:
+    """``system`` itself, or the built-in system of that name at its nominal parameters
+    (:func:`get`): the one check of a system argument, made by every function that takes
+    one (``design.place("pendubot", ...)`` and ``design.place(systems.get("pendubot"),
+    ...)`` are the same call).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or anything that is neither, naming what is accepted.
+    """
+    if isinstance(system, MechanicalSystem):
+        return system
+    if isinstance(system, str):
+        return get(system)
+    raise ValueError(
+        "system must be a MechanicalSystem (hsmc.systems.get(NAME) or one's own) or the name "
+        f"of a built-in one {names()}, got {system!r}"
+    )
+
+
 def parameter_names(name: str) -> list[str]:
     """The parameters ``get(name, ...)`` accepts: the lumped ones, then the physical ones of
     :data:`PHYSICAL` (pendubot, Furuta) not among them."""
@@ -130,6 +151,7 @@ __all__ = [
     "Parametrization",
     "X",
     "acrobot",
+    "as_system",
     "cart_pole",
     "crane",
     "furuta",

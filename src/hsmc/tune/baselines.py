@@ -32,6 +32,7 @@ from ..control.baselines.switched import collocated_gains, first_phase_gains
 from ..control.hierarchical import N_COMMON
 from ..design.defaults import DEFAULTS
 from ..inputs import seed_value
+from ..systems import as_system
 
 #: Seeded states of the metric: uniform in |x1|, |x3| <= 0.3 rad, |x2|, |x4| <= 0.3 rad/s.
 BOX = (0.3, 0.3, 0.3, 0.3)
@@ -181,7 +182,8 @@ def roa_level(system, controller, n: int = 400, seed: int = 0, box=(0.6, 0.5, 0.
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
     controller : Controller
         A ``switching`` controller (its LQR stage's weights are used).
     n, seed, box
@@ -192,6 +194,7 @@ def roa_level(system, controller, n: int = 400, seed: int = 0, box=(0.6, 0.5, 0.
     float
         The level for ``v_switch`` (the largest sampled ``V`` if no state failed).
     """
+    system = as_system(system)
     weights = {k: controller.gains[k] for k in LQR_PARAMETERS}
     stage = control.get("lqr", system, **weights)
     x = np.random.default_rng(seed_value(seed)).uniform(-1.0, 1.0, (n, 4)) * np.asarray(box, float)

@@ -12,6 +12,7 @@ import numpy as np
 from .. import control
 from ..analysis.roa import ROA_DEFAULTS, roa_sample
 from ..sim import simulate
+from ..systems import as_system
 from .search import DEFAULT_BOX
 
 
@@ -62,6 +63,7 @@ def measure(
         run and its ``reason``.
     """
 
+    system = as_system(system)
     box = dict(DEFAULT_BOX if box is None else box)
     kw = {**ROA_DEFAULTS, **batch_kw}
     x0 = list(control.paper_x0(system.name, controller) if x0 is None else x0)

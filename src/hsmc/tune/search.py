@@ -50,6 +50,7 @@ from ..inputs import seed_value
 from ..sim.batch import run_batch
 from ..sim.board import load
 from ..sim.kernel import CONVERGED
+from ..systems import as_system
 
 #: The ROA box of issue 10: |x1|, |x3| <= 0.6 rad, |x2|, |x4| <= 0.5 rad/s.
 DEFAULT_BOX = {"x1": (-0.6, 0.6), "x2": (-0.5, 0.5), "x3": (-0.6, 0.6), "x4": (-0.5, 0.5)}
@@ -439,7 +440,8 @@ def tune(
 
     Parameters
     ----------
-    system : MechanicalSystem
+    system : MechanicalSystem or str
+        Or a built-in system's name (:func:`hsmc.systems.as_system`).
         The plant (nominal: the controller's model is the same system).
     controller : Controller
         The starting design (its law, switch and options are kept; ``u_max``,
@@ -489,6 +491,7 @@ def tune(
     -------
     TuneResult
     """
+    system = as_system(system)
     import cma
 
     t_start = time.perf_counter()
