@@ -29,7 +29,7 @@ from ..analysis.roa import STATUS_COLORS
 from ..sim import disturbance as disturbances
 from ..sim.board import presets as board_presets
 from ..sim.kernel import STATUS_NAMES
-from . import export, fields, results
+from . import export, fields, results, summaries
 
 STATE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
 ERROR_STYLE = {"color": "#b00020", "font-size": "12px", "margin": "0 10px 6px 10px"}
@@ -41,16 +41,6 @@ SINGULAR_KINDS = ("stop", "bound")
 NO_BOARD = "none"
 #: A computation that took longer than this [s] gets a "running" note with its estimate.
 NOTE_AFTER_S = 1.0
-
-#: What the paper's numbered symbols mean, shown beside them (hover and short labels).
-SYMBOLS = {
-    "(10)": "(10): A_nominal Hurwitz, the inner loop's eigenvalues all with negative real parts",
-    "(26)": "(26): the Routh-Hurwitz conditions RH1-RH4 on A_nominal's characteristic "
-    "polynomial (equivalent to (10))",
-    "(45)": "(45): Corollary 1's robust conditions R1-R4, which hold for |d d2/d x3| <= mu2",
-    "mu2": "mu2 [1/s^2]: Corollary 1's bound on |d d2/d x3|, how fast the disturbance d2 "
-    "[rad/s^2] may change with x3 [rad]",
-}
 
 #: The batch engine runs numba's threads: one map at a time across sessions.
 _BATCH_LOCK = threading.Lock()
@@ -167,7 +157,8 @@ class TuningPage:
         for w in self.poles:
             w.param.watch(self._changed, "value")
         self.symbols_note = pn.pane.HTML(
-            "<small>" + "<br>".join(html.escape(SYMBOLS[k]) for k in ("(10)", "(26)", "(45)"))
+            "<small>"
+            + "<br>".join(html.escape(summaries.SYMBOLS[k]) for k in ("(10)", "(26)", "(45)"))
             + "</small>", css_classes=["symbols"], sizing_mode="stretch_width",
         )  # fmt: skip
         self.gains_box = pn.Column(sizing_mode="stretch_width")
@@ -181,7 +172,9 @@ class TuningPage:
             "eps", "boundary layer eps [of s]", f.eps,
             description="width of sat:EPS / tanh:EPS, in the sliding variable's units",
         )  # fmt: skip
-        self.mu2 = self._text("mu2", "mu2 [1/s^2] for (45)", f.mu2, description=SYMBOLS["mu2"])
+        self.mu2 = self._text(
+            "mu2", "mu2 [1/s^2] for (45)", f.mu2, description=summaries.SYMBOLS["mu2"]
+        )
         self.disturbance = pn.widgets.Select(
             label="disturbance", options=list(disturbances.NAMED), value=f.disturbance,
             width=150, css_classes=["field-disturbance"],
@@ -662,7 +655,7 @@ class TuningPage:
             self.src_den.data = {"xs": [], "ys": []}
             self.src_g1.data = {"xs": [], "ys": []}
         result.seconds += time.perf_counter() - start
-        self.checks.object = self._checks_html(setup, result, run)
+        self.checks.object = summaries.checks_table(run, setup, result)
 
     def _show_placed(self, setup):
         if setup.placements:
@@ -689,7 +682,7 @@ class TuningPage:
         self._label(setup.system)
         if self.roa is None and len(self.src_roa.data["image"]):
             self._clear_roa()
-        self.status.object = self._status_html(setup, result)
+        self.status.object = summaries.status_line(self.runs, setup, result)
 
     def _label(self, system):
         """The system's own names and units on the plots (Bokeh sends only what changed)."""
@@ -716,80 +709,6 @@ class TuningPage:
             w_roa = 1.0
         reach = float(np.abs(traj.x[:, [0, 2]]).max()) if np.all(np.isfinite(traj.x)) else 1.0
         return float(min(max(1.0, w_roa, 1.1 * reach), 3.2))
-
-    def _status_html(self, setup, result) -> str:
-        traj = result.trajectory
-        m = traj.metrics()
-        color = {"converged": "#2e7d32", "finished": "#8d6e00"}.get(traj.status, "#b00020")
-        st = m["settling_time"]
-        imp, rec = setup.options["imperfections"], setup.options.get("board")
-        if rec is not None:
-            board = _board_html(rec, traj.info.get("band"))
-        else:
-            board = "ideal loop" if imp is None else "board: " + ", ".join(
-                f"{k}={v}" for k, v in imp.describe().items() if k != "seed"
-            )  # fmt: skip
-        unit = setup.system.input_unit
-        return (
-            f"<div data-run='{self.runs}' data-status='{traj.status}'>"
-            f"<b style='color:{color}'>{traj.status}</b>: {html.escape(traj.reason)}<br>"
-            f"settling time {'-' if st is None else f'{st:.3g} s'} &middot; max |u| "
-            f"{_num(m['max_abs_u'])} {unit} &middot; control energy "
-            f"{_num(m['control_energy'])} ({unit})^2 s &middot; chattering (TV of u per s) "
-            f"{_num(m['chattering'])} {unit}/s &middot; {board} &middot; "
-            f"<span class='elapsed'>simulated in {1e3 * result.seconds:.0f} ms</span></div>"
-        )
-
-    def _checks_html(self, setup, result, run) -> str:
-        c = result.check
-        if c is None:
-            return (
-                f"<p data-run='{run}'>{html.escape(setup.controller.spec.title)} has no inner "
-                "loop of the paper: the checks (10), (26), (45) do not apply.</p>"
-            )
-
-        def verdict(ok, name):
-            word, color = ("pass", "#2e7d32") if ok else ("FAIL", "#b00020")
-            return (
-                f"<td class='verdict' data-check='{name}' data-pass='{int(ok)}' "
-                f"style='color:{color};font-weight:bold'>{word}</td>"
-            )
-
-        eig = ", ".join(
-            f"{z.real:.4g}" if abs(z.imag) < 1e-12 else f"{z.real:.4g}{z.imag:+.4g}j"
-            for z in c.eigenvalues
-        )
-        a, c1, c2 = setup.inner
-        hover = html.escape(SYMBOLS["(26)"] + "; " + SYMBOLS["(45)"], quote=True)
-        rows = "".join(
-            f"<tr><td title='{hover}'>{rc.name}/{rr.name}</td>"
-            f"<td>{html.escape(rc.expression)}</td>"
-            f"<td>{rc.value:.5g}</td>{verdict(rc.passed, rc.name)}"
-            f"<td>{rr.relation} {rr.bound:.4g}</td>{verdict(rr.passed, rr.name)}</tr>"
-            for rc, rr in zip(c.routh_hurwitz, c.robust, strict=True)
-        )
-        mu = "none: (26) fails" if c.max_mu2 is None else f"{c.max_mu2:.5g}"
-        d = result.distance
-        dist = "none within pi rad" if d is None or not np.isfinite(d) else f"{d:.4f} rad"
-        near = " <b style='color:#b00020'>(close: the law blows up there)</b>" if (
-            d is not None and d < 0.2) else ""  # fmt: skip
-        md = "-" if result.min_den is None else f"{result.min_den:.4g}"
-        return (
-            f"<p data-run='{run}' style='margin:2px'>alpha = {a:.5g}, c1 = {c1:.5g}, "
-            f"c2 = {c2:.5g}</p>"
-            f"<table class='checks-table' style='font-size:12px;border-collapse:collapse'>"
-            f"<tr><td title='{html.escape(SYMBOLS['(10)'], quote=True)}'>(10)</td>"
-            f"<td>A_nominal eigenvalues {eig}</td><td></td>"
-            f"{verdict(c.hurwitz, 'hurwitz')}<td></td><td></td></tr>"
-            f"<tr><th></th><th>condition</th><th>value</th><th>(26)</th>"
-            f"<th>(45) bound, mu2 = {c.mu2:g}</th><th>(45)</th></tr>{rows}</table>"
-            f"<p class='symbols' style='margin:2px;font-size:11px'>"
-            + "<br>".join(html.escape(SYMBOLS[k]) for k in ("(10)", "(26)", "(45)", "mu2"))
-            + "</p>"
-            f"<p style='margin:2px'>largest mu2 [1/s^2] that (45) tolerates: {mu}<br>"
-            f"x0 to the nearest singular set: {dist}{near}<br>"
-            f"smallest |alpha g2/g1 + 1| along the trajectory: {md}</p>"
-        )
 
     # ------------------------------------------------------------------ ROA
     def _message(self, key, text):
@@ -899,7 +818,7 @@ class TuningPage:
 
     def _draw_bench(self, res, seconds, quick):
         self.bench = res
-        self.bench_note.object = _benchmark_html(res, seconds, quick)
+        self.bench_note.object = summaries.benchmark_table(res, seconds, quick)
 
     def _clear_roa(self):
         self.src_roa.data = {"image": [], "x": [], "y": [], "dw": [], "dh": []}
@@ -947,77 +866,6 @@ class TuningPage:
         if self.roa is None:
             return io.BytesIO(b"")
         return io.BytesIO(export.roa_png(*self.roa))
-
-
-def _board_html(rec, band) -> str:
-    """The board's line of the status: its name, rate, estimator, and the resolution band
-    with the residual amplitude over the last seconds (``simulate``'s ``info["band"]``;
-    absent for a run that stopped early)."""
-    b1, b3 = rec.band
-    text = (
-        f"board <b class='board'>{html.escape(rec.name)}</b> ({rec.rate_hz:g} Hz, estimator "
-        f"{html.escape(rec.estimator.kind)}"
-        + ("" if rec.u_max is None else f", limit {rec.u_max:g}")
-        + f"): band |x1| &le; {b1:.3g}, |x3| &le; {b3:.3g} rad ({html.escape(rec.band_rule)})"
-    )
-    if band is None:
-        return text + ", not tested (the run did not reach its end)"
-    a1, a3 = band["amplitude"]
-    verdict = "held" if band["held"] else "not held"
-    return (
-        text + f"; over the last {band['over_s']:g} s max |x1| = {a1:.3g}, |x3| = {a3:.3g} "
-        f"rad: <span class='band' data-held='{str(band['held']).lower()}'>{verdict}</span>"
-    )
-
-
-def _num(v, fmt: str = ".4g") -> str:
-    """A number for the page, ``-`` where the run has none (a run that broke down)."""
-    return "-" if v is None or not np.isfinite(v) else format(v, fmt)
-
-
-def _benchmark_html(res, seconds, quick) -> str:
-    """The benchmark's scores per controller (the design first), and how it compares."""
-    names = res.controllers
-    head = "".join(f"<th>{html.escape(n)}</th>" for n in names)
-
-    def row(label, values, fmt="{:.2f}"):
-        cells = "".join(
-            f"<td>{'-' if v is None else fmt.format(v)}</td>" for v in values
-        )  # fmt: skip
-        return f"<tr><td>{html.escape(label)}</td>{cells}</tr>"
-
-    rows = [row(c, [res.scores[n][c] for n in names]) for c in res.categories]
-    rows.append(row("robustness (mean)", [res.robustness[n] for n in names]))
-    rows.append(
-        "<tr><td>converged fraction of the ROA box [95% Wilson]</td>"
-        + "".join(
-            f"<td>{res.roa_fraction[n]:.2f} [{res.roa_wilson[n][0]:.2f}, "
-            f"{res.roa_wilson[n][1]:.2f}]</td>"
-            for n in names
-        )
-        + "</tr>"
-    )
-    rows.append(row("nominal settling time [s]", [res.nominal[n]["settling_time"] for n in names],
-                    "{:.3g}"))  # fmt: skip
-    rows.append(row("nominal peak |u|", [res.nominal[n]["max_abs_u"] for n in names], "{:.3g}"))
-    design, verdicts = names[0], []
-    for other in names[1:]:
-        for label, d in (("robustness", res.robustness), ("ROA fraction", res.roa_fraction)):
-            if d[other] > d[design]:
-                verdicts.append(
-                    f"{html.escape(other)} beats the design on {label}: {d[other]:.2f} against "
-                    f"{d[design]:.2f}"
-                )
-    verdict = "<br>".join(verdicts) or "the design scores at least as high as the others"
-    return (
-        f"<p class='bench-done' style='margin:2px'>{res.system}, "
-        f"{'quick' if quick else 'full'} protocol, seed {res.seed}: "
-        f"{seconds:.1f} s. The design is the page's controller (gains, switch, options); the "
-        "benchmark uses its own initial states, horizon and board (docs/benchmark.md).</p>"
-        f"<table class='bench-table' style='font-size:12px'><tr><th></th>{head}</tr>"
-        + "".join(rows)
-        + f"</table><p style='margin:2px'>{verdict}</p>"
-    )
 
 
 def page() -> pn.viewable.Viewable:
