@@ -10,6 +10,7 @@ import pytest
 
 from hsmc import control, systems
 from hsmc.sim import compose, kernel_cache, simulate
+from hsmc.sim.closed_loop import no_record
 from hsmc.sim.disturbance import make
 from hsmc.sim.estimators import Estimator
 from hsmc.sim.imperfections import Imperfections
@@ -17,7 +18,6 @@ from hsmc.sim.kernel import (
     N_HW,
     Outcome,
     Params,
-    Record,
     kernel_affine,
     neutral_board,
     new_metrics,
@@ -43,6 +43,20 @@ RUN = dict(t_final=1.5, dt=1e-3, control_period=2e-3, disturbance="paper-sin",
 def _pieces(dist="paper-sin"):
     # the piece simulate builds with (every built-in disturbance is one)
     return (PEND.affine_kernel, CTRL.spec.law, CTRL.spec.advance, make(dist).piece)
+
+
+def assert_an_exception_inside_is_raised_by_numbas_loop(loop, monkeypatch):
+    """An exception inside a library's ``loop`` (numpy's refusal of a negative size: a delay
+    line of -1 samples) is reported by numba's code and raised here by numba's own loop."""
+    run = settings(1e-3, 1, 10, 1e-3, 100.0, 1e-2, False, (False, False))
+    par = Params(PEND.p, PEND.p, CTRL.gains_vector, make("paper-sin").kernel_dp())
+    out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
+    said = []  # what numba's code reports (stderr, through Python's unraisable hook)
+    monkeypatch.setattr(sys, "unraisablehook", said.append)
+    with pytest.raises(ValueError, match="negative dimensions"):
+        loop(np.array([*X0, 0.4, 0.2]), 0, run, par, neutral_board()._replace(delay=-2), out,
+             no_record())  # fmt: skip
+    assert [type(u.exc_value) for u in said] == [ValueError]
 
 
 @pytest.fixture
@@ -99,18 +113,8 @@ def test_the_ahead_of_time_loop_gives_numbas_bits(cache, monkeypatch, capfd):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False"]
-    # an exception inside the library (numpy's refusal of a negative size: a delay line of
-    # -1 samples) is reported by numba's code and raised here by numba's own loop
-    loop = kernel_cache.load_loop(*_pieces())
-    run = settings(1e-3, 1, 10, 1e-3, 100.0, 1e-2, False, (False, False))
-    par = Params(PEND.p, PEND.p, CTRL.gains_vector, make("paper-sin").kernel_dp())
-    out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
-    rec = Record(False, 1, *(np.empty(1), np.empty((1, 6)), np.empty((1, 4))), *[np.empty(1)] * 4)
-    said = []  # what numba's code reports (stderr, through Python's unraisable hook)
-    monkeypatch.setattr(sys, "unraisablehook", said.append)
-    with pytest.raises(ValueError, match="negative dimensions"):
-        loop(np.array([*X0, 0.4, 0.2]), 0, run, par, neutral_board()._replace(delay=-2), out, rec)
-    assert [type(u.exc_value) for u in said] == [ValueError]
+    assert_an_exception_inside_is_raised_by_numbas_loop(kernel_cache.load_loop(*_pieces()),
+                                                        monkeypatch)  # fmt: skip
     # HSMC_AOT=0 turns it off
     monkeypatch.setenv("HSMC_AOT", "0")
     monkeypatch.setattr(kernel_cache, "_LOADED", {})

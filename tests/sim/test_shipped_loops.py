@@ -11,23 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# every stage of the board's pipeline, as the numba route's test runs it
-from test_kernel_cache import BOARD
+# every stage of the board's pipeline and the exception check, as the numba route's test has them
+from test_kernel_cache import BOARD, assert_an_exception_inside_is_raised_by_numbas_loop
 
-from hsmc import control, systems
+from hsmc import control, files, systems
 from hsmc.sim import batch, compose, kernel_cache, shipped_loops, simulate, warmup
 from hsmc.sim.batch import run_batch
 from hsmc.sim.disturbance import make
-from hsmc.sim.kernel import (
-    N_HW,
-    Outcome,
-    Params,
-    Record,
-    kernel_affine,
-    neutral_board,
-    new_metrics,
-    settings,
-)
+from hsmc.sim.kernel import kernel_affine
 
 PEND = systems.get("pendubot")
 REPO = Path(__file__).resolve().parents[2]
@@ -122,6 +113,16 @@ def test_find_takes_only_what_the_index_vouches_for(tmp_path, monkeypatch):
     data[100] ^= 1
     path.write_bytes(bytes(data))
     assert shipped_loops.find(entry["key"]) is None
+    path.write_bytes(good)
+    # sizes bounded before reading and while unpacking: the file within the bound, its IR
+    # not; then the file itself over it
+    packed, unpacked = len(good), len(shipped_loops.read_ir(entry))
+    monkeypatch.setattr(files, "CACHE_BYTES", (packed + unpacked) // 2)
+    assert shipped_loops.find(entry["key"]) is None
+    monkeypatch.setattr(files, "CACHE_BYTES", packed - 1)
+    assert shipped_loops.find(entry["key"]) is None
+    monkeypatch.setattr(files, "CACHE_BYTES", unpacked)
+    assert shipped_loops.find(entry["key"])[0] == shipped_loops.read_ir(entry)
     # an entry naming a file outside the folder is not read (the right bytes there)
     (tmp_path / entry["file"]).write_bytes(good)
     index["loops"][0]["file"] = "../" + entry["file"]
@@ -168,17 +169,7 @@ def test_the_library_from_the_shipped_ir_gives_numbas_bits(library, monkeypatch,
                                     disturbance=make("constant", d1=0.2))))  # fmt: skip
     shipped = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
     assert ("aot", kernel_cache._named(*_pieces())[1]) in kernel_cache._LOADED
-    # an exception inside it (numpy's refusal of a negative size: a delay line of -1
-    # samples) is said by numba's code and raised by numba's own loop
-    run = settings(1e-3, 1, 10, 1e-3, 100.0, 1e-2, False, (False, False))
-    par = Params(PEND.p, PEND.p, runs[0][0].gains_vector, make("paper-sin").kernel_dp())
-    out = Outcome(np.empty(6), np.empty(4), new_metrics(), np.zeros(N_HW))
-    rec = Record(False, 1, *(np.empty(1), np.empty((1, 6)), np.empty((1, 4))), *[np.empty(1)] * 4)
-    said = []
-    monkeypatch.setattr(sys, "unraisablehook", said.append)
-    with pytest.raises(ValueError, match="negative dimensions"):
-        loop(np.zeros(6), 0, run, par, neutral_board()._replace(delay=-2), out, rec)
-    assert [type(u.exc_value) for u in said] == [ValueError]
+    assert_an_exception_inside_is_raised_by_numbas_loop(loop, monkeypatch)
     _numbas(monkeypatch)
     jit = [simulate(PEND, c, x0, dt=1e-3, **kw) for c, x0, kw in runs]
     statuses = {a.status for a in shipped}

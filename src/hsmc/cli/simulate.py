@@ -355,6 +355,8 @@ def simulate_cmd(
 
 def _run(o: dict):
     """``simulate`` with its options in the dict ``o`` (parameter names as keys)."""
+    # here, not at the top: the engine (NumPy and hsmc.sim, about 0.13 s), which `hsmc
+    # --help` and the other commands' parsing do not need (setup.py's docstring)
     from .. import control
     from ..sim import check_x0
     from ..sim import disturbance as disturbances

@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
-import json
 import lzma
 import pickle
 import platform
 import re
 import sys
 from pathlib import Path
+
+from .. import files
 
 #: The shipped files and their index.
 FOLDER = Path(__file__).resolve().parent / "loops"
@@ -173,8 +174,8 @@ def read_index() -> dict:
     """The index (``{"made_with": {...}, "loops": [...]}``); empty entries when there is
     none or it is not hsmc's."""
     try:
-        index = json.loads(INDEX.read_text())
-    except (OSError, ValueError):
+        index = files.read_json(INDEX, "the shipped loops' index")
+    except ValueError:  # files.FileRefused: missing, not a regular file, too large, not JSON
         return {"made_with": {}, "loops": []}
     ok = (
         isinstance(index, dict)
@@ -193,21 +194,32 @@ def mismatch(made_with: dict) -> list[str]:
             if made_with.get(k) != here[k]]  # fmt: skip
 
 
-def find(key: str) -> tuple[str, str, str] | None:
-    """``(ir, entry, label)`` shipped for the library of this key, or None: not
-    shipped, made with other versions than this process runs (:func:`mismatch`), or its
-    file unreadable or not the recorded one."""
-    index = read_index()
-    entry = next((e for e in index["loops"] if e.get("key") == key), None)
-    if entry is None or mismatch(index["made_with"]):
-        return None
+def read_ir(entry: dict) -> str | None:
+    """The IR in the file of index entry ``entry``, or None: a name that is not a
+    ``*.ll.xz`` of :data:`FOLDER`, a file unreadable, over :data:`~hsmc.files.CACHE_BYTES`
+    (packed or unpacked: the largest is 85 kB packed, 0.96 MB unpacked) or not the one whose
+    SHA-256 the entry records."""
     name = str(entry.get("file", ""))
     if Path(name).name != name or not name.endswith(".ll.xz"):
         return None  # a file of this folder only
     try:
-        data = (FOLDER / name).read_bytes()
+        data = files.read_bytes(FOLDER / name, "shipped loop", files.CACHE_BYTES)
         if hashlib.sha256(data).hexdigest() != entry.get("sha256"):
             return None
-        return lzma.decompress(data).decode(), str(entry["entry"]), str(entry.get("label", ""))
-    except (OSError, KeyError, ValueError, lzma.LZMAError):
+        unpack = lzma.LZMADecompressor()
+        ir = unpack.decompress(data, max_length=files.CACHE_BYTES)
+        return ir.decode() if unpack.eof else None
+    except (ValueError, lzma.LZMAError):  # files.FileRefused; not UTF-8
         return None
+
+
+def find(key: str) -> tuple[str, str, str] | None:
+    """``(ir, entry, label)`` shipped for the library of this key, or None: not
+    shipped, made with other versions than this process runs (:func:`mismatch`), or its
+    file refused by :func:`read_ir`."""
+    index = read_index()
+    entry = next((e for e in index["loops"] if e.get("key") == key), None)
+    if entry is None or mismatch(index["made_with"]) or "entry" not in entry:
+        return None
+    ir = read_ir(entry)
+    return None if ir is None else (ir, str(entry["entry"]), str(entry.get("label", "")))

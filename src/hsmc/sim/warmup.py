@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import control, systems
+from .. import control, files, systems
 from ..systems.losses import with_joint_losses
 from . import disturbance as disturbances
 from . import kernel_cache, native_loop, shipped_loops
@@ -110,7 +110,7 @@ def _make(job) -> dict:
         res = subprocess.run(args, env=env, capture_output=True, text=True)
         if res.returncode != 0:
             raise RuntimeError(f"making the {name} loop failed: {res.stderr.strip()[-2000:]}")
-        return json.loads(out.read_text())
+        return files.read_json(out, "the loop made", files.CACHE_BYTES)
 
 
 def ship(check: bool = False, workers: int = 2) -> int:
@@ -140,12 +140,8 @@ def ship(check: bool = False, workers: int = 2) -> int:
                or shipped[e["system"]].get("key") != e["key"]]  # fmt: skip
         bad += sorted(set(shipped) - {e["system"] for e in entries})
         for name, e in shipped.items():  # each file the IR its index entry records
-            try:
-                blob = (shipped_loops.FOLDER / str(e.get("file"))).read_bytes()
-                ir_sha = hashlib.sha256(lzma.decompress(blob)).hexdigest()
-            except (OSError, lzma.LZMAError):
-                blob, ir_sha = b"", None
-            if hashlib.sha256(blob).hexdigest() != e.get("sha256") or ir_sha != e.get("ir_sha256"):
+            ir = shipped_loops.read_ir(e)
+            if ir is None or hashlib.sha256(ir.encode()).hexdigest() != e.get("ir_sha256"):
                 bad.append(f"{name} (its file)")
         if bad:
             print(f"the shipped loops of {', '.join(bad)} are not the ones the current sources "
